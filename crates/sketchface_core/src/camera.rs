@@ -1,0 +1,235 @@
+//! Cameras: look-at views with perspective or orthographic projection.
+//!
+//! Pixel convention: the origin is the top-left corner of the image, x grows
+//! to the right, y grows **down**; pixel `(i, j)` covers `[i, i+1) x [j, j+1)`,
+//! so its centre is `(i + 0.5, j + 0.5)`. This is the convention of SVG and of
+//! every paint program, so strokes drawn over a render line up.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::{Vec2, Vec3};
+
+/// How the view volume maps to the image.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Projection {
+    /// Pinhole camera with a vertical field of view in degrees.
+    Perspective { fov_y_degrees: f64 },
+    /// Parallel projection; `height` is the world-space height the image covers.
+    Orthographic { height: f64 },
+}
+
+/// A ray `origin + t * direction`, `direction` of unit length.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    pub origin: Vec3,
+    pub direction: Vec3,
+}
+
+impl Ray {
+    /// The point at parameter `t`.
+    pub fn at(&self, t: f64) -> Vec3 {
+        self.origin + t * self.direction
+    }
+}
+
+/// A look-at camera and its image size in pixels.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Camera {
+    pub eye: Vec3,
+    pub target: Vec3,
+    pub up: Vec3,
+    pub projection: Projection,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// Orthonormal view frame: right, true up, forward (towards the target).
+struct Frame {
+    right: Vec3,
+    up: Vec3,
+    forward: Vec3,
+}
+
+impl Camera {
+    /// A validated look-at camera.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] when the image is empty, `eye == target`, `up` is
+    /// parallel to the view direction, a value is not finite, or the
+    /// projection's parameter is out of range.
+    pub fn look_at(eye: Vec3, target: Vec3, up: Vec3, projection: Projection, width: u32, height: u32) -> Result<Self> {
+        let cam = Self {
+            eye,
+            target,
+            up,
+            projection,
+            width,
+            height,
+        };
+        cam.validate()?;
+        Ok(cam)
+    }
+
+    /// The camera of `../shared/docs/data.md` that frames the ICT face:
+    /// perspective, eye (0, -2, 70), target (0, -2, 0), up +y, 25 degrees,
+    /// 1024 x 1024 pixels.
+    pub fn ict_framing() -> Self {
+        Self {
+            eye: Vec3::new(0.0, -2.0, 70.0),
+            target: Vec3::new(0.0, -2.0, 0.0),
+            up: Vec3::y(),
+            projection: Projection::Perspective { fov_y_degrees: 25.0 },
+            width: 1024,
+            height: 1024,
+        }
+    }
+
+    /// Checks the camera (see [`Camera::look_at`]).
+    ///
+    /// # Errors
+    /// As [`Camera::look_at`].
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String, fix: &str| Err(Error::invalid("camera", m, fix));
+        if self.width == 0 || self.height == 0 {
+            return bad(format!("image size {} x {} is empty", self.width, self.height), "give a positive width and height in pixels");
+        }
+        if !(self.eye.iter().chain(self.target.iter()).chain(self.up.iter()).all(|c| c.is_finite())) {
+            return bad("eye, target or up is not finite".into(), "use finite coordinates");
+        }
+        let f = self.target - self.eye;
+        if f.norm() == 0.0 {
+            return bad("eye and target are the same point".into(), "put the eye away from the target");
+        }
+        if f.normalize().cross(&self.up).norm() < 1e-9 {
+            return bad("up is parallel to the view direction".into(), "choose an up vector across the view, e.g. (0, 1, 0)");
+        }
+        match self.projection {
+            Projection::Perspective { fov_y_degrees } if !(fov_y_degrees > 0.0 && fov_y_degrees < 180.0) => {
+                bad(format!("field of view {fov_y_degrees} degrees"), "use a vertical field of view between 0 and 180 degrees")
+            }
+            Projection::Orthographic { height } if !(height > 0.0 && height.is_finite()) => {
+                bad(format!("orthographic height {height}"), "use a positive world-space height")
+            }
+            _ => Ok(()),
+        }
+    }
+
+    fn frame(&self) -> Frame {
+        let forward = (self.target - self.eye).normalize();
+        let right = forward.cross(&self.up).normalize();
+        let up = right.cross(&forward);
+        Frame { right, up, forward }
+    }
+
+    /// Pixels per unit of the image plane at unit distance (perspective) or
+    /// per world unit (orthographic).
+    fn focal(&self) -> f64 {
+        let h = self.height as f64;
+        match self.projection {
+            Projection::Perspective { fov_y_degrees } => 0.5 * h / (0.5 * fov_y_degrees.to_radians()).tan(),
+            Projection::Orthographic { height } => h / height,
+        }
+    }
+
+    /// View-space coordinates `(x right, y up, depth along the view)`.
+    pub fn to_view(&self, p: &Vec3) -> Vec3 {
+        let fr = self.frame();
+        let d = p - self.eye;
+        Vec3::new(d.dot(&fr.right), d.dot(&fr.up), d.dot(&fr.forward))
+    }
+
+    /// Projects a world point to pixels; also returns its depth along the
+    /// view direction (negative behind a perspective camera, where the pixel
+    /// is meaningless).
+    pub fn project(&self, p: &Vec3) -> (Vec2, f64) {
+        let v = self.to_view(p);
+        let f = self.focal();
+        let (cx, cy) = (0.5 * self.width as f64, 0.5 * self.height as f64);
+        match self.projection {
+            Projection::Perspective { .. } => (Vec2::new(cx + f * v.x / v.z, cy - f * v.y / v.z), v.z),
+            Projection::Orthographic { .. } => (Vec2::new(cx + f * v.x, cy - f * v.y), v.z),
+        }
+    }
+
+    /// The world point at `pixel` and view `depth` (inverse of
+    /// [`Camera::project`]).
+    pub fn unproject(&self, pixel: &Vec2, depth: f64) -> Vec3 {
+        let fr = self.frame();
+        let f = self.focal();
+        let (cx, cy) = (0.5 * self.width as f64, 0.5 * self.height as f64);
+        let (sx, sy) = ((pixel.x - cx) / f, (cy - pixel.y) / f);
+        match self.projection {
+            Projection::Perspective { .. } => self.eye + depth * (fr.forward + sx * fr.right + sy * fr.up),
+            Projection::Orthographic { .. } => self.eye + sx * fr.right + sy * fr.up + depth * fr.forward,
+        }
+    }
+
+    /// The ray through a pixel position, from the eye (perspective) or the
+    /// image plane through the eye (orthographic).
+    pub fn ray(&self, pixel: &Vec2) -> Ray {
+        let fr = self.frame();
+        match self.projection {
+            Projection::Perspective { .. } => {
+                let p = self.unproject(pixel, 1.0);
+                Ray {
+                    origin: self.eye,
+                    direction: (p - self.eye).normalize(),
+                }
+            }
+            Projection::Orthographic { .. } => Ray {
+                origin: self.unproject(pixel, 0.0),
+                direction: fr.forward,
+            },
+        }
+    }
+
+    /// The view direction (unit).
+    pub fn forward(&self) -> Vec3 {
+        self.frame().forward
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn target_projects_to_the_image_centre_and_up_is_y_down() {
+        let cam = Camera::ict_framing();
+        let (px, depth) = cam.project(&cam.target);
+        assert!((px - Vec2::new(512.0, 512.0)).norm() < 1e-9);
+        assert!((depth - 70.0).abs() < 1e-12);
+        let (above, _) = cam.project(&(cam.target + Vec3::y()));
+        assert!(above.y < 512.0, "world up must be image up (smaller y)");
+        let (right, _) = cam.project(&(cam.target + Vec3::x()));
+        assert!(right.x > 512.0);
+        // Half the field of view reaches the top edge.
+        let top = cam.target + Vec3::y() * 70.0 * (12.5f64).to_radians().tan();
+        assert!((cam.project(&top).0.y).abs() < 1e-9);
+    }
+
+    #[test]
+    fn unproject_and_ray_invert_project() {
+        for proj in [Projection::Perspective { fov_y_degrees: 40.0 }, Projection::Orthographic { height: 30.0 }] {
+            let cam = Camera::look_at(Vec3::new(3.0, 4.0, 50.0), Vec3::new(0.0, 1.0, 0.0), Vec3::y(), proj, 800, 600).unwrap();
+            let p = Vec3::new(2.5, -3.0, 4.0);
+            let (px, d) = cam.project(&p);
+            assert!((cam.unproject(&px, d) - p).norm() < 1e-9);
+            let ray = cam.ray(&px);
+            let t = (p - ray.origin).dot(&ray.direction);
+            assert!((ray.at(t) - p).norm() < 1e-9, "{proj:?}");
+        }
+    }
+
+    #[test]
+    fn degenerate_cameras_are_rejected() {
+        let p = Projection::Perspective { fov_y_degrees: 25.0 };
+        assert!(Camera::look_at(Vec3::zeros(), Vec3::zeros(), Vec3::y(), p, 10, 10).is_err());
+        assert!(Camera::look_at(Vec3::zeros(), Vec3::y(), Vec3::y(), p, 10, 10).is_err());
+        assert!(Camera::look_at(Vec3::z(), Vec3::zeros(), Vec3::y(), p, 0, 10).is_err());
+        let bad = Projection::Perspective { fov_y_degrees: 180.0 };
+        assert!(Camera::look_at(Vec3::z(), Vec3::zeros(), Vec3::y(), bad, 10, 10).is_err());
+    }
+}

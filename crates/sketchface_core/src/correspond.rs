@@ -1,0 +1,75 @@
+//! Correspondence: which point of a lifted stroke each landmark goes to
+//! (paper section 3.3).
+
+use crate::error::Result;
+use crate::params::Params;
+use crate::rig::LandmarkSet;
+use crate::{Vec2, Vec3};
+
+/// A stroke lifted onto the face: arc-length resampled points, in order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LiftedStroke {
+    /// Image positions (pixels).
+    pub pixels: Vec<Vec2>,
+    /// 3D points on the surface (or on the fallback plane).
+    pub points: Vec<Vec3>,
+    /// Whether each point's ray hit the lifting surface.
+    pub hit: Vec<bool>,
+    /// Whether the stroke is a closed loop.
+    pub closed: bool,
+}
+
+/// F1 as the correspondence search sees it: targets for the chain's
+/// landmarks in, fitted landmark positions out.
+pub trait LandmarkFit: Send + Sync {
+    /// Number of landmarks (the chain's length).
+    fn landmark_count(&self) -> usize;
+    /// The landmarks' positions in `B(w)` after fitting `w` to `targets`
+    /// (one per landmark, chain order).
+    ///
+    /// # Errors
+    /// When the fit fails (non-finite targets).
+    fn fit(&self, targets: &[Vec3]) -> Result<Vec<Vec3>>;
+}
+
+/// Everything a strategy needs for one region.
+pub struct CorrespondenceProblem<'a> {
+    /// Region name, for messages.
+    pub region: &'a str,
+    /// The landmark chain (order, closedness, corners).
+    pub chain: &'a LandmarkSet,
+    /// Current 3D positions of the chain's landmarks.
+    pub chain_positions: &'a [Vec3],
+    /// The lifted stroke.
+    pub stroke: &'a LiftedStroke,
+    /// F1 restricted to this chain (the other regions held).
+    pub fit: &'a dyn LandmarkFit,
+    /// Strategy parameters (`beta`, `spacing`, ...).
+    pub params: &'a Params,
+}
+
+/// A strategy's answer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Correspondence {
+    /// One target per landmark, chain order.
+    pub targets: Vec<Vec3>,
+    /// Where on the stroke each target lies, as a fractional sample index.
+    pub stroke_positions: Vec<f64>,
+    /// The eq. 2 energy of the choice.
+    pub energy: f64,
+    /// How many candidates were scored (for reports and benchmarks).
+    pub candidates: usize,
+}
+
+/// Decides the correspondence of a landmark chain to a lifted stroke.
+pub trait CorrespondenceStrategy: Send + Sync {
+    /// Stable id, e.g. `correspond.exhaustive`.
+    fn id(&self) -> &'static str;
+    /// One line for `--help`.
+    fn description(&self) -> &'static str;
+    /// Solves one region.
+    ///
+    /// # Errors
+    /// [`crate::Error::Invalid`] for strokes it cannot use (too short, ...).
+    fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> Result<Correspondence>;
+}

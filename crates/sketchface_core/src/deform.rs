@@ -1,0 +1,58 @@
+//! Deformers: move a mesh so that constrained vertices reach targets.
+//!
+//! Prepare once, solve many (libigl's `*_precomputation` / `*_solve`): the
+//! expensive part (factoring a system) depends on the rig, the region of
+//! interest and *which* vertices are constrained, not on where they go.
+
+use crate::error::Result;
+use crate::params::Params;
+use crate::rig::Rig;
+use crate::Vec3;
+
+/// What a deformer is prepared for.
+pub struct DeformSetup<'a> {
+    /// The rig (neutral, shapes, groups).
+    pub rig: &'a Rig,
+    /// Constrained vertex indices (distinct, in range).
+    pub constrained: &'a [u32],
+    /// Region of interest: vertices free to move. `None` means the whole
+    /// mesh; vertices outside stay at the input.
+    pub roi: Option<&'a [u32]>,
+    /// Deformer parameters (`alpha`, `laplacian`, ...).
+    pub params: &'a Params,
+}
+
+/// A deformer's output.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeformResult {
+    /// #V positions.
+    pub positions: Vec<Vec3>,
+    /// Blendshape weights, for deformers that solve for them (F1).
+    pub weights: Option<Vec<f64>>,
+}
+
+/// A deformer: a factory of prepared solvers.
+pub trait Deformer: Send + Sync {
+    /// Stable id, e.g. `deform.lse`.
+    fn id(&self) -> &'static str;
+    /// One line for `--help`.
+    fn description(&self) -> &'static str;
+    /// Prepares (factors) for a constrained set.
+    ///
+    /// # Errors
+    /// [`crate::Error::Invalid`] for bad indices, an empty ROI, a singular
+    /// system, unknown parameters.
+    fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>>;
+}
+
+/// A prepared deformer: each call is cheap.
+pub trait PreparedDeform: Send + Sync {
+    /// Deforms `input` (#V positions: the starting mesh, e.g. `B_tmp`) so the
+    /// constrained vertices reach `targets` (one per constrained vertex, in
+    /// the order given to [`Deformer::prepare`]). `start_weights` is the pose
+    /// `input` was blended from, where known.
+    ///
+    /// # Errors
+    /// [`crate::Error::Invalid`] for non-finite targets or a wrong count.
+    fn solve(&self, input: &[Vec3], targets: &[Vec3], start_weights: Option<&[f64]>) -> Result<DeformResult>;
+}

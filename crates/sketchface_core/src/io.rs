@@ -1,0 +1,69 @@
+//! Mesh IO: plugins that read rigs and write rigs or meshes.
+
+use std::path::Path;
+
+use crate::error::Result;
+use crate::mesh::Mesh;
+use crate::progress::Progress;
+use crate::rig::Rig;
+
+/// Whether a path is to be read or written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IoMode {
+    Read,
+    Write,
+}
+
+/// Options for reading a rig.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RigReadOptions {
+    /// File name of the neutral inside a rig folder (default `neutral.obj`).
+    pub neutral: Option<String>,
+    /// Deltas shorter than this are dropped when shapes are stored sparsely.
+    /// Default: `1e-6` times the neutral's bounding-box diagonal, far below
+    /// what any render or solver can see.
+    pub delta_epsilon: Option<f64>,
+}
+
+/// Reads and writes rigs (and single meshes) in one file format.
+///
+/// Implementations answer [`MeshIo::handles`] at once from the path alone
+/// (extension, folder), so the registry can try the next plugin: the fast
+/// reject of rerun's importers.
+pub trait MeshIo: Send + Sync {
+    /// Stable id, e.g. `io.obj`.
+    fn id(&self) -> &'static str;
+
+    /// One line for `--help` and the registry listing.
+    fn description(&self) -> &'static str;
+
+    /// Lower-case file extensions (without the dot) this plugin reads.
+    fn extensions(&self) -> &'static [&'static str];
+
+    /// Whether this plugin reads (or writes) `path`, judged by its name
+    /// alone.
+    fn handles(&self, path: &Path, mode: IoMode) -> bool;
+
+    /// Reads a rig.
+    ///
+    /// # Errors
+    /// Any [`crate::Error`] naming the file and, where known, line or vertex.
+    fn read_rig(&self, path: &Path, options: &RigReadOptions, progress: &dyn Progress) -> Result<Rig>;
+
+    /// Writes a rig, atomically: on error nothing is left at `path`.
+    ///
+    /// # Errors
+    /// Any [`crate::Error`] naming the file.
+    fn write_rig(&self, rig: &Rig, path: &Path, progress: &dyn Progress) -> Result<()>;
+
+    /// Writes one mesh, atomically.
+    ///
+    /// # Errors
+    /// Any [`crate::Error`] naming the file.
+    fn write_mesh(&self, name: &str, mesh: &Mesh, path: &Path) -> Result<()>;
+}
+
+/// The lower-cased extension of a path, if any.
+pub fn extension(path: &Path) -> Option<String> {
+    path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase)
+}

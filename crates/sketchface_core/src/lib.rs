@@ -1,0 +1,43 @@
+//! Core of sketchface: the shared data types and the plugin traits.
+//!
+//! Everything a plugin implements is defined here and nowhere else:
+//!
+//! | trait | what it does | ids |
+//! |---|---|---|
+//! | [`MeshIo`] | reads and writes rigs and meshes (OBJ folders, glTF) | `io.obj`, `io.gltf` |
+//! | [`SketchSource`] | reads an artist's 2D strokes (SVG, JSON) | `sketch.svg`, `sketch.json` |
+//! | [`CorrespondenceStrategy`] | decides which stroke point each landmark goes to | `correspond.*` |
+//! | [`Deformer`] | moves the mesh so landmarks reach targets (prepare once, solve many) | `deform.*` |
+//!
+//! Plugins register under stable string ids in a [`Registry`]; see
+//! [`registry`] for the explicit registration model.
+
+pub mod atomic;
+pub mod camera;
+pub mod correspond;
+pub mod deform;
+pub mod error;
+pub mod io;
+pub mod mesh;
+pub mod params;
+pub mod progress;
+pub mod registry;
+pub mod rig;
+pub mod sketch;
+
+pub use camera::{Camera, Projection, Ray};
+pub use correspond::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, LandmarkFit, LiftedStroke};
+pub use deform::{DeformResult, DeformSetup, Deformer, PreparedDeform};
+pub use error::{Error, Result};
+pub use io::{IoMode, MeshIo, RigReadOptions};
+pub use mesh::{Mesh, Topology};
+pub use params::{ParamValue, Params};
+pub use progress::{Progress, ProgressEvent};
+pub use registry::{Plugin, Registry};
+pub use rig::{LandmarkSet, Rig, Shape, ShapeStats};
+pub use sketch::{SketchSource, Stroke};
+
+/// 3D vector of `f64`, the precision every solver works in.
+pub type Vec3 = nalgebra::Vector3<f64>;
+/// 2D vector of `f64` (pixels on the screen).
+pub type Vec2 = nalgebra::Vector2<f64>;

@@ -1,0 +1,396 @@
+//! Blendshape rigs: `B(w) = B_0 + sum_k w_k (B_k - B_0)`.
+//!
+//! The neutral `B_0` is a [`Mesh`]; each shape stores only the vertices it
+//! moves, as sparse `f32` deltas (the precision OBJ and glTF carry). Named
+//! landmark chains and vertex groups travel with the rig.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+use crate::Vec3;
+
+/// One blendshape as sparse per-vertex deltas from the neutral.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Shape {
+    /// Name, e.g. `jawOpen`; unique in its rig.
+    pub name: String,
+    indices: Vec<u32>,
+    deltas: Vec<[f32; 3]>,
+}
+
+/// How much a shape moves the mesh.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ShapeStats {
+    pub name: String,
+    /// Vertices with a non-zero delta.
+    pub moved_vertices: usize,
+    /// Largest delta length, in the rig's units.
+    pub max_displacement: f64,
+}
+
+impl Shape {
+    /// Builds a shape from sparse entries. Indices must be strictly
+    /// increasing; zero deltas are dropped.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] when indices are unsorted, repeated, or lengths differ.
+    pub fn from_sparse(name: impl Into<String>, indices: Vec<u32>, deltas: Vec<[f32; 3]>) -> Result<Self> {
+        let name = name.into();
+        if indices.len() != deltas.len() {
+            return Err(Error::invalid(
+                format!("shape `{name}`"),
+                format!("{} indices for {} deltas", indices.len(), deltas.len()),
+                "give one delta per index",
+            ));
+        }
+        if let Some(w) = indices.windows(2).find(|w| w[0] >= w[1]) {
+            return Err(Error::invalid(
+                format!("shape `{name}`"),
+                format!("vertex indices not strictly increasing ({} then {})", w[0], w[1]),
+                "sort the sparse entries and merge repeated vertices",
+            ));
+        }
+        if let Some(d) = deltas.iter().find(|d| !d.iter().all(|c| c.is_finite())) {
+            return Err(Error::invalid(
+                format!("shape `{name}`"),
+                format!("non-finite delta {d:?}"),
+                "every coordinate must be a finite number",
+            ));
+        }
+        let (indices, deltas) = indices
+            .into_iter()
+            .zip(deltas)
+            .filter(|(_, d)| d.iter().any(|&c| c != 0.0))
+            .unzip();
+        Ok(Self { name, indices, deltas })
+    }
+
+    /// Builds a shape from a full target mesh: keeps the vertices whose delta
+    /// from the neutral is longer than `epsilon`.
+    ///
+    /// `neutral` and `target` are #V positions each.
+    pub fn from_target(name: impl Into<String>, neutral: &[Vec3], target: &[Vec3], epsilon: f64) -> Self {
+        let mut indices = Vec::new();
+        let mut deltas = Vec::new();
+        for (i, (a, b)) in neutral.iter().zip(target).enumerate() {
+            let d = b - a;
+            if d.norm() > epsilon {
+                indices.push(i as u32);
+                deltas.push([d.x as f32, d.y as f32, d.z as f32]);
+            }
+        }
+        Self {
+            name: name.into(),
+            indices,
+            deltas,
+        }
+    }
+
+    /// Vertex indices this shape moves, ascending.
+    pub fn indices(&self) -> &[u32] {
+        &self.indices
+    }
+
+    /// The deltas, one per entry of [`Shape::indices`].
+    pub fn deltas(&self) -> &[[f32; 3]] {
+        &self.deltas
+    }
+
+    /// `(vertex, delta)` pairs.
+    pub fn iter(&self) -> impl Iterator<Item = (usize, Vec3)> + '_ {
+        self.indices
+            .iter()
+            .zip(&self.deltas)
+            .map(|(&i, d)| (i as usize, Vec3::new(d[0] as f64, d[1] as f64, d[2] as f64)))
+    }
+
+    /// The delta of one vertex (zero where the shape does not move it).
+    pub fn delta(&self, vertex: usize) -> Vec3 {
+        match self.indices.binary_search(&(vertex as u32)) {
+            Ok(k) => {
+                let d = self.deltas[k];
+                Vec3::new(d[0] as f64, d[1] as f64, d[2] as f64)
+            }
+            Err(_) => Vec3::zeros(),
+        }
+    }
+
+    /// Moved vertex count and largest displacement.
+    pub fn stats(&self) -> ShapeStats {
+        let max = self
+            .deltas
+            .iter()
+            .map(|d| (d[0] as f64).hypot(d[1] as f64).hypot(d[2] as f64))
+            .fold(0.0, f64::max);
+        ShapeStats {
+            name: self.name.clone(),
+            moved_vertices: self.indices.len(),
+            max_displacement: max,
+        }
+    }
+
+    /// Heap bytes held.
+    pub fn heap_bytes(&self) -> usize {
+        self.name.capacity() + self.indices.capacity() * 4 + self.deltas.capacity() * 12
+    }
+}
+
+/// An ordered chain of landmark vertices (the paper's "attention vertices").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LandmarkSet {
+    /// Vertex indices in chain order.
+    pub vertices: Vec<u32>,
+    /// Whether the chain is a closed loop (eye, lip outline) or open (brow).
+    #[serde(default)]
+    pub closed: bool,
+    /// Corner vertices (e.g. the two mouth corners); each is in `vertices`.
+    #[serde(default)]
+    pub corners: Vec<u32>,
+}
+
+impl LandmarkSet {
+    /// Checks the set against a vertex count.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for an empty or too short chain, an out-of-range or
+    /// repeated vertex, or a corner that is not on the chain.
+    pub fn validate(&self, name: &str, vertex_count: usize) -> Result<()> {
+        let ctx = format!("landmark set `{name}`");
+        let min = if self.closed { 3 } else { 2 };
+        if self.vertices.len() < min {
+            return Err(Error::invalid(
+                ctx,
+                format!("{} vertices; a {} chain needs at least {min}", self.vertices.len(), if self.closed { "closed" } else { "open" }),
+                "list more vertices",
+            ));
+        }
+        for (k, &v) in self.vertices.iter().enumerate() {
+            if v as usize >= vertex_count {
+                return Err(Error::invalid(
+                    ctx,
+                    format!("vertex {v} (entry {k}) is out of range: the mesh has {vertex_count} vertices"),
+                    "use 0-based vertex indices of this rig",
+                ));
+            }
+            if self.vertices[..k].contains(&v) {
+                return Err(Error::invalid(ctx, format!("vertex {v} appears twice"), "list each vertex once"));
+            }
+        }
+        for c in &self.corners {
+            if !self.vertices.contains(c) {
+                return Err(Error::invalid(
+                    ctx,
+                    format!("corner {c} is not one of the chain's vertices"),
+                    "a corner must be a vertex of the chain",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A blendshape rig.
+#[derive(Clone, Debug)]
+pub struct Rig {
+    /// Display name (the folder or file it came from, or `builtin`).
+    pub name: String,
+    /// `B_0`.
+    pub neutral: Mesh,
+    /// `B_1..B_n`, with unique names.
+    pub shapes: Vec<Shape>,
+    /// Named landmark chains.
+    pub landmarks: BTreeMap<String, LandmarkSet>,
+    /// Named vertex groups (regions of interest, lifting surfaces, rigid parts).
+    pub groups: BTreeMap<String, Vec<u32>>,
+}
+
+impl Rig {
+    /// Builds a rig, checking names, indices, landmarks and groups.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming the shape, set or group at fault.
+    pub fn new(
+        name: impl Into<String>,
+        neutral: Mesh,
+        shapes: Vec<Shape>,
+        landmarks: BTreeMap<String, LandmarkSet>,
+        groups: BTreeMap<String, Vec<u32>>,
+    ) -> Result<Self> {
+        let name = name.into();
+        let n = neutral.vertex_count();
+        let mut seen = std::collections::HashSet::new();
+        for s in &shapes {
+            if !seen.insert(s.name.as_str()) {
+                return Err(Error::invalid(
+                    format!("rig `{name}`"),
+                    format!("two shapes are named `{}`", s.name),
+                    "give every shape a unique name",
+                ));
+            }
+            if let Some(&last) = s.indices.last() {
+                if last as usize >= n {
+                    return Err(Error::invalid(
+                        format!("shape `{}`", s.name),
+                        format!("moves vertex {last} but the neutral has {n} vertices"),
+                        "shapes must have the neutral's vertex count",
+                    ));
+                }
+            }
+        }
+        for (k, set) in &landmarks {
+            set.validate(k, n)?;
+        }
+        for (k, g) in &groups {
+            if let Some(v) = g.iter().find(|&&v| v as usize >= n) {
+                return Err(Error::invalid(
+                    format!("vertex group `{k}`"),
+                    format!("vertex {v} is out of range: the mesh has {n} vertices"),
+                    "use 0-based vertex indices of this rig",
+                ));
+            }
+        }
+        Ok(Self {
+            name,
+            neutral,
+            shapes,
+            landmarks,
+            groups,
+        })
+    }
+
+    /// Number of vertices.
+    pub fn vertex_count(&self) -> usize {
+        self.neutral.vertex_count()
+    }
+
+    /// Index of the shape with this name.
+    pub fn shape_index(&self, name: &str) -> Option<usize> {
+        self.shapes.iter().position(|s| s.name == name)
+    }
+
+    /// Shape names in order.
+    pub fn shape_names(&self) -> Vec<&str> {
+        self.shapes.iter().map(|s| s.name.as_str()).collect()
+    }
+
+    /// `B(w)`: the neutral plus weighted deltas. `weights` has one entry per
+    /// shape.
+    ///
+    /// # Panics
+    /// If `weights.len() != shapes.len()` (a programming error, not input).
+    pub fn evaluate(&self, weights: &[f64]) -> Vec<Vec3> {
+        assert_eq!(weights.len(), self.shapes.len(), "one weight per shape");
+        let mut p = self.neutral.positions.clone();
+        for (s, &w) in self.shapes.iter().zip(weights) {
+            if w == 0.0 {
+                continue;
+            }
+            for (i, d) in s.iter() {
+                p[i] += w * d;
+            }
+        }
+        p
+    }
+
+    /// The full positions of shape `k` (`B_k = B_0 + delta_k`).
+    pub fn shape_positions(&self, k: usize) -> Vec<Vec3> {
+        let mut p = self.neutral.positions.clone();
+        for (i, d) in self.shapes[k].iter() {
+            p[i] += d;
+        }
+        p
+    }
+
+    /// Weights from a name → value map; unknown names are an error.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming the unknown shape or non-finite value.
+    pub fn weights_from_map(&self, map: &BTreeMap<String, f64>) -> Result<Vec<f64>> {
+        let mut w = vec![0.0; self.shapes.len()];
+        for (name, &v) in map {
+            let k = self.shape_index(name).ok_or_else(|| {
+                Error::invalid(
+                    "weights",
+                    format!("rig `{}` has no shape `{name}`", self.name),
+                    format!("use one of: {}", self.shape_names().join(", ")),
+                )
+            })?;
+            if !v.is_finite() {
+                return Err(Error::invalid("weights", format!("weight of `{name}` is {v}"), "use a finite number"));
+            }
+            w[k] = v;
+        }
+        Ok(w)
+    }
+
+    /// Moved vertices and largest displacement of every shape.
+    pub fn shape_stats(&self) -> Vec<ShapeStats> {
+        self.shapes.iter().map(Shape::stats).collect()
+    }
+
+    /// Heap bytes held by the rig (positions, topology, deltas, sets).
+    pub fn heap_bytes(&self) -> usize {
+        self.neutral.positions.capacity() * std::mem::size_of::<Vec3>()
+            + self.neutral.topology.heap_bytes()
+            + self.shapes.iter().map(Shape::heap_bytes).sum::<usize>()
+            + self.landmarks.values().map(|l| l.vertices.capacity() * 4 + l.corners.capacity() * 4).sum::<usize>()
+            + self.groups.values().map(|g| g.capacity() * 4).sum::<usize>()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::Topology;
+    use std::sync::Arc;
+
+    fn tri_rig() -> Rig {
+        let t = Arc::new(Topology::from_triangles("t", 3, &[[0, 1, 2]]).unwrap());
+        let neutral = Mesh::new("t", vec![Vec3::zeros(), Vec3::x(), Vec3::y()], t).unwrap();
+        let up = Shape::from_sparse("up", vec![2], vec![[0.0, 0.0, 1.0]]).unwrap();
+        let out = Shape::from_sparse("out", vec![0, 1], vec![[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]).unwrap();
+        Rig::new("tri", neutral, vec![up, out], BTreeMap::new(), BTreeMap::new()).unwrap()
+    }
+
+    #[test]
+    fn evaluate_blends_sparse_deltas() {
+        let rig = tri_rig();
+        let p = rig.evaluate(&[0.5, 2.0]);
+        assert_eq!(p[0], Vec3::new(-2.0, 0.0, 0.0));
+        assert_eq!(p[1], Vec3::new(3.0, 0.0, 0.0));
+        assert_eq!(p[2], Vec3::new(0.0, 1.0, 0.5));
+        assert_eq!(rig.shapes[1].delta(1), Vec3::x());
+        assert_eq!(rig.shapes[1].delta(2), Vec3::zeros());
+    }
+
+    #[test]
+    fn from_target_keeps_only_moved_vertices() {
+        let a = vec![Vec3::zeros(), Vec3::x(), Vec3::y()];
+        let mut b = a.clone();
+        b[1].z = 0.25;
+        b[2].z = 1e-9;
+        let s = Shape::from_target("s", &a, &b, 1e-6);
+        assert_eq!(s.indices(), &[1]);
+        assert_eq!(s.stats().max_displacement, 0.25);
+    }
+
+    #[test]
+    fn bad_rigs_are_rejected() {
+        let rig = tri_rig();
+        let dup = Rig::new("x", rig.neutral.clone(), vec![rig.shapes[0].clone(), rig.shapes[0].clone()], BTreeMap::new(), BTreeMap::new());
+        assert!(dup.unwrap_err().to_string().contains("two shapes are named `up`"));
+        let far = Shape::from_sparse("far", vec![9], vec![[1.0, 0.0, 0.0]]).unwrap();
+        let e = Rig::new("x", rig.neutral.clone(), vec![far], BTreeMap::new(), BTreeMap::new()).unwrap_err();
+        assert!(e.to_string().contains("moves vertex 9"), "{e}");
+        assert!(Shape::from_sparse("u", vec![2, 1], vec![[0.0; 3]; 2]).is_err());
+        let mut lm = BTreeMap::new();
+        lm.insert("m".to_owned(), LandmarkSet { vertices: vec![0, 1, 5], closed: true, corners: vec![] });
+        let e = Rig::new("x", rig.neutral.clone(), vec![], lm, BTreeMap::new()).unwrap_err();
+        assert!(e.to_string().contains("vertex 5 (entry 2) is out of range"), "{e}");
+        let w = rig.weights_from_map(&[("nope".to_owned(), 1.0)].into_iter().collect());
+        assert!(w.unwrap_err().to_string().contains("no shape `nope`"));
+    }
+}
