@@ -1,0 +1,220 @@
+//! Software rendering (no GPU): a z-buffered rasteriser with smooth
+//! shading, plus 2D overlays (strokes, landmark points), to PNG.
+//!
+//! Images use the camera's pixel convention (origin top-left, y down), so a
+//! stroke drawn over a render in a paint program lands where the camera
+//! projects it. Reference renders for artists and the job reports use it.
+
+use std::io::Cursor;
+use std::path::Path;
+
+use image::{Rgb, RgbImage};
+use sketchface_core::mesh::vertex_normals;
+use sketchface_core::{Camera, Error, Result, Vec2, Vec3};
+
+/// How to shade a mesh.
+#[derive(Clone, Debug)]
+pub struct Style {
+    /// Colour of surfaces facing the camera (linear-ish RGB in [0, 1]).
+    pub color: [f32; 3],
+    /// Colour of back faces seen through openings (the mouth's inside).
+    pub inside: [f32; 3],
+    /// Background.
+    pub background: [u8; 3],
+    /// Supersampling factor per axis (1 = none).
+    pub supersample: u32,
+}
+
+impl Default for Style {
+    fn default() -> Self {
+        Self {
+            color: [0.86, 0.68, 0.58],
+            inside: [0.35, 0.08, 0.1],
+            background: [38, 40, 46],
+            supersample: 2,
+        }
+    }
+}
+
+/// Renders triangles (#T by 3 indices into `positions`) seen by `camera`.
+/// `colors`, when given, holds one colour per vertex and replaces
+/// `style.color`.
+pub fn render(camera: &Camera, positions: &[Vec3], triangles: &[[u32; 3]], colors: Option<&[[f32; 3]]>, style: &Style) -> RgbImage {
+    let ss = style.supersample.max(1);
+    let (w, h) = (camera.width * ss, camera.height * ss);
+    let mut cam = camera.clone();
+    cam.width = w;
+    cam.height = h;
+    let normals = vertex_normals(positions, triangles);
+    let projected: Vec<(Vec2, f64)> = positions.iter().map(|p| cam.project(p)).collect();
+    let mut depth = vec![f64::INFINITY; (w * h) as usize];
+    let mut color = vec![[0f32; 3]; (w * h) as usize];
+    let mut covered = vec![false; (w * h) as usize];
+    let light = (Vec3::new(-0.35, 0.45, 1.0)).normalize();
+    let fwd = cam.forward();
+    for t in triangles {
+        let [a, b, c] = t.map(|i| i as usize);
+        let (pa, da) = projected[a];
+        let (pb, db) = projected[b];
+        let (pc, dc) = projected[c];
+        if da <= 0.0 || db <= 0.0 || dc <= 0.0 {
+            continue;
+        }
+        let area = (pb - pa).perp(&(pc - pa));
+        if area.abs() < 1e-12 {
+            continue;
+        }
+        let x0 = pa.x.min(pb.x).min(pc.x).floor().max(0.0) as i64;
+        let x1 = pa.x.max(pb.x).max(pc.x).ceil().min(w as f64 - 1.0) as i64;
+        let y0 = pa.y.min(pb.y).min(pc.y).floor().max(0.0) as i64;
+        let y1 = pa.y.max(pb.y).max(pc.y).ceil().min(h as f64 - 1.0) as i64;
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let p = Vec2::new(x as f64 + 0.5, y as f64 + 0.5);
+                let wa = (pb - p).perp(&(pc - p)) / area;
+                let wb = (pc - p).perp(&(pa - p)) / area;
+                let wc = 1.0 - wa - wb;
+                if wa < 0.0 || wb < 0.0 || wc < 0.0 {
+                    continue;
+                }
+                // Perspective-correct depth is close enough for shading.
+                let d = wa * da + wb * db + wc * dc;
+                let k = (y as u32 * w + x as u32) as usize;
+                if d >= depth[k] {
+                    continue;
+                }
+                depth[k] = d;
+                covered[k] = true;
+                let n = (normals[a] * wa + normals[b] * wb + normals[c] * wc).normalize();
+                let facing = -n.dot(&fwd);
+                let base = if facing < 0.0 {
+                    style.inside
+                } else {
+                    colors.map_or(style.color, |cs| {
+                        let (ca, cb, cc) = (cs[a], cs[b], cs[c]);
+                        [0, 1, 2].map(|i| (ca[i] as f64 * wa + cb[i] as f64 * wb + cc[i] as f64 * wc) as f32)
+                    })
+                };
+                let nn = if facing < 0.0 { -n } else { n };
+                let diffuse = nn.dot(&light).max(0.0);
+                let half = (light - fwd).normalize();
+                let spec = nn.dot(&half).max(0.0).powi(40) * 0.18;
+                let shade = 0.22 + 0.78 * diffuse;
+                color[k] = base.map(|c| ((c as f64 * shade + spec).clamp(0.0, 1.0).powf(1.0 / 1.15)) as f32);
+            }
+        }
+    }
+    let mut img = RgbImage::from_pixel(camera.width, camera.height, Rgb(style.background));
+    for y in 0..camera.height {
+        for x in 0..camera.width {
+            let mut acc = [0f32; 3];
+            for sy in 0..ss {
+                for sx in 0..ss {
+                    let k = ((y * ss + sy) * w + x * ss + sx) as usize;
+                    let c = if covered[k] { color[k] } else { style.background.map(|b| b as f32 / 255.0) };
+                    for i in 0..3 {
+                        acc[i] += c[i];
+                    }
+                }
+            }
+            let n = (ss * ss) as f32;
+            img.put_pixel(x, y, Rgb(acc.map(|c| ((c / n).clamp(0.0, 1.0) * 255.0).round() as u8)));
+        }
+    }
+    img
+}
+
+fn blend(img: &mut RgbImage, x: i64, y: i64, color: [u8; 3], alpha: f64) {
+    if x < 0 || y < 0 || x >= img.width() as i64 || y >= img.height() as i64 || alpha <= 0.0 {
+        return;
+    }
+    let p = img.get_pixel_mut(x as u32, y as u32);
+    for i in 0..3 {
+        p.0[i] = (p.0[i] as f64 * (1.0 - alpha) + color[i] as f64 * alpha).round() as u8;
+    }
+}
+
+/// Draws a filled disc (antialiased edge).
+pub fn draw_disc(img: &mut RgbImage, centre: Vec2, radius: f64, color: [u8; 3]) {
+    let r = radius + 1.0;
+    for y in (centre.y - r).floor() as i64..=(centre.y + r).ceil() as i64 {
+        for x in (centre.x - r).floor() as i64..=(centre.x + r).ceil() as i64 {
+            let d = (Vec2::new(x as f64 + 0.5, y as f64 + 0.5) - centre).norm();
+            blend(img, x, y, color, (radius + 0.5 - d).clamp(0.0, 1.0));
+        }
+    }
+}
+
+/// Draws a polyline of the given width (antialiased).
+pub fn draw_polyline(img: &mut RgbImage, points: &[Vec2], closed: bool, width: f64, color: [u8; 3]) {
+    let n = points.len();
+    if n == 0 {
+        return;
+    }
+    let segments = if closed { n } else { n - 1 };
+    let r = 0.5 * width;
+    for s in 0..segments {
+        let (a, b) = (points[s], points[(s + 1) % n]);
+        let lo = a.inf(&b) - Vec2::repeat(r + 1.0);
+        let hi = a.sup(&b) + Vec2::repeat(r + 1.0);
+        let ab = b - a;
+        let len2 = ab.norm_squared().max(1e-12);
+        for y in lo.y.floor() as i64..=hi.y.ceil() as i64 {
+            for x in lo.x.floor() as i64..=hi.x.ceil() as i64 {
+                let p = Vec2::new(x as f64 + 0.5, y as f64 + 0.5);
+                let t = ((p - a).dot(&ab) / len2).clamp(0.0, 1.0);
+                let d = (p - (a + ab * t)).norm();
+                let alpha = (r + 0.5 - d).clamp(0.0, 1.0);
+                if alpha > 0.0 {
+                    // Max-blend so overlapping segments do not darken.
+                    let px = img.get_pixel(x.clamp(0, img.width() as i64 - 1) as u32, y.clamp(0, img.height() as i64 - 1) as u32).0;
+                    let close = px.iter().zip(color.iter()).all(|(a, b)| a.abs_diff(*b) < 3);
+                    if !close {
+                        blend(img, x, y, color, alpha);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Encodes an image as PNG bytes.
+///
+/// # Errors
+/// [`Error::Invalid`] if encoding fails.
+pub fn png_bytes(img: &RgbImage) -> Result<Vec<u8>> {
+    let mut out = Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Png)
+        .map_err(|e| Error::invalid("encoding PNG", e.to_string(), "report this bug"))?;
+    Ok(out.into_inner())
+}
+
+/// Writes an image as PNG, atomically.
+///
+/// # Errors
+/// [`Error::Io`] if the file cannot be written.
+pub fn save_png(img: &RgbImage, path: &Path) -> Result<()> {
+    sketchface_core::atomic::write_bytes_atomic(path, &png_bytes(img)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sketchface_core::Projection;
+
+    #[test]
+    fn a_square_facing_the_camera_covers_its_projection_and_nothing_else() {
+        let cam = Camera::look_at(Vec3::new(0.0, 0.0, 10.0), Vec3::zeros(), Vec3::y(), Projection::Orthographic { height: 4.0 }, 40, 40).unwrap();
+        let p = vec![Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(-1.0, 1.0, 0.0)];
+        let style = Style { supersample: 1, ..Style::default() };
+        let img = render(&cam, &p, &[[0, 1, 2], [0, 2, 3]], None, &style);
+        let bg = Rgb(style.background);
+        // The square spans pixels 10..30 on both axes (4 world units over 40 px).
+        assert_ne!(*img.get_pixel(20, 20), bg);
+        assert_ne!(*img.get_pixel(10, 29), bg);
+        assert_eq!(*img.get_pixel(9, 20), bg);
+        assert_eq!(*img.get_pixel(20, 30), bg);
+        let lit = img.get_pixel(20, 20).0;
+        assert!(lit[0] > lit[2], "skin colour is warm: {lit:?}");
+    }
+}
