@@ -1,0 +1,64 @@
+//! sketchface: turn an artist's 2D strokes into facial expressions on a 3D
+//! blendshape rig.
+//!
+//! This crate is the front door: [`DefaultPlugins`] is the one list that says
+//! what ships, and [`load_rig`] / [`save_rig`] resolve a rig argument (a
+//! path, or the word `builtin`) through the registry.
+
+use std::path::Path;
+
+use sketchface_core::progress::Progress;
+use sketchface_core::{Error, IoMode, Plugin, Registry, Result, Rig, RigReadOptions};
+
+pub use sketchface_core as core;
+pub use sketchface_rig_builtin::{builtin_camera, builtin_rig, BUILTIN};
+
+/// Every plugin that ships with sketchface, registered explicitly.
+///
+/// | id | crate |
+/// |---|---|
+/// | `io.obj` | `sketchface_io_obj` |
+/// | `io.gltf` | `sketchface_io_gltf` |
+pub struct DefaultPlugins;
+
+impl Plugin for DefaultPlugins {
+    fn build(&self, registry: &mut Registry) {
+        registry.add_plugin(sketchface_io_obj::plugin);
+        registry.add_plugin(sketchface_io_gltf::plugin);
+    }
+}
+
+/// A registry with [`DefaultPlugins`].
+pub fn default_registry() -> Registry {
+    let mut r = Registry::new();
+    r.add_plugin(DefaultPlugins);
+    r
+}
+
+/// Loads a rig: `builtin`, a folder of OBJ files, an `.obj`, `.gltf` or
+/// `.glb` file, through whichever registered mesh IO handles it.
+///
+/// # Errors
+/// [`Error::Io`] when the path does not exist or cannot be read;
+/// [`Error::NoIoForPath`] when no plugin handles it; whatever the reader
+/// reports for bad content.
+pub fn load_rig(registry: &Registry, rig: &str, options: &RigReadOptions, progress: &dyn Progress) -> Result<Rig> {
+    if rig == BUILTIN {
+        return builtin_rig();
+    }
+    let path = Path::new(rig);
+    if let Err(e) = std::fs::metadata(path) {
+        return Err(Error::io(path, "cannot open the rig", e));
+    }
+    registry.mesh_io_for(path, IoMode::Read)?.read_rig(path, options, progress)
+}
+
+/// Saves a rig to a path (`.glb`, or a folder of OBJ files when the path has
+/// no extension) through the registered mesh IO that writes it.
+///
+/// # Errors
+/// [`Error::NoIoForPath`] for an unknown extension; [`Error::Io`] when it
+/// cannot be written.
+pub fn save_rig(registry: &Registry, rig: &Rig, path: &Path, progress: &dyn Progress) -> Result<()> {
+    registry.mesh_io_for(path, IoMode::Write)?.write_rig(rig, path, progress)
+}

@@ -1,0 +1,224 @@
+//! `sketchface`: sketch-based facial expressions on blendshape rigs.
+//!
+//! Every command that takes a RIG accepts a folder of OBJ files, an `.obj`,
+//! `.gltf` or `.glb` file, or the word `builtin` (the rig that ships inside
+//! the program).
+
+mod progress;
+mod weights;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use serde::Serialize;
+use sketchface::core::{Camera, Rig, RigReadOptions};
+
+#[derive(Parser)]
+#[command(name = "sketchface", version, about = "Sketch-based facial expressions for blendshape rigs", long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Describe a rig: vertices, faces, shapes (moved vertices, largest
+    /// displacement), landmark sets and vertex groups.
+    Info {
+        /// Rig: OBJ folder, .obj, .gltf, .glb, or `builtin`.
+        rig: String,
+        /// File name of the neutral in an OBJ folder (default neutral.obj).
+        #[arg(long)]
+        neutral: Option<String>,
+        /// Print JSON for scripts instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Convert a rig: to .glb (named morph targets), or to a folder of OBJ
+    /// files when OUT has no extension.
+    Convert {
+        /// Rig: OBJ folder, .obj, .gltf, .glb, or `builtin`.
+        rig: String,
+        /// Output: a .glb file, or a folder (no extension) of OBJ files.
+        out: PathBuf,
+        /// File name of the neutral in an OBJ folder (default neutral.obj).
+        #[arg(long)]
+        neutral: Option<String>,
+    },
+    /// Render a rig (neutral or a pose) to PNG: the picture an artist draws
+    /// strokes over. Pixels follow the camera convention (origin top-left).
+    Render {
+        /// Rig: OBJ folder, .obj, .gltf, .glb, or `builtin`.
+        rig: String,
+        /// Output PNG.
+        #[arg(long, default_value = "render.png")]
+        out: PathBuf,
+        /// Pose as {"weights": {"<shape>": value, ...}} (default neutral).
+        #[arg(long)]
+        weights: Option<PathBuf>,
+        /// Camera: `auto` (built-in camera for `builtin`, else a front view
+        /// framing the mesh), `ict` (ICT-FaceKit framing) or `front`.
+        #[arg(long, value_enum, default_value_t = CameraChoice::Auto)]
+        camera: CameraChoice,
+        /// Draw the rig's landmark chains.
+        #[arg(long)]
+        landmarks: bool,
+        /// File name of the neutral in an OBJ folder (default neutral.obj).
+        #[arg(long)]
+        neutral: Option<String>,
+    },
+    /// List the registered plugins and their ids.
+    Plugins,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum CameraChoice {
+    Auto,
+    Ict,
+    Front,
+}
+
+fn load(rig: &str, neutral: Option<String>) -> Result<Rig> {
+    let registry = sketchface::default_registry();
+    let options = RigReadOptions { neutral, ..Default::default() };
+    let bar = progress::Bar::new();
+    let rig_value = sketchface::load_rig(&registry, rig, &options, &bar).with_context(|| format!("loading rig `{rig}`"));
+    bar.finish();
+    rig_value
+}
+
+#[derive(Serialize)]
+struct LandmarkInfo {
+    vertices: usize,
+    closed: bool,
+    corners: Vec<u32>,
+}
+
+#[derive(Serialize)]
+struct Info {
+    name: String,
+    vertices: usize,
+    faces: usize,
+    triangles: usize,
+    shapes: Vec<sketchface::core::ShapeStats>,
+    landmarks: std::collections::BTreeMap<String, LandmarkInfo>,
+    groups: std::collections::BTreeMap<String, usize>,
+    memory_bytes: usize,
+}
+
+fn info(rig: &Rig) -> Info {
+    Info {
+        name: rig.name.clone(),
+        vertices: rig.vertex_count(),
+        faces: rig.neutral.topology.face_count(),
+        triangles: rig.neutral.topology.triangles().len(),
+        shapes: rig.shape_stats(),
+        landmarks: rig
+            .landmarks
+            .iter()
+            .map(|(k, l)| (k.clone(), LandmarkInfo { vertices: l.vertices.len(), closed: l.closed, corners: l.corners.clone() }))
+            .collect(),
+        groups: rig.groups.iter().map(|(k, g)| (k.clone(), g.len())).collect(),
+        memory_bytes: rig.heap_bytes(),
+    }
+}
+
+fn print_info(i: &Info) {
+    println!("rig        {}", i.name);
+    println!("vertices   {}", i.vertices);
+    println!("faces      {} ({} triangles)", i.faces, i.triangles);
+    println!("memory     {:.1} MB", i.memory_bytes as f64 / 1e6);
+    println!("shapes     {}", i.shapes.len());
+    let w = i.shapes.iter().map(|s| s.name.len()).max().unwrap_or(4).max(5);
+    println!("  {:w$}  {:>8}  {:>10}", "shape", "moved", "max disp.");
+    for s in &i.shapes {
+        println!("  {:w$}  {:>8}  {:>10.4}", s.name, s.moved_vertices, s.max_displacement);
+    }
+    println!("landmark sets {}", i.landmarks.len());
+    for (k, l) in &i.landmarks {
+        let corners = if l.corners.is_empty() { String::new() } else { format!(", corners {:?}", l.corners) };
+        println!("  {k}: {} vertices, {}{corners}", l.vertices, if l.closed { "closed" } else { "open" });
+    }
+    println!("vertex groups {}", i.groups.len());
+    for (k, n) in &i.groups {
+        println!("  {k}: {n} vertices");
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Info { rig, neutral, json } => {
+            let rig = load(&rig, neutral)?;
+            let i = info(&rig);
+            if json {
+                println!("{}", serde_json::to_string_pretty(&i)?);
+            } else {
+                print_info(&i);
+            }
+        }
+        Command::Convert { rig, out, neutral } => {
+            let r = load(&rig, neutral)?;
+            let registry = sketchface::default_registry();
+            let bar = progress::Bar::new();
+            let saved = sketchface::save_rig(&registry, &r, &out, &bar);
+            bar.finish();
+            saved.with_context(|| format!("writing `{}`", out.display()))?;
+            eprintln!("wrote {} ({} vertices, {} shapes)", out.display(), r.vertex_count(), r.shapes.len());
+        }
+        Command::Render { rig, out, weights, camera, landmarks, neutral } => {
+            let is_builtin = rig == sketchface::BUILTIN;
+            let r = load(&rig, neutral)?;
+            let w = match &weights {
+                Some(path) => weights::read(path, &r)?,
+                None => vec![0.0; r.shapes.len()],
+            };
+            let positions = r.evaluate(&w);
+            let cam = match camera {
+                CameraChoice::Ict => Camera::ict_framing(),
+                CameraChoice::Auto if is_builtin => sketchface::builtin_camera(),
+                _ => {
+                    let (lo, hi) = r.neutral.bounds();
+                    Camera::front_framing(lo, hi, 1024, 1024)
+                }
+            };
+            let style = sketchface_render::Style::default();
+            let colors = r.groups.get("mouth_bag").map(|bag| {
+                let mut c = vec![style.color; r.vertex_count()];
+                for &v in bag {
+                    c[v as usize] = style.inside;
+                }
+                c
+            });
+            let mut img = sketchface_render::render(&cam, &positions, r.neutral.topology.triangles(), colors.as_deref(), &style);
+            if landmarks {
+                for set in r.landmarks.values() {
+                    let pts: Vec<_> = set.vertices.iter().map(|&v| cam.project(&positions[v as usize]).0).collect();
+                    sketchface_render::draw_polyline(&mut img, &pts, set.closed, 2.0, [40, 200, 255]);
+                }
+            }
+            sketchface_render::save_png(&img, &out).with_context(|| format!("writing `{}`", out.display()))?;
+            eprintln!("wrote {} ({} x {} px)", out.display(), cam.width, cam.height);
+        }
+        Command::Plugins => {
+            for (kind, id, description) in sketchface::default_registry().listing() {
+                println!("{kind:<16} {id:<24} {description}");
+            }
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  {cause}");
+            }
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -86,6 +86,26 @@ impl Camera {
         }
     }
 
+    /// A front view (looking toward -z, y up) that frames an axis-aligned box
+    /// with a 25 degree perspective camera and a 10 % margin.
+    pub fn front_framing(min: Vec3, max: Vec3, width: u32, height: u32) -> Self {
+        let centre = 0.5 * (min + max);
+        let half = 0.5 * (max - min);
+        let aspect = width.max(1) as f64 / height.max(1) as f64;
+        let fov = 25.0f64;
+        let tan = (0.5 * fov).to_radians().tan();
+        let extent = half.y.max(half.x / aspect).max(1e-6) * 1.1;
+        let distance = extent / tan + half.z.max(0.0);
+        Self {
+            eye: centre + Vec3::z() * distance,
+            target: centre,
+            up: Vec3::y(),
+            projection: Projection::Perspective { fov_y_degrees: fov },
+            width,
+            height,
+        }
+    }
+
     /// Checks the camera (see [`Camera::look_at`]).
     ///
     /// # Errors

@@ -20,8 +20,10 @@ pub struct RigReadOptions {
     /// File name of the neutral inside a rig folder (default `neutral.obj`).
     pub neutral: Option<String>,
     /// Deltas shorter than this are dropped when shapes are stored sparsely.
-    /// Default: `1e-6` times the neutral's bounding-box diagonal, far below
-    /// what any render or solver can see.
+    /// Default: the `f32` precision of the neutral's largest coordinate
+    /// (`f32::EPSILON * max |coordinate|`), so a stored shape reproduces its
+    /// file within `f32` precision while exporters' rounding noise (ICT has
+    /// deltas of 1e-13) is not stored.
     pub delta_epsilon: Option<f64>,
 }
 

@@ -97,10 +97,12 @@ pub fn read_gltf(path: &Path, _options: &RigReadOptions) -> Result<Rig> {
         Some(scene) => scene.nodes().map(|n| (n, IDENTITY)).collect(),
         None => document.nodes().map(|n| (n, IDENTITY)).collect(),
     };
-    let mut stack = roots;
+    // Depth first, in document order: vertices keep the scene's order.
+    let mut stack: Vec<(gltf::Node, Mat4)> = roots.into_iter().rev().collect();
     while let Some((node, parent)) = stack.pop() {
         let world = mul(&parent, &node.transform().matrix());
-        for child in node.children() {
+        let children: Vec<_> = node.children().collect();
+        for child in children.into_iter().rev() {
             stack.push((child, world));
         }
         let Some(mesh) = node.mesh() else { continue };

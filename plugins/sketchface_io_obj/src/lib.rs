@@ -128,6 +128,12 @@ impl MeshIo for ObjIo {
     }
 }
 
+/// The default sparsity threshold (see [`RigReadOptions::delta_epsilon`]).
+pub fn default_delta_epsilon(mesh: &Mesh) -> f64 {
+    let max = mesh.positions.iter().flat_map(|p| p.iter().map(|c| c.abs())).fold(0.0, f64::max);
+    f32::EPSILON as f64 * max
+}
+
 /// Reads a rig folder (see the crate docs).
 fn read_folder(dir: &Path, options: &RigReadOptions, progress: &dyn Progress) -> Result<Rig> {
     let neutral_name = options.neutral.clone().unwrap_or_else(|| DEFAULT_NEUTRAL.to_owned());
@@ -160,8 +166,7 @@ fn read_folder(dir: &Path, options: &RigReadOptions, progress: &dyn Progress) ->
     });
     let neutral = read_obj(&neutral_path)?;
     progress.event(ProgressEvent::Advance { by: 1 });
-    let (lo, hi) = neutral.mesh.bounds();
-    let epsilon = options.delta_epsilon.unwrap_or(1e-6 * (hi - lo).norm());
+    let epsilon = options.delta_epsilon.unwrap_or_else(|| default_delta_epsilon(&neutral.mesh));
 
     let shapes: Vec<Shape> = files
         .par_iter()
