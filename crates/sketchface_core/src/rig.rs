@@ -12,6 +12,15 @@ use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 use crate::Vec3;
 
+/// The default sparsity threshold of shapes built from full meshes: the
+/// `f32` precision of the mesh's largest coordinate
+/// (`f32::EPSILON * max |coordinate|`). See
+/// [`crate::RigReadOptions::delta_epsilon`].
+pub fn default_delta_epsilon(mesh: &Mesh) -> f64 {
+    let max = mesh.positions.iter().flat_map(|p| p.iter().map(|c| c.abs())).fold(0.0, f64::max);
+    f32::EPSILON as f64 * max
+}
+
 /// One blendshape as sparse per-vertex deltas from the neutral.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Shape {

@@ -47,9 +47,10 @@ pub fn builtin_rig() -> Result<Rig> {
         None,
     )?);
     let neutral = Mesh::new("builtin rig", neutral_positions.clone(), topology)?;
+    let epsilon = sketchface_core::rig::default_delta_epsilon(&neutral);
     let shapes: Vec<Shape> = shapes::all(&head)
         .into_iter()
-        .map(|(name, target)| Shape::from_target(name, &neutral_positions, &target, 1e-7))
+        .map(|(name, target)| Shape::from_target(name, &neutral_positions, &target, epsilon))
         .collect();
     let mut landmarks = BTreeMap::new();
     landmarks.insert(

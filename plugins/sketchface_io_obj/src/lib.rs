@@ -54,6 +54,9 @@ struct Sidecar {
     landmarks: BTreeMap<String, LandmarkSet>,
     #[serde(default)]
     groups: BTreeMap<String, Vec<u32>>,
+    /// Shape order (file listings are alphabetical).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    shapes: Vec<String>,
 }
 
 impl MeshIo for ObjIo {
@@ -107,7 +110,8 @@ impl MeshIo for ObjIo {
             Ok::<_, Error>(())
         })?;
         let sidecar = path.join(SIDECAR);
-        if rig.landmarks.is_empty() && rig.groups.is_empty() {
+        let sorted = rig.shapes.windows(2).all(|w| w[0].name <= w[1].name);
+        if rig.landmarks.is_empty() && rig.groups.is_empty() && sorted {
             if sidecar.exists() {
                 std::fs::remove_file(&sidecar).map_err(|e| Error::io(&sidecar, "cannot remove the stale sidecar", e))?;
             }
@@ -115,6 +119,7 @@ impl MeshIo for ObjIo {
             let json = serde_json::to_vec_pretty(&Sidecar {
                 landmarks: rig.landmarks.clone(),
                 groups: rig.groups.clone(),
+                shapes: if sorted { Vec::new() } else { rig.shape_names().into_iter().map(str::to_owned).collect() },
             })
             .map_err(|e| Error::invalid(sidecar.display().to_string(), e.to_string(), "report this bug"))?;
             sketchface_core::atomic::write_bytes_atomic(&sidecar, &json)?;
@@ -126,12 +131,6 @@ impl MeshIo for ObjIo {
     fn write_mesh(&self, name: &str, mesh: &Mesh, path: &Path) -> Result<()> {
         write_obj(path, name, &mesh.positions, &mesh.topology)
     }
-}
-
-/// The default sparsity threshold (see [`RigReadOptions::delta_epsilon`]).
-pub fn default_delta_epsilon(mesh: &Mesh) -> f64 {
-    let max = mesh.positions.iter().flat_map(|p| p.iter().map(|c| c.abs())).fold(0.0, f64::max);
-    f32::EPSILON as f64 * max
 }
 
 /// Reads a rig folder (see the crate docs).
@@ -166,9 +165,9 @@ fn read_folder(dir: &Path, options: &RigReadOptions, progress: &dyn Progress) ->
     });
     let neutral = read_obj(&neutral_path)?;
     progress.event(ProgressEvent::Advance { by: 1 });
-    let epsilon = options.delta_epsilon.unwrap_or_else(|| default_delta_epsilon(&neutral.mesh));
+    let epsilon = options.delta_epsilon.unwrap_or_else(|| sketchface_core::rig::default_delta_epsilon(&neutral.mesh));
 
-    let shapes: Vec<Shape> = files
+    let mut shapes: Vec<Shape> = files
         .par_iter()
         .map(|file| {
             if progress.cancelled() {
@@ -213,6 +212,10 @@ fn read_folder(dir: &Path, options: &RigReadOptions, progress: &dyn Progress) ->
     } else {
         Sidecar::default()
     };
+    if !sidecar.shapes.is_empty() {
+        let rank = |n: &str| sidecar.shapes.iter().position(|s| s == n).unwrap_or(usize::MAX);
+        shapes.sort_by_key(|s| rank(&s.name));
+    }
     let name = dir
         .canonicalize()
         .ok()

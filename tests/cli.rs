@@ -1,0 +1,101 @@
+//! End to end: the `sketchface` command on the built-in rig and on bad input.
+
+mod support;
+
+use support::{sketchface, validate_gltf};
+
+fn stdout(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn info_json_describes_the_builtin_rig() {
+    let out = sketchface(&["info", "builtin", "--json"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    assert!(v["vertices"].as_u64().unwrap() > 3000);
+    assert!(v["faces"].as_u64().unwrap() > 3000);
+    let shapes = v["shapes"].as_array().unwrap();
+    assert!(shapes.len() >= 12);
+    let jaw = shapes.iter().find(|s| s["name"] == "jawOpen").unwrap();
+    assert!(jaw["moved_vertices"].as_u64().unwrap() > 100 && jaw["max_displacement"].as_f64().unwrap() > 1.0);
+    assert_eq!(v["landmarks"]["mouth"]["closed"], true);
+    let text = sketchface(&["info", "builtin"]);
+    assert!(stdout(&text).contains("jawOpen") && stdout(&text).contains("mouth: "));
+}
+
+#[test]
+fn convert_writes_a_valid_glb_and_an_obj_folder_that_read_back_the_same() {
+    let dir = tempfile::tempdir().unwrap();
+    let glb = dir.path().join("builtin.glb");
+    let out = sketchface(&["convert", "builtin", glb.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let report = validate_gltf(&glb);
+    assert_eq!(report.errors, 0, "glTF validator: {:?}", report.messages);
+
+    let folder = dir.path().join("builtin_obj");
+    let out = sketchface(&["convert", glb.to_str().unwrap(), folder.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(folder.join("neutral.obj").is_file() && folder.join("jawOpen.obj").is_file() && folder.join("rig.json").is_file());
+    let a = sketchface(&["info", "builtin", "--json"]);
+    let b = sketchface(&["info", folder.to_str().unwrap(), "--json"]);
+    let (a, b): (serde_json::Value, serde_json::Value) = (serde_json::from_slice(&a.stdout).unwrap(), serde_json::from_slice(&b.stdout).unwrap());
+    assert_eq!(a["vertices"], b["vertices"]);
+    assert_eq!(a["landmarks"], b["landmarks"]);
+    let shapes = |v: &serde_json::Value| {
+        v["shapes"].as_array().unwrap().iter().map(|s| (s["name"].to_string(), s["moved_vertices"].as_u64().unwrap())).collect::<Vec<_>>()
+    };
+    let (sa, sb) = (shapes(&a), shapes(&b));
+    assert_eq!(sa.iter().map(|s| &s.0).collect::<Vec<_>>(), sb.iter().map(|s| &s.0).collect::<Vec<_>>(), "shape order survives");
+    // Deltas at the f32 noise threshold may fall either side after rounding to f32.
+    for ((name, x), (_, y)) in sa.iter().zip(&sb) {
+        assert!(x.abs_diff(*y) <= 5 + x / 50, "{name}: {x} vs {y} moved vertices");
+    }
+}
+
+#[test]
+fn render_writes_a_png_of_the_face() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("face.png");
+    let weights = dir.path().join("w.json");
+    std::fs::write(&weights, r#"{"weights": {"jawOpen": 1.0}}"#).unwrap();
+    let out = sketchface(&["render", "builtin", "--out", png.to_str().unwrap(), "--weights", weights.to_str().unwrap(), "--landmarks"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+    std::fs::write(&weights, r#"{"weights": {"jawOpne": 1.0}}"#).unwrap();
+    let out = sketchface(&["render", "builtin", "--out", png.to_str().unwrap(), "--weights", weights.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("no shape `jawOpne`") && stderr(&out).contains("w.json"), "{}", stderr(&out));
+}
+
+#[test]
+fn bad_input_fails_cleanly_with_the_file_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_owned();
+    std::fs::write(p("empty.obj"), "").unwrap();
+    std::fs::write(p("junk.glb"), [0u8, 159, 146, 150, 1, 2, 3]).unwrap();
+    std::fs::create_dir(p("rig")).unwrap();
+    std::fs::write(p("rig/a.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (vec!["info".into(), p("nowhere")], "nowhere"),
+        (vec!["info".into(), p("empty.obj")], "empty.obj: the file is empty"),
+        (vec!["info".into(), p("junk.glb")], "junk.glb"),
+        (vec!["info".into(), p("rig")], "no neutral mesh `neutral.obj`"),
+        (vec!["info".into(), p("face.fbx")], "face.fbx"),
+        (vec!["convert".into(), "builtin".into(), p("out.fbx")], "out.fbx: no mesh reader or writer"),
+    ];
+    for (args, want) in cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let out = sketchface(&args);
+        assert!(!out.status.success(), "{args:?} should fail");
+        let err = stderr(&out);
+        assert!(err.contains(want) && err.starts_with("error:"), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    }
+    assert!(!dir.path().join("out.fbx").exists(), "nothing half-written");
+}

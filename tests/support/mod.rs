@@ -1,0 +1,84 @@
+//! Helpers shared by the end-to-end tests: the CLI binary, the ICT data and
+//! the Khronos glTF Validator.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The workspace root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().expect("workspace root")
+}
+
+/// Runs the `sketchface` binary.
+pub fn sketchface(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sketchface")).args(args).output().expect("run sketchface")
+}
+
+/// Where the ICT-FaceKit rig is: `SKETCHFACE_ICT_DIR`, else
+/// `../shared/data/ict-facekit` beside the checkout. `None` (with a loud
+/// message) outside CI when it is missing; in CI a missing rig fails.
+pub fn ict_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("SKETCHFACE_ICT_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("../shared/data/ict-facekit"));
+    if dir.join("generic_neutral_mesh.obj").is_file() {
+        return Some(dir);
+    }
+    let msg = format!(
+        "the ICT-FaceKit rig is not at {} (looked for generic_neutral_mesh.obj); set SKETCHFACE_ICT_DIR to ICT-FaceKit's FaceXModel folder",
+        dir.display()
+    );
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("{msg}");
+    }
+    eprintln!("SKIPPED (not in CI): {msg}");
+    None
+}
+
+/// The folder whose `node_modules` holds `gltf-validator`:
+/// `SKETCHFACE_GLTF_VALIDATOR_DIR`, else `~/.cache/sketchface-node`,
+/// installed there with npm on first use.
+fn validator_dir() -> PathBuf {
+    let dir = std::env::var_os("SKETCHFACE_GLTF_VALIDATOR_DIR").map(PathBuf::from).unwrap_or_else(|| {
+        PathBuf::from(std::env::var_os("HOME").unwrap_or_else(|| "/tmp".into())).join(".cache/sketchface-node")
+    });
+    if !dir.join("node_modules/gltf-validator/package.json").is_file() {
+        std::fs::create_dir_all(&dir).expect("create the validator folder");
+        let out = Command::new("npm")
+            .args(["install", "--no-audit", "--no-fund", "--prefix"])
+            .arg(&dir)
+            .arg("gltf-validator@2.0.0-dev.3.10")
+            .output()
+            .unwrap_or_else(|e| panic!("cannot run npm to install gltf-validator ({e}); install Node.js and npm"));
+        assert!(out.status.success(), "npm install gltf-validator failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    }
+    dir
+}
+
+/// Validation summary of one file.
+#[derive(Debug)]
+pub struct Validation {
+    pub errors: u64,
+    pub warnings: u64,
+    pub messages: Vec<String>,
+}
+
+/// Runs the Khronos glTF Validator on a file.
+pub fn validate_gltf(path: &Path) -> Validation {
+    let dir = validator_dir();
+    let out = Command::new("node")
+        .arg(root().join("tests/support/validate_gltf.cjs"))
+        .arg(path)
+        .env("NODE_PATH", dir.join("node_modules"))
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run node ({e}); install Node.js"));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().next().unwrap_or_else(|| panic!("validator printed nothing: {}", String::from_utf8_lossy(&out.stderr)));
+    let v: serde_json::Value = serde_json::from_str(line).expect("validator JSON");
+    Validation {
+        errors: v["errors"].as_u64().unwrap_or(u64::MAX),
+        warnings: v["warnings"].as_u64().unwrap_or(0),
+        messages: v["messages"].as_array().map(|m| m.iter().map(|s| s.to_string()).collect()).unwrap_or_default(),
+    }
+}
