@@ -60,5 +60,9 @@ pub fn load_rig(registry: &Registry, rig: &str, options: &RigReadOptions, progre
 /// [`Error::NoIoForPath`] for an unknown extension; [`Error::Io`] when it
 /// cannot be written.
 pub fn save_rig(registry: &Registry, rig: &Rig, path: &Path, progress: &dyn Progress) -> Result<()> {
-    registry.mesh_io_for(path, IoMode::Write)?.write_rig(rig, path, progress)
+    let io = registry.mesh_io_for(path, IoMode::Write)?;
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, "cannot create the output folder", e))?;
+    }
+    io.write_rig(rig, path, progress)
 }
