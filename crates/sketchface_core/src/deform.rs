@@ -4,6 +4,8 @@
 //! expensive part (factoring a system) depends on the rig, the region of
 //! interest and *which* vertices are constrained, not on where they go.
 
+use std::sync::Arc;
+
 use crate::error::Result;
 use crate::params::Params;
 use crate::rig::Rig;
@@ -11,8 +13,9 @@ use crate::Vec3;
 
 /// What a deformer is prepared for.
 pub struct DeformSetup<'a> {
-    /// The rig (neutral, shapes, groups).
-    pub rig: &'a Rig,
+    /// The rig (neutral, shapes, groups); shared, so a prepared deformer can
+    /// keep it.
+    pub rig: &'a Arc<Rig>,
     /// Constrained vertex indices (distinct, in range).
     pub constrained: &'a [u32],
     /// Region of interest: vertices free to move. `None` means the whole

@@ -1,0 +1,178 @@
+//! Box-constrained convex quadratic programs, solved exactly.
+//!
+//! `min_w 1/2 w^T H w - g^T w  subject to  lower <= w <= upper`, with `H`
+//! symmetric positive definite (n about 50 here). A primal active-set method
+//! (Nocedal & Wright, *Numerical Optimization*, section 16.5): each step
+//! solves the equality-constrained problem on the free variables; a step
+//! that would leave the box stops at the first bound it meets, which joins
+//! the active set; at a stationary point the bound whose multiplier has the
+//! wrong sign leaves it. It terminates at the KKT point in finitely many
+//! steps. Unlike clipping an unconstrained solution, the result is the true
+//! constrained minimiser.
+
+use nalgebra::{DMatrix, DVector};
+
+/// Where a variable is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Bound {
+    Free,
+    Lower,
+    Upper,
+}
+
+/// A solution and how many active-set steps it took.
+#[derive(Clone, Debug)]
+pub struct BoxQpSolution {
+    pub w: DVector<f64>,
+    pub state: Vec<Bound>,
+    pub steps: usize,
+}
+
+/// Solves the box QP from a starting point (clamped into the box first).
+/// Returns `None` only if the step limit is reached (never seen; the limit
+/// guards against cycling from rounding).
+pub fn solve_box_qp(h: &DMatrix<f64>, g: &DVector<f64>, lower: &[f64], upper: &[f64], start: &DVector<f64>) -> Option<BoxQpSolution> {
+    let n = g.len();
+    let mut w = DVector::from_fn(n, |i, _| start[i].clamp(lower[i], upper[i]));
+    let mut state: Vec<Bound> = (0..n)
+        .map(|i| {
+            if w[i] <= lower[i] {
+                Bound::Lower
+            } else if w[i] >= upper[i] {
+                Bound::Upper
+            } else {
+                Bound::Free
+            }
+        })
+        .collect();
+    let scale = g.amax().max(h.amax()).max(1e-300);
+    let tol = 1e-12 * scale * (1.0 + w.amax());
+    let mut stationary = false;
+    for steps in 0..(20 * n + 100) {
+        let grad = h * &w - g;
+        if !stationary {
+            let free: Vec<usize> = (0..n).filter(|&i| state[i] == Bound::Free).collect();
+            if free.is_empty() {
+                stationary = true;
+                continue;
+            }
+            let hff = DMatrix::from_fn(free.len(), free.len(), |a, b| h[(free[a], free[b])]);
+            let rhs = DVector::from_fn(free.len(), |a, _| -grad[free[a]]);
+            let p = match hff.clone().cholesky() {
+                Some(c) => c.solve(&rhs),
+                None => hff.lu().solve(&rhs)?,
+            };
+            let mut alpha = 1.0;
+            let mut blocking = None;
+            for (a, &i) in free.iter().enumerate() {
+                if p[a] < 0.0 {
+                    let t = (lower[i] - w[i]) / p[a];
+                    if t < alpha {
+                        alpha = t;
+                        blocking = Some((i, Bound::Lower));
+                    }
+                } else if p[a] > 0.0 {
+                    let t = (upper[i] - w[i]) / p[a];
+                    if t < alpha {
+                        alpha = t;
+                        blocking = Some((i, Bound::Upper));
+                    }
+                }
+            }
+            let alpha = alpha.max(0.0);
+            for (a, &i) in free.iter().enumerate() {
+                w[i] += alpha * p[a];
+            }
+            match blocking {
+                Some((i, side)) => {
+                    w[i] = if side == Bound::Lower { lower[i] } else { upper[i] };
+                    state[i] = side;
+                }
+                None => stationary = true,
+            }
+            continue;
+        }
+        // Stationary on the free set: check the multipliers of the bounds.
+        let mut worst = (-tol, None);
+        for i in 0..n {
+            let lambda = match state[i] {
+                Bound::Free => continue,
+                Bound::Lower => grad[i],
+                Bound::Upper => -grad[i],
+            };
+            // A variable with lower == upper is fixed: never released.
+            if lower[i] < upper[i] && lambda < worst.0 {
+                worst = (lambda, Some(i));
+            }
+        }
+        match worst.1 {
+            None => return Some(BoxQpSolution { w, state, steps }),
+            Some(i) => {
+                state[i] = Bound::Free;
+                stationary = false;
+            }
+        }
+    }
+    None
+}
+
+/// Largest violation of the KKT conditions at `w` (zero at the solution):
+/// free gradients, wrong-signed multipliers, and bound violations.
+pub fn kkt_violation(h: &DMatrix<f64>, g: &DVector<f64>, lower: &[f64], upper: &[f64], w: &DVector<f64>) -> f64 {
+    let grad = h * w - g;
+    let mut worst = 0.0f64;
+    for i in 0..g.len() {
+        worst = worst.max(lower[i] - w[i]).max(w[i] - upper[i]);
+        let at_lower = (w[i] - lower[i]).abs() <= 1e-12 * (1.0 + lower[i].abs());
+        let at_upper = (w[i] - upper[i]).abs() <= 1e-12 * (1.0 + upper[i].abs());
+        let v = if at_lower && at_upper {
+            0.0
+        } else if at_lower {
+            (-grad[i]).max(0.0)
+        } else if at_upper {
+            grad[i].max(0.0)
+        } else {
+            grad[i].abs()
+        };
+        worst = worst.max(v);
+    }
+    worst
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn matches_brute_force_on_small_problems() {
+        // Deterministic pseudo-random SPD problems of size 3; the exact answer
+        // is the best of all 27 active-set patterns that satisfy the KKT
+        // conditions.
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for _ in 0..200 {
+            let a = DMatrix::from_fn(5, 3, |_, _| rnd());
+            let h = a.transpose() * &a + DMatrix::identity(3, 3) * 0.05;
+            let g = DVector::from_fn(3, |_, _| 2.0 * rnd());
+            let (lo, hi) = ([0.0; 3], [1.0; 3]);
+            let s = solve_box_qp(&h, &g, &lo, &hi, &DVector::zeros(3)).unwrap();
+            assert!(kkt_violation(&h, &g, &lo, &hi, &s.w) < 1e-10);
+            let f = |w: &DVector<f64>| 0.5 * (w.transpose() * &h * w)[0] - g.dot(w);
+            // Compare with a fine grid search.
+            let mut best = f64::INFINITY;
+            let k = 40;
+            for i in 0..=k {
+                for j in 0..=k {
+                    for l in 0..=k {
+                        let w = DVector::from_vec(vec![i as f64 / k as f64, j as f64 / k as f64, l as f64 / k as f64]);
+                        best = best.min(f(&w));
+                    }
+                }
+            }
+            assert!(f(&s.w) <= best + 1e-12, "{} > {}", f(&s.w), best);
+        }
+    }
+}

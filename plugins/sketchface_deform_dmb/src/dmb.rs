@@ -1,0 +1,214 @@
+//! Direct-Manipulation Blendshapes (Lewis & Anjyo, IEEE CG&A 30(4), 2010):
+//! the weights that bring a rig's landmark vertices near 3D targets while
+//! staying close to a starting pose.
+//!
+//! `min_w ||B_M(w) - P||^2 + alpha ||w - w0||^2`, with `B_M(w) = b0 + D w`
+//! the blend at the landmarks (3 rows each) and, by default, `0 <= w <= 1`.
+//! Unbounded, `(D^T D + alpha I) w = D^T (P - b0) + alpha w0`; bounded, the
+//! same quadratic over the box, solved exactly by [`crate::box_qp`].
+//! `D^T D + alpha I` and its Cholesky factor are computed once per landmark
+//! set; a solve costs one `D^T` product and a back-substitution (plus
+//! active-set steps when bounds bind).
+
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+use sketchface_core::{Error, Params, Result, Rig, Vec3};
+
+use crate::box_qp::{solve_box_qp, Bound};
+
+/// F1's settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DmbOptions {
+    /// Weight of `||w - w0||^2` (the paper's alpha; default 0.1).
+    pub alpha: f64,
+    /// Per-shape `(lower, upper)` bounds; `None` solves unbounded.
+    pub bounds: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+impl DmbOptions {
+    /// alpha 0.1 and `[0, 1]` bounds for every shape of `rig`.
+    pub fn default_for(rig: &Rig) -> Self {
+        Self {
+            alpha: 0.1,
+            bounds: Some((vec![0.0; rig.shapes.len()], vec![1.0; rig.shapes.len()])),
+        }
+    }
+
+    /// Reads `alpha`, `bounded` (default true), `lower` and `upper` (default
+    /// 0 and 1 for every shape) and `bounds` (per shape, text like
+    /// `"jawOpen=0..0.6, mouthSmile_L=-0.5..1"`).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for unknown parameters or shapes, negative alpha,
+    /// malformed or empty ranges.
+    pub fn from_params(rig: &Rig, params: &Params) -> Result<Self> {
+        const OWNER: &str = "deform.dmb";
+        params.check_known(OWNER, &["alpha", "bounded", "lower", "upper", "bounds"])?;
+        let alpha = params.number(OWNER, "alpha", 0.1)?;
+        if alpha < 0.0 {
+            return Err(Error::invalid(OWNER, format!("alpha is {alpha}"), "alpha must be zero or positive (the paper uses 0.1)"));
+        }
+        if !params.flag(OWNER, "bounded", true)? {
+            return Ok(Self { alpha, bounds: None });
+        }
+        let n = rig.shapes.len();
+        let mut lower = vec![params.number(OWNER, "lower", 0.0)?; n];
+        let mut upper = vec![params.number(OWNER, "upper", 1.0)?; n];
+        for item in params.text(OWNER, "bounds", "")?.split([',', ';']).map(str::trim).filter(|s| !s.is_empty()) {
+            let bad = || Error::invalid(OWNER, format!("bound `{item}` is not `shape=lower..upper`"), "write bounds like `jawOpen=0..0.6, mouthSmile_L=-0.5..1`");
+            let (name, range) = item.split_once('=').ok_or_else(bad)?;
+            let (lo, hi) = range.split_once("..").ok_or_else(bad)?;
+            let (lo, hi): (f64, f64) = (lo.trim().parse().map_err(|_| bad())?, hi.trim().parse().map_err(|_| bad())?);
+            let k = rig.shape_index(name.trim()).ok_or_else(|| {
+                Error::invalid(OWNER, format!("bound for unknown shape `{}`", name.trim()), format!("shapes: {}", rig.shape_names().join(", ")))
+            })?;
+            lower[k] = lo;
+            upper[k] = hi;
+        }
+        for k in 0..n {
+            if !(lower[k] <= upper[k]) || !lower[k].is_finite() || !upper[k].is_finite() {
+                return Err(Error::invalid(OWNER, format!("shape `{}` has bounds {}..{}", rig.shapes[k].name, lower[k], upper[k]), "each bound needs finite lower <= upper"));
+            }
+        }
+        Ok(Self { alpha, bounds: Some((lower, upper)) })
+    }
+}
+
+/// F1 prepared for one landmark set.
+#[derive(Clone, Debug)]
+pub struct Dmb {
+    landmarks: Vec<u32>,
+    /// `D^T`: shapes x (3 x landmarks).
+    dt: DMatrix<f64>,
+    /// Neutral landmark positions, stacked (3 x landmarks).
+    b0: DVector<f64>,
+    /// `D^T D + alpha I`.
+    h: DMatrix<f64>,
+    chol: Cholesky<f64, Dyn>,
+    options: DmbOptions,
+}
+
+/// F1's answer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DmbSolution {
+    /// One weight per shape.
+    pub weights: Vec<f64>,
+    /// Which bounds are active at the solution.
+    pub active: Vec<Bound>,
+    /// Active-set steps taken (0 when no bound binds).
+    pub steps: usize,
+}
+
+impl Dmb {
+    /// Prepares F1 for `landmarks` (vertex indices, distinct).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for an empty, out-of-range or repeated landmark, a
+    /// rig without shapes, or `alpha = 0` with too few landmarks to
+    /// determine every weight.
+    pub fn new(rig: &Rig, landmarks: &[u32], options: DmbOptions) -> Result<Self> {
+        const OWNER: &str = "deform.dmb";
+        let n = rig.shapes.len();
+        if n == 0 {
+            return Err(Error::invalid(OWNER, format!("rig `{}` has no blendshapes", rig.name), "F1 solves for blendshape weights: use a rig with shapes"));
+        }
+        if landmarks.is_empty() {
+            return Err(Error::invalid(OWNER, "no landmark vertices", "constrain at least one vertex"));
+        }
+        let mut seen = std::collections::HashSet::new();
+        for (k, &v) in landmarks.iter().enumerate() {
+            if v as usize >= rig.vertex_count() {
+                return Err(Error::invalid(OWNER, format!("landmark vertex {v} (entry {k}) is out of range: the rig has {} vertices", rig.vertex_count()), "use 0-based vertex indices of this rig"));
+            }
+            if !seen.insert(v) {
+                return Err(Error::invalid(OWNER, format!("vertex {v} is constrained twice"), "give each vertex one target"));
+            }
+        }
+        if let Some((lo, hi)) = &options.bounds {
+            if lo.len() != n || hi.len() != n {
+                return Err(Error::invalid(OWNER, "bounds do not have one entry per shape", "give one lower and upper bound per shape"));
+            }
+        }
+        let m = landmarks.len();
+        let mut dt = DMatrix::zeros(n, 3 * m);
+        for (s, shape) in rig.shapes.iter().enumerate() {
+            for (k, &v) in landmarks.iter().enumerate() {
+                let d = shape.delta(v as usize);
+                for c in 0..3 {
+                    dt[(s, 3 * k + c)] = d[c];
+                }
+            }
+        }
+        let b0 = DVector::from_fn(3 * m, |r, _| rig.neutral.positions[landmarks[r / 3] as usize][r % 3]);
+        let h = &dt * dt.transpose() + DMatrix::identity(n, n) * options.alpha;
+        let chol = Cholesky::new(h.clone()).ok_or_else(|| {
+            Error::invalid(
+                OWNER,
+                format!("the weights are undetermined: alpha = {} and {m} landmarks do not pin down {n} shapes", options.alpha),
+                "use alpha > 0 (the paper uses 0.1), or more landmarks",
+            )
+        })?;
+        Ok(Self { landmarks: landmarks.to_vec(), dt, b0, h, chol, options })
+    }
+
+    /// The landmark vertices, in order.
+    pub fn landmarks(&self) -> &[u32] {
+        &self.landmarks
+    }
+
+    /// The options this was prepared with.
+    pub fn options(&self) -> &DmbOptions {
+        &self.options
+    }
+
+    fn check_targets(&self, targets: &[Vec3]) -> Result<()> {
+        if targets.len() != self.landmarks.len() {
+            return Err(Error::invalid("deform.dmb", format!("{} targets for {} landmarks", targets.len(), self.landmarks.len()), "give one target per landmark"));
+        }
+        if let Some(k) = targets.iter().position(|t| !t.iter().all(|c| c.is_finite())) {
+            return Err(Error::invalid("deform.dmb", format!("target of vertex {} is not finite: {:?}", self.landmarks[k], targets[k]), "give finite coordinates"));
+        }
+        Ok(())
+    }
+
+    /// Solves for the weights. `w0`: the starting pose (default zero).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a wrong number of targets or non-finite values.
+    pub fn solve(&self, targets: &[Vec3], w0: Option<&[f64]>) -> Result<DmbSolution> {
+        self.check_targets(targets)?;
+        let n = self.dt.nrows();
+        let w0 = match w0 {
+            Some(w) if w.len() == n => DVector::from_column_slice(w),
+            Some(w) => return Err(Error::invalid("deform.dmb", format!("{} start weights for {n} shapes", w.len()), "give one weight per shape")),
+            None => DVector::zeros(n),
+        };
+        let p = DVector::from_fn(3 * targets.len(), |r, _| targets[r / 3][r % 3]);
+        let g = &self.dt * (p - &self.b0) + &w0 * self.options.alpha;
+        let free = self.chol.solve(&g);
+        let Some((lower, upper)) = &self.options.bounds else {
+            return Ok(DmbSolution { weights: free.as_slice().to_vec(), active: vec![Bound::Free; n], steps: 0 });
+        };
+        if (0..n).all(|i| free[i] >= lower[i] && free[i] <= upper[i]) {
+            return Ok(DmbSolution { weights: free.as_slice().to_vec(), active: vec![Bound::Free; n], steps: 0 });
+        }
+        let s = solve_box_qp(&self.h, &g, lower, upper, &free).ok_or_else(|| {
+            Error::invalid("deform.dmb", "the bounded solve did not converge", "report this bug with the targets")
+        })?;
+        Ok(DmbSolution { weights: s.w.as_slice().to_vec(), active: s.state, steps: s.steps })
+    }
+
+    /// Landmark positions of `B(w)`: `b0 + D w`.
+    pub fn landmark_positions(&self, weights: &[f64]) -> Vec<Vec3> {
+        let w = DVector::from_column_slice(weights);
+        let p = self.dt.tr_mul(&w) + &self.b0;
+        (0..self.landmarks.len()).map(|k| Vec3::new(p[3 * k], p[3 * k + 1], p[3 * k + 2])).collect()
+    }
+
+    /// The quadratic `(H, g)` of the problem for `targets` and `w0`, for
+    /// optimality checks.
+    pub fn quadratic(&self, targets: &[Vec3], w0: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
+        let p = DVector::from_fn(3 * targets.len(), |r, _| targets[r / 3][r % 3]);
+        let g = &self.dt * (p - &self.b0) + DVector::from_column_slice(w0) * self.options.alpha;
+        (self.h.clone(), g)
+    }
+}

@@ -1,0 +1,69 @@
+//! Deformer plugin `deform.dmb`: the method's F1, Direct-Manipulation
+//! Blendshapes (Lewis & Anjyo 2010), with weights kept in their bounds by an
+//! exact box-constrained least-squares solve.
+//!
+//! Parameters: `alpha` (0.1), `bounded` (true), `lower`/`upper` (0/1),
+//! `bounds` (per shape, `"jawOpen=0..0.6, ..."`). The region of interest
+//! does not apply: F1 moves the whole mesh through the blendshapes.
+
+pub mod box_qp;
+pub mod dmb;
+
+use std::sync::Arc;
+
+use sketchface_core::correspond::LandmarkFit;
+use sketchface_core::{DeformResult, DeformSetup, Deformer, PreparedDeform, Registry, Result, Rig, Vec3};
+
+pub use dmb::{Dmb, DmbOptions, DmbSolution};
+
+/// Registers `deform.dmb`.
+pub fn plugin(registry: &mut Registry) {
+    registry.register_deformer(Arc::new(DmbDeformer));
+}
+
+/// The `deform.dmb` factory.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DmbDeformer;
+
+impl Deformer for DmbDeformer {
+    fn id(&self) -> &'static str {
+        "deform.dmb"
+    }
+
+    fn description(&self) -> &'static str {
+        "F1: Direct-Manipulation Blendshapes (Lewis & Anjyo 2010), weights in [0, 1] solved exactly"
+    }
+
+    fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>> {
+        let options = DmbOptions::from_params(setup.rig, setup.params)?;
+        let dmb = Dmb::new(setup.rig, setup.constrained, options)?;
+        Ok(Box::new(PreparedDmb { rig: Arc::clone(setup.rig), dmb }))
+    }
+}
+
+/// F1 prepared for a rig and a landmark set.
+pub struct PreparedDmb {
+    rig: Arc<Rig>,
+    dmb: Dmb,
+}
+
+impl PreparedDeform for PreparedDmb {
+    fn solve(&self, _input: &[Vec3], targets: &[Vec3], start_weights: Option<&[f64]>) -> Result<DeformResult> {
+        let s = self.dmb.solve(targets, start_weights)?;
+        Ok(DeformResult { positions: self.rig.evaluate(&s.weights), weights: Some(s.weights) })
+    }
+}
+
+impl LandmarkFit for Dmb {
+    fn landmark_count(&self) -> usize {
+        self.landmarks().len()
+    }
+
+    fn fit(&self, targets: &[Vec3]) -> Result<Vec<Vec3>> {
+        let s = self.solve(targets, None)?;
+        Ok(self.landmark_positions(&s.weights))
+    }
+}
+
+#[cfg(test)]
+mod tests;
