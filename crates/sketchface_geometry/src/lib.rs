@@ -7,6 +7,7 @@
 
 pub mod laplacian;
 pub mod partition;
+pub mod rotation;
 pub mod spd;
 
 pub use laplacian::{Laplacian, LaplacianKind};

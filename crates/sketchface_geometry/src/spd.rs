@@ -73,6 +73,16 @@ impl SpdSolver {
         Ok(Self { n, llt })
     }
 
+    /// Factors an SPD matrix given in compressed columns (rows sorted in
+    /// each column, both triangles present).
+    ///
+    /// # Errors
+    /// As [`SpdSolver::new`].
+    pub fn from_csc(owner: &str, n: usize, col_ptr: Vec<usize>, row_idx: Vec<usize>, val: Vec<f64>) -> Result<Self> {
+        let symbolic = faer::sparse::SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+        Self::new(owner, &SparseColMat::new(symbolic, val))
+    }
+
     /// Size of the system.
     pub fn size(&self) -> usize {
         self.n

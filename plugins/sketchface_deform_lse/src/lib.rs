@@ -1,0 +1,79 @@
+//! Deformer plugin `deform.lse`: the method's F2, Laplacian Surface Editing
+//! with implicit similarity transforms (Sorkine et al. 2004). See [`lse`].
+//!
+//! Parameters: `laplacian` (`cotangent` | `uniform`, default cotangent),
+//! `regularization` (1e-4), `refine` (rotation-refinement passes, 1),
+//! `transforms` (true; false is plain Laplacian editing, for comparison only).
+
+pub mod lse;
+
+use std::sync::Arc;
+
+use sketchface_core::{DeformResult, DeformSetup, Deformer, Params, PreparedDeform, Registry, Result, Vec3};
+use sketchface_geometry::LaplacianKind;
+
+pub use lse::{Lse, LseOptions};
+
+/// Registers `deform.lse`.
+pub fn plugin(registry: &mut Registry) {
+    registry.register_deformer(Arc::new(LseDeformer));
+}
+
+impl LseOptions {
+    /// Reads `laplacian`, `transforms` and `regularization`.
+    ///
+    /// # Errors
+    /// [`sketchface_core::Error::Invalid`] for unknown parameters or values.
+    pub fn from_params(params: &Params) -> Result<Self> {
+        const OWNER: &str = "deform.lse";
+        params.check_known(OWNER, &["laplacian", "transforms", "regularization", "refine"])?;
+        let d = Self::default();
+        let regularization = params.number(OWNER, "regularization", d.regularization)?;
+        if regularization < 0.0 {
+            return Err(sketchface_core::Error::invalid(OWNER, format!("regularization is {regularization}"), "use zero or a small positive number (default 1e-4)"));
+        }
+        Ok(Self {
+            laplacian: LaplacianKind::parse(OWNER, params.text(OWNER, "laplacian", "cotangent")?)?,
+            transforms: params.flag(OWNER, "transforms", true)?,
+            regularization,
+            refine: {
+                let r = params.number(OWNER, "refine", d.refine as f64)?;
+                if !(0.0..=20.0).contains(&r) || r.fract() != 0.0 {
+                    return Err(sketchface_core::Error::invalid(OWNER, format!("refine is {r}"), "use a whole number of passes from 0 to 20 (default 1)"));
+                }
+                r as usize
+            },
+        })
+    }
+}
+
+/// The `deform.lse` factory.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LseDeformer;
+
+impl Deformer for LseDeformer {
+    fn id(&self) -> &'static str {
+        "deform.lse"
+    }
+
+    fn description(&self) -> &'static str {
+        "F2: Laplacian Surface Editing with implicit rotation/scale transforms (Sorkine et al. 2004); constraints exact"
+    }
+
+    fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>> {
+        let options = LseOptions::from_params(setup.params)?;
+        let lse = Lse::new(&setup.rig.neutral.topology, &setup.rig.neutral.positions, setup.constrained, setup.roi, &options)?;
+        Ok(Box::new(PreparedLse(lse)))
+    }
+}
+
+struct PreparedLse(Lse);
+
+impl PreparedDeform for PreparedLse {
+    fn solve(&self, input: &[Vec3], targets: &[Vec3], _start_weights: Option<&[f64]>) -> Result<DeformResult> {
+        Ok(DeformResult { positions: self.0.solve(input, targets)?, weights: None })
+    }
+}
+
+#[cfg(test)]
+mod tests;

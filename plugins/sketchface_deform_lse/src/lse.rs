@@ -1,0 +1,419 @@
+//! Laplacian Surface Editing (O. Sorkine, D. Cohen-Or, Y. Lipman, M. Alexa,
+//! C. Rössl, H.-P. Seidel, SGP 2004) with the implicit, linearised
+//! similarity transform of every one-ring.
+//!
+//! For each vertex `i` of the region of interest, with `L` the normalised
+//! Laplacian and `delta_i = L(X)_i` the differential coordinate of the rest
+//! geometry `X`, the energy term is `|| T_i(V) delta_i - L(V)_i ||^2`, where
+//! `T_i = s I + [h]x` (plus a translation) is the least-squares similarity
+//! mapping the rest ring `{i} + N(i)` onto the unknown ring of `V`:
+//! `(s, h, t) = M_i V_ring` with `M_i = (A_i^T A_i)^-1 A_i^T` from the rest
+//! ring. So each term is linear in `V`: one sparse least-squares problem in
+//! all three coordinates at once, `K V ~ 0`.
+//!
+//! sketchface deforms *from* `B_tmp` (the F1 result) but prepares on the
+//! rig's neutral, so the factorisation is reused for every stroke: with
+//! `K = K(neutral)` the energy is `|| K (V - B_tmp) ||^2` (plus a tiny
+//! regulariser, below). When `B_tmp` is the neutral this is exactly the
+//! method; otherwise it differs from rebuilding `K` on `B_tmp` only in terms
+//! of second order (F1's motion times F2's correction), and keeps `B_tmp`'s
+//! details because `B_tmp` itself has zero energy. Constrained vertices are
+//! eliminated (they land exactly); vertices outside the ROI stay at the input.
+//!
+//! Near-null modes: on ICT, with ROI = face area and only mouth landmarks
+//! constrained, parts far from every constraint and loosely tied to the rest
+//! (the nostril cavities) can rotate and scale almost for free; without care
+//! they swing out by centimetres. A regulariser `mu ||V - B_tmp||^2`, with
+//! `mu` a small fraction of the mean diagonal (`regularization`, default
+//! 1e-4), removes those modes and changes well-determined motion by about
+//! that fraction. See BENCHMARKS.md for the measurement.
+
+use sketchface_core::{Error, Result, Topology, Vec3};
+use sketchface_geometry::partition::{check_manifold, Role};
+use sketchface_geometry::{rotation, Laplacian, LaplacianKind, Partition, SpdSolver};
+
+/// F2's settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LseOptions {
+    /// Rotation refinement passes after the linearised solve (default 1).
+    /// The linearised `s I + [h]x` cannot represent large rotations exactly
+    /// (about an axis in the surface it scales that axis by `s`); each pass
+    /// measures every ring's rotation on the current result (polar
+    /// decomposition), rotates the differential coordinates by it, and
+    /// solves `L V = R delta` with the same constraints (a second matrix,
+    /// also factored once). 0 keeps the purely linearised solve.
+    pub refine: usize,
+    /// Laplacian weights (default cotangent).
+    pub laplacian: LaplacianKind,
+    /// Whether to use the implicit transforms `T_i` (true: LSE). `false` is
+    /// plain Laplacian editing, kept only to compare against.
+    pub transforms: bool,
+    /// Regulariser `mu` as a fraction of the mean diagonal.
+    pub regularization: f64,
+}
+
+impl Default for LseOptions {
+    fn default() -> Self {
+        Self {
+            laplacian: LaplacianKind::Cotangent,
+            transforms: true,
+            regularization: 1e-4,
+            refine: 1,
+        }
+    }
+}
+
+/// One least-squares row block: `d` rows over the `d` coordinates of the
+/// ring's vertices, row-major `d x (d * ring.len())`.
+struct RowBlock {
+    ring: Vec<u32>,
+    k: Vec<f64>,
+}
+
+/// Laplacian row of vertex `i`: ring `{i} + N(i)` and coefficients
+/// `L(V)_i = V_i - sum_j c_j V_j` (`c_j = w_j / sum w`).
+fn laplacian_row(i: usize, lap: &Laplacian) -> (Vec<u32>, Vec<f64>) {
+    let (nb, w) = lap.row(i);
+    let total: f64 = w.iter().sum();
+    let mut ring = Vec::with_capacity(nb.len() + 1);
+    ring.push(i as u32);
+    ring.extend_from_slice(nb);
+    let mut coef = vec![1.0];
+    coef.extend(w.iter().map(|wj| -wj / total));
+    (ring, coef)
+}
+
+/// Rows of `T delta` in terms of `(s, h1, h2, h3)` for `T = s I + [h]x`.
+fn t_delta(d: &Vec3) -> [[f64; 4]; 3] {
+    [[d.x, 0.0, d.z, -d.y], [d.y, -d.z, 0.0, d.x], [d.z, d.y, -d.x, 0.0]]
+}
+
+/// `M_i = (A^T A)^+ A^T` restricted to `(s, h1, h2, h3)`: 4 x 3r, row-major.
+fn similarity_fit(ring: &[u32], rest: &[Vec3]) -> Vec<f64> {
+    let r = ring.len();
+    let mut a = nalgebra::DMatrix::<f64>::zeros(3 * r, 7);
+    for (q, &v) in ring.iter().enumerate() {
+        let x = rest[v as usize];
+        let rows = [
+            [x.x, 0.0, x.z, -x.y, 1.0, 0.0, 0.0],
+            [x.y, -x.z, 0.0, x.x, 0.0, 1.0, 0.0],
+            [x.z, x.y, -x.x, 0.0, 0.0, 0.0, 1.0],
+        ];
+        for (d, row) in rows.iter().enumerate() {
+            for (c, &val) in row.iter().enumerate() {
+                a[(3 * q + d, c)] = val;
+            }
+        }
+    }
+    let ata = a.transpose() * &a;
+    let eps = 1e-12 * ata.amax().max(1e-300);
+    let pinv = ata.pseudo_inverse(eps).unwrap_or_else(|_| nalgebra::DMatrix::zeros(7, 7));
+    let m = pinv * a.transpose();
+    let mut out = vec![0.0; 4 * 3 * r];
+    for q in 0..4 {
+        for c in 0..3 * r {
+            out[q * 3 * r + c] = m[(q, c)];
+        }
+    }
+    out
+}
+
+/// The LSE row block of vertex `i` (3 x 3r): `L(V)_i - T_i(V) delta_i`.
+fn lse_block(ring: &[u32], coef: &[f64], fit: Option<&[f64]>, rest: &[Vec3]) -> RowBlock {
+    let r = ring.len();
+    let mut k = vec![0.0; 9 * r];
+    for (q, &c) in coef.iter().enumerate() {
+        for d in 0..3 {
+            k[d * 3 * r + 3 * q + d] += c;
+        }
+    }
+    if let Some(m) = fit {
+        let delta: Vec3 = ring.iter().zip(coef).map(|(&v, &c)| c * rest[v as usize]).sum();
+        let td = t_delta(&delta);
+        for d in 0..3 {
+            for col in 0..3 * r {
+                k[d * 3 * r + col] -= (0..4).map(|q| td[d][q] * m[q * 3 * r + col]).sum::<f64>();
+            }
+        }
+    }
+    RowBlock { ring: ring.to_vec(), k }
+}
+
+/// Assembles `K_f^T K_f` (+ `mu` on the diagonal) of row blocks of
+/// dimension `d` and factors it; also returns, per free vertex, the
+/// `d x d` blocks of `K_f^T K_c` against constrained vertices.
+#[allow(clippy::type_complexity)]
+fn assemble(owner: &str, rows: &[RowBlock], d: usize, partition: &Partition, regularization: f64) -> Result<(SpdSolver, Vec<Vec<(u32, Vec<f64>)>>)> {
+    let n = partition.role.len();
+    let mut incidence: Vec<Vec<(u32, u32)>> = vec![Vec::new(); n];
+    for (b, row) in rows.iter().enumerate() {
+        for (a, &v) in row.ring.iter().enumerate() {
+            incidence[v as usize].push((b as u32, a as u32));
+        }
+    }
+    let dd = d * d;
+    let nf = partition.free.len();
+    let mut col_ptr = vec![0usize];
+    let mut row_idx = Vec::new();
+    let mut val = Vec::new();
+    let mut cross = vec![Vec::new(); nf];
+    let mut slot = vec![u32::MAX; n];
+    let mut touched: Vec<u32> = Vec::new();
+    let mut blocks: Vec<f64> = Vec::new();
+    let mut columns: Vec<Vec<(usize, f64)>> = vec![Vec::new(); d];
+    let mut diag_sum = 0.0;
+    for (fu, &u) in partition.free.iter().enumerate() {
+        for &(b, au) in &incidence[u as usize] {
+            let row = &rows[b as usize];
+            let rd = d * row.ring.len();
+            for (av, &v) in row.ring.iter().enumerate() {
+                if partition.role[v as usize] == Role::Fixed {
+                    continue;
+                }
+                let s = if slot[v as usize] == u32::MAX {
+                    slot[v as usize] = touched.len() as u32;
+                    touched.push(v);
+                    blocks.extend(std::iter::repeat_n(0.0, dd));
+                    touched.len() - 1
+                } else {
+                    slot[v as usize] as usize
+                };
+                // block(v, u)[r][c] += sum_e K[e][d av + r] * K[e][d au + c]
+                for e in 0..d {
+                    let krow = &row.k[e * rd..(e + 1) * rd];
+                    for rr in 0..d {
+                        let kv = krow[d * av + rr];
+                        if kv == 0.0 {
+                            continue;
+                        }
+                        for cc in 0..d {
+                            blocks[s * dd + d * rr + cc] += kv * krow[d * au as usize + cc];
+                        }
+                    }
+                }
+            }
+        }
+        let mut order: Vec<usize> = (0..touched.len()).collect();
+        order.sort_unstable_by_key(|&s| touched[s]);
+        for c in &mut columns {
+            c.clear();
+        }
+        for &s in &order {
+            let blk = &blocks[s * dd..(s + 1) * dd];
+            match partition.role[touched[s] as usize] {
+                Role::Free(fv) => {
+                    for (cc, col) in columns.iter_mut().enumerate() {
+                        for rr in 0..d {
+                            col.push((d * fv as usize + rr, blk[d * rr + cc]));
+                        }
+                    }
+                }
+                Role::Constrained(k) => cross[fu].push((k, blk.to_vec())),
+                Role::Fixed => {}
+            }
+        }
+        for s in touched.drain(..) {
+            slot[s as usize] = u32::MAX;
+        }
+        blocks.clear();
+        for (cc, col) in columns.iter().enumerate() {
+            for &(r, x) in col {
+                row_idx.push(r);
+                val.push(x);
+                if r == d * fu + cc {
+                    diag_sum += x;
+                }
+            }
+            col_ptr.push(row_idx.len());
+        }
+    }
+    let unknowns = d * nf;
+    if unknowns > 0 && regularization > 0.0 {
+        let mu = regularization * diag_sum / unknowns as f64;
+        for col in 0..unknowns {
+            for k in col_ptr[col]..col_ptr[col + 1] {
+                if row_idx[k] == col {
+                    val[k] += mu;
+                }
+            }
+        }
+    }
+    Ok((SpdSolver::from_csc(owner, unknowns, col_ptr, row_idx, val)?, cross))
+}
+
+/// The rotation-refinement system: rows `L(V)_i`, scalar per coordinate.
+struct Refinement {
+    solver: SpdSolver,
+    /// Per ROI row: ring and Laplacian coefficients (shared with the fit).
+    rows: Vec<(Vec<u32>, Vec<f64>)>,
+    /// Per ROI row: the similarity fit `(s, h)` of the rest ring.
+    fits: Vec<Vec<f64>>,
+}
+
+/// F2 prepared for a mesh, a region of interest and a constrained set.
+pub struct Lse {
+    partition: Partition,
+    solver: SpdSolver,
+    /// Per free vertex: `(constrained index, 3x3 block)` of `K_f^T K_c`.
+    cross: Vec<Vec<(u32, Vec<f64>)>>,
+    refinement: Option<Refinement>,
+    passes: usize,
+}
+
+impl Lse {
+    /// Prepares (assembles and factors) the system.
+    ///
+    /// `rest`: #V positions the operator is built on (the rig's neutral).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for bad constraint or ROI indices, a ROI part
+    /// without constraint or fixed boundary, non-manifold geometry, or a
+    /// singular system.
+    pub fn new(topology: &Topology, rest: &[Vec3], constrained: &[u32], roi: Option<&[u32]>, options: &LseOptions) -> Result<Self> {
+        const OWNER: &str = "deform.lse";
+        let n = topology.vertex_count();
+        if rest.len() != n {
+            return Err(Error::invalid(OWNER, format!("{} rest positions for {n} vertices", rest.len()), "give the whole mesh"));
+        }
+        let lap = Laplacian::new(options.laplacian, topology, rest);
+        let partition = Partition::new(OWNER, n, constrained, roi, (&lap.offsets, &lap.neighbors))?;
+        check_manifold(OWNER, topology, &partition.in_roi)?;
+        let lrows: Vec<(Vec<u32>, Vec<f64>)> = (0..n).filter(|&i| partition.in_roi[i]).map(|i| laplacian_row(i, &lap)).collect();
+        let fits: Vec<Vec<f64>> = if options.transforms { lrows.iter().map(|(ring, _)| similarity_fit(ring, rest)).collect() } else { Vec::new() };
+        let blocks: Vec<RowBlock> = lrows
+            .iter()
+            .enumerate()
+            .map(|(b, (ring, coef))| lse_block(ring, coef, fits.get(b).map(Vec::as_slice), rest))
+            .collect();
+        let (solver, cross) = assemble(OWNER, &blocks, 3, &partition, options.regularization)?;
+        drop(blocks);
+        let refinement = if options.transforms && options.refine > 0 {
+            let scalar: Vec<RowBlock> = lrows.iter().map(|(ring, coef)| RowBlock { ring: ring.clone(), k: coef.clone() }).collect();
+            let (solver, _) = assemble(OWNER, &scalar, 1, &partition, options.regularization)?;
+            Some(Refinement { solver, rows: lrows, fits })
+        } else {
+            None
+        };
+        Ok(Self { partition, solver, cross, refinement, passes: options.refine })
+    }
+
+    /// The vertex split.
+    pub fn partition(&self) -> &Partition {
+        &self.partition
+    }
+
+    fn check(&self, input: &[Vec3], targets: &[Vec3]) -> Result<()> {
+        let p = &self.partition;
+        if input.len() != p.role.len() {
+            return Err(Error::invalid("deform.lse", format!("{} input positions for {} vertices", input.len(), p.role.len()), "give the whole mesh"));
+        }
+        if targets.len() != p.constrained.len() {
+            return Err(Error::invalid("deform.lse", format!("{} targets for {} constrained vertices", targets.len(), p.constrained.len()), "give one target per constrained vertex"));
+        }
+        if let Some(k) = targets.iter().position(|t| !t.iter().all(|c| c.is_finite())) {
+            return Err(Error::invalid("deform.lse", format!("target of vertex {} is not finite: {:?}", p.constrained[k], targets[k]), "give finite coordinates"));
+        }
+        if let Some(v) = sketchface_core::mesh::first_non_finite(input) {
+            return Err(Error::invalid("deform.lse", format!("input vertex {v} is not finite"), "give finite input positions"));
+        }
+        Ok(())
+    }
+
+    /// Deforms `input` (#V) so constrained vertices reach `targets` (one per
+    /// constrained vertex, in order).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a wrong count or non-finite values.
+    pub fn solve(&self, input: &[Vec3], targets: &[Vec3]) -> Result<Vec<Vec3>> {
+        self.check(input, targets)?;
+        let p = &self.partition;
+        let u_c: Vec<Vec3> = p.constrained.iter().zip(targets).map(|(&v, t)| t - input[v as usize]).collect();
+        let mut rhs = vec![0.0; 3 * p.free.len()];
+        for (fu, list) in self.cross.iter().enumerate() {
+            for (k, blk) in list {
+                let u = u_c[*k as usize];
+                for cc in 0..3 {
+                    rhs[3 * fu + cc] -= (0..3).map(|rr| blk[3 * rr + cc] * u[rr]).sum::<f64>();
+                }
+            }
+        }
+        self.solver.solve_columns(&mut rhs);
+        let mut out = input.to_vec();
+        for (fu, &v) in p.free.iter().enumerate() {
+            out[v as usize] += Vec3::new(rhs[3 * fu], rhs[3 * fu + 1], rhs[3 * fu + 2]);
+        }
+        for (&v, t) in p.constrained.iter().zip(targets) {
+            out[v as usize] = *t;
+        }
+        if let Some(refinement) = &self.refinement {
+            for _ in 0..self.passes {
+                out = self.refine(refinement, input, &out);
+            }
+        }
+        Ok(out)
+    }
+
+    /// One rotation-refinement pass from the current result `current`, in
+    /// displacement form `V = input + W`:
+    /// `min sum_i || L(W)_i - (R_i - I) delta_i ||^2 + mu ||W||^2`.
+    fn refine(&self, r: &Refinement, input: &[Vec3], current: &[Vec3]) -> Vec<Vec3> {
+        let p = &self.partition;
+        let nf = p.free.len();
+        let mut rhs = vec![0.0; 3 * nf];
+        for ((ring, coef), fit) in r.rows.iter().zip(&r.fits) {
+            let rot = ring_rotation(ring, coef, fit, input, current);
+            let delta: Vec3 = ring.iter().zip(coef).map(|(&v, &c)| c * input[v as usize]).sum();
+            let mut b = rot * delta - delta;
+            for (&v, &c) in ring.iter().zip(coef) {
+                if let Role::Constrained(_) = p.role[v as usize] {
+                    b -= c * (current[v as usize] - input[v as usize]);
+                }
+            }
+            for (&v, &c) in ring.iter().zip(coef) {
+                if let Role::Free(fv) = p.role[v as usize] {
+                    for d in 0..3 {
+                        rhs[d * nf + fv as usize] += c * b[d];
+                    }
+                }
+            }
+        }
+        r.solver.solve_columns(&mut rhs);
+        let mut out = current.to_vec();
+        for (fu, &v) in p.free.iter().enumerate() {
+            out[v as usize] = input[v as usize] + Vec3::new(rhs[fu], rhs[nf + fu], rhs[2 * nf + fu]);
+        }
+        out
+    }
+}
+
+/// The rotation of a ring from `input` to `current`: from the linearised
+/// fit `(s, h)` when small (angle `atan(|h| / s)` about `h`), by polar
+/// decomposition (Kabsch) when larger than 0.05 rad.
+fn ring_rotation(ring: &[u32], coef: &[f64], fit: &[f64], input: &[Vec3], current: &[Vec3]) -> nalgebra::Matrix3<f64> {
+    let r3 = 3 * ring.len();
+    // The fit was built on the rest geometry; applied to the displacement it
+    // gives the change of (s, h) from the input (identity) to `current`.
+    let mut sh = [1.0, 0.0, 0.0, 0.0];
+    for (q, item) in sh.iter_mut().enumerate() {
+        for (a, &v) in ring.iter().enumerate() {
+            let du = current[v as usize] - input[v as usize];
+            for d in 0..3 {
+                *item += fit[q * r3 + 3 * a + d] * du[d];
+            }
+        }
+    }
+    let h = Vec3::new(sh[1], sh[2], sh[3]);
+    let angle = h.norm().atan2(sh[0]);
+    if angle < 1e-12 {
+        return nalgebra::Matrix3::identity();
+    }
+    if angle < 0.05 {
+        return *nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(h), angle).matrix();
+    }
+    let (ci, xi) = (current[ring[0] as usize], input[ring[0] as usize]);
+    let mut cov = nalgebra::Matrix3::zeros();
+    for (&v, &c) in ring.iter().zip(coef).skip(1) {
+        rotation::accumulate(&mut cov, -c, &(input[v as usize] - xi), &(current[v as usize] - ci));
+    }
+    rotation::fit_rotation(&cov)
+}

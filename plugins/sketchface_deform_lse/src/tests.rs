@@ -1,0 +1,147 @@
+use std::sync::Arc;
+
+use nalgebra::Rotation3;
+use sketchface_core::{Topology, Vec3};
+
+use super::*;
+
+/// A bumpy grid (details along z): `n x n` vertices over [0, 1]^2.
+pub fn bumpy_grid(n: usize) -> (Topology, Vec<Vec3>) {
+    let id = |i: usize, j: usize| (i * n + j) as u32;
+    let mut faces = Vec::new();
+    for i in 0..n - 1 {
+        for j in 0..n - 1 {
+            faces.extend([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    let t = Topology::from_polygons("grid", n * n, &vec![4; (n - 1) * (n - 1)], faces, None).unwrap();
+    let h = 1.0 / (n - 1) as f64;
+    let p = (0..n * n)
+        .map(|k| {
+            let (x, y) = ((k / n) as f64 * h, (k % n) as f64 * h);
+            Vec3::new(x, y, 0.05 * (12.0 * x).sin() * (10.0 * y).cos())
+        })
+        .collect();
+    (t, p)
+}
+
+fn boundary(n: usize) -> Vec<u32> {
+    (0..n * n).filter(|&k| k / n == 0 || k / n == n - 1 || k % n == 0 || k % n == n - 1).map(|k| k as u32).collect()
+}
+
+#[test]
+fn targets_at_the_current_positions_return_the_input() {
+    let (t, p) = bumpy_grid(15);
+    let c: Vec<u32> = vec![0, 7, 100, 224];
+    let lse = Lse::new(&t, &p, &c, None, &LseOptions::default()).unwrap();
+    // Start from a different input (a B_tmp): it must come back unchanged.
+    let input: Vec<Vec3> = p.iter().map(|q| q + Vec3::new(0.0, 0.0, 0.1 * q.x * q.y)).collect();
+    let targets: Vec<Vec3> = c.iter().map(|&v| input[v as usize]).collect();
+    let out = lse.solve(&input, &targets).unwrap();
+    let worst = out.iter().zip(&input).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+    assert!(worst < 1e-9, "{worst}");
+}
+
+#[test]
+fn translating_every_constraint_translates_the_mesh_and_constraints_are_exact() {
+    let (t, p) = bumpy_grid(15);
+    let mut c = boundary(15);
+    c.extend([50u32, 111]);
+    let shift = Vec3::new(0.3, -0.2, 0.5);
+    let lse = Lse::new(&t, &p, &c, None, &LseOptions { regularization: 0.0, ..Default::default() }).unwrap();
+    let targets: Vec<Vec3> = c.iter().map(|&v| p[v as usize] + shift).collect();
+    let out = lse.solve(&p, &targets).unwrap();
+    let worst = out.iter().zip(&p).map(|(a, b)| (a - b - shift).norm()).fold(0.0, f64::max);
+    // Exact in exact arithmetic; the unregularised system is ill-conditioned
+    // (its near-null modes are what `regularization` removes), so 1e-6.
+    assert!(worst < 1e-6, "{worst}");
+    // With a moved subset the constraints still land exactly.
+    let mut moved = targets.clone();
+    moved[1] += Vec3::new(0.0, 0.0, 0.4);
+    let out = lse.solve(&p, &moved).unwrap();
+    for (k, &v) in c.iter().enumerate() {
+        assert!((out[v as usize] - moved[k]).norm() < 1e-9);
+    }
+}
+
+/// Relative edge-length change and detail error of a deformed grid against
+/// the rigidly rotated original.
+fn rotation_errors(t: &Topology, p: &[Vec3], out: &[Vec3], rot: &Rotation3<f64>) -> (f64, f64) {
+    let mut edge = 0.0;
+    let mut count = 0.0;
+    for f in t.faces() {
+        for k in 0..f.len() {
+            let (a, b) = (f[k] as usize, f[(k + 1) % f.len()] as usize);
+            let l0 = (p[a] - p[b]).norm();
+            edge += ((out[a] - out[b]).norm() - l0).abs() / l0;
+            count += 1.0;
+        }
+    }
+    let detail = out.iter().zip(p).map(|(o, q)| (o - rot * q).norm()).sum::<f64>() / p.len() as f64;
+    (edge / count, detail)
+}
+
+#[test]
+fn under_a_45_degree_rotation_lse_keeps_detail_far_better_than_plain_laplacian_editing() {
+    let n = 21;
+    let (t, p) = bumpy_grid(n);
+    let c = boundary(n);
+    let rot = Rotation3::from_axis_angle(&Vec3::y_axis(), 45f64.to_radians());
+    let targets: Vec<Vec3> = c.iter().map(|&v| rot * p[v as usize]).collect();
+    let run = |transforms: bool, refine: usize| {
+        let lse = Lse::new(&t, &p, &c, None, &LseOptions { transforms, regularization: 0.0, refine, ..Default::default() }).unwrap();
+        let out = lse.solve(&p, &targets).unwrap();
+        rotation_errors(&t, &p, &out, &rot)
+    };
+    let (edge_lin, detail_lin) = run(true, 0);
+    let (edge_lse, detail_lse) = run(true, 1);
+    let (edge_plain, detail_plain) = run(false, 0);
+    eprintln!("45 degrees: edge change / detail error: plain {edge_plain:.4} / {detail_plain:.4}, linearised {edge_lin:.4} / {detail_lin:.4}, refined {edge_lse:.4} / {detail_lse:.4}");
+    assert!(detail_lin < detail_plain && edge_lin < edge_plain);
+    assert!(detail_lse * 4.0 < detail_plain, "detail: LSE {detail_lse} vs plain {detail_plain}");
+    assert!(edge_lse * 2.0 < edge_plain, "edges: LSE {edge_lse} vs plain {edge_plain}");
+}
+
+#[test]
+fn the_builtin_mouth_moves_locally_and_lands_exactly() {
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let mouth = rig.landmarks["mouth"].vertices.clone();
+    let roi = rig.groups["face"].clone();
+    let params = sketchface_core::Params::new();
+    let prepared = LseDeformer
+        .prepare(&sketchface_core::DeformSetup { rig: &rig, constrained: &mouth, roi: Some(&roi), params: &params })
+        .unwrap();
+    let p = &rig.neutral.positions;
+    let targets: Vec<Vec3> = mouth.iter().map(|&v| p[v as usize] + Vec3::new(0.0, 0.25 * p[v as usize].x.abs(), 0.0)).collect();
+    let out = prepared.solve(p, &targets, None).unwrap().positions;
+    let largest = mouth.iter().zip(&targets).map(|(&v, t)| (t - p[v as usize]).norm()).fold(0.0, f64::max);
+    for (k, &v) in mouth.iter().enumerate() {
+        assert!((out[v as usize] - targets[k]).norm() < 1e-9, "constraint {v}");
+    }
+    let worst = out.iter().zip(p).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+    assert!(worst <= 2.0 * largest, "ballooning: {worst} vs {largest}");
+    let eye = rig.landmarks["eye_l"].vertices[0] as usize;
+    assert!((out[eye] - p[eye]).norm() < 0.05 * largest, "far vertices barely move");
+}
+
+#[test]
+fn bad_setups_are_explained() {
+    let (t, p) = bumpy_grid(6);
+    let o = LseOptions::default();
+    let e = |c: &[u32], roi: Option<&[u32]>| Lse::new(&t, &p, c, roi, &o).err().unwrap().to_string();
+    assert!(e(&[99], None).contains("constrained vertex 99 (entry 0) is out of range"));
+    assert!(e(&[1, 1], None).contains("constrained twice"));
+    assert!(e(&[1], Some(&[])).contains("region of interest is empty"));
+    assert!(e(&[], None).contains("singular"));
+    let lse = Lse::new(&t, &p, &[0, 35], None, &o).unwrap();
+    let nan = Vec3::new(0.0, f64::INFINITY, 0.0);
+    assert!(lse.solve(&p, &[Vec3::zeros(), nan]).unwrap_err().to_string().contains("vertex 35 is not finite"));
+    assert!(lse.solve(&p, &[Vec3::zeros()]).unwrap_err().to_string().contains("1 targets for 2"));
+    let bad = sketchface_core::Params::new().with("laplacian", sketchface_core::ParamValue::Text("mean".into()));
+    assert!(LseOptions::from_params(&bad).unwrap_err().to_string().contains("unknown Laplacian `mean`"));
+    // Non-manifold: three faces on one edge.
+    let nm = Topology::from_triangles("nm", 5, &[[0, 1, 2], [1, 0, 3], [0, 1, 4]]).unwrap();
+    let q = vec![Vec3::zeros(), Vec3::x(), Vec3::y(), -Vec3::y(), Vec3::z()];
+    let err = Lse::new(&nm, &q, &[0, 1], None, &o).err().unwrap().to_string();
+    assert!(err.contains("non-manifold") && err.contains("edge 0-1"), "{err}");
+}
