@@ -19,12 +19,18 @@ pub use sketchface_rig_builtin::{builtin_camera, builtin_rig, BUILTIN};
 /// |---|---|
 /// | `io.obj` | `sketchface_io_obj` |
 /// | `io.gltf` | `sketchface_io_gltf` |
+/// | `deform.dmb` | `sketchface_deform_dmb` (F1) |
+/// | `deform.lse` | `sketchface_deform_lse` (F2) |
+/// | `deform.arap` | `sketchface_deform_arap` |
 pub struct DefaultPlugins;
 
 impl Plugin for DefaultPlugins {
     fn build(&self, registry: &mut Registry) {
         registry.add_plugin(sketchface_io_obj::plugin);
         registry.add_plugin(sketchface_io_gltf::plugin);
+        registry.add_plugin(sketchface_deform_dmb::plugin);
+        registry.add_plugin(sketchface_deform_lse::plugin);
+        registry.add_plugin(sketchface_deform_arap::plugin);
     }
 }
 

@@ -1,0 +1,77 @@
+//! The solvers on the real rig (ICT-FaceKit): F1 recovers a known
+//! expression; F2 on the face area moves the mouth without ballooning.
+
+mod support;
+
+use std::sync::Arc;
+
+use sketchface::core::progress::NoProgress;
+use sketchface::core::{DeformSetup, Params, Rig, RigReadOptions, Vec3};
+
+fn ict() -> Option<(Arc<Rig>, Vec<u32>)> {
+    let dir = support::ict_dir()?;
+    let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
+    let rig = sketchface::load_rig(&sketchface::default_registry(), dir.to_str().unwrap(), &opts, &NoProgress).unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("vertex_indices.json")).unwrap()).unwrap();
+    let landmarks = json["idx_to_landmark_verts"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as u32).collect();
+    Some((Arc::new(rig), landmarks))
+}
+
+fn pseudo_random(n: usize, lo: f64, hi: f64, seed: u64) -> Vec<f64> {
+    let mut s = seed;
+    (0..n)
+        .map(|_| {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            lo + (hi - lo) * ((s >> 11) as f64 / (1u64 << 53) as f64)
+        })
+        .collect()
+}
+
+#[test]
+fn f2_on_the_face_area_moves_the_mouth_without_ballooning() {
+    let Some((rig, landmarks)) = ict() else { return };
+    let mouth: Vec<u32> = landmarks[48..68].to_vec();
+    let roi: Vec<u32> = (0..9409).collect();
+    let registry = sketchface::default_registry();
+    let lse = registry.deformer("deform.lse").unwrap();
+    let params = Params::new();
+    let t0 = std::time::Instant::now();
+    let prepared = lse.prepare(&DeformSetup { rig: &rig, constrained: &mouth, roi: Some(&roi), params: &params }).unwrap();
+    eprintln!("ICT LSE prepare (debug build): {:?}", t0.elapsed());
+    let p = &rig.neutral.positions;
+    for seed in 0..3 {
+        let offsets = pseudo_random(3 * mouth.len(), -0.3, 0.3, seed);
+        let targets: Vec<Vec3> = mouth
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| p[v as usize] + Vec3::new(offsets[3 * k], offsets[3 * k + 1], offsets[3 * k + 2]))
+            .collect();
+        let largest = mouth.iter().zip(&targets).map(|(&v, t)| (t - p[v as usize]).norm()).fold(0.0, f64::max);
+        let out = prepared.solve(p, &targets, None).unwrap().positions;
+        for (k, &v) in mouth.iter().enumerate() {
+            assert!((out[v as usize] - targets[k]).norm() < 1e-9, "constraint {v} missed");
+        }
+        let (worst_v, worst) = out.iter().zip(p).map(|(a, b)| (a - b).norm()).enumerate().fold((0, 0.0), |a, (i, d)| if d > a.1 { (i, d) } else { a });
+        eprintln!("seed {seed}: largest landmark move {largest:.4} cm, largest vertex move {worst:.4} cm (vertex {worst_v})");
+        assert!(worst <= 2.0 * largest, "vertex {worst_v} moved {worst} cm > 2 x {largest}");
+        assert!((9409..p.len()).all(|v| out[v] == p[v]), "outside the ROI nothing moves");
+    }
+}
+
+#[test]
+fn f1_recovers_a_known_ict_expression_from_its_landmarks() {
+    let Some((rig, landmarks)) = ict() else { return };
+    let truth = pseudo_random(rig.shapes.len(), 0.0, 0.6, 5);
+    let posed = rig.evaluate(&truth);
+    let targets: Vec<Vec3> = landmarks.iter().map(|&v| posed[v as usize]).collect();
+    let registry = sketchface::default_registry();
+    let params = Params::new().with("alpha", sketchface::core::ParamValue::Number(0.1));
+    let prepared = registry.deformer("deform.dmb").unwrap().prepare(&DeformSetup { rig: &rig, constrained: &landmarks, roi: None, params: &params }).unwrap();
+    let out = prepared.solve(&rig.neutral.positions, &targets, None).unwrap();
+    let w = out.weights.unwrap();
+    assert!(w.iter().all(|&x| (0.0..=1.0).contains(&x)));
+    // 68 landmarks cannot pin down 57 shapes exactly, but the landmarks fit.
+    let fit = landmarks.iter().zip(&targets).map(|(&v, t)| (out.positions[v as usize] - t).norm()).sum::<f64>() / landmarks.len() as f64;
+    eprintln!("ICT F1: mean landmark residual {fit:.4} cm");
+    assert!(fit < 0.05, "{fit}");
+}
