@@ -99,3 +99,85 @@ fn bad_input_fails_cleanly_with_the_file_named() {
     }
     assert!(!dir.path().join("out.fbx").exists(), "nothing half-written");
 }
+
+fn mouth_corner_targets(dir: &std::path::Path) -> (std::path::PathBuf, Vec<(u32, [f64; 3])>) {
+    // The built-in rig's mouth corners, pulled up and out (a smile).
+    let out = sketchface(&["info", "builtin", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let corners: Vec<u32> = v["landmarks"]["mouth"]["corners"].as_array().unwrap().iter().map(|c| c.as_u64().unwrap() as u32).collect();
+    let rig = sketchface::builtin_rig().unwrap();
+    let t: Vec<(u32, [f64; 3])> = corners
+        .iter()
+        .map(|&c| {
+            let p = rig.neutral.positions[c as usize];
+            (c, [p.x * 1.1, p.y + 0.5, p.z - 0.1])
+        })
+        .collect();
+    let json = serde_json::json!({"targets": t.iter().map(|(c, p)| (c.to_string(), p)).collect::<std::collections::BTreeMap<_, _>>()});
+    let path = dir.join("targets.json");
+    std::fs::write(&path, json.to_string()).unwrap();
+    (path, t)
+}
+
+#[test]
+fn deform_runs_each_deformer_and_meets_the_constraints() {
+    let dir = tempfile::tempdir().unwrap();
+    let (targets, t) = mouth_corner_targets(dir.path());
+    for deformer in ["deform.lse", "lse", "deform.arap"] {
+        let out = dir.path().join(deformer);
+        let o = sketchface(&["deform", "builtin", "--targets", targets.to_str().unwrap(), "--deformer", deformer, "--roi", "face", "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{deformer}: {}", stderr(&o));
+        let mesh = sketchface_io_obj::read_obj(&out.join("result.obj")).unwrap().mesh;
+        for (v, p) in &t {
+            let got = mesh.positions[*v as usize];
+            assert!((got - sketchface::core::Vec3::from(*p)).norm() < 1e-5, "{deformer}: vertex {v} at {got:?}, wanted {p:?}");
+        }
+        assert!(!out.join("weights.json").exists());
+    }
+    let out = dir.path().join("dmb");
+    let o = sketchface(&["deform", "builtin", "--targets", targets.to_str().unwrap(), "--deformer", "deform.dmb", "--param", "alpha=0.05", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let w: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("weights.json")).unwrap()).unwrap();
+    let smile = w["weights"]["mouthSmile_L"].as_f64().unwrap();
+    assert!(smile > 0.2 && smile <= 1.0, "a smile stroke raises mouthSmile_L: {smile}");
+    assert!(w["weights"].as_object().unwrap().values().all(|x| (0.0..=1.0).contains(&x.as_f64().unwrap())));
+}
+
+#[test]
+fn deform_rejects_bad_input_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let (targets, _) = mouth_corner_targets(dir.path());
+    let t = targets.to_str().unwrap();
+    let write = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_owned()
+    };
+    let far = write("far.json", r#"{"targets": {"99999999": [0, 0, 0]}}"#);
+    let inf = write("inf.json", r#"{"targets": {"5": [1e999, 0, 0]}}"#);
+    let junk = write("junk.json", "{\"targets\": {\"5\": [0, 0]}}");
+    let key = write("key.json", r#"{"targets": {"mouth": [0, 0, 0]}}"#);
+    let out = dir.path().join("out");
+    let o = out.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["--targets", &far, "--deformer", "lse"], "target vertex 99999999 is out of range"),
+        (vec!["--targets", &inf, "--deformer", "lse"], "inf.json"),
+        (vec!["--targets", &junk, "--deformer", "lse"], "junk.json:1"),
+        (vec!["--targets", &key, "--deformer", "lse"], "`mouth` is not a vertex index"),
+        (vec!["--targets", t, "--deformer", "lse", "--roi", "5..5"], "range 5..5 is empty"),
+        (vec!["--targets", t, "--deformer", "lse", "--roi", "nose"], "nose"),
+        (vec!["--targets", t, "--deformer", "smooth"], "unknown deformer `deform.smooth`"),
+        (vec!["--targets", t, "--deformer", "lse", "--param", "laplacian=mean"], "unknown Laplacian `mean`"),
+        (vec!["--targets", t, "--deformer", "dmb", "--param", "aplha=1"], "unknown parameter `aplha`"),
+    ];
+    for (extra, want) in cases {
+        let mut args = vec!["deform", "builtin"];
+        args.extend(extra.iter());
+        args.extend(["--out", o]);
+        let r = sketchface(&args);
+        assert!(!r.status.success(), "{args:?} should fail");
+        let err = stderr(&r);
+        assert!(err.contains(want) && !err.contains("panicked"), "{args:?}: {err}");
+    }
+    assert!(!out.join("result.obj").exists(), "nothing written on failure");
+}

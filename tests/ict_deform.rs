@@ -75,3 +75,32 @@ fn f1_recovers_a_known_ict_expression_from_its_landmarks() {
     eprintln!("ICT F1: mean landmark residual {fit:.4} cm");
     assert!(fit < 0.05, "{fit}");
 }
+
+#[test]
+fn an_unanchored_part_is_singular_for_arap_and_stays_put_for_lse() {
+    let Some((rig, landmarks)) = ict() else { return };
+    let dir = support::ict_dir().unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let p = &rig.neutral.positions;
+    let targets: std::collections::BTreeMap<String, [f64; 3]> =
+        landmarks[48..68].iter().map(|&v| (v.to_string(), [p[v as usize].x, p[v as usize].y - 0.2, p[v as usize].z])).collect();
+    let tf = tmp.path().join("mouth.json");
+    std::fs::write(&tf, serde_json::json!({ "targets": targets }).to_string()).unwrap();
+    let run = |deformer: &str| {
+        let out = tmp.path().join(deformer);
+        support::sketchface(&[
+            "deform", dir.to_str().unwrap(), "--neutral", "generic_neutral_mesh.obj", "--targets", tf.to_str().unwrap(),
+            "--deformer", deformer, "--out", out.to_str().unwrap(),
+        ])
+    };
+    // Whole-head ROI: the eyeballs, teeth and lashes are separate parts with no constraint.
+    let arap = run("arap");
+    assert!(!arap.status.success());
+    let err = String::from_utf8_lossy(&arap.stderr);
+    assert!(err.contains("singular") && err.contains("no constrained vertex"), "{err}");
+    let lse = run("lse");
+    assert!(lse.status.success(), "{}", String::from_utf8_lossy(&lse.stderr));
+    let mesh = sketchface_io_obj::read_obj(&tmp.path().join("lse/result.obj")).unwrap().mesh;
+    // An eyeball vertex (ICT 21451..23020) stays where the input had it.
+    assert!((mesh.positions[22000] - p[22000]).norm() < 1e-4);
+}

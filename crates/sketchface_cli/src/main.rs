@@ -4,6 +4,7 @@
 //! `.gltf` or `.glb` file, or the word `builtin` (the rig that ships inside
 //! the program).
 
+mod deform;
 mod progress;
 mod weights;
 
@@ -65,6 +66,42 @@ enum Command {
         /// Draw the rig's landmark chains.
         #[arg(long)]
         landmarks: bool,
+        /// File name of the neutral in an OBJ folder (default neutral.obj).
+        #[arg(long)]
+        neutral: Option<String>,
+    },
+    /// Run one deformer alone: move the constrained vertices to targets and
+    /// write DIR/result.obj (and, for F1, DIR/weights.json).
+    ///
+    /// Deformers (registry ids; the `deform.` prefix may be left out):
+    /// `deform.dmb` F1, Direct-Manipulation Blendshapes (params alpha=0.1,
+    /// bounded=true, lower=0, upper=1, bounds="jawOpen=0..0.6,...");
+    /// `deform.lse` F2, Laplacian Surface Editing with implicit transforms
+    /// (laplacian=cotangent|uniform, regularization=1e-4, refine=0);
+    /// `deform.arap` As-Rigid-As-Possible (iterations=10, laplacian).
+    Deform {
+        /// Rig: OBJ folder, .obj, .gltf, .glb, or `builtin`.
+        rig: String,
+        /// Targets as {"targets": {"<vertex index>": [x, y, z], ...}}.
+        #[arg(long)]
+        targets: PathBuf,
+        /// Deformer id: deform.dmb, deform.lse or deform.arap.
+        #[arg(long)]
+        deformer: String,
+        /// Region of interest: `A..B` (end exclusive), a vertex group of the
+        /// rig (e.g. `face`), or a JSON file with a list of vertex indices.
+        /// Default: the whole mesh.
+        #[arg(long)]
+        roi: Option<String>,
+        /// Starting pose as {"weights": {"<shape>": value, ...}} (default neutral).
+        #[arg(long)]
+        weights: Option<PathBuf>,
+        /// Deformer parameter as key=value (repeatable), e.g. --param alpha=0.05.
+        #[arg(long = "param")]
+        params: Vec<String>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
         /// File name of the neutral in an OBJ folder (default neutral.obj).
         #[arg(long)]
         neutral: Option<String>,
@@ -200,6 +237,10 @@ fn run(cli: Cli) -> Result<()> {
             }
             sketchface_render::save_png(&img, &out).with_context(|| format!("writing `{}`", out.display()))?;
             eprintln!("wrote {} ({} x {} px)", out.display(), cam.width, cam.height);
+        }
+        Command::Deform { rig, targets, deformer, roi, weights, params, out, neutral } => {
+            let r = load(&rig, neutral)?;
+            deform::run(r, &targets, &deformer, roi.as_deref(), weights.as_deref(), &params, &out)?;
         }
         Command::Plugins => {
             for (kind, id, description) in sketchface::default_registry().listing() {

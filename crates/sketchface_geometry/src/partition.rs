@@ -34,11 +34,15 @@ impl Partition {
     /// `roi`: vertices free to move (`None`: all). `neighbors`: compressed
     /// rows of vertex adjacency (see `Topology::vertex_neighbors`).
     ///
+    /// `require_anchors`: reject parts of the ROI that touch no known vertex
+    /// (a deformer without a regulariser cannot place them).
+    ///
     /// # Errors
     /// [`Error::Invalid`] for out-of-range or repeated indices, an empty ROI,
-    /// or a connected part of the ROI with neither a constrained vertex nor a
-    /// fixed neighbour (its position would be undetermined: singular).
-    pub fn new(owner: &str, vertex_count: usize, constrained: &[u32], roi: Option<&[u32]>, neighbors: (&[u32], &[u32])) -> Result<Self> {
+    /// or (with `require_anchors`) a connected part of the ROI with neither a
+    /// constrained vertex nor a fixed neighbour (its position would be
+    /// undetermined: singular).
+    pub fn new(owner: &str, vertex_count: usize, constrained: &[u32], roi: Option<&[u32]>, neighbors: (&[u32], &[u32]), require_anchors: bool) -> Result<Self> {
         let mut role = vec![Role::Fixed; vertex_count];
         let mut in_roi = vec![roi.is_none(); vertex_count];
         if let Some(roi) = roi {
@@ -77,7 +81,9 @@ impl Partition {
             constrained: constrained.to_vec(),
             in_roi,
         };
-        p.check_components(owner, neighbors)?;
+        if require_anchors {
+            p.check_components(owner, neighbors)?;
+        }
         Ok(p)
     }
 
@@ -173,17 +179,19 @@ mod tests {
     #[test]
     fn roles_and_errors() {
         let (o, nb) = path(6);
-        let p = Partition::new("t", 6, &[5, 0], Some(&[0, 1, 2, 3, 5]), (&o, &nb)).unwrap();
+        let p = Partition::new("t", 6, &[5, 0], Some(&[0, 1, 2, 3, 5]), (&o, &nb), true).unwrap();
         assert_eq!(p.free, vec![1, 2, 3]);
         assert_eq!(p.role[4], Role::Fixed);
         assert_eq!(p.role[0], Role::Constrained(1));
         let e = |r: Result<Partition>| r.unwrap_err().to_string();
-        assert!(e(Partition::new("t", 6, &[9], None, (&o, &nb))).contains("constrained vertex 9 (entry 0) is out of range"));
-        assert!(e(Partition::new("t", 6, &[1, 1], None, (&o, &nb))).contains("constrained twice"));
-        assert!(e(Partition::new("t", 6, &[1], Some(&[]), (&o, &nb))).contains("empty"));
-        assert!(e(Partition::new("t", 6, &[], None, (&o, &nb))).contains("singular"));
+        assert!(e(Partition::new("t", 6, &[9], None, (&o, &nb), true)).contains("constrained vertex 9 (entry 0) is out of range"));
+        assert!(e(Partition::new("t", 6, &[1, 1], None, (&o, &nb), true)).contains("constrained twice"));
+        assert!(e(Partition::new("t", 6, &[1], Some(&[]), (&o, &nb), true)).contains("empty"));
+        assert!(e(Partition::new("t", 6, &[], None, (&o, &nb), true)).contains("singular"));
+        // Without the requirement an unanchored ROI is accepted (a regulariser places it).
+        assert!(Partition::new("t", 6, &[], None, (&o, &nb), false).is_ok());
         // ROI {1, 2} touches fixed 0 and 3: fine even without constraints.
-        assert!(Partition::new("t", 6, &[], Some(&[1, 2]), (&o, &nb)).is_ok());
+        assert!(Partition::new("t", 6, &[], Some(&[1, 2]), (&o, &nb), true).is_ok());
     }
 
     #[test]

@@ -72,7 +72,7 @@ impl Arap {
         const OWNER: &str = "deform.arap";
         let n = topology.vertex_count();
         let lap = Laplacian::new(options.laplacian, topology, rest);
-        let partition = Partition::new(OWNER, n, constrained, roi, (&lap.offsets, &lap.neighbors))?;
+        let partition = Partition::new(OWNER, n, constrained, roi, (&lap.offsets, &lap.neighbors), true)?;
         check_manifold(OWNER, topology, &partition.in_roi)?;
         let nf = partition.free.len();
         let mut col_ptr = vec![0usize];
@@ -98,7 +98,7 @@ impl Arap {
             }
             col_ptr.push(row_idx.len());
         }
-        let solver = SpdSolver::from_csc(OWNER, nf, col_ptr, row_idx, val)?;
+        let solver = SpdSolver::from_csc(OWNER, nf, col_ptr, row_idx, val, 1)?;
         let rotated = (0..n as u32).filter(|&v| rotated[v as usize]).collect();
         Ok(Self { lap, partition, solver, rotated, options })
     }

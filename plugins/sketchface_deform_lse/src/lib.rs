@@ -2,7 +2,7 @@
 //! with implicit similarity transforms (Sorkine et al. 2004). See [`lse`].
 //!
 //! Parameters: `laplacian` (`cotangent` | `uniform`, default cotangent),
-//! `regularization` (1e-4), `refine` (rotation-refinement passes, 1),
+//! `regularization` (1e-4), `refine` (rotation-refinement passes, 0),
 //! `transforms` (true; false is plain Laplacian editing, for comparison only).
 
 pub mod lse;
@@ -39,7 +39,7 @@ impl LseOptions {
             refine: {
                 let r = params.number(OWNER, "refine", d.refine as f64)?;
                 if !(0.0..=20.0).contains(&r) || r.fract() != 0.0 {
-                    return Err(sketchface_core::Error::invalid(OWNER, format!("refine is {r}"), "use a whole number of passes from 0 to 20 (default 1)"));
+                    return Err(sketchface_core::Error::invalid(OWNER, format!("refine is {r}"), "use a whole number of passes from 0 to 20 (default 0)"));
                 }
                 r as usize
             },

@@ -35,13 +35,16 @@ use sketchface_geometry::{rotation, Laplacian, LaplacianKind, Partition, SpdSolv
 /// F2's settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LseOptions {
-    /// Rotation refinement passes after the linearised solve (default 1).
+    /// Rotation refinement passes after the linearised solve (default 0:
+    /// the method as published; F2's corrections after F1 are small).
     /// The linearised `s I + [h]x` cannot represent large rotations exactly
     /// (about an axis in the surface it scales that axis by `s`); each pass
     /// measures every ring's rotation on the current result (polar
     /// decomposition), rotates the differential coordinates by it, and
     /// solves `L V = R delta` with the same constraints (a second matrix,
-    /// also factored once). 0 keeps the purely linearised solve.
+    /// also factored once). Use 1 for large edits: at 45 degrees it keeps
+    /// edge lengths 10x better than plain Laplacian editing where the pure
+    /// linear solve manages 1.1x. Each pass costs about 5 ms on ICT's face.
     pub refine: usize,
     /// Laplacian weights (default cotangent).
     pub laplacian: LaplacianKind,
@@ -58,7 +61,7 @@ impl Default for LseOptions {
             laplacian: LaplacianKind::Cotangent,
             transforms: true,
             regularization: 1e-4,
-            refine: 1,
+            refine: 0,
         }
     }
 }
@@ -88,31 +91,37 @@ fn t_delta(d: &Vec3) -> [[f64; 4]; 3] {
     [[d.x, 0.0, d.z, -d.y], [d.y, -d.z, 0.0, d.x], [d.z, d.y, -d.x, 0.0]]
 }
 
-/// `M_i = (A^T A)^+ A^T` restricted to `(s, h1, h2, h3)`: 4 x 3r, row-major.
+/// Rows of the similarity-fit matrix `A` for one rest point `x`: the
+/// coefficients of `(s, h1, h2, h3, tx, ty, tz)` in `T x + t`.
+fn fit_rows(x: &Vec3) -> [[f64; 7]; 3] {
+    [
+        [x.x, 0.0, x.z, -x.y, 1.0, 0.0, 0.0],
+        [x.y, -x.z, 0.0, x.x, 0.0, 1.0, 0.0],
+        [x.z, x.y, -x.x, 0.0, 0.0, 0.0, 1.0],
+    ]
+}
+
+/// `M_i = (A^T A)^-1 A^T` restricted to `(s, h1, h2, h3)`: 4 x 3r,
+/// row-major (pseudo-inverse when the ring is degenerate).
 fn similarity_fit(ring: &[u32], rest: &[Vec3]) -> Vec<f64> {
     let r = ring.len();
-    let mut a = nalgebra::DMatrix::<f64>::zeros(3 * r, 7);
-    for (q, &v) in ring.iter().enumerate() {
-        let x = rest[v as usize];
-        let rows = [
-            [x.x, 0.0, x.z, -x.y, 1.0, 0.0, 0.0],
-            [x.y, -x.z, 0.0, x.x, 0.0, 1.0, 0.0],
-            [x.z, x.y, -x.x, 0.0, 0.0, 0.0, 1.0],
-        ];
-        for (d, row) in rows.iter().enumerate() {
-            for (c, &val) in row.iter().enumerate() {
-                a[(3 * q + d, c)] = val;
-            }
+    let mut ata = nalgebra::SMatrix::<f64, 7, 7>::zeros();
+    for &v in ring {
+        for row in fit_rows(&rest[v as usize]) {
+            let a = nalgebra::SVector::<f64, 7>::from(row);
+            ata += a * a.transpose();
         }
     }
-    let ata = a.transpose() * &a;
-    let eps = 1e-12 * ata.amax().max(1e-300);
-    let pinv = ata.pseudo_inverse(eps).unwrap_or_else(|_| nalgebra::DMatrix::zeros(7, 7));
-    let m = pinv * a.transpose();
+    let inv = match ata.cholesky() {
+        Some(c) if c.l_dirty().diagonal().min() > 1e-9 * ata.amax().sqrt() => c.inverse(),
+        _ => ata.pseudo_inverse(1e-12 * ata.amax().max(1e-300)).unwrap_or_else(|_| nalgebra::SMatrix::zeros()),
+    };
     let mut out = vec![0.0; 4 * 3 * r];
-    for q in 0..4 {
-        for c in 0..3 * r {
-            out[q * 3 * r + c] = m[(q, c)];
+    for (a, &v) in ring.iter().enumerate() {
+        for (d, row) in fit_rows(&rest[v as usize]).iter().enumerate() {
+            for q in 0..4 {
+                out[q * 3 * r + 3 * a + d] = (0..7).map(|c| inv[(q, c)] * row[c]).sum();
+            }
         }
     }
     out
@@ -238,7 +247,7 @@ fn assemble(owner: &str, rows: &[RowBlock], d: usize, partition: &Partition, reg
             }
         }
     }
-    Ok((SpdSolver::from_csc(owner, unknowns, col_ptr, row_idx, val)?, cross))
+    Ok((SpdSolver::from_csc(owner, unknowns, col_ptr, row_idx, val, d)?, cross))
 }
 
 /// The rotation-refinement system: rows `L(V)_i`, scalar per coordinate.
@@ -276,7 +285,10 @@ impl Lse {
             return Err(Error::invalid(OWNER, format!("{} rest positions for {n} vertices", rest.len()), "give the whole mesh"));
         }
         let lap = Laplacian::new(options.laplacian, topology, rest);
-        let partition = Partition::new(OWNER, n, constrained, roi, (&lap.offsets, &lap.neighbors))?;
+        // With the regulariser, a part of the ROI without any constraint or fixed
+        // neighbour is well-posed: it stays at the input (ICT's teeth and eyes
+        // in a whole-head ROI). Without it, such a part is singular: reject it.
+        let partition = Partition::new(OWNER, n, constrained, roi, (&lap.offsets, &lap.neighbors), options.regularization == 0.0)?;
         check_manifold(OWNER, topology, &partition.in_roi)?;
         let lrows: Vec<(Vec<u32>, Vec<f64>)> = (0..n).filter(|&i| partition.in_roi[i]).map(|i| laplacian_row(i, &lap)).collect();
         let fits: Vec<Vec<f64>> = if options.transforms { lrows.iter().map(|(ring, _)| similarity_fit(ring, rest)).collect() } else { Vec::new() };

@@ -128,7 +128,8 @@ fn the_builtin_mouth_moves_locally_and_lands_exactly() {
 fn bad_setups_are_explained() {
     let (t, p) = bumpy_grid(6);
     let o = LseOptions::default();
-    let e = |c: &[u32], roi: Option<&[u32]>| Lse::new(&t, &p, c, roi, &o).err().unwrap().to_string();
+    let exact = LseOptions { regularization: 0.0, ..LseOptions::default() };
+    let e = |c: &[u32], roi: Option<&[u32]>| Lse::new(&t, &p, c, roi, &exact).err().unwrap().to_string();
     assert!(e(&[99], None).contains("constrained vertex 99 (entry 0) is out of range"));
     assert!(e(&[1, 1], None).contains("constrained twice"));
     assert!(e(&[1], Some(&[])).contains("region of interest is empty"));
