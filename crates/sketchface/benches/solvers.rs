@@ -108,9 +108,9 @@ fn bench(c: &mut Criterion) {
         g.bench_function(format!("F2 prepare, ROI {name}"), |b| b.iter(|| lse.prepare(&setup).unwrap()));
         let prepared = lse.prepare(&setup).unwrap();
         g.bench_function(format!("F2 solve, ROI {name}"), |b| b.iter(|| prepared.solve(&posed, &targets, None).unwrap()));
-        let linear = Params::new().with("refine", ParamValue::Number(0.0));
-        let prepared = lse.prepare(&DeformSetup { params: &linear, ..setup }).unwrap();
-        g.bench_function(format!("F2 solve without refinement, ROI {name}"), |b| b.iter(|| prepared.solve(&posed, &targets, None).unwrap()));
+        let refined = Params::new().with("refine", ParamValue::Number(1.0));
+        let prepared = lse.prepare(&DeformSetup { params: &refined, ..setup }).unwrap();
+        g.bench_function(format!("F2 solve with one refinement pass, ROI {name}"), |b| b.iter(|| prepared.solve(&posed, &targets, None).unwrap()));
     }
     let arap = registry.deformer("deform.arap").unwrap();
     for it in [0.0, 10.0] {

@@ -14,9 +14,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let face: Vec<u32> = (0..9409).collect();
     let p = &rig.neutral.positions;
     let targets: Vec<Vec3> = cons.iter().map(|&v| p[v as usize] + Vec3::new(0.0, 0.1, 0.0)).collect();
-    if std::env::var_os("SEQ").is_some() {
-        faer::set_global_parallelism(faer::Par::Seq);
-    }
     for refine in [0, 1] {
         let t = Instant::now();
         let lse = Lse::new(&rig.neutral.topology, p, &cons, Some(&face), &LseOptions { refine, ..Default::default() })?;
