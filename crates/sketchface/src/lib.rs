@@ -22,6 +22,8 @@ pub use sketchface_rig_builtin::{builtin_camera, builtin_rig, BUILTIN};
 /// | `deform.dmb` | `sketchface_deform_dmb` (F1) |
 /// | `deform.lse` | `sketchface_deform_lse` (F2) |
 /// | `deform.arap` | `sketchface_deform_arap` |
+/// | `sketch.svg` | `sketchface_sketch_svg` |
+/// | `sketch.json` | `sketchface_sketch_json` |
 pub struct DefaultPlugins;
 
 impl Plugin for DefaultPlugins {
@@ -31,6 +33,8 @@ impl Plugin for DefaultPlugins {
         registry.add_plugin(sketchface_deform_dmb::plugin);
         registry.add_plugin(sketchface_deform_lse::plugin);
         registry.add_plugin(sketchface_deform_arap::plugin);
+        registry.add_plugin(sketchface_sketch_svg::plugin);
+        registry.add_plugin(sketchface_sketch_json::plugin);
     }
 }
 

@@ -31,3 +31,132 @@ pub trait SketchSource: Send + Sync {
     /// Any [`crate::Error`] naming the file and element.
     fn read(&self, path: &Path) -> Result<Vec<Stroke>>;
 }
+
+impl Stroke {
+    /// Checks that the stroke can be used: at least 2 finite points and a
+    /// non-zero length.
+    ///
+    /// # Errors
+    /// [`crate::Error::Invalid`] naming the region (and `source`, the file).
+    pub fn validate(&self, source: &str) -> Result<()> {
+        let ctx = format!("{source}: stroke for region `{}`", self.region);
+        if self.points.len() < 2 {
+            return Err(crate::Error::invalid(ctx, format!("has {} point(s)", self.points.len()), "draw at least two points"));
+        }
+        if let Some(k) = self.points.iter().position(|p| !(p.x.is_finite() && p.y.is_finite())) {
+            return Err(crate::Error::invalid(ctx, format!("point {k} is not finite"), "use finite pixel coordinates"));
+        }
+        if polyline_length(&self.points, self.closed) <= 1e-9 {
+            return Err(crate::Error::invalid(ctx, "has zero length (all points coincide)", "draw a stroke along the feature"));
+        }
+        Ok(())
+    }
+}
+
+/// Length of a polyline (closing segment included when `closed`).
+pub fn polyline_length<const D: usize>(points: &[nalgebra::SVector<f64, D>], closed: bool) -> f64 {
+    let n = points.len();
+    let mut len: f64 = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    if closed && n > 1 {
+        len += (points[0] - points[n - 1]).norm();
+    }
+    len
+}
+
+/// Cumulative arc length at each point (first 0); for a closed polyline the
+/// total including the closing segment is returned as well.
+pub fn arc_lengths<const D: usize>(points: &[nalgebra::SVector<f64, D>], closed: bool) -> (Vec<f64>, f64) {
+    let mut s = Vec::with_capacity(points.len());
+    let mut acc = 0.0;
+    for (k, p) in points.iter().enumerate() {
+        if k > 0 {
+            acc += (p - points[k - 1]).norm();
+        }
+        s.push(acc);
+    }
+    if closed && points.len() > 1 {
+        acc += (points[0] - points[points.len() - 1]).norm();
+    }
+    (s, acc)
+}
+
+/// Resamples a polyline to `count` points evenly spaced by arc length. An
+/// open polyline keeps both ends; a closed one starts at its first point
+/// and does not repeat it.
+pub fn resample<const D: usize>(points: &[nalgebra::SVector<f64, D>], closed: bool, count: usize) -> Vec<nalgebra::SVector<f64, D>> {
+    if points.is_empty() || count == 0 {
+        return Vec::new();
+    }
+    let mut path = points.to_vec();
+    if closed {
+        path.push(points[0]);
+    }
+    let (s, total) = arc_lengths(&path, false);
+    if total <= 0.0 {
+        return vec![points[0]; count];
+    }
+    let step = if closed { total / count as f64 } else { total / (count.max(2) - 1) as f64 };
+    let mut out = Vec::with_capacity(count);
+    let mut seg = 0usize;
+    for k in 0..count {
+        let target = (k as f64 * step).min(total);
+        while seg + 2 < path.len() && s[seg + 1] < target {
+            seg += 1;
+        }
+        let (s0, s1) = (s[seg], s[seg + 1]);
+        let t = if s1 > s0 { ((target - s0) / (s1 - s0)).clamp(0.0, 1.0) } else { 0.0 };
+        out.push(path[seg] + (path[seg + 1] - path[seg]) * t);
+    }
+    out
+}
+
+/// Light smoothing: `iterations` passes of `p_i <- (p_{i-1} + 2 p_i + p_{i+1}) / 4`
+/// (ends of an open polyline stay).
+pub fn smooth<const D: usize>(points: &[nalgebra::SVector<f64, D>], closed: bool, iterations: usize) -> Vec<nalgebra::SVector<f64, D>> {
+    let n = points.len();
+    let mut p = points.to_vec();
+    if n < 3 {
+        return p;
+    }
+    for _ in 0..iterations {
+        let q = p.clone();
+        for i in 0..n {
+            if !closed && (i == 0 || i == n - 1) {
+                continue;
+            }
+            let (a, b) = (q[(i + n - 1) % n], q[(i + 1) % n]);
+            p[i] = (a + q[i] * 2.0 + b) * 0.25;
+        }
+    }
+    p
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resampling_spaces_points_evenly_and_keeps_open_ends() {
+        let l = [Vec2::new(0.0, 0.0), Vec2::new(3.0, 0.0), Vec2::new(3.0, 1.0)];
+        let r = resample(&l, false, 5);
+        assert_eq!(r.len(), 5);
+        assert!((r[0] - l[0]).norm() < 1e-12 && (r[4] - l[2]).norm() < 1e-12);
+        assert!((r[1] - Vec2::new(1.0, 0.0)).norm() < 1e-12 && (r[3] - Vec2::new(3.0, 0.0)).norm() < 1e-12);
+        let sq = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)];
+        let r = resample(&sq, true, 8);
+        assert_eq!(r.len(), 8);
+        assert!((r[7] - Vec2::new(0.0, 0.5)).norm() < 1e-12, "{:?}", r[7]);
+        let (_, total) = arc_lengths(&r, true);
+        assert!((total - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_strokes_name_their_region() {
+        let s = Stroke { region: "mouth".into(), points: vec![Vec2::new(1.0, 1.0)], closed: false };
+        assert!(s.validate("a.svg").unwrap_err().to_string().contains("a.svg: stroke for region `mouth`: has 1 point"));
+        let s = Stroke { region: "eye_l".into(), points: vec![Vec2::new(1.0, 1.0); 3], closed: false };
+        assert!(s.validate("a.svg").unwrap_err().to_string().contains("zero length"));
+        let smoothed = smooth(&[Vec2::new(0.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(2.0, 0.0)], false, 1);
+        assert_eq!(smoothed[1], Vec2::new(1.0, 0.5));
+    }
+}

@@ -1,0 +1,240 @@
+//! Sketch source plugin `sketch.svg`: the file an artist draws in Inkscape
+//! (or any SVG editor) over a reference render.
+//!
+//! Parsed with usvg: `<path>`, `<polyline>`, `<polygon>`, `<line>`,
+//! `<rect>`, `<circle>` and `<ellipse>` all become paths; curves are
+//! flattened (0.1 px tolerance); every transform and the `viewBox` are
+//! applied, so points come out in the SVG's viewport units, which are the
+//! render's pixels when the document has the render's size (Inkscape does
+//! this when you open the PNG). Embedded images (the render itself) are
+//! ignored. Each subpath is one stroke; a closed subpath (`z`) is a closed
+//! stroke. The region is the element's `data-region` attribute, else its
+//! `id`, else the nearest enclosing group's; elements with neither (the
+//! background) are skipped.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Arc;
+
+use sketchface_core::{Error, Registry, Result, SketchSource, Stroke, Vec2};
+
+/// Registers `sketch.svg`.
+pub fn plugin(registry: &mut Registry) {
+    registry.register_sketch_source(Arc::new(SvgStrokes));
+}
+
+/// The SVG stroke reader.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SvgStrokes;
+
+/// Curve flattening tolerance, in pixels.
+const TOLERANCE: f64 = 0.1;
+
+type Map = (f64, f64, f64, f64, f64, f64);
+
+fn apply(t: &Map, p: (f32, f32)) -> Vec2 {
+    let (x, y) = (p.0 as f64, p.1 as f64);
+    Vec2::new(t.0 * x + t.2 * y + t.4, t.1 * x + t.3 * y + t.5)
+}
+
+fn subdivisions(chord_and_control: f64) -> usize {
+    ((chord_and_control / TOLERANCE).sqrt().ceil() as usize).clamp(1, 256)
+}
+
+/// Subpaths of a usvg path as polylines `(points, closed)`, in user space.
+fn flatten(path: &usvg::tiny_skia_path::Path, t: &Map) -> Vec<(Vec<Vec2>, bool)> {
+    use usvg::tiny_skia_path::PathSegment as S;
+    let mut out = Vec::new();
+    let mut cur: Vec<Vec2> = Vec::new();
+    let mut last = Vec2::zeros();
+    let flush = |cur: &mut Vec<Vec2>, out: &mut Vec<(Vec<Vec2>, bool)>, closed: bool| {
+        if !cur.is_empty() {
+            let mut pts = std::mem::take(cur);
+            if closed && pts.len() > 1 && (pts[0] - pts[pts.len() - 1]).norm() < 1e-9 {
+                pts.pop();
+            }
+            out.push((pts, closed));
+        }
+    };
+    for seg in path.segments() {
+        match seg {
+            S::MoveTo(p) => {
+                flush(&mut cur, &mut out, false);
+                last = apply(t, (p.x, p.y));
+                cur.push(last);
+            }
+            S::LineTo(p) => {
+                last = apply(t, (p.x, p.y));
+                cur.push(last);
+            }
+            S::QuadTo(c, p) => {
+                let (c, e) = (apply(t, (c.x, c.y)), apply(t, (p.x, p.y)));
+                let n = subdivisions(((c - last).norm() + (e - c).norm()) * 0.25);
+                for k in 1..=n {
+                    let u = k as f64 / n as f64;
+                    cur.push(last * (1.0 - u).powi(2) + c * (2.0 * u * (1.0 - u)) + e * u * u);
+                }
+                last = e;
+            }
+            S::CubicTo(c1, c2, p) => {
+                let (c1, c2, e) = (apply(t, (c1.x, c1.y)), apply(t, (c2.x, c2.y)), apply(t, (p.x, p.y)));
+                let n = subdivisions(((c1 - last).norm() + (c2 - c1).norm() + (e - c2).norm()) * 0.25);
+                for k in 1..=n {
+                    let u = k as f64 / n as f64;
+                    let v = 1.0 - u;
+                    cur.push(last * v.powi(3) + c1 * (3.0 * u * v * v) + c2 * (3.0 * u * u * v) + e * u.powi(3));
+                }
+                last = e;
+            }
+            S::Close => flush(&mut cur, &mut out, true),
+        }
+    }
+    flush(&mut cur, &mut out, false);
+    out
+}
+
+/// Collects region names: `data-region` by element id, plus ids given to
+/// named elements that had none (so usvg keeps them findable).
+fn region_attributes(text: &str, path: &Path) -> Result<(String, HashMap<String, String>)> {
+    let doc = usvg::roxmltree::Document::parse(text).map_err(|e| {
+        let pos = e.pos();
+        Error::parse(path, Some(pos.row as usize), format!("not a well-formed SVG: {e}"), "save the drawing again as plain or Inkscape SVG")
+    })?;
+    let mut regions = HashMap::new();
+    // Insert ids where an element has data-region but no id; positions from the end.
+    let mut inserts: Vec<(usize, String)> = Vec::new();
+    let mut fresh = 0usize;
+    for node in doc.descendants().filter(|n| n.is_element()) {
+        let Some(region) = node.attribute("data-region") else { continue };
+        let id = match node.attribute("id") {
+            Some(id) => id.to_owned(),
+            None => {
+                fresh += 1;
+                let id = format!("sketchface-region-{fresh}");
+                // After "<tagname".
+                let start = node.range().start;
+                let name_len = text[start + 1..].find(|c: char| c.is_whitespace() || c == '/' || c == '>').unwrap_or(0);
+                inserts.push((start + 1 + name_len, format!(" id=\"{id}\"")));
+                id
+            }
+        };
+        regions.insert(id, region.to_owned());
+    }
+    let mut out = text.to_owned();
+    inserts.sort_by_key(|i| std::cmp::Reverse(i.0));
+    for (at, s) in inserts {
+        out.insert_str(at, &s);
+    }
+    Ok((out, regions))
+}
+
+fn walk(group: &usvg::Group, inherited: Option<&str>, regions: &HashMap<String, String>, out: &mut Vec<Stroke>) {
+    let name_of = |id: &str| -> Option<String> {
+        if let Some(r) = regions.get(id) {
+            return Some(r.clone());
+        }
+        (!id.is_empty() && !id.starts_with("sketchface-region-")).then(|| id.to_owned())
+    };
+    let here = name_of(group.id());
+    let inherited = here.as_deref().or(inherited);
+    for node in group.children() {
+        match node {
+            usvg::Node::Group(g) => walk(g, inherited, regions, out),
+            usvg::Node::Path(p) => {
+                let own = regions.get(p.id()).cloned();
+                let region = own.or_else(|| inherited.map(str::to_owned)).or_else(|| name_of(p.id()));
+                let Some(region) = region else { continue };
+                let t = p.abs_transform();
+                let map = (t.sx as f64, t.ky as f64, t.kx as f64, t.sy as f64, t.tx as f64, t.ty as f64);
+                for (points, closed) in flatten(p.data(), &map) {
+                    out.push(Stroke { region: region.clone(), points, closed });
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+impl SketchSource for SvgStrokes {
+    fn id(&self) -> &'static str {
+        "sketch.svg"
+    }
+
+    fn description(&self) -> &'static str {
+        "SVG drawn over a render (Inkscape): paths, polylines, polygons; region from data-region or id"
+    }
+
+    fn extensions(&self) -> &'static [&'static str] {
+        &["svg"]
+    }
+
+    fn read(&self, path: &Path) -> Result<Vec<Stroke>> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, "cannot read", e))?;
+        let text = String::from_utf8(bytes).map_err(|_| Error::parse(path, None, "not a text SVG file (not UTF-8)", "save the drawing as plain SVG"))?;
+        let (text, regions) = region_attributes(&text, path)?;
+        let mut options = usvg::Options::default();
+        // The render the artist drew over is embedded or linked: never load it.
+        options.image_href_resolver = usvg::ImageHrefResolver { resolve_data: Box::new(|_, _, _| None), resolve_string: Box::new(|_, _| None) };
+        let tree = usvg::Tree::from_data(text.as_bytes(), &options)
+            .map_err(|e| Error::parse(path, None, format!("not a usable SVG: {e}"), "save the drawing again as plain or Inkscape SVG"))?;
+        let mut strokes = Vec::new();
+        walk(tree.root(), None, &regions, &mut strokes);
+        if strokes.is_empty() {
+            return Err(Error::parse(
+                path,
+                None,
+                "no usable stroke: no path, polyline or polygon carries a region name",
+                "give each stroke an id or a data-region attribute naming its region (mouth, eye_l, ...)",
+            ));
+        }
+        let ctx = path.display().to_string();
+        for s in &strokes {
+            s.validate(&ctx)?;
+        }
+        Ok(strokes)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(text: &str) -> Result<Vec<Stroke>> {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("s.svg");
+        std::fs::write(&p, text).unwrap();
+        SvgStrokes.read(&p)
+    }
+
+    #[test]
+    fn elements_transforms_viewbox_and_regions() {
+        let svg = r##"<svg xmlns="http://www.w3.org/2000/svg" width="1024" height="1024" viewBox="0 0 512 512">
+            <image href="render.png" width="512" height="512"/>
+            <polyline id="brow_l" points="10,20 30,20 50,25" fill="none" stroke="red"/>
+            <g transform="translate(100,0)"><polygon data-region="mouth" points="0,100 20,90 40,100 20,110" stroke="red"/></g>
+            <g id="eye_r"><path d="M 200 200 C 210 190 230 190 240 200" fill="none" stroke="blue"/></g>
+            <path d="M 0 0 L 5 5" stroke="black"/>
+        </svg>"##;
+        let s = read(svg).unwrap();
+        assert_eq!(s.iter().map(|s| s.region.as_str()).collect::<Vec<_>>(), vec!["brow_l", "mouth", "eye_r"]);
+        // viewBox 512 -> 1024 px doubles every coordinate.
+        assert_eq!(s[0].points, vec![Vec2::new(20.0, 40.0), Vec2::new(60.0, 40.0), Vec2::new(100.0, 50.0)]);
+        assert!(!s[0].closed && s[1].closed);
+        assert_eq!(s[1].points[0], Vec2::new(200.0, 200.0));
+        assert_eq!(s[1].points.len(), 4);
+        // The cubic is flattened finely and ends at its end point.
+        let c = &s[2].points;
+        assert!(c.len() > 10 && (c[c.len() - 1] - Vec2::new(480.0, 400.0)).norm() < 1e-3);
+        assert!(c.iter().all(|p| p.y <= 400.0 + 1e-3 && p.y >= 370.0));
+    }
+
+    #[test]
+    fn bad_svgs_are_explained() {
+        let e = read("<svg xmlns=\"http://www.w3.org/2000/svg\">\n<path d=\"M 0 0 L 1 1\"").unwrap_err().to_string();
+        assert!(e.contains("s.svg:") && e.contains("not a well-formed SVG"), "{e}");
+        let e = read(r#"<svg xmlns="http://www.w3.org/2000/svg" width="10" height="10"><rect width="10" height="10"/></svg>"#).unwrap_err().to_string();
+        assert!(e.contains("no usable stroke") && e.contains("data-region"), "{e}");
+        let e = read(r#"<svg xmlns="http://www.w3.org/2000/svg" width="10" height="10"><path id="mouth" d="M 1 1 L 1 1" stroke="red"/></svg>"#);
+        assert!(e.is_err());
+    }
+}
