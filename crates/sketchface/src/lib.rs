@@ -11,6 +11,9 @@ use sketchface_core::progress::Progress;
 use sketchface_core::{Error, IoMode, Plugin, Registry, Result, Rig, RigReadOptions};
 
 pub use sketchface_core as core;
+pub use sketchface_correspond as correspond;
+pub use sketchface_geometry as geometry;
+pub use sketchface_lift as lift;
 pub use sketchface_rig_builtin::{builtin_camera, builtin_rig, BUILTIN};
 
 /// Every plugin that ships with sketchface, registered explicitly.
@@ -24,6 +27,8 @@ pub use sketchface_rig_builtin::{builtin_camera, builtin_rig, BUILTIN};
 /// | `deform.arap` | `sketchface_deform_arap` |
 /// | `sketch.svg` | `sketchface_sketch_svg` |
 /// | `sketch.json` | `sketchface_sketch_json` |
+/// | `correspond.exhaustive` | `sketchface_correspond_exhaustive` |
+/// | `correspond.fast` | `sketchface_correspond_fast` |
 pub struct DefaultPlugins;
 
 impl Plugin for DefaultPlugins {
@@ -35,6 +40,8 @@ impl Plugin for DefaultPlugins {
         registry.add_plugin(sketchface_deform_arap::plugin);
         registry.add_plugin(sketchface_sketch_svg::plugin);
         registry.add_plugin(sketchface_sketch_json::plugin);
+        registry.add_plugin(sketchface_correspond_exhaustive::plugin);
+        registry.add_plugin(sketchface_correspond_fast::plugin);
     }
 }
 

@@ -19,9 +19,32 @@ pub struct LiftedStroke {
     pub closed: bool,
 }
 
+/// F1's affine form while no weight bound is active:
+/// `w = G P + g0`, fitted landmarks `b0 + D w`, exact when
+/// `lower <= w <= upper`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinearFit {
+    /// shapes x (3 landmarks).
+    pub g: nalgebra::DMatrix<f64>,
+    /// shapes.
+    pub g0: nalgebra::DVector<f64>,
+    /// (3 landmarks) x shapes: the shape deltas at the landmarks.
+    pub d: nalgebra::DMatrix<f64>,
+    /// Neutral landmark positions, stacked.
+    pub b0: nalgebra::DVector<f64>,
+    /// Weight bounds (infinite when unbounded).
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+}
+
 /// F1 as the correspondence search sees it: targets for the chain's
 /// landmarks in, fitted landmark positions out.
 pub trait LandmarkFit: Send + Sync {
+    /// The affine form of the fit, when there is one (for fast searches).
+    fn linear(&self) -> Option<LinearFit> {
+        None
+    }
+
     /// Number of landmarks (the chain's length).
     fn landmark_count(&self) -> usize;
     /// The landmarks' positions in `B(w)` after fitting `w` to `targets`

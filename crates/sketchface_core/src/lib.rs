@@ -26,7 +26,7 @@ pub mod rig;
 pub mod sketch;
 
 pub use camera::{Camera, Projection, Ray};
-pub use correspond::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, LandmarkFit, LiftedStroke};
+pub use correspond::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, LandmarkFit, LiftedStroke, LinearFit};
 pub use deform::{DeformResult, DeformSetup, Deformer, PreparedDeform};
 pub use error::{Error, Result};
 pub use io::{IoMode, MeshIo, RigReadOptions};

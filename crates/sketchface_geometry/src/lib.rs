@@ -5,6 +5,7 @@
 //!
 //! Plugins never depend on each other; what two deformers share lives here.
 
+pub mod chain;
 pub mod laplacian;
 pub mod partition;
 pub mod rotation;

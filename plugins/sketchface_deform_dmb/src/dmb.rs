@@ -204,6 +204,20 @@ impl Dmb {
         (0..self.landmarks.len()).map(|k| Vec3::new(p[3 * k], p[3 * k + 1], p[3 * k + 2])).collect()
     }
 
+    /// The affine form `w = G P + g0` (exact while no bound is active), for
+    /// starting weights `w0` (default zero).
+    pub fn linear_fit(&self, w0: Option<&[f64]>) -> sketchface_core::LinearFit {
+        let n = self.dt.nrows();
+        let w0 = w0.map_or_else(|| DVector::zeros(n), DVector::from_column_slice);
+        let g = self.chol.solve(&self.dt);
+        let g0 = self.chol.solve(&(w0 * self.options.alpha - &self.dt * &self.b0));
+        let (lower, upper) = match &self.options.bounds {
+            Some((lo, hi)) => (lo.clone(), hi.clone()),
+            None => (vec![f64::NEG_INFINITY; n], vec![f64::INFINITY; n]),
+        };
+        sketchface_core::LinearFit { g, g0, d: self.dt.transpose(), b0: self.b0.clone(), lower, upper }
+    }
+
     /// The quadratic `(H, g)` of the problem for `targets` and `w0`, for
     /// optimality checks.
     pub fn quadratic(&self, targets: &[Vec3], w0: &[f64]) -> (DMatrix<f64>, DVector<f64>) {

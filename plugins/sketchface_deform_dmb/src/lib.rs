@@ -55,6 +55,10 @@ impl PreparedDeform for PreparedDmb {
 }
 
 impl LandmarkFit for Dmb {
+    fn linear(&self) -> Option<sketchface_core::LinearFit> {
+        Some(self.linear_fit(None))
+    }
+
     fn landmark_count(&self) -> usize {
         self.landmarks().len()
     }

@@ -1,0 +1,386 @@
+//! The search space and score of the correspondence (paper section 3.3),
+//! shared by the strategies.
+//!
+//! A *candidate* puts the chain's anchors at stroke samples: an open chain's
+//! two ends, a closed chain's two corners (the mouth corners), or, for a
+//! closed chain without corners, its first landmark (a cyclic shift). The
+//! landmarks between two anchors are spread along the stroke by arc length
+//! (of the lifted 3D stroke), `even`ly (the paper) or in `proportion` to the
+//! chain's own arc length. Closed strokes are tried in both directions; an
+//! open chain's ends may land either way round. The score is eq. 2:
+//!
+//! `E = sum_i ||P_i - F_i||^2 + beta |theta_P,i - theta_F,i|`,
+//! `theta_k,i = unit(k_{i-1} - k_i) . unit(k_{i+1} - k_i)`,
+//!
+//! with `P` the candidate's targets and `F = F1(P)` the fitted landmarks.
+//! `beta` has units of length squared; its default, 0.01 (cm^2 on the
+//! centimetre rigs here), weighs a bend difference of 0.1 like a 0.03 cm
+//! position error per landmark. Measured on strokes made from known
+//! expressions (BENCHMARKS.md), larger values only moved the corners away
+//! from the truth on clean strokes; the bend term is kept for rough,
+//! hand-drawn ones, where the paper found it places the corners.
+
+use sketchface_core::{CorrespondenceProblem, Error, LandmarkSet, LiftedStroke, Params, Result, Vec3};
+
+/// How landmarks between anchors are spaced.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Spacing {
+    /// Evenly by arc length (the paper).
+    Even,
+    /// In proportion to the chain's own arc length between the anchors.
+    Proportional,
+}
+
+/// Search settings from the strategy parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settings {
+    pub beta: f64,
+    pub spacing: Spacing,
+}
+
+impl Settings {
+    /// Reads `beta` (0.01) and `spacing` (`proportional` | `even`, default
+    /// proportional: measured to halve the correspondence error, see
+    /// BENCHMARKS.md), rejecting other names in `known_extra`'s absence.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for unknown parameters or values.
+    pub fn from_params(owner: &str, params: &Params, known_extra: &[&str]) -> Result<Self> {
+        let mut known = vec!["beta", "spacing"];
+        known.extend_from_slice(known_extra);
+        params.check_known(owner, &known)?;
+        let beta = params.number(owner, "beta", 0.01)?;
+        if beta < 0.0 {
+            return Err(Error::invalid(owner, format!("beta is {beta}"), "beta must be zero or positive (default 0.01)"));
+        }
+        let spacing = match params.text(owner, "spacing", "proportional")? {
+            "even" => Spacing::Even,
+            "proportional" => Spacing::Proportional,
+            other => return Err(Error::invalid(owner, format!("unknown spacing `{other}`"), "use `even` or `proportional`")),
+        };
+        Ok(Self { beta, spacing })
+    }
+}
+
+/// One placement of the anchors.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Candidate {
+    /// Stroke sample of the first anchor.
+    pub a: usize,
+    /// Stroke sample of the second anchor (unused for a cyclic shift).
+    pub b: usize,
+    /// Direction along a closed stroke: +1 or -1.
+    pub dir: i8,
+}
+
+/// Arcs between anchors: chain indices in order and their fractions.
+#[derive(Clone, Debug)]
+struct Arc {
+    from: usize,
+    members: Vec<usize>,
+    fractions: Vec<f64>,
+}
+
+/// Everything fixed for one region: the arcs and the stroke's arc lengths.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    m: usize,
+    closed: bool,
+    kind: Kind,
+    arcs: Vec<Arc>,
+    stroke: Vec<Vec3>,
+    s: Vec<f64>,
+    total: f64,
+    /// Whether the stroke is used as closed.
+    stroke_closed: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    Open,
+    Corners(usize, usize),
+    Shift,
+}
+
+fn chain_fractions(chain: &[Vec3], idx: &[usize], spacing: Spacing) -> Vec<f64> {
+    // idx: [anchor, members..., anchor]; fractions of the members.
+    let k = idx.len() - 2;
+    match spacing {
+        Spacing::Even => (1..=k).map(|j| j as f64 / (k + 1) as f64).collect(),
+        Spacing::Proportional => {
+            let mut cum = vec![0.0];
+            for w in idx.windows(2) {
+                cum.push(cum.last().copied().unwrap_or(0.0) + (chain[w[1]] - chain[w[0]]).norm());
+            }
+            let total = cum[cum.len() - 1];
+            if total <= 0.0 {
+                return (1..=k).map(|j| j as f64 / (k + 1) as f64).collect();
+            }
+            cum[1..=k].iter().map(|c| c / total).collect()
+        }
+    }
+}
+
+impl Layout {
+    /// Lays out a region: which anchors, which arcs, the stroke's arc length.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming the region when the stroke is too short, an
+    /// open chain meets a closed stroke, or a closed chain an open stroke
+    /// whose ends are far apart.
+    pub fn new(problem: &CorrespondenceProblem<'_>, spacing: Spacing) -> Result<Self> {
+        let chain: &LandmarkSet = problem.chain;
+        let m = chain.vertices.len();
+        let ctx = format!("region `{}`", problem.region);
+        let stroke = &problem.stroke.points;
+        if stroke.len() < 2 {
+            return Err(Error::invalid(ctx, "the lifted stroke has fewer than 2 points", "draw a longer stroke"));
+        }
+        if problem.chain_positions.len() != m || m < 2 {
+            return Err(Error::invalid(ctx, "chain positions do not match the chain", "report this bug"));
+        }
+        let (s, open_len) = sketchface_core::sketch::arc_lengths(stroke, false);
+        let closing = (stroke[0] - stroke[stroke.len() - 1]).norm();
+        let stroke_closed = if chain.closed {
+            if !problem.stroke.closed && closing > 0.1 * open_len {
+                return Err(Error::invalid(ctx, "the landmark chain is a closed loop but the stroke is open", "draw the outline as a closed path (end it where it started, or close it with z)"));
+            }
+            true
+        } else {
+            if problem.stroke.closed {
+                return Err(Error::invalid(ctx, "the landmark chain is open but the stroke is closed", "draw an open stroke for this region"));
+            }
+            false
+        };
+        let total = if stroke_closed { open_len + closing } else { open_len };
+        if total <= 0.0 {
+            return Err(Error::invalid(ctx, "the lifted stroke has zero length", "draw a stroke along the feature"));
+        }
+        let pos = problem.chain_positions;
+        let index_of = |v: u32| chain.vertices.iter().position(|&x| x == v);
+        let kind = if !chain.closed {
+            Kind::Open
+        } else if chain.corners.len() >= 2 {
+            let (mut c0, mut c1) = (index_of(chain.corners[0]).unwrap_or(0), index_of(chain.corners[1]).unwrap_or(m / 2));
+            if c0 > c1 {
+                std::mem::swap(&mut c0, &mut c1);
+            }
+            if c0 == c1 {
+                Kind::Shift
+            } else {
+                Kind::Corners(c0, c1)
+            }
+        } else {
+            Kind::Shift
+        };
+        let arcs = match kind {
+            Kind::Open => {
+                let idx: Vec<usize> = (0..m).collect();
+                vec![Arc { from: 0, members: idx[1..m - 1].to_vec(), fractions: chain_fractions(pos, &idx, spacing) }]
+            }
+            Kind::Corners(c0, c1) => {
+                let a1: Vec<usize> = (c0..=c1).collect();
+                let a2: Vec<usize> = (c1..m).chain(0..=c0).collect();
+                vec![
+                    Arc { from: c0, members: a1[1..a1.len() - 1].to_vec(), fractions: chain_fractions(pos, &a1, spacing) },
+                    Arc { from: c1, members: a2[1..a2.len() - 1].to_vec(), fractions: chain_fractions(pos, &a2, spacing) },
+                ]
+            }
+            Kind::Shift => {
+                let idx: Vec<usize> = (0..m).chain(std::iter::once(0)).collect();
+                vec![Arc { from: 0, members: idx[1..m].to_vec(), fractions: chain_fractions(pos, &idx, spacing) }]
+            }
+        };
+        Ok(Self { m, closed: chain.closed, kind, arcs, stroke: stroke.clone(), s, total, stroke_closed })
+    }
+
+    /// Number of stroke samples.
+    pub fn samples(&self) -> usize {
+        self.stroke.len()
+    }
+
+    /// Every candidate the paper's search considers, at sample stride `step`.
+    pub fn candidates(&self, step: usize) -> Vec<Candidate> {
+        let n = self.samples();
+        let step = step.max(1);
+        let mut out = Vec::new();
+        match self.kind {
+            Kind::Open => {
+                for a in (0..n).step_by(step) {
+                    for b in (0..n).step_by(step) {
+                        if a != b {
+                            out.push(Candidate { a, b, dir: 1 });
+                        }
+                    }
+                }
+            }
+            Kind::Corners(..) => {
+                for dir in [1i8, -1] {
+                    for a in (0..n).step_by(step) {
+                        for b in (0..n).step_by(step) {
+                            if a != b {
+                                out.push(Candidate { a, b, dir });
+                            }
+                        }
+                    }
+                }
+            }
+            Kind::Shift => {
+                for dir in [1i8, -1] {
+                    for a in (0..n).step_by(step) {
+                        out.push(Candidate { a, b: a, dir });
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The candidates around `c` within `radius` samples (full resolution).
+    pub fn neighbourhood(&self, c: Candidate, radius: usize) -> Vec<Candidate> {
+        let n = self.samples() as isize;
+        let r = radius as isize;
+        let wrap = |x: isize| -> Option<usize> {
+            if self.stroke_closed {
+                Some(x.rem_euclid(n) as usize)
+            } else {
+                (0..n).contains(&x).then_some(x as usize)
+            }
+        };
+        let mut out = Vec::new();
+        for da in -r..=r {
+            let Some(a) = wrap(c.a as isize + da) else { continue };
+            if self.kind == Kind::Shift {
+                out.push(Candidate { a, b: a, dir: c.dir });
+                continue;
+            }
+            for db in -r..=r {
+                let Some(b) = wrap(c.b as isize + db) else { continue };
+                if a != b {
+                    out.push(Candidate { a, b, dir: c.dir });
+                }
+            }
+        }
+        out
+    }
+
+    fn point_at(&self, u: f64) -> Vec3 {
+        let n = self.stroke.len();
+        let u = if self.stroke_closed { u.rem_euclid(self.total) } else { u.clamp(0.0, self.total) };
+        let k = match self.s.binary_search_by(|x| x.total_cmp(&u)) {
+            Ok(k) => k,
+            Err(k) => k.saturating_sub(1),
+        };
+        if k + 1 < n {
+            let (s0, s1) = (self.s[k], self.s[k + 1]);
+            let t = if s1 > s0 { (u - s0) / (s1 - s0) } else { 0.0 };
+            self.stroke[k] + (self.stroke[k + 1] - self.stroke[k]) * t
+        } else if self.stroke_closed {
+            let (s0, s1) = (self.s[n - 1], self.total);
+            let t = if s1 > s0 { (u - s0) / (s1 - s0) } else { 0.0 };
+            self.stroke[n - 1] + (self.stroke[0] - self.stroke[n - 1]) * t
+        } else {
+            self.stroke[n - 1]
+        }
+    }
+
+    /// The targets of a candidate (one per landmark, chain order) and where
+    /// each lies on the stroke (arc length).
+    pub fn place(&self, c: Candidate) -> (Vec<Vec3>, Vec<f64>) {
+        let mut u = vec![0.0; self.m];
+        let ua = self.s[c.a];
+        let ub = self.s[c.b];
+        let dir = c.dir as f64;
+        let span = |from: f64, to: f64| -> f64 {
+            if self.stroke_closed {
+                (dir * (to - from)).rem_euclid(self.total)
+            } else {
+                to - from
+            }
+        };
+        match self.kind {
+            Kind::Open => {
+                u[0] = ua;
+                u[self.m - 1] = ub;
+                let arc = &self.arcs[0];
+                for (&k, &f) in arc.members.iter().zip(&arc.fractions) {
+                    u[k] = ua + f * (ub - ua);
+                }
+            }
+            Kind::Corners(c0, c1) => {
+                u[c0] = ua;
+                u[c1] = ub;
+                let l1 = span(ua, ub);
+                let l2 = self.total - l1;
+                for (arc, (start, len)) in self.arcs.iter().zip([(ua, l1), (ub, l2)]) {
+                    debug_assert!(arc.from == c0 || arc.from == c1);
+                    for (&k, &f) in arc.members.iter().zip(&arc.fractions) {
+                        u[k] = start + dir * f * len;
+                    }
+                }
+            }
+            Kind::Shift => {
+                u[0] = ua;
+                let arc = &self.arcs[0];
+                for (&k, &f) in arc.members.iter().zip(&arc.fractions) {
+                    u[k] = ua + dir * f * self.total;
+                }
+            }
+        }
+        let p = u.iter().map(|&x| self.point_at(x)).collect();
+        (p, u)
+    }
+
+    /// Whether the chain is closed (for the bend term).
+    pub fn closed(&self) -> bool {
+        self.closed
+    }
+}
+
+/// The local bend `theta_i` at every landmark (0 at an open chain's ends).
+pub fn bend(points: &[Vec3], closed: bool) -> Vec<f64> {
+    let m = points.len();
+    (0..m)
+        .map(|i| {
+            if !closed && (i == 0 || i + 1 == m) {
+                return 0.0;
+            }
+            let (a, b, c) = (points[(i + m - 1) % m], points[i], points[(i + 1) % m]);
+            let (u, v) = (a - b, c - b);
+            let (nu, nv) = (u.norm(), v.norm());
+            if nu == 0.0 || nv == 0.0 {
+                0.0
+            } else {
+                u.dot(&v) / (nu * nv)
+            }
+        })
+        .collect()
+}
+
+/// Eq. 2: squared distances of the fitted landmarks to their targets plus
+/// `beta` times the bend differences.
+pub fn energy(targets: &[Vec3], fitted: &[Vec3], closed: bool, beta: f64) -> f64 {
+    let pos: f64 = targets.iter().zip(fitted).map(|(p, f)| (p - f).norm_squared()).sum();
+    if beta == 0.0 {
+        return pos;
+    }
+    let (tp, tf) = (bend(targets, closed), bend(fitted, closed));
+    pos + beta * tp.iter().zip(&tf).map(|(a, b)| (a - b).abs()).sum::<f64>()
+}
+
+/// The stroke positions in "sample" units, for reports.
+pub fn to_sample_units(layout: &Layout, u: &[f64]) -> Vec<f64> {
+    u.iter()
+        .map(|&x| {
+            let k = layout.s.partition_point(|&s| s <= x).saturating_sub(1);
+            let (s0, s1) = (layout.s[k], layout.s.get(k + 1).copied().unwrap_or(layout.total));
+            k as f64 + if s1 > s0 { (x - s0) / (s1 - s0) } else { 0.0 }
+        })
+        .collect()
+}
+
+/// A lifted stroke made from exact 3D points (tests and synthetic strokes).
+pub fn synthetic_stroke(points: Vec<Vec3>, closed: bool) -> LiftedStroke {
+    let n = points.len();
+    LiftedStroke { pixels: vec![sketchface_core::Vec2::zeros(); n], points, hit: vec![true; n], closed }
+}

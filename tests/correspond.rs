@@ -1,0 +1,141 @@
+//! Correspondence strategies on strokes made from known expressions: the
+//! truth is recovered, and `correspond.fast` chooses what
+//! `correspond.exhaustive` chooses.
+
+mod support;
+
+use sketchface::core::{CorrespondenceProblem, LandmarkSet, Params, ParamValue, Rig, Vec3};
+use sketchface::correspond::synthetic_stroke;
+use sketchface_deform_dmb::{Dmb, DmbOptions};
+
+/// The chain of `set` in pose `posed`, resampled densely along its polyline
+/// (3D), starting `shift` samples in and optionally reversed.
+fn stroke_from(set: &LandmarkSet, posed: &[Vec3], samples: usize, shift: usize, reverse: bool) -> Vec<Vec3> {
+    let chain: Vec<Vec3> = set.vertices.iter().map(|&v| posed[v as usize]).collect();
+    let mut s = sketchface::core::sketch::resample(&chain, set.closed, samples);
+    if set.closed {
+        s.rotate_left(shift % samples);
+    }
+    if reverse {
+        s.reverse();
+    }
+    s
+}
+
+struct Case {
+    name: String,
+    set: LandmarkSet,
+    truth: Vec<Vec3>,
+    stroke: Vec<Vec3>,
+}
+
+fn run(rig: &Rig, case: &Case, strategy: &str, params: &Params) -> sketchface::core::Correspondence {
+    let registry = sketchface::default_registry();
+    let s = registry.correspondence(strategy).unwrap();
+    let fit = Dmb::new(rig, &case.set.vertices, DmbOptions::default_for(rig)).unwrap();
+    let chain_positions: Vec<Vec3> = case.set.vertices.iter().map(|&v| rig.neutral.positions[v as usize]).collect();
+    let stroke = synthetic_stroke(case.stroke.clone(), case.set.closed);
+    let problem = CorrespondenceProblem { region: &case.name, chain: &case.set, chain_positions: &chain_positions, stroke: &stroke, fit: &fit, params };
+    s.correspond(&problem).unwrap()
+}
+
+fn builtin_cases(rig: &Rig) -> Vec<Case> {
+    let mut w = vec![0.0; rig.shapes.len()];
+    for (name, x) in [("mouthSmile_L", 0.6), ("jawOpen", 0.35), ("eyeBlink_R", 0.3), ("browUp_L", 0.7), ("mouthWide", 0.3)] {
+        w[rig.shape_index(name).unwrap()] = x;
+    }
+    let posed = rig.evaluate(&w);
+    let mut cases = Vec::new();
+    for (region, set) in &rig.landmarks {
+        for (shift, reverse) in [(0, false), (17, true), (41, false)] {
+            cases.push(Case {
+                name: format!("{region} shift {shift} reverse {reverse}"),
+                set: set.clone(),
+                truth: set.vertices.iter().map(|&v| posed[v as usize]).collect(),
+                stroke: stroke_from(set, &posed, 96, shift, reverse),
+            });
+        }
+    }
+    cases
+}
+
+fn mean_error(a: &[Vec3], b: &[Vec3]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).norm()).sum::<f64>() / a.len() as f64
+}
+
+fn mean_spacing(set: &LandmarkSet, p: &[Vec3]) -> f64 {
+    let v = &set.vertices;
+    (0..v.len() - 1).map(|k| (p[v[k + 1] as usize] - p[v[k] as usize]).norm()).sum::<f64>() / (v.len() - 1) as f64
+}
+
+#[test]
+fn exhaustive_recovers_the_true_correspondence_and_fast_agrees() {
+    let rig = sketchface::builtin_rig().unwrap();
+    let params = Params::new();
+    for case in builtin_cases(&rig) {
+        let ex = run(&rig, &case, "correspond.exhaustive", &params);
+        let spacing = mean_spacing(&case.set, &rig.neutral.positions);
+        let err = mean_error(&ex.targets, &case.truth);
+        let corner_err = case.set.corners.iter().map(|c| {
+            let k = case.set.vertices.iter().position(|v| v == c).unwrap();
+            (ex.targets[k] - case.truth[k]).norm()
+        }).fold(0.0, f64::max);
+        let sample = sketchface::core::sketch::polyline_length(&case.stroke, case.set.closed) / case.stroke.len() as f64;
+        eprintln!("{}: mean target error {err:.4}, corner error {corner_err:.4}, spacing {spacing:.4}, sample {sample:.4}", case.name);
+        assert!(err < spacing, "{}: mean target error {err:.4} vs landmark spacing {spacing:.4}", case.name);
+        assert!(corner_err < 1.5 * sample, "{}: corner error {corner_err:.4} vs stroke sample spacing {sample:.4}", case.name);
+        let fast = run(&rig, &case, "correspond.fast", &params);
+        assert_eq!(fast.targets, ex.targets, "{}: fast chose differently (energy {} vs {})", case.name, fast.energy, ex.energy);
+        assert!(fast.candidates < ex.candidates, "{}: fast scored {} of {}", case.name, fast.candidates, ex.candidates);
+    }
+}
+
+#[test]
+fn proportional_spacing_beats_even_spacing_on_average() {
+    let rig = sketchface::builtin_rig().unwrap();
+    let (mut prop, mut even) = (0.0, 0.0);
+    for case in builtin_cases(&rig) {
+        prop += mean_error(&run(&rig, &case, "correspond.fast", &Params::new()).targets, &case.truth);
+        let p = Params::new().with("spacing", ParamValue::Text("even".into()));
+        even += mean_error(&run(&rig, &case, "correspond.fast", &p).targets, &case.truth);
+    }
+    eprintln!("built-in: total mean target error, proportional {prop:.4} vs even {even:.4}");
+    assert!(prop < even);
+}
+
+#[test]
+fn strokes_that_do_not_fit_the_chain_are_rejected() {
+    let rig = sketchface::builtin_rig().unwrap();
+    let registry = sketchface::default_registry();
+    let s = registry.correspondence("correspond.exhaustive").unwrap();
+    let set = rig.landmarks["brow_l"].clone();
+    let fit = Dmb::new(&rig, &set.vertices, DmbOptions::default_for(&rig)).unwrap();
+    let cp: Vec<Vec3> = set.vertices.iter().map(|&v| rig.neutral.positions[v as usize]).collect();
+    let closed = synthetic_stroke(stroke_from(&rig.landmarks["eye_l"], &rig.neutral.positions, 40, 0, false), true);
+    let p = Params::new();
+    let e = s.correspond(&CorrespondenceProblem { region: "brow_l", chain: &set, chain_positions: &cp, stroke: &closed, fit: &fit, params: &p }).unwrap_err().to_string();
+    assert!(e.contains("region `brow_l`") && e.contains("stroke is closed"), "{e}");
+    let bad = Params::new().with("beta", ParamValue::Number(-1.0));
+    let open = synthetic_stroke(cp.clone(), false);
+    let e = s.correspond(&CorrespondenceProblem { region: "brow_l", chain: &set, chain_positions: &cp, stroke: &open, fit: &fit, params: &bad }).unwrap_err().to_string();
+    assert!(e.contains("beta is -1"), "{e}");
+}
+
+#[test]
+#[ignore]
+fn beta_sweep() {
+    let rig = sketchface::builtin_rig().unwrap();
+    for beta in [0.0, 0.01, 0.05, 0.2, 0.5, 2.0] {
+        let (mut total, mut corners) = (0.0, 0.0);
+        for case in builtin_cases(&rig) {
+            let p = Params::new().with("beta", ParamValue::Number(beta));
+            let r = run(&rig, &case, "correspond.fast", &p);
+            total += mean_error(&r.targets, &case.truth);
+            for c in &case.set.corners {
+                let k = case.set.vertices.iter().position(|v| v == c).unwrap();
+                corners += (r.targets[k] - case.truth[k]).norm();
+            }
+        }
+        eprintln!("beta {beta}: total mean target error {total:.4}, total corner error {corners:.4}");
+    }
+}
