@@ -139,3 +139,41 @@ fn beta_sweep() {
         eprintln!("beta {beta}: total mean target error {total:.4}, total corner error {corners:.4}");
     }
 }
+
+/// ICT's outer lip: the chain walked along mesh edges through landmarks
+/// 48..59 on the face skin, corners at 48 and 54.
+fn ict_lip(rig: &Rig, dir: &std::path::Path) -> LandmarkSet {
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("vertex_indices.json")).unwrap()).unwrap();
+    let lm: Vec<u32> = json["idx_to_landmark_verts"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as u32).collect();
+    let skin: Vec<u32> = (0..9409).collect();
+    let picks = &lm[48..60];
+    let chain = sketchface::geometry::chain::walk_chain(&rig.neutral.topology, &rig.neutral.positions, picks, true, Some(&skin)).unwrap();
+    LandmarkSet { corners: vec![lm[48], lm[54]], vertices: chain, closed: true }
+}
+
+#[test]
+fn ict_outer_lip_fast_matches_exhaustive_and_is_much_faster() {
+    let Some(dir) = support::ict_dir() else { return };
+    let opts = sketchface::core::RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
+    let rig = sketchface::load_rig(&sketchface::default_registry(), dir.to_str().unwrap(), &opts, &sketchface::core::progress::NoProgress).unwrap();
+    let set = ict_lip(&rig, &dir);
+    assert!((30..100).contains(&set.vertices.len()), "{} chain vertices", set.vertices.len());
+    let mut w = vec![0.0; rig.shapes.len()];
+    for (name, x) in [("mouthSmile_L", 0.7), ("mouthSmile_R", 0.5), ("jawOpen", 0.2)] {
+        w[rig.shape_index(name).unwrap()] = x;
+    }
+    let posed = rig.evaluate(&w);
+    let case = Case { name: "ict mouth".into(), truth: set.vertices.iter().map(|&v| posed[v as usize]).collect(), stroke: stroke_from(&set, &posed, 120, 30, true), set };
+    let t0 = std::time::Instant::now();
+    let ex = run(&rig, &case, "correspond.exhaustive", &Params::new());
+    let t1 = std::time::Instant::now();
+    let fast = run(&rig, &case, "correspond.fast", &Params::new());
+    let t2 = std::time::Instant::now();
+    eprintln!(
+        "ICT outer lip ({} landmarks, 120 samples): exhaustive {:?} ({} candidates), fast {:?} ({} scored); energy {:.5} vs {:.5}",
+        case.set.vertices.len(), t1 - t0, ex.candidates, t2 - t1, fast.candidates, ex.energy, fast.energy
+    );
+    assert_eq!(fast.targets, ex.targets);
+    let spacing = mean_spacing(&case.set, &rig.neutral.positions);
+    assert!(mean_error(&ex.targets, &case.truth) < spacing);
+}

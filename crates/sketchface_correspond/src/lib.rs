@@ -238,6 +238,12 @@ impl Layout {
 
     /// The candidates around `c` within `radius` samples (full resolution).
     pub fn neighbourhood(&self, c: Candidate, radius: usize) -> Vec<Candidate> {
+        self.neighbourhood_stepped(c, radius, 1)
+    }
+
+    /// The candidates around `c` within `radius` samples, every `step`-th.
+    pub fn neighbourhood_stepped(&self, c: Candidate, radius: usize, step: usize) -> Vec<Candidate> {
+        let step = step.max(1) as isize;
         let n = self.samples() as isize;
         let r = radius as isize;
         let wrap = |x: isize| -> Option<usize> {
@@ -248,13 +254,14 @@ impl Layout {
             }
         };
         let mut out = Vec::new();
-        for da in -r..=r {
+        let offsets: Vec<isize> = (-r..=r).filter(|d| d % step == 0).collect();
+        for &da in &offsets {
             let Some(a) = wrap(c.a as isize + da) else { continue };
             if self.kind == Kind::Shift {
                 out.push(Candidate { a, b: a, dir: c.dir });
                 continue;
             }
-            for db in -r..=r {
+            for &db in &offsets {
                 let Some(b) = wrap(c.b as isize + db) else { continue };
                 if a != b {
                     out.push(Candidate { a, b, dir: c.dir });

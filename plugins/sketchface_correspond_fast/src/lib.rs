@@ -12,14 +12,15 @@
 //!    bound is below the best exact energy so far get the real bounded F1,
 //!    in order of their affine score.
 //! 3. **Coarse to fine**: the anchors first on every `stride`-th sample,
-//!    then full resolution around the `seeds` best, then a descent over
-//!    neighbouring samples until no neighbour is better.
+//!    then, level by level, around the `seeds` best at half the stride down
+//!    to full resolution, then a descent over neighbouring samples until no
+//!    neighbour is better.
 //!
 //! Step 3 is a search heuristic: the tests check that the choice equals
 //! `correspond.exhaustive`'s on every test stroke (built-in and ICT, open
 //! and closed regions, both drawing directions). Parameters: `beta`,
-//! `spacing` (as exhaustive), `stride` (default: samples / 40, at least 1),
-//! `seeds` (12).
+//! `spacing` (as exhaustive), `stride` (default: samples / 12, at least 1),
+//! `seeds` (8).
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -42,7 +43,7 @@ struct Eval {
     /// Affine-model energy (exact when `in_bounds`).
     e: f64,
     in_bounds: bool,
-    /// Lower bound of the exact energy.
+    /// Lower bound of the exact energy (computed only outside the box).
     lb: f64,
 }
 
@@ -63,9 +64,13 @@ impl Model<'_> {
         let f = &self.lin.d * w + &self.lin.b0;
         let fitted: Vec<Vec3> = (0..m).map(|k| Vec3::new(f[3 * k], f[3 * k + 1], f[3 * k + 2])).collect();
         let e = energy(&p, &fitted, self.layout.closed(), self.beta);
-        let r = pv - &self.lin.b0;
-        let proj = self.q.tr_mul(&r);
-        let lb = (r.norm_squared() - proj.norm_squared()).max(0.0);
+        let lb = if in_bounds {
+            e
+        } else {
+            let r = pv - &self.lin.b0;
+            let proj = self.q.tr_mul(&r);
+            (r.norm_squared() - proj.norm_squared()).max(0.0)
+        };
         Eval { e, in_bounds, lb }
     }
 }
@@ -83,8 +88,8 @@ impl CorrespondenceStrategy for Fast {
         let settings = Settings::from_params(self.id(), problem.params, &["stride", "seeds"])?;
         let layout = Layout::new(problem, settings.spacing)?;
         let n = layout.samples();
-        let stride = problem.params.number(self.id(), "stride", (n as f64 / 40.0).floor().max(1.0))?.max(1.0) as usize;
-        let seeds = problem.params.number(self.id(), "seeds", 12.0)?.max(1.0) as usize;
+        let stride = problem.params.number(self.id(), "stride", (n as f64 / 12.0).floor().max(1.0))?.max(1.0) as usize;
+        let seeds = problem.params.number(self.id(), "seeds", 8.0)?.max(1.0) as usize;
         let Some(lin) = problem.fit.linear() else {
             return Err(Error::invalid(self.id(), "the F1 fit has no affine form", "use correspond.exhaustive with this fit"));
         };
@@ -97,12 +102,26 @@ impl CorrespondenceStrategy for Fast {
 
         let mut seen: HashMap<Candidate, Eval> = HashMap::new();
         let eval = |c: Candidate, seen: &mut HashMap<Candidate, Eval>| -> Eval { *seen.entry(c).or_insert_with(|| model.eval(c)) };
-        // 1. Coarse grid.
-        let mut coarse: Vec<(f64, Candidate)> = layout.candidates(stride).into_iter().map(|c| (eval(c, &mut seen).e, c)).collect();
-        coarse.sort_by(|a, b| a.0.total_cmp(&b.0));
-        // 2. Full resolution around the best seeds.
-        for &(_, c) in coarse.iter().take(seeds) {
-            for d in layout.neighbourhood(c, stride) {
+        // 1. A pyramid: every `stride`-th sample, then around the best
+        //    `seeds` at half the stride, down to full resolution.
+        let mut level: Vec<(f64, Candidate)> = layout.candidates(stride).into_iter().map(|c| (eval(c, &mut seen).e, c)).collect();
+        let mut step = stride;
+        while step > 1 {
+            level.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let finer = (step / 2).max(1);
+            let mut next = Vec::new();
+            for &(_, c) in level.iter().take(seeds) {
+                for d in layout.neighbourhood_stepped(c, step, finer) {
+                    next.push((eval(d, &mut seen).e, d));
+                }
+            }
+            level = next;
+            step = finer;
+        }
+        // 2. Full resolution around the final seeds.
+        level.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for &(_, c) in level.iter().take(seeds) {
+            for d in layout.neighbourhood(c, 1) {
                 eval(d, &mut seen);
             }
         }
