@@ -72,6 +72,7 @@ fn mean_spacing(set: &LandmarkSet, p: &[Vec3]) -> f64 {
 fn exhaustive_recovers_the_true_correspondence_and_fast_agrees() {
     let rig = sketchface::builtin_rig().unwrap();
     let params = Params::new();
+    let (mut total_ex, mut total_dp) = (0.0, 0.0);
     for case in builtin_cases(&rig) {
         let ex = run(&rig, &case, "correspond.exhaustive", &params);
         let spacing = mean_spacing(&case.set, &rig.neutral.positions);
@@ -86,6 +87,10 @@ fn exhaustive_recovers_the_true_correspondence_and_fast_agrees() {
         assert!(corner_err < 1.5 * sample, "{}: corner error {corner_err:.4} vs stroke sample spacing {sample:.4}", case.name);
         let fast = run(&rig, &case, "correspond.fast", &params);
         assert_eq!(fast.targets, ex.targets, "{}: fast chose differently (energy {} vs {})", case.name, fast.energy, ex.energy);
+        let dp = run(&rig, &case, "correspond.dp", &params);
+        assert!(dp.energy <= ex.energy + 1e-12, "{}: dp energy {} above exhaustive {}", case.name, dp.energy, ex.energy);
+        let dp_err = mean_error(&dp.targets, &case.truth);
+        eprintln!("{}: dp energy {:.5} vs {:.5}, dp mean target error {dp_err:.4}", case.name, dp.energy, ex.energy);
         assert!(fast.candidates < ex.candidates, "{}: fast scored {} of {}", case.name, fast.candidates, ex.candidates);
     }
 }
@@ -174,6 +179,11 @@ fn ict_outer_lip_fast_matches_exhaustive_and_is_much_faster() {
         case.set.vertices.len(), t1 - t0, ex.candidates, t2 - t1, fast.candidates, ex.energy, fast.energy
     );
     assert_eq!(fast.targets, ex.targets);
+    let t3 = std::time::Instant::now();
+    let dp = run(&rig, &case, "correspond.dp", &Params::new());
+    eprintln!("ICT outer lip dp: {:?}, energy {:.5} (exhaustive {:.5}), mean target error {:.4} (exhaustive {:.4})", t3.elapsed(), dp.energy, ex.energy, mean_error(&dp.targets, &case.truth), mean_error(&ex.targets, &case.truth));
+    assert!(dp.energy <= ex.energy + 1e-12);
+    assert!(mean_error(&dp.targets, &case.truth) < mean_error(&ex.targets, &case.truth));
     let spacing = mean_spacing(&case.set, &rig.neutral.positions);
     assert!(mean_error(&ex.targets, &case.truth) < spacing);
 }

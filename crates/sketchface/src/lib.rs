@@ -29,6 +29,7 @@ pub use sketchface_rig_builtin::{builtin_camera, builtin_rig, BUILTIN};
 /// | `sketch.json` | `sketchface_sketch_json` |
 /// | `correspond.exhaustive` | `sketchface_correspond_exhaustive` |
 /// | `correspond.fast` | `sketchface_correspond_fast` |
+/// | `correspond.dp` | `sketchface_correspond_dp` |
 pub struct DefaultPlugins;
 
 impl Plugin for DefaultPlugins {
@@ -42,6 +43,7 @@ impl Plugin for DefaultPlugins {
         registry.add_plugin(sketchface_sketch_json::plugin);
         registry.add_plugin(sketchface_correspond_exhaustive::plugin);
         registry.add_plugin(sketchface_correspond_fast::plugin);
+        registry.add_plugin(sketchface_correspond_dp::plugin);
     }
 }
 

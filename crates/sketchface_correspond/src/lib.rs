@@ -20,7 +20,10 @@
 //! from the truth on clean strokes; the bend term is kept for rough,
 //! hand-drawn ones, where the paper found it places the corners.
 
-use sketchface_core::{CorrespondenceProblem, Error, LandmarkSet, LiftedStroke, Params, Result, Vec3};
+use std::collections::HashMap;
+
+use nalgebra::{DMatrix, DVector};
+use sketchface_core::{CorrespondenceProblem, Error, LandmarkSet, LiftedStroke, LinearFit, Params, Result, Vec3};
 
 /// How landmarks between anchors are spaced.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -271,7 +274,8 @@ impl Layout {
         out
     }
 
-    fn point_at(&self, u: f64) -> Vec3 {
+    /// The stroke point at arc length `u` (wrapped on a closed stroke).
+    pub fn point_at(&self, u: f64) -> Vec3 {
         let n = self.stroke.len();
         let u = if self.stroke_closed { u.rem_euclid(self.total) } else { u.clamp(0.0, self.total) };
         let k = match self.s.binary_search_by(|x| x.total_cmp(&u)) {
@@ -342,6 +346,16 @@ impl Layout {
     pub fn closed(&self) -> bool {
         self.closed
     }
+
+    /// Total arc length of the stroke (with the closing segment when closed).
+    pub fn total_length(&self) -> f64 {
+        self.total
+    }
+
+    /// Whether the stroke is used as a closed loop.
+    pub fn stroke_closed(&self) -> bool {
+        self.stroke_closed
+    }
 }
 
 /// The local bend `theta_i` at every landmark (0 at an open chain's ends).
@@ -390,4 +404,140 @@ pub fn to_sample_units(layout: &Layout, u: &[f64]) -> Vec<f64> {
 pub fn synthetic_stroke(points: Vec<Vec3>, closed: bool) -> LiftedStroke {
     let n = points.len();
     LiftedStroke { pixels: vec![sketchface_core::Vec2::zeros(); n], points, hit: vec![true; n], closed }
+}
+
+// ----- the fast search (used by `correspond.fast` and `correspond.dp`) -----
+
+#[derive(Clone, Copy, Debug)]
+struct Eval {
+    /// Affine-model energy (exact when `in_bounds`).
+    e: f64,
+    in_bounds: bool,
+    /// Lower bound of the exact energy (computed only outside the box).
+    lb: f64,
+}
+
+struct Model<'a> {
+    lin: LinearFit,
+    q: DMatrix<f64>,
+    layout: &'a Layout,
+    beta: f64,
+}
+
+impl Model<'_> {
+    fn eval(&self, c: Candidate) -> Eval {
+        let (p, _) = self.layout.place(c);
+        let m = p.len();
+        let pv = DVector::from_fn(3 * m, |r, _| p[r / 3][r % 3]);
+        let w = &self.lin.g * &pv + &self.lin.g0;
+        let in_bounds = (0..w.len()).all(|i| w[i] >= self.lin.lower[i] - 1e-12 && w[i] <= self.lin.upper[i] + 1e-12);
+        let f = &self.lin.d * w + &self.lin.b0;
+        let fitted: Vec<Vec3> = (0..m).map(|k| Vec3::new(f[3 * k], f[3 * k + 1], f[3 * k + 2])).collect();
+        let e = energy(&p, &fitted, self.layout.closed(), self.beta);
+        let lb = if in_bounds {
+            e
+        } else {
+            let r = pv - &self.lin.b0;
+            let proj = self.q.tr_mul(&r);
+            (r.norm_squared() - proj.norm_squared()).max(0.0)
+        };
+        Eval { e, in_bounds, lb }
+    }
+}
+
+
+/// The fast search (see the `correspond.fast` plugin): the best candidate,
+/// its exact eq. 2 energy, and how many candidates were scored.
+///
+/// # Errors
+/// When the fit has no affine form, or a bounded fit fails.
+pub fn fast_search(problem: &CorrespondenceProblem<'_>, layout: &Layout, settings: &Settings, stride: usize, seeds: usize) -> Result<(Candidate, f64, usize)> {
+    let owner = "correspond.fast";
+        let Some(lin) = problem.fit.linear() else {
+            return Err(Error::invalid(owner, "the F1 fit has no affine form", "use correspond.exhaustive with this fit"));
+        };
+        let svd = lin.d.clone().svd(true, false);
+        let u = svd.u.as_ref().ok_or_else(|| Error::invalid(owner, "SVD failed", "report this bug"))?;
+        let tol = 1e-10 * svd.singular_values.max().max(1e-300);
+        let cols: Vec<usize> = (0..svd.singular_values.len()).filter(|&i| svd.singular_values[i] > tol).collect();
+        let q = DMatrix::from_fn(u.nrows(), cols.len(), |r, c| u[(r, cols[c])]);
+        let model = Model { lin, q, layout: &layout, beta: settings.beta };
+
+        let mut seen: HashMap<Candidate, Eval> = HashMap::new();
+        let eval = |c: Candidate, seen: &mut HashMap<Candidate, Eval>| -> Eval { *seen.entry(c).or_insert_with(|| model.eval(c)) };
+        // 1. A pyramid: every `stride`-th sample, then around the best
+        //    `seeds` at half the stride, down to full resolution.
+        let mut level: Vec<(f64, Candidate)> = layout.candidates(stride).into_iter().map(|c| (eval(c, &mut seen).e, c)).collect();
+        let mut step = stride;
+        while step > 1 {
+            level.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let finer = (step / 2).max(1);
+            let mut next = Vec::new();
+            for &(_, c) in level.iter().take(seeds) {
+                for d in layout.neighbourhood_stepped(c, step, finer) {
+                    next.push((eval(d, &mut seen).e, d));
+                }
+            }
+            level = next;
+            step = finer;
+        }
+        // 2. Full resolution around the final seeds.
+        level.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for &(_, c) in level.iter().take(seeds) {
+            for d in layout.neighbourhood(c, 1) {
+                eval(d, &mut seen);
+            }
+        }
+        // Exact energies: in-bounds candidates are exact; the rest get the
+        // bounded F1 when their lower bound could still win.
+        let mut exact: HashMap<Candidate, f64> = HashMap::new();
+        let mut best = (f64::INFINITY, None);
+        let settle = |seen: &HashMap<Candidate, Eval>, exact: &mut HashMap<Candidate, f64>, best: &mut (f64, Option<Candidate>)| -> Result<()> {
+            for (&c, ev) in seen.iter() {
+                if ev.in_bounds && ev.e < best.0 {
+                    *best = (ev.e, Some(c));
+                }
+            }
+            let mut outside: Vec<(&Candidate, &Eval)> = seen.iter().filter(|(c, ev)| !ev.in_bounds && !exact.contains_key(c)).collect();
+            outside.sort_by(|a, b| a.1.e.total_cmp(&b.1.e));
+            for (&c, ev) in outside {
+                if ev.lb >= best.0 {
+                    continue;
+                }
+                let (p, _) = layout.place(c);
+                let f = problem.fit.fit(&p)?;
+                let e = energy(&p, &f, layout.closed(), settings.beta);
+                exact.insert(c, e);
+                if e < best.0 {
+                    *best = (e, Some(c));
+                }
+            }
+            Ok(())
+        };
+        settle(&seen, &mut exact, &mut best)?;
+        // 3. Descent over neighbouring samples at full resolution.
+        loop {
+            let Some(c) = best.1 else { break };
+            let before = best.0;
+            for d in layout.neighbourhood(c, 1) {
+                eval(d, &mut seen);
+            }
+            settle(&seen, &mut exact, &mut best)?;
+            if best.0 >= before {
+                break;
+            }
+        }
+        let c = best.1.ok_or_else(|| Error::invalid(format!("region `{}`", problem.region), "no candidate placement", "draw a longer stroke"))?;
+        Ok((c, best.0, seen.len() + exact.len()))
+}
+
+/// The fast search's `stride` (default: samples / 12) and `seeds` (8).
+///
+/// # Errors
+/// [`Error::Invalid`] for non-numbers.
+pub fn search_params(owner: &str, problem: &CorrespondenceProblem<'_>, layout: &Layout) -> Result<(usize, usize)> {
+    let n = layout.samples();
+    let stride = problem.params.number(owner, "stride", (n as f64 / 12.0).floor().max(1.0))?.max(1.0) as usize;
+    let seeds = problem.params.number(owner, "seeds", 8.0)?.max(1.0) as usize;
+    Ok((stride, seeds))
 }
