@@ -12,6 +12,7 @@ use sketchface_core::{Error, IoMode, Plugin, Registry, Result, Rig, RigReadOptio
 
 pub use sketchface_core as core;
 pub use sketchface_correspond as correspond;
+pub use sketchface_eval as eval;
 pub use sketchface_geometry as geometry;
 pub use sketchface_lift as lift;
 pub use sketchface_rig_builtin::{builtin_camera, builtin_rig, BUILTIN};

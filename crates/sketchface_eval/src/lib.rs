@@ -1,0 +1,177 @@
+//! Metrics of a result (paper section 4.2, and what the paper leaves out).
+//!
+//! - Per region, in pixels of the job's camera: the paper's measure (sum of
+//!   squared distances from each projected landmark to its stroke point),
+//!   and the mean and largest distance from the projected chain (as a
+//!   polyline) to the stroke and from the stroke to the chain.
+//! - Distortion against a reference (`B_tmp`) inside the ROI: mean relative
+//!   edge-length change and flipped triangles, since matching a stroke by
+//!   breaking the face is no success.
+//! - 3D error against a known mesh (mean and largest vertex distance).
+
+use serde::Serialize;
+use sketchface_core::{Camera, Topology, Vec2, Vec3};
+
+/// How well one region matches its stroke, in pixels.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct RegionMetrics {
+    /// Sum over landmarks of the squared pixel distance to its stroke point
+    /// (the paper's measure).
+    pub landmark_sq_px: f64,
+    /// Mean / largest distance from the projected chain to the stroke.
+    pub chain_to_stroke_mean_px: f64,
+    pub chain_to_stroke_max_px: f64,
+    /// Mean / largest distance from the stroke to the projected chain.
+    pub stroke_to_chain_mean_px: f64,
+    pub stroke_to_chain_max_px: f64,
+}
+
+fn point_segment(p: &Vec2, a: &Vec2, b: &Vec2) -> f64 {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    let t = if l2 > 0.0 { ((p - a).dot(&ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    (p - (a + ab * t)).norm()
+}
+
+/// Distance from a point to a polyline.
+pub fn point_polyline(p: &Vec2, line: &[Vec2], closed: bool) -> f64 {
+    match line.len() {
+        0 => f64::INFINITY,
+        1 => (p - line[0]).norm(),
+        n => {
+            let segs = if closed { n } else { n - 1 };
+            (0..segs).map(|k| point_segment(p, &line[k], &line[(k + 1) % n])).fold(f64::INFINITY, f64::min)
+        }
+    }
+}
+
+/// Mean and largest distance from `a` (densely resampled) to polyline `b`.
+pub fn polyline_distance(a: &[Vec2], a_closed: bool, b: &[Vec2], b_closed: bool) -> (f64, f64) {
+    let dense = sketchface_core::sketch::resample(a, a_closed, (4 * a.len()).max(200));
+    let d: Vec<f64> = dense.iter().map(|p| point_polyline(p, b, b_closed)).collect();
+    let mean = d.iter().sum::<f64>() / d.len().max(1) as f64;
+    (mean, d.iter().copied().fold(0.0, f64::max))
+}
+
+/// Metrics of one region: `landmarks` (3D, chain order) against the
+/// stroke points each landmark was assigned (`assigned`, pixels) and the
+/// stroke polyline (pixels).
+pub fn region_metrics(camera: &Camera, landmarks: &[Vec3], closed: bool, assigned: &[Vec2], stroke: &[Vec2], stroke_closed: bool) -> RegionMetrics {
+    let projected: Vec<Vec2> = landmarks.iter().map(|p| camera.project(p).0).collect();
+    let landmark_sq_px = projected.iter().zip(assigned).map(|(p, q)| (p - q).norm_squared()).sum();
+    let (c2s_mean, c2s_max) = polyline_distance(&projected, closed, stroke, stroke_closed);
+    let (s2c_mean, s2c_max) = polyline_distance(stroke, stroke_closed, &projected, closed);
+    RegionMetrics {
+        landmark_sq_px,
+        chain_to_stroke_mean_px: c2s_mean,
+        chain_to_stroke_max_px: c2s_max,
+        stroke_to_chain_mean_px: s2c_mean,
+        stroke_to_chain_max_px: s2c_max,
+    }
+}
+
+/// Mesh distortion against a reference.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Distortion {
+    /// Mean of |l - l0| / l0 over the edges inside the region.
+    pub mean_relative_edge_change: f64,
+    /// Largest relative edge-length change.
+    pub max_relative_edge_change: f64,
+    /// Triangles whose normal turned by more than 90 degrees.
+    pub flipped_triangles: usize,
+    /// Triangles inside the region.
+    pub triangles: usize,
+}
+
+/// Distortion of `result` against `reference` (#V each) over the faces
+/// whose vertices all lie in `roi` (all faces when `None`).
+pub fn distortion(topology: &Topology, reference: &[Vec3], result: &[Vec3], roi: Option<&[u32]>) -> Distortion {
+    let inside: Vec<bool> = match roi {
+        Some(r) => {
+            let mut k = vec![false; reference.len()];
+            for &v in r {
+                if let Some(s) = k.get_mut(v as usize) {
+                    *s = true;
+                }
+            }
+            k
+        }
+        None => vec![true; reference.len()],
+    };
+    let mut edges: Vec<(u32, u32)> = Vec::new();
+    for f in topology.faces().filter(|f| f.iter().all(|&v| inside[v as usize])) {
+        for k in 0..f.len() {
+            let (a, b) = (f[k], f[(k + 1) % f.len()]);
+            edges.push((a.min(b), a.max(b)));
+        }
+    }
+    edges.sort_unstable();
+    edges.dedup();
+    let mut sum = 0.0;
+    let mut max = 0.0f64;
+    let mut count = 0usize;
+    for &(a, b) in &edges {
+        let l0 = (reference[a as usize] - reference[b as usize]).norm();
+        if l0 <= 0.0 {
+            continue;
+        }
+        let c = ((result[a as usize] - result[b as usize]).norm() - l0).abs() / l0;
+        sum += c;
+        max = max.max(c);
+        count += 1;
+    }
+    let normal = |p: &[Vec3], t: &[u32; 3]| (p[t[1] as usize] - p[t[0] as usize]).cross(&(p[t[2] as usize] - p[t[0] as usize]));
+    let tris: Vec<&[u32; 3]> = topology.triangles().iter().filter(|t| t.iter().all(|&v| inside[v as usize])).collect();
+    let flipped = tris.iter().filter(|t| normal(reference, t).dot(&normal(result, t)) < 0.0).count();
+    Distortion {
+        mean_relative_edge_change: if count > 0 { sum / count as f64 } else { 0.0 },
+        max_relative_edge_change: max,
+        flipped_triangles: flipped,
+        triangles: tris.len(),
+    }
+}
+
+/// Mean and largest distance between two meshes' vertices (over `subset`,
+/// or all).
+pub fn error_3d(a: &[Vec3], b: &[Vec3], subset: Option<&[u32]>) -> (f64, f64) {
+    let d: Vec<f64> = match subset {
+        Some(s) => s.iter().map(|&v| (a[v as usize] - b[v as usize]).norm()).collect(),
+        None => a.iter().zip(b).map(|(x, y)| (x - y).norm()).collect(),
+    };
+    (d.iter().sum::<f64>() / d.len().max(1) as f64, d.iter().copied().fold(0.0, f64::max))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn metrics_are_zero_on_the_truth_and_grow_when_perturbed() {
+        let rig = sketchface_rig_builtin::builtin_rig().unwrap();
+        let cam = sketchface_rig_builtin::builtin_camera();
+        let p = &rig.neutral.positions;
+        let set = &rig.landmarks["mouth"];
+        let chain: Vec<Vec3> = set.vertices.iter().map(|&v| p[v as usize]).collect();
+        let stroke: Vec<Vec2> = chain.iter().map(|q| cam.project(q).0).collect();
+        let m = region_metrics(&cam, &chain, true, &stroke, &stroke, true);
+        assert!(m.landmark_sq_px < 1e-18 && m.chain_to_stroke_max_px < 1e-9 && m.stroke_to_chain_max_px < 1e-9, "{m:?}");
+        let moved: Vec<Vec3> = chain.iter().map(|q| q + Vec3::new(0.0, 0.3, 0.0)).collect();
+        let m2 = region_metrics(&cam, &moved, true, &stroke, &stroke, true);
+        // 0.3 cm at 60 cm with a 25 degree, 1024 px camera is about 11.5 px.
+        let px = 0.3 * 512.0 / (60.0 - 9.5) / (12.5f64).to_radians().tan();
+        assert!((m2.landmark_sq_px / chain.len() as f64).sqrt() > 0.8 * px, "{m2:?} vs {px}");
+        assert!(m2.chain_to_stroke_max_px > 0.5 * px && m2.stroke_to_chain_mean_px > 0.0);
+
+        let d0 = distortion(&rig.neutral.topology, p, p, Some(&rig.groups["face"]));
+        assert_eq!((d0.mean_relative_edge_change, d0.flipped_triangles), (0.0, 0));
+        let mut bent = p.clone();
+        for q in bent.iter_mut().filter(|q| q.z > 8.0) {
+            q.z = 16.0 - q.z;
+        }
+        let d1 = distortion(&rig.neutral.topology, p, &bent, Some(&rig.groups["face"]));
+        assert!(d1.mean_relative_edge_change > 0.0 && d1.flipped_triangles > 0, "{d1:?}");
+        assert_eq!(error_3d(p, p, None), (0.0, 0.0));
+        let (mean, max) = error_3d(p, &bent, None);
+        assert!(mean > 0.0 && max > mean);
+    }
+}
