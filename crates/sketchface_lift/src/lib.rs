@@ -6,6 +6,43 @@
 //! lifted point. Where a ray misses, the point goes on the plane that
 //! faces the camera through the region's current landmarks. Each lifted
 //! point records whether it hit.
+//!
+//! Depth is the largest error source of the method. Measured on ICT with
+//! the true 2D correspondence of known expressions (`tests/ict_lift.rs`,
+//! BENCHMARKS.md): F1 recovers the face to 0.015 cm mean error from the true
+//! 3D targets, 0.174 cm from targets lifted onto the neutral (the paper),
+//! 0.178 cm after re-lifting three times onto the F1 result, and 0.027 cm
+//! when each landmark is held to its camera ray
+//! (`sketchface_deform_dmb::Dmb::with_rays`), so the solver decides depth.
+//! [`DepthMode::Rays`] is therefore the default; lifting still gives the
+//! stroke's 3D shape for the correspondence search.
+
+/// How the depth of a landmark's target is decided.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum DepthMode {
+    /// Each landmark is held to its camera ray; F1 decides depth (default).
+    #[default]
+    Rays,
+    /// The lifted point on the neutral face (the paper).
+    Neutral,
+    /// Lifted again onto the F1 result.
+    Relift,
+}
+
+impl DepthMode {
+    /// Parses `rays`, `neutral` or `relift`.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for other names.
+    pub fn parse(name: &str) -> Result<Self> {
+        match name {
+            "rays" => Ok(Self::Rays),
+            "neutral" => Ok(Self::Neutral),
+            "relift" => Ok(Self::Relift),
+            other => Err(Error::invalid("depth", format!("unknown depth mode `{other}`"), "use `rays` (default), `neutral` or `relift`")),
+        }
+    }
+}
 
 use bvh::aabb::{Aabb, Bounded};
 use bvh::bounding_hierarchy::BHShape;

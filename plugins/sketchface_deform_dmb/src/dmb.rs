@@ -150,6 +150,39 @@ impl Dmb {
         Ok(Self { landmarks: landmarks.to_vec(), dt, b0, h, chol, options })
     }
 
+    /// F1 with each landmark held to a camera ray instead of a point: the
+    /// residual of landmark `k` is its distance to the ray through
+    /// `origins[k]` along the unit `directions[k]`, so the solver, not the
+    /// lifting, decides depth. Solve with zero targets
+    /// (`solve(&vec![Vec3::zeros(); m], w0)`); read positions from the rig.
+    ///
+    /// # Errors
+    /// As [`Dmb::new`], and for a count mismatch.
+    pub fn with_rays(rig: &Rig, landmarks: &[u32], origins: &[Vec3], directions: &[Vec3], options: DmbOptions) -> Result<Self> {
+        if origins.len() != landmarks.len() || directions.len() != landmarks.len() {
+            return Err(Error::invalid("deform.dmb", "one ray per landmark is needed", "give one origin and direction per landmark"));
+        }
+        let mut d = Self::new(rig, landmarks, options)?;
+        let n = d.dt.nrows();
+        for (k, (o, dir)) in origins.iter().zip(directions).enumerate() {
+            let u = dir.normalize();
+            let proj = nalgebra::Matrix3::identity() - u * u.transpose();
+            for s in 0..n {
+                let v = proj * Vec3::new(d.dt[(s, 3 * k)], d.dt[(s, 3 * k + 1)], d.dt[(s, 3 * k + 2)]);
+                for c in 0..3 {
+                    d.dt[(s, 3 * k + c)] = v[c];
+                }
+            }
+            let b = proj * (Vec3::new(d.b0[3 * k], d.b0[3 * k + 1], d.b0[3 * k + 2]) - o);
+            for c in 0..3 {
+                d.b0[3 * k + c] = b[c];
+            }
+        }
+        d.h = &d.dt * d.dt.transpose() + DMatrix::identity(n, n) * d.options.alpha;
+        d.chol = Cholesky::new(d.h.clone()).ok_or_else(|| Error::invalid("deform.dmb", "the ray-constrained weights are undetermined", "use alpha > 0"))?;
+        Ok(d)
+    }
+
     /// The landmark vertices, in order.
     pub fn landmarks(&self) -> &[u32] {
         &self.landmarks
