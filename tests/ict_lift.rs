@@ -43,6 +43,16 @@ fn lifting_depth_choices_measured_on_known_expressions() {
         let truth = rig.evaluate(&w);
         let true_targets: Vec<Vec3> = landmarks.iter().map(|&v| truth[v as usize]).collect();
         let pixels: Vec<Vec2> = true_targets.iter().map(|p| cam.project(p).0).collect();
+        // Lifting onto the posed face lands on the true surface points.
+        let posed_surface = Surface::new(&truth, tris, Some(&skin)).unwrap();
+        let on_posed = lift("all", &posed_surface, &cam, &pixels, false, None).unwrap();
+        let hits = on_posed.hit.iter().filter(|&&h| h).count();
+        assert!(hits as f64 >= 0.9 * pixels.len() as f64, "{hits} of {} hit", pixels.len());
+        for (k, (l, t)) in on_posed.points.iter().zip(&true_targets).enumerate() {
+            if on_posed.hit[k] {
+                assert!((l - t).norm() < 1e-4 || (l - cam.eye).norm() < (t - cam.eye).norm(), "landmark {k}: {l:?} vs {t:?}");
+            }
+        }
         let dmb = Dmb::new(&rig, &landmarks, DmbOptions::default_for(&rig)).unwrap();
         let solve = |t: &[Vec3]| dmb.solve(t, None).unwrap().weights;
         // (a) the truth.

@@ -53,6 +53,24 @@ impl Stroke {
     }
 }
 
+/// Checks that every stroke names one of the job's regions.
+///
+/// # Errors
+/// [`crate::Error::Invalid`] naming the file, the unknown region and the
+/// known ones.
+pub fn check_regions(source: &str, strokes: &[Stroke], regions: &[&str]) -> Result<()> {
+    for s in strokes {
+        if !regions.contains(&s.region.as_str()) {
+            return Err(crate::Error::invalid(
+                source,
+                format!("a stroke names region `{}`, which the job does not define", s.region),
+                format!("name the stroke after one of the job's regions: {}", regions.join(", ")),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Length of a polyline (closing segment included when `closed`).
 pub fn polyline_length<const D: usize>(points: &[nalgebra::SVector<f64, D>], closed: bool) -> f64 {
     let n = points.len();
@@ -156,6 +174,8 @@ mod tests {
         assert!(s.validate("a.svg").unwrap_err().to_string().contains("a.svg: stroke for region `mouth`: has 1 point"));
         let s = Stroke { region: "eye_l".into(), points: vec![Vec2::new(1.0, 1.0); 3], closed: false };
         assert!(s.validate("a.svg").unwrap_err().to_string().contains("zero length"));
+        let e = check_regions("a.svg", &[s.clone()], &["mouth", "brow_l"]).unwrap_err().to_string();
+        assert!(e.contains("region `eye_l`") && e.contains("mouth, brow_l"), "{e}");
         let smoothed = smooth(&[Vec2::new(0.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(2.0, 0.0)], false, 1);
         assert_eq!(smoothed[1], Vec2::new(1.0, 0.5));
     }

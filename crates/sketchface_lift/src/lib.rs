@@ -219,7 +219,37 @@ pub fn lift(region: &str, surface: &Surface, camera: &Camera, pixels: &[Vec2], c
             }
         }
     }
+    if !hit.iter().any(|&h| h) {
+        return Err(Error::invalid(
+            format!("stroke for region `{region}`"),
+            format!("none of its {} points lies over the face", pixels.len()),
+            "draw the stroke over the face in the reference render (the job's camera and image size)",
+        ));
+    }
     Ok(LiftedStroke { pixels: pixels.to_vec(), points, hit, closed })
+}
+
+/// Checks that the camera sees a region: its points are in front of the
+/// camera and project inside the image.
+///
+/// # Errors
+/// [`Error::Invalid`] naming the region when every point is behind the
+/// camera or outside the image.
+pub fn check_visible(region: &str, camera: &Camera, points: &[Vec3]) -> Result<()> {
+    let (w, h) = (camera.width as f64, camera.height as f64);
+    let visible = points.iter().any(|p| {
+        let (px, depth) = camera.project(p);
+        depth > 0.0 && (0.0..=w).contains(&px.x) && (0.0..=h).contains(&px.y)
+    });
+    if visible {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            format!("region `{region}`"),
+            "the camera does not see it (its landmarks are behind the camera or outside the image)",
+            "use the camera the reference render was made with, looking at the face",
+        ))
+    }
 }
 
 #[cfg(test)]
@@ -253,12 +283,22 @@ mod tests {
         let rig = sketchface_rig_builtin::builtin_rig().unwrap();
         let cam = sketchface_rig_builtin::builtin_camera();
         let surface = Surface::new(&rig.neutral.positions, rig.neutral.topology.triangles(), None).unwrap();
-        let off = [Vec2::new(5.0, 5.0), Vec2::new(20.0, 5.0)];
+        let centre = cam.project(&rig.neutral.positions[rig.landmarks["mouth"].vertices[0] as usize]).0;
+        let partly = [centre, Vec2::new(5.0, 5.0)];
         let plane = (Vec3::new(0.0, 0.0, 8.0), cam.forward());
-        let l = lift("brow_l", &surface, &cam, &off, false, Some(plane)).unwrap();
-        assert!(l.hit.iter().all(|h| !h) && l.points.iter().all(|p| (p.z - 8.0).abs() < 1e-9));
-        let e = lift("brow_l", &surface, &cam, &off, false, None).unwrap_err().to_string();
+        let l = lift("brow_l", &surface, &cam, &partly, false, Some(plane)).unwrap();
+        assert!(l.hit[0] && !l.hit[1] && (l.points[1].z - 8.0).abs() < 1e-9, "a miss goes onto the plane");
+        let e = lift("brow_l", &surface, &cam, &partly, false, None).unwrap_err().to_string();
         assert!(e.contains("region `brow_l`") && e.contains("misses the face"), "{e}");
+        let off = [Vec2::new(5.0, 5.0), Vec2::new(20.0, 5.0)];
+        let e = lift("brow_l", &surface, &cam, &off, false, Some(plane)).unwrap_err().to_string();
+        assert!(e.contains("none of its 2 points lies over the face"), "{e}");
+        let lm: Vec<Vec3> = rig.landmarks["eye_l"].vertices.iter().map(|&v| rig.neutral.positions[v as usize]).collect();
+        assert!(check_visible("eye_l", &cam, &lm).is_ok());
+        let mut behind = cam.clone();
+        behind.eye = Vec3::new(0.0, 0.0, -60.0);
+        behind.target = Vec3::new(0.0, 0.0, -120.0);
+        assert!(check_visible("eye_l", &behind, &lm).unwrap_err().to_string().contains("does not see it"));
         assert!(Surface::new(&rig.neutral.positions, rig.neutral.topology.triangles(), Some(&[0, 1])).is_err());
     }
 }
