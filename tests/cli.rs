@@ -181,3 +181,27 @@ fn deform_rejects_bad_input_clearly() {
     }
     assert!(!out.join("result.obj").exists(), "nothing written on failure");
 }
+
+#[test]
+fn demo_writes_every_output_and_the_result_glb_validates() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let o = sketchface(&["demo", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["result.obj", "result.glb", "weights.json", "report.json", "report.png", "strokes.svg"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+    for r in report["regions"].as_array().unwrap() {
+        assert!(r["result"]["landmark_sq_px"].as_f64().unwrap() < r["f1"]["landmark_sq_px"].as_f64().unwrap(), "{r}");
+    }
+    let v = validate_gltf(&out.join("result.glb"));
+    assert_eq!(v.errors, 0, "{:?}", v.messages);
+    // The glb carries the result as a morph target named `sketch`.
+    let info = sketchface(&["info", out.join("result.glb").to_str().unwrap(), "--json"]);
+    let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert!(info["shapes"].as_array().unwrap().iter().any(|s| s["name"] == "sketch"));
+    // The strokes it wrote read back as the job's five regions.
+    let strokes = sketchface::default_registry().sketch_source("sketch.svg").unwrap().read(&out.join("strokes.svg")).unwrap();
+    assert_eq!(strokes.len(), 5);
+}

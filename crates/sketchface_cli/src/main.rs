@@ -106,6 +106,14 @@ enum Command {
         #[arg(long)]
         neutral: Option<String>,
     },
+    /// Run the demo: a multi-region sketch job (mouth, eyes, brows) on the
+    /// built-in rig, written to ./sketchface-demo/ (result.obj, result.glb,
+    /// weights.json, report.json, report.png, and the strokes as strokes.svg).
+    Demo {
+        /// Output folder.
+        #[arg(long, default_value = "sketchface-demo")]
+        out: PathBuf,
+    },
     /// List the registered plugins and their ids.
     Plugins,
 }
@@ -241,6 +249,27 @@ fn run(cli: Cli) -> Result<()> {
         Command::Deform { rig, targets, deformer, roi, weights, params, out, neutral } => {
             let r = load(&rig, neutral)?;
             deform::run(r, &targets, &deformer, roi.as_deref(), weights.as_deref(), &params, &out)?;
+        }
+        Command::Demo { out } => {
+            let rig = std::sync::Arc::new(sketchface::builtin_rig()?);
+            let camera = sketchface::builtin_camera();
+            let job = sketchface_pipeline::demo::demo_job(rig, camera.clone());
+            let mut session = sketchface_pipeline::Session::new(sketchface::default_registry());
+            let bar = progress::Bar::new();
+            let result = session.run(&job, &bar);
+            bar.finish();
+            let result = result.context("running the demo job")?;
+            sketchface_pipeline::write_outputs(&job, &result, &out).with_context(|| format!("writing {}", out.display()))?;
+            let strokes: Vec<_> = job.regions.iter().map(|r| r.stroke.clone()).collect();
+            sketchface_core::atomic::write_bytes_atomic(&out.join("strokes.svg"), sketchface_pipeline::demo::strokes_svg(&camera, &strokes).as_bytes())?;
+            println!("{:<8} {:>14} {:>14} {:>12}", "region", "F1 only (px²)", "F1+F2 (px²)", "mean px");
+            for r in &result.regions {
+                println!("{:<8} {:>14.1} {:>14.4} {:>12.3}", r.name, r.f1.landmark_sq_px, r.result.landmark_sq_px, r.result.chain_to_stroke_mean_px);
+            }
+            println!(
+                "wrote {} (report.png: neutral | F1 only | final); {:.0} ms: lift {:.1}, correspond {:.1}, F1 {:.1}, F2 prepare {:.1} + solve {:.1}",
+                out.display(), result.timings.total_ms, result.timings.lift_ms, result.timings.correspond_ms, result.timings.f1_ms, result.timings.f2_prepare_ms, result.timings.f2_solve_ms
+            );
         }
         Command::Plugins => {
             for (kind, id, description) in sketchface::default_registry().listing() {

@@ -1,0 +1,363 @@
+//! The method as a product: a [`Job`] (rig, camera, regions with their
+//! strokes, strategies) runs through lift -> correspond -> F1 -> F2, and
+//! [`write_outputs`] writes what a studio uses. A [`Session`] keeps what can
+//! be reused between runs (the lifting BVH, the prepared F2 factorisation),
+//! so a changed stroke re-runs only what depends on it.
+//!
+//! Several regions are solved jointly (paper section 3.4): one F1 and one F2
+//! over the union of all landmarks; each region's correspondence is searched
+//! with the other regions' targets held (two passes).
+
+pub mod demo;
+mod region_fit;
+pub mod report;
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::Serialize;
+use sketchface_core::{
+    Camera, Correspondence, CorrespondenceProblem, DeformSetup, Error, LandmarkSet, Params, PreparedDeform, Progress, ProgressEvent, Registry, Result, Rig, Stroke, Vec3,
+};
+use sketchface_deform_dmb::{Dmb, DmbOptions};
+use sketchface_eval::{Distortion, RegionMetrics};
+use sketchface_lift::{DepthMode, Surface};
+
+use region_fit::RegionFit;
+
+/// One region of a job: its landmark chain and the artist's stroke.
+#[derive(Clone, Debug)]
+pub struct RegionJob {
+    pub name: String,
+    pub chain: LandmarkSet,
+    pub stroke: Stroke,
+}
+
+/// Everything one run needs.
+#[derive(Clone)]
+pub struct Job {
+    pub rig: Arc<Rig>,
+    pub camera: Camera,
+    pub regions: Vec<RegionJob>,
+    /// Vertices strokes lift onto (e.g. the face skin); `None`: all.
+    pub lifting_surface: Option<Vec<u32>>,
+    /// F2's region of interest; `None`: the whole mesh.
+    pub roi: Option<Vec<u32>>,
+    /// Correspondence strategy id and parameters.
+    pub strategy: String,
+    pub strategy_params: Params,
+    /// F1 (`deform.dmb`) parameters.
+    pub f1_params: Params,
+    /// F2 deformer id and parameters.
+    pub deformer: String,
+    pub deformer_params: Params,
+    /// How target depth is decided (default: rays).
+    pub depth: DepthMode,
+    /// Samples each stroke is resampled to.
+    pub samples: usize,
+}
+
+impl Job {
+    /// A job with the defaults: `correspond.fast`, `deform.lse`, rays, 120
+    /// samples per stroke, no regions yet.
+    pub fn new(rig: Arc<Rig>, camera: Camera) -> Self {
+        Self {
+            rig,
+            camera,
+            regions: Vec::new(),
+            lifting_surface: None,
+            roi: None,
+            strategy: "correspond.fast".into(),
+            strategy_params: Params::new(),
+            f1_params: Params::new(),
+            deformer: "deform.lse".into(),
+            deformer_params: Params::new(),
+            depth: DepthMode::Rays,
+            samples: 120,
+        }
+    }
+}
+
+/// What a region came to.
+#[derive(Clone, Debug, Serialize)]
+pub struct RegionResult {
+    pub name: String,
+    /// Eq. 2 energy of the chosen correspondence.
+    pub correspondence_energy: f64,
+    /// Candidates the strategy scored.
+    pub candidates: usize,
+    /// Metrics of F1 alone and of the final result, in pixels.
+    pub f1: RegionMetrics,
+    pub result: RegionMetrics,
+    /// Stroke samples that hit the lifting surface.
+    pub stroke_hits: usize,
+    pub stroke_samples: usize,
+    #[serde(skip)]
+    pub targets: Vec<Vec3>,
+}
+
+/// Wall time of each stage, in milliseconds.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Timings {
+    pub lift_ms: f64,
+    pub correspond_ms: f64,
+    pub f1_ms: f64,
+    pub f2_prepare_ms: f64,
+    pub f2_solve_ms: f64,
+    pub metrics_ms: f64,
+    pub total_ms: f64,
+}
+
+/// The result of a run.
+#[derive(Clone, Debug)]
+pub struct JobResult {
+    pub weights: Vec<f64>,
+    /// `B_tmp = B(w)`.
+    pub f1_positions: Vec<Vec3>,
+    /// The final mesh.
+    pub positions: Vec<Vec3>,
+    pub regions: Vec<RegionResult>,
+    /// Final mesh against `B_tmp` inside the ROI.
+    pub distortion: Distortion,
+    pub timings: Timings,
+    /// Whether F2's factorisation came from the session cache.
+    pub f2_cached: bool,
+}
+
+/// Reusable state between runs of the same rig.
+pub struct Session {
+    registry: Registry,
+    surface: Option<(usize, Vec<u32>, Surface)>,
+    f2: HashMap<String, Box<dyn PreparedDeform>>,
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+impl Session {
+    /// A session resolving strategies and deformers in `registry`.
+    pub fn new(registry: Registry) -> Self {
+        Self { registry, surface: None, f2: HashMap::new() }
+    }
+
+    fn check(job: &Job) -> Result<()> {
+        if job.regions.is_empty() {
+            return Err(Error::invalid("job", "no regions", "define at least one region with a stroke"));
+        }
+        let mut seen: HashMap<u32, &str> = HashMap::new();
+        let mut names = std::collections::HashSet::new();
+        for r in &job.regions {
+            if !names.insert(r.name.as_str()) {
+                return Err(Error::invalid("job", format!("two regions are named `{}`", r.name), "give each region its own name"));
+            }
+            r.chain.validate(&r.name, job.rig.vertex_count())?;
+            r.stroke.validate(&format!("region `{}`", r.name))?;
+            for &v in &r.chain.vertices {
+                if let Some(other) = seen.insert(v, &r.name) {
+                    return Err(Error::invalid("job", format!("vertex {v} is in the chains of both `{other}` and `{}`", r.name), "regions' landmark chains must not share vertices"));
+                }
+            }
+        }
+        job.camera.validate()?;
+        if job.samples < 4 {
+            return Err(Error::invalid("job", format!("{} samples per stroke", job.samples), "use at least 4 (default 120)"));
+        }
+        Ok(())
+    }
+
+    /// Runs a job.
+    ///
+    /// # Errors
+    /// Any stage's error, naming the region where one is at fault.
+    pub fn run(&mut self, job: &Job, progress: &dyn Progress) -> Result<JobResult> {
+        let t_total = Instant::now();
+        Self::check(job)?;
+        let rig = &job.rig;
+        let p0 = &rig.neutral.positions;
+        progress.event(ProgressEvent::Start { task: "sketch job".into(), total: 5 });
+        let mut timings = Timings::default();
+
+        // Lift.
+        let t = Instant::now();
+        let key = Arc::as_ptr(rig) as usize;
+        let subset = job.lifting_surface.clone().unwrap_or_default();
+        let fresh = !matches!(&self.surface, Some((k, s, _)) if *k == key && *s == subset);
+        if fresh {
+            let surface = Surface::new(p0, rig.neutral.topology.triangles(), job.lifting_surface.as_deref())?;
+            self.surface = Some((key, subset, surface));
+        }
+        let surface = &self.surface.as_ref().ok_or_else(|| Error::invalid("job", "no lifting surface", "report this bug"))?.2;
+        let mut lifted = Vec::with_capacity(job.regions.len());
+        for r in &job.regions {
+            let current: Vec<Vec3> = r.chain.vertices.iter().map(|&v| p0[v as usize]).collect();
+            sketchface_lift::check_visible(&r.name, &job.camera, &current)?;
+            let closed = r.stroke.closed || (r.chain.closed && {
+                let n = r.stroke.points.len();
+                (r.stroke.points[0] - r.stroke.points[n - 1]).norm() < 0.1 * sketchface_core::sketch::polyline_length(&r.stroke.points, false)
+            });
+            let pixels = sketchface_core::sketch::resample(&r.stroke.points, closed, job.samples);
+            let plane = sketchface_lift::fallback_plane(&job.camera, &current);
+            lifted.push(sketchface_lift::lift(&r.name, surface, &job.camera, &pixels, closed, Some(plane))?);
+        }
+        timings.lift_ms = ms(t);
+        progress.event(ProgressEvent::Advance { by: 1 });
+        if progress.cancelled() {
+            return Err(Error::Cancelled);
+        }
+
+        // Correspond, two passes, the other regions held.
+        let t = Instant::now();
+        let all: Vec<u32> = job.regions.iter().flat_map(|r| r.chain.vertices.iter().copied()).collect();
+        let offsets: Vec<usize> = job.regions.iter().scan(0, |acc, r| {
+            let o = *acc;
+            *acc += r.chain.vertices.len();
+            Some(o)
+        }).collect();
+        let options = DmbOptions::from_params(rig, &job.f1_params)?;
+        let joint = Dmb::new(rig, &all, options.clone())?;
+        let lin = joint.linear_fit(None);
+        let strategy = self.registry.correspondence(&job.strategy)?;
+        let mut targets: Vec<Vec3> = all.iter().map(|&v| p0[v as usize]).collect();
+        let mut found: Vec<Option<Correspondence>> = vec![None; job.regions.len()];
+        for _pass in 0..2 {
+            for (k, r) in job.regions.iter().enumerate() {
+                let n = r.chain.vertices.len();
+                let fit = RegionFit::new(&joint, &lin, offsets[k], n, &targets);
+                let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| p0[v as usize]).collect();
+                let problem = CorrespondenceProblem { region: &r.name, chain: &r.chain, chain_positions: &positions, stroke: &lifted[k], fit: &fit, params: &job.strategy_params };
+                let c = strategy.correspond(&problem)?;
+                targets[offsets[k]..offsets[k] + n].copy_from_slice(&c.targets);
+                found[k] = Some(c);
+            }
+            if progress.cancelled() {
+                return Err(Error::Cancelled);
+            }
+        }
+        timings.correspond_ms = ms(t);
+        progress.event(ProgressEvent::Advance { by: 1 });
+
+        // F1, and the targets F2 pins the landmarks to.
+        let t = Instant::now();
+        let (weights, f2_targets) = match job.depth {
+            DepthMode::Rays => {
+                let dirs: Vec<Vec3> = targets.iter().map(|p| job.camera.ray(&job.camera.project(p).0).direction).collect();
+                let origins: Vec<Vec3> = targets.iter().map(|p| job.camera.ray(&job.camera.project(p).0).origin).collect();
+                let rays = Dmb::with_rays(rig, &all, &origins, &dirs, options)?;
+                let w = rays.solve(&vec![Vec3::zeros(); all.len()], None)?.weights;
+                let tmp = rig.evaluate(&w);
+                // Each landmark goes to the point of its ray nearest to B_tmp.
+                let pinned = all.iter().enumerate().map(|(k, &v)| origins[k] + dirs[k] * (tmp[v as usize] - origins[k]).dot(&dirs[k])).collect();
+                (w, pinned)
+            }
+            DepthMode::Neutral => (joint.solve(&targets, None)?.weights, targets.clone()),
+            DepthMode::Relift => {
+                let mut w = joint.solve(&targets, None)?.weights;
+                let mut t3 = targets.clone();
+                for _ in 0..2 {
+                    let tmp = rig.evaluate(&w);
+                    let s = Surface::new(&tmp, rig.neutral.topology.triangles(), job.lifting_surface.as_deref())?;
+                    t3 = t3
+                        .iter()
+                        .map(|p| s.cast(&job.camera.ray(&job.camera.project(p).0)).map_or(*p, |h| h.point))
+                        .collect();
+                    w = joint.solve(&t3, None)?.weights;
+                }
+                (w, t3)
+            }
+        };
+        let f1_positions = rig.evaluate(&weights);
+        timings.f1_ms = ms(t);
+        progress.event(ProgressEvent::Advance { by: 1 });
+
+        // F2, prepared once per constrained set and ROI.
+        let t = Instant::now();
+        let f2_key = format!("{key}|{}|{:?}|{:?}|{}", job.deformer, all, job.roi, serde_json::to_string(&job.deformer_params).unwrap_or_default());
+        let f2_cached = self.f2.contains_key(&f2_key);
+        if !f2_cached {
+            let deformer = self.registry.deformer(&job.deformer)?;
+            let prepared = deformer.prepare(&DeformSetup { rig, constrained: &all, roi: job.roi.as_deref(), params: &job.deformer_params })?;
+            self.f2.insert(f2_key.clone(), prepared);
+        }
+        timings.f2_prepare_ms = ms(t);
+        let t = Instant::now();
+        let positions = self.f2[&f2_key].solve(&f1_positions, &f2_targets, Some(&weights))?.positions;
+        timings.f2_solve_ms = ms(t);
+        progress.event(ProgressEvent::Advance { by: 1 });
+
+        // Metrics.
+        let t = Instant::now();
+        let mut regions = Vec::with_capacity(job.regions.len());
+        for (k, r) in job.regions.iter().enumerate() {
+            let c = found[k].take().ok_or_else(|| Error::invalid("job", "a region was not solved", "report this bug"))?;
+            let assigned: Vec<_> = c.targets.iter().map(|p| job.camera.project(p).0).collect();
+            let at = |pos: &[Vec3]| -> Vec<Vec3> { r.chain.vertices.iter().map(|&v| pos[v as usize]).collect() };
+            let metric = |pos: &[Vec3]| sketchface_eval::region_metrics(&job.camera, &at(pos), r.chain.closed, &assigned, &r.stroke.points, r.stroke.closed);
+            regions.push(RegionResult {
+                name: r.name.clone(),
+                correspondence_energy: c.energy,
+                candidates: c.candidates,
+                f1: metric(&f1_positions),
+                result: metric(&positions),
+                stroke_hits: lifted[k].hit.iter().filter(|&&h| h).count(),
+                stroke_samples: lifted[k].hit.len(),
+                targets: c.targets,
+            });
+        }
+        let distortion = sketchface_eval::distortion(&rig.neutral.topology, &f1_positions, &positions, job.roi.as_deref());
+        timings.metrics_ms = ms(t);
+        timings.total_ms = ms(t_total);
+        progress.event(ProgressEvent::Advance { by: 1 });
+        progress.event(ProgressEvent::Finish);
+        Ok(JobResult { weights, f1_positions, positions, regions, distortion, timings, f2_cached })
+    }
+}
+
+/// Report of a run, as `report.json`.
+#[derive(Serialize)]
+struct Report<'a> {
+    regions: &'a [RegionResult],
+    distortion: &'a Distortion,
+    timings: &'a Timings,
+    f2_cached: bool,
+    parameters: serde_json::Value,
+    report_png: &'static str,
+}
+
+/// Writes `result.obj`, `result.glb` (the rig with the result as a new morph
+/// target `sketch`), `weights.json`, `report.json` and `report.png` into
+/// `dir`, each atomically (a failure leaves earlier outputs in place).
+///
+/// # Errors
+/// [`Error::Io`] when the folder or a file cannot be written.
+pub fn write_outputs(job: &Job, result: &JobResult, dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, "cannot create the output folder", e))?;
+    let rig = &job.rig;
+    sketchface_io_obj::write_obj(&dir.join("result.obj"), "result", &result.positions, &rig.neutral.topology)?;
+    let mut with_result = (**rig).clone();
+    let mut name = "sketch".to_owned();
+    while with_result.shape_index(&name).is_some() {
+        name.push('_');
+    }
+    with_result.shapes.push(sketchface_core::Shape::from_target(name, &rig.neutral.positions, &result.positions, sketchface_core::rig::default_delta_epsilon(&rig.neutral)));
+    sketchface_io_gltf::write_glb(&with_result, &dir.join("result.glb"))?;
+    let weights: std::collections::BTreeMap<&str, f64> = rig.shapes.iter().zip(&result.weights).map(|(s, &w)| (s.name.as_str(), w)).collect();
+    let json = |v: &serde_json::Value| serde_json::to_vec_pretty(v).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"));
+    sketchface_core::atomic::write_bytes_atomic(&dir.join("weights.json"), &json(&serde_json::json!({ "weights": weights }))?)?;
+    let parameters = serde_json::json!({
+        "strategy": job.strategy, "strategy_params": job.strategy_params,
+        "f1_params": job.f1_params, "deformer": job.deformer, "deformer_params": job.deformer_params,
+        "depth": format!("{:?}", job.depth).to_lowercase(), "samples": job.samples,
+        "camera": job.camera,
+    });
+    let report = Report { regions: &result.regions, distortion: &result.distortion, timings: &result.timings, f2_cached: result.f2_cached, parameters, report_png: "neutral | F1 only | final, strokes in orange, landmark chains in cyan" };
+    let value = serde_json::to_value(&report).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))?;
+    sketchface_core::atomic::write_bytes_atomic(&dir.join("report.json"), &json(&value)?)?;
+    sketchface_render::save_png(&report::render(job, result), &dir.join("report.png"))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,54 @@
+//! F1 for one region with the other regions' targets held (section 3.4).
+
+use nalgebra::DVector;
+use sketchface_core::{LandmarkFit, LinearFit, Result, Vec3};
+use sketchface_deform_dmb::Dmb;
+
+/// The joint F1, seen from one region: its targets vary, the others' stay.
+pub struct RegionFit<'a> {
+    joint: &'a Dmb,
+    lin: &'a LinearFit,
+    offset: usize,
+    count: usize,
+    all: Vec<Vec3>,
+}
+
+impl<'a> RegionFit<'a> {
+    /// Region landmarks `offset..offset + count` of the joint set; `all`
+    /// holds every landmark's current target.
+    pub fn new(joint: &'a Dmb, lin: &'a LinearFit, offset: usize, count: usize, all: &[Vec3]) -> Self {
+        Self { joint, lin, offset, count, all: all.to_vec() }
+    }
+}
+
+impl LandmarkFit for RegionFit<'_> {
+    fn landmark_count(&self) -> usize {
+        self.count
+    }
+
+    fn fit(&self, targets: &[Vec3]) -> Result<Vec<Vec3>> {
+        let mut all = self.all.clone();
+        all[self.offset..self.offset + self.count].copy_from_slice(targets);
+        let w = self.joint.solve(&all, None)?.weights;
+        Ok(self.joint.landmark_positions(&w)[self.offset..self.offset + self.count].to_vec())
+    }
+
+    fn linear(&self) -> Option<LinearFit> {
+        let (r0, r1) = (3 * self.offset, 3 * (self.offset + self.count));
+        let m3 = 3 * self.all.len();
+        // The held regions' part folds into the constant.
+        let mut held = DVector::from_fn(m3, |r, _| self.all[r / 3][r % 3]);
+        for r in r0..r1 {
+            held[r] = 0.0;
+        }
+        let g0 = &self.lin.g0 + &self.lin.g * held;
+        Some(LinearFit {
+            g: self.lin.g.columns(r0, r1 - r0).into_owned(),
+            g0,
+            d: self.lin.d.rows(r0, r1 - r0).into_owned(),
+            b0: self.lin.b0.rows(r0, r1 - r0).into_owned(),
+            lower: self.lin.lower.clone(),
+            upper: self.lin.upper.clone(),
+        })
+    }
+}

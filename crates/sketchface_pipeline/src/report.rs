@@ -1,0 +1,46 @@
+//! `report.png`: neutral, F1 only and the final result side by side, with
+//! the strokes (orange) and the landmark chains (cyan) drawn over each.
+
+use image::RgbImage;
+use sketchface_core::{Vec2, Vec3};
+
+use crate::{Job, JobResult};
+
+const PANEL: u32 = 512;
+
+fn panel(job: &Job, positions: &[Vec3]) -> RgbImage {
+    let mut cam = job.camera.clone();
+    let scale = PANEL as f64 / cam.height.max(1) as f64;
+    cam.width = ((cam.width as f64) * scale).round().max(1.0) as u32;
+    cam.height = PANEL;
+    let style = sketchface_render::Style::default();
+    let colors = job.rig.groups.get("mouth_bag").map(|bag| {
+        let mut c = vec![style.color; job.rig.vertex_count()];
+        for &v in bag {
+            c[v as usize] = style.inside;
+        }
+        c
+    });
+    let mut img = sketchface_render::render(&cam, positions, job.rig.neutral.topology.triangles(), colors.as_deref(), &style);
+    for r in &job.regions {
+        let stroke: Vec<Vec2> = r.stroke.points.iter().map(|p| p * scale).collect();
+        sketchface_render::draw_polyline(&mut img, &stroke, r.stroke.closed, 2.5, [255, 140, 30]);
+        let chain: Vec<Vec2> = r.chain.vertices.iter().map(|&v| cam.project(&positions[v as usize]).0).collect();
+        sketchface_render::draw_polyline(&mut img, &chain, r.chain.closed, 1.5, [40, 200, 255]);
+        for p in &chain {
+            sketchface_render::draw_disc(&mut img, *p, 1.8, [40, 200, 255]);
+        }
+    }
+    img
+}
+
+/// The three panels side by side.
+pub fn render(job: &Job, result: &JobResult) -> RgbImage {
+    let panels = [panel(job, &job.rig.neutral.positions), panel(job, &result.f1_positions), panel(job, &result.positions)];
+    let w = panels[0].width();
+    let mut out = RgbImage::new(3 * w + 8, PANEL);
+    for (k, p) in panels.iter().enumerate() {
+        image::imageops::replace(&mut out, p, (k as u32 * (w + 4)) as i64, 0);
+    }
+    out
+}

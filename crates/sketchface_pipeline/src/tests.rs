@@ -1,0 +1,74 @@
+use std::sync::Arc;
+
+use sketchface_core::progress::NoProgress;
+
+use super::*;
+
+fn registry() -> Registry {
+    let mut r = Registry::new();
+    r.add_plugin(sketchface_correspond_fast::plugin);
+    r.add_plugin(sketchface_correspond_exhaustive::plugin);
+    r.add_plugin(sketchface_deform_lse::plugin);
+    r
+}
+
+#[test]
+fn the_demo_lands_every_landmark_on_its_stroke_and_beats_f1_alone() {
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let job = demo::demo_job(Arc::clone(&rig), sketchface_rig_builtin::builtin_camera());
+    let mut session = Session::new(registry());
+    let r = session.run(&job, &NoProgress).unwrap();
+    assert_eq!(r.regions.len(), 5);
+    for reg in &r.regions {
+        let n = job.regions.iter().find(|j| j.name == reg.name).unwrap().chain.vertices.len() as f64;
+        // Every landmark within 0.5 px of its stroke point.
+        assert!((reg.result.landmark_sq_px / n).sqrt() < 0.5 && reg.result.landmark_sq_px < 0.25 * n, "{}: {:?}", reg.name, reg.result);
+        assert!(reg.result.chain_to_stroke_mean_px < 1.0, "{}: {:?}", reg.name, reg.result);
+    }
+    let mouth = r.regions.iter().find(|x| x.name == "mouth").unwrap();
+    assert!(mouth.result.landmark_sq_px * 100.0 < mouth.f1.landmark_sq_px, "F1+F2 far below F1 alone on the exaggerated mouth: {:?} vs {:?}", mouth.result, mouth.f1);
+    assert!(r.distortion.flipped_triangles <= 2 && r.distortion.mean_relative_edge_change < 0.1, "{:?}", r.distortion);
+    assert!(!r.f2_cached);
+    // A second run with one stroke changed reuses the factorisation.
+    let mut job2 = job.clone();
+    for p in &mut job2.regions[0].stroke.points {
+        p.y -= 3.0;
+    }
+    let r2 = session.run(&job2, &NoProgress).unwrap();
+    assert!(r2.f2_cached);
+    let dir = tempfile::tempdir().unwrap();
+    write_outputs(&job, &r, dir.path()).unwrap();
+    if let Some(keep) = std::env::var_os("SKETCHFACE_KEEP_DEMO") {
+        write_outputs(&job, &r, std::path::Path::new(&keep)).unwrap();
+    }
+    for f in ["result.obj", "result.glb", "weights.json", "report.json", "report.png"] {
+        assert!(dir.path().join(f).is_file(), "{f}");
+    }
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["regions"].as_array().unwrap().len(), 5);
+    let obj = sketchface_io_obj::read_obj(&dir.path().join("result.obj")).unwrap().mesh;
+    assert_eq!(obj.vertex_count(), rig.vertex_count());
+}
+
+#[test]
+fn bad_jobs_are_explained() {
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let mut session = Session::new(registry());
+    let job = demo::demo_job(Arc::clone(&rig), sketchface_rig_builtin::builtin_camera());
+    let mut dup = job.clone();
+    dup.regions[1].name = dup.regions[0].name.clone();
+    assert!(session.run(&dup, &NoProgress).err().unwrap().to_string().contains("two regions are named"));
+    let mut off = job.clone();
+    for p in &mut off.regions[0].stroke.points {
+        p.x = 3.0 + p.x * 0.01;
+        p.y = 3.0 + p.y * 0.01;
+    }
+    let e = session.run(&off, &NoProgress).err().unwrap().to_string();
+    assert!(e.contains(&format!("region `{}`", off.regions[0].name)) && e.contains("over the face"), "{e}");
+    let mut strategy = job.clone();
+    strategy.strategy = "correspond.magic".into();
+    assert!(session.run(&strategy, &NoProgress).err().unwrap().to_string().contains("unknown correspondence strategy"));
+    let mut empty = job;
+    empty.regions.clear();
+    assert!(session.run(&empty, &NoProgress).err().unwrap().to_string().contains("no regions"));
+}
