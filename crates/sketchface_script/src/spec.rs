@@ -1,0 +1,267 @@
+//! What a job script returns, and how it becomes a pipeline job.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde::Deserialize;
+use sketchface_core::{Camera, Error, LandmarkSet, ParamValue, Params, Registry, Result, Rig, Stroke, Vec3};
+use sketchface_lift::DepthMode;
+use sketchface_pipeline::{Job, RegionJob};
+
+use crate::LoadedJob;
+
+/// The rig of a job.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigSpec {
+    /// `builtin`, a path inside the job's folder, or the host's data folder.
+    pub path: String,
+    #[serde(default)]
+    pub neutral: Option<String>,
+    /// Set by `ict_rig()`: the path is the host's data folder.
+    #[serde(default)]
+    pub data: bool,
+}
+
+/// A camera: a preset (`builtin`, `ict`, `front`) or a look-at.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum CameraSpec {
+    Preset { preset: String },
+    LookAt { eye: [f64; 3], target: [f64; 3], up: [f64; 3], fov: f64, width: u32, height: u32 },
+}
+
+/// A set of vertices.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum VertexSpec {
+    Group { group: String },
+    Range { range: [u32; 2] },
+    List { vertices: Vec<u32> },
+}
+
+/// A landmark chain: a set of the rig, explicit vertices, or picks walked
+/// along mesh edges.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum LandmarkSpec {
+    Set { set: String },
+    Chain {
+        picks: Vec<u32>,
+        closed: bool,
+        #[serde(default)]
+        corners: Vec<u32>,
+        #[serde(default)]
+        within: Option<VertexSpec>,
+    },
+    Vertices {
+        vertices: Vec<u32>,
+        #[serde(default)]
+        closed: bool,
+        #[serde(default)]
+        corners: Vec<u32>,
+    },
+}
+
+/// One region of a job script.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionSpec {
+    pub name: String,
+    pub landmarks: LandmarkSpec,
+    /// Stroke file for this region (else the job's `strokes`).
+    #[serde(default)]
+    pub strokes: Option<String>,
+}
+
+/// The map a job script returns.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JobSpec {
+    pub rig: RigSpec,
+    pub camera: CameraSpec,
+    #[serde(default)]
+    pub lifting_surface: Option<VertexSpec>,
+    #[serde(default)]
+    pub roi: Option<VertexSpec>,
+    pub regions: Vec<RegionSpec>,
+    /// One stroke file for every region (strokes named by region).
+    #[serde(default)]
+    pub strokes: Option<String>,
+    #[serde(default)]
+    pub strategy: Option<String>,
+    #[serde(default)]
+    pub beta: Option<f64>,
+    #[serde(default)]
+    pub spacing: Option<String>,
+    #[serde(default)]
+    pub alpha: Option<f64>,
+    #[serde(default)]
+    pub bounded: Option<bool>,
+    #[serde(default)]
+    pub deformer: Option<String>,
+    #[serde(default)]
+    pub laplacian: Option<String>,
+    #[serde(default)]
+    pub depth: Option<String>,
+    #[serde(default)]
+    pub samples: Option<u32>,
+}
+
+fn inside(job_dir: &Path, rel: &str, what: &str, script: &Path) -> Result<PathBuf> {
+    let p = job_dir.join(rel);
+    let canon = p.canonicalize().map_err(|e| Error::io(&p, "cannot open the file the job script names", e))?;
+    let root = job_dir.canonicalize().map_err(|e| Error::io(job_dir, "cannot open the job folder", e))?;
+    if !canon.starts_with(&root) {
+        return Err(Error::invalid(
+            script.display().to_string(),
+            format!("the {what} `{rel}` is outside the job's folder {}", root.display()),
+            "keep the job's files (strokes, rigs) in the job's folder",
+        ));
+    }
+    Ok(canon)
+}
+
+fn vertices(spec: &VertexSpec, rig: &Rig, script: &Path, what: &str) -> Result<Vec<u32>> {
+    let ctx = || script.display().to_string();
+    match spec {
+        VertexSpec::Group { group } => rig.groups.get(group).cloned().ok_or_else(|| {
+            Error::invalid(ctx(), format!("{what}: the rig has no vertex group `{group}`"), format!("groups: {}", rig.groups.keys().cloned().collect::<Vec<_>>().join(", ")))
+        }),
+        VertexSpec::Range { range: [a, b] } => {
+            if a >= b || *b as usize > rig.vertex_count() {
+                return Err(Error::invalid(ctx(), format!("{what}: range {a}..{b} is empty or beyond the rig's {} vertices", rig.vertex_count()), "use range(a, b) with a < b <= the vertex count"));
+            }
+            Ok((*a..*b).collect())
+        }
+        VertexSpec::List { vertices } => Ok(vertices.clone()),
+    }
+}
+
+fn landmarks(spec: &LandmarkSpec, rig: &Rig, region: &str, script: &Path) -> Result<LandmarkSet> {
+    let ctx = || script.display().to_string();
+    let set = match spec {
+        LandmarkSpec::Set { set } => rig.landmarks.get(set).cloned().ok_or_else(|| {
+            Error::invalid(ctx(), format!("region `{region}` names landmark set `{set}`, which the rig does not have"), format!("sets: {}", rig.landmarks.keys().cloned().collect::<Vec<_>>().join(", ")))
+        })?,
+        LandmarkSpec::Vertices { vertices, closed, corners } => LandmarkSet { vertices: vertices.clone(), closed: *closed, corners: corners.clone() },
+        LandmarkSpec::Chain { picks, closed, corners, within } => {
+            let allowed = within.as_ref().map(|w| vertices(w, rig, script, "chain `within`")).transpose()?;
+            let chain = sketchface_geometry::chain::walk_chain(&rig.neutral.topology, &rig.neutral.positions, picks, *closed, allowed.as_deref())
+                .map_err(|e| Error::invalid(ctx(), format!("region `{region}`: {e}"), "check the picked vertices"))?;
+            LandmarkSet { vertices: chain, closed: *closed, corners: corners.clone() }
+        }
+    };
+    set.validate(region, rig.vertex_count()).map_err(|e| Error::invalid(ctx(), e.to_string(), "fix the region's landmarks"))?;
+    Ok(set)
+}
+
+fn camera(spec: &CameraSpec, rig: &Rig, script: &Path) -> Result<Camera> {
+    let cam = match spec {
+        CameraSpec::Preset { preset } => match preset.as_str() {
+            "ict" => Camera::ict_framing(),
+            "builtin" => sketchface_rig_builtin::builtin_camera(),
+            "front" => {
+                let (lo, hi) = rig.neutral.bounds();
+                Camera::front_framing(lo, hi, 1024, 1024)
+            }
+            other => return Err(Error::invalid(script.display().to_string(), format!("unknown camera preset `{other}`"), "use `builtin`, `ict` or `front`, or a look-at map")),
+        },
+        CameraSpec::LookAt { eye, target, up, fov, width, height } => Camera::look_at(
+            Vec3::from(*eye),
+            Vec3::from(*target),
+            Vec3::from(*up),
+            sketchface_core::Projection::Perspective { fov_y_degrees: *fov },
+            *width,
+            *height,
+        )
+        .map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "fix the camera"))?,
+    };
+    Ok(cam)
+}
+
+/// Turns an evaluated job script into a pipeline job: loads the rig through
+/// `load_rig(path, neutral)` (the caller caches), resolves landmark chains
+/// and reads the stroke files (recorded in `loaded.files`).
+///
+/// # Errors
+/// [`Error::Invalid`] naming the script for unknown sets, groups, presets
+/// or strategies, paths outside the job folder; the readers' errors for
+/// missing or malformed stroke files.
+pub fn build_job(loaded: &mut LoadedJob, registry: &Registry, load_rig: &mut dyn FnMut(&str, Option<&str>) -> Result<Arc<Rig>>) -> Result<Job> {
+    let script = loaded.path.clone();
+    let spec = loaded.spec.clone();
+    let job_dir = script.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_owned();
+    let rig_path = if spec.rig.path == "builtin" || spec.rig.data {
+        spec.rig.path.clone()
+    } else {
+        inside(&job_dir, &spec.rig.path, "rig", &script)?.display().to_string()
+    };
+    let rig = load_rig(&rig_path, spec.rig.neutral.as_deref())?;
+    let camera = camera(&spec.camera, &rig, &script)?;
+    let mut job = Job::new(Arc::clone(&rig), camera);
+    job.lifting_surface = spec.lifting_surface.as_ref().map(|v| vertices(v, &rig, &script, "lifting_surface")).transpose()?;
+    job.roi = spec.roi.as_ref().map(|v| vertices(v, &rig, &script, "roi")).transpose()?;
+    if let Some(s) = &spec.strategy {
+        job.strategy = if s.starts_with("correspond.") { s.clone() } else { format!("correspond.{s}") };
+        registry.correspondence(&job.strategy).map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use a registered strategy"))?;
+    }
+    if let Some(d) = &spec.deformer {
+        job.deformer = if d.starts_with("deform.") { d.clone() } else { format!("deform.{d}") };
+        registry.deformer(&job.deformer).map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use a registered deformer"))?;
+    }
+    if let Some(b) = spec.beta {
+        job.strategy_params = job.strategy_params.with("beta", ParamValue::Number(b));
+    }
+    if let Some(s) = &spec.spacing {
+        job.strategy_params = job.strategy_params.with("spacing", ParamValue::Text(s.clone()));
+    }
+    let mut f1 = Params::new();
+    if let Some(a) = spec.alpha {
+        f1 = f1.with("alpha", ParamValue::Number(a));
+    }
+    if let Some(b) = spec.bounded {
+        f1 = f1.with("bounded", ParamValue::Bool(b));
+    }
+    job.f1_params = f1;
+    if let Some(l) = &spec.laplacian {
+        job.deformer_params = job.deformer_params.with("laplacian", ParamValue::Text(l.clone()));
+    }
+    if let Some(d) = &spec.depth {
+        job.depth = DepthMode::parse(d).map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use rays, neutral or relift"))?;
+    }
+    if let Some(n) = spec.samples {
+        job.samples = n as usize;
+    }
+    // Strokes: per region, or one file for all.
+    let names: Vec<&str> = spec.regions.iter().map(|r| r.name.as_str()).collect();
+    let mut cache: Vec<(String, Vec<Stroke>)> = Vec::new();
+    let mut read = |rel: &str, files: &mut Vec<PathBuf>| -> Result<Vec<Stroke>> {
+        if let Some((_, s)) = cache.iter().find(|(k, _)| k == rel) {
+            return Ok(s.clone());
+        }
+        let path = inside(&job_dir, rel, "stroke file", &script)?;
+        let strokes = registry.sketch_source_for(&path)?.read(&path)?;
+        sketchface_core::sketch::check_regions(&path.display().to_string(), &strokes, &names)?;
+        files.push(path);
+        cache.push((rel.to_owned(), strokes.clone()));
+        Ok(strokes)
+    };
+    for r in &spec.regions {
+        let chain = landmarks(&r.landmarks, &rig, &r.name, &script)?;
+        let file = r.strokes.as_deref().or(spec.strokes.as_deref()).ok_or_else(|| {
+            Error::invalid(script.display().to_string(), format!("region `{}` has no stroke file", r.name), "give the region `strokes: \"file.svg\"` or the job a `strokes` file")
+        })?;
+        let strokes = read(file, &mut loaded.files)?;
+        let mut mine: Vec<Stroke> = strokes.into_iter().filter(|s| s.region == r.name).collect();
+        if mine.len() != 1 {
+            return Err(Error::invalid(
+                format!("{} ({file})", script.display()),
+                format!("region `{}` has {} strokes", r.name, mine.len()),
+                "draw exactly one stroke per region, with the region's name as its id or data-region",
+            ));
+        }
+        job.regions.push(RegionJob { name: r.name.clone(), chain, stroke: mine.remove(0) });
+    }
+    Ok(job)
+}

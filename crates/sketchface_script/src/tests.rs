@@ -1,0 +1,89 @@
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use super::*;
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn load(path: &Path) -> Result<LoadedJob> {
+    load_job(path, Arc::new(AtomicBool::new(false)))
+}
+
+const STROKES: &str = r#"{"strokes": [{"region": "brow_l", "points": [[560, 380], [600, 370], [640, 380]]}]}"#;
+
+#[test]
+fn a_job_script_imports_its_rig_script_and_builds_a_job() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "s.json", STROKES);
+    let p = write(dir.path(), "job.rhai", r#"
+        import "rigs/builtin" as rig;
+        #{ rig: rig::rig(), camera: rig::camera(), lifting_surface: rig::skin(), roi: rig::roi(),
+           strokes: "s.json", regions: [ #{ name: "brow_l", landmarks: rig::brow_l() } ],
+           strategy: "fast", beta: 0.02, alpha: 0.1, depth: "rays" }
+    "#);
+    let mut loaded = load(&p).unwrap();
+    assert!(loaded.files.iter().any(|f| f.ends_with("scripts/rigs/builtin.rhai")), "{:?}", loaded.files);
+    let registry = sketchface::default_registry();
+    let mut rigs = |path: &str, _: Option<&str>| -> Result<Arc<sketchface_core::Rig>> {
+        assert_eq!(path, "builtin");
+        Ok(Arc::new(sketchface::builtin_rig()?))
+    };
+    let job = build_job(&mut loaded, &registry, &mut rigs).unwrap();
+    assert_eq!(job.regions.len(), 1);
+    assert_eq!(job.strategy, "correspond.fast");
+    assert_eq!(job.regions[0].stroke.points.len(), 3);
+    assert!(loaded.files.iter().any(|f| f.ends_with("s.json")));
+}
+
+#[test]
+fn broken_scripts_give_file_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        ("syntax.rhai", "let x = ;\n", "syntax.rhai:1:"),
+        ("runtime.rhai", "let a = 1;\nlet b = a + \"x\" * 2;\n", "runtime.rhai:2:"),
+        ("forever.rhai", "let i = 0;\nloop { i += 1; }\n", "operations"),
+        ("huge.rhai", "let a = [];\nfor i in 0..10000000 { a.push(i); }\na\n", "too large"),
+        ("missing.rhai", "import \"rigs/nope\" as r;\n#{}\n", "scripts/"),
+        ("escape.rhai", "import \"../../../../../../etc/passwd\" as r;\n", "escape.rhai"),
+        ("notajob.rhai", "42\n", "not a job"),
+    ];
+    for (name, text, want) in cases {
+        let p = write(dir.path(), name, text);
+        let e = load(&p).unwrap_err().to_string();
+        assert!(e.contains(want), "{name}: {e}");
+    }
+}
+
+#[test]
+fn bad_jobs_name_the_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "s.json", STROKES);
+    let registry = sketchface::default_registry();
+    let mut rigs = |_: &str, _: Option<&str>| -> Result<Arc<sketchface_core::Rig>> { Ok(Arc::new(sketchface::builtin_rig()?)) };
+    let cases = [
+        (r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_left") } ], strokes: "s.json" }"#, "landmark set `brow_left`"),
+        (r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_l") } ], strokes: "nope.svg" }"#, "nope.svg"),
+        (r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_l") } ], strokes: "../../etc/hosts" }"#, "outside the job's folder"),
+        (r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "mouth", landmarks: landmarks("mouth") } ], strokes: "s.json" }"#, "region `brow_l`, which the job does not define"),
+        (r#"#{ rig: builtin_rig(), camera: camera_preset("sideways"), regions: [], strokes: "s.json" }"#, "unknown camera preset"),
+        (r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [], strategy: "magic" }"#, "correspond.magic"),
+    ];
+    for (k, (text, want)) in cases.iter().enumerate() {
+        let p = write(dir.path(), &format!("job{k}.rhai"), text);
+        let mut loaded = load(&p).unwrap();
+        let e = build_job(&mut loaded, &registry, &mut rigs).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains(want), "case {k}: {e}");
+    }
+}
+
+#[test]
+fn definitions_list_the_api() {
+    let d = definitions();
+    for f in ["builtin_rig", "ict_rig", "landmarks", "chain", "loop_with_corners", "range", "group", "camera_preset"] {
+        assert!(d.contains(&format!("fn {f}(")), "{f} missing from:\n{d}");
+    }
+}
