@@ -5,6 +5,7 @@
 //! the program).
 
 mod deform;
+mod jobs;
 mod progress;
 mod weights;
 
@@ -113,6 +114,33 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "sketchface-demo")]
         out: PathBuf,
+    },
+    /// Run a Rhai job script: lift its strokes, find the correspondence,
+    /// solve F1 and F2, and write result.obj, result.glb, weights.json,
+    /// report.json and report.png.
+    Run {
+        /// The job script (see scripts/README.md).
+        job: PathBuf,
+        /// Output folder (default: JOB's folder / JOB's name + "-out").
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// The paper's comparison for jobs: per region, the sum of squared pixel
+    /// distances from landmarks to their stroke points with F1 alone and with
+    /// F1 + F2.
+    Eval {
+        /// Job scripts.
+        #[arg(required = true)]
+        jobs: Vec<PathBuf>,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write the Rhai definition stubs of the job-script API (for editors).
+    ScriptDefs {
+        /// Output file (default: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// List the registered plugins and their ids.
     Plugins,
@@ -270,6 +298,15 @@ fn run(cli: Cli) -> Result<()> {
                 "wrote {} (report.png: neutral | F1 only | final); {:.0} ms: lift {:.1}, correspond {:.1}, F1 {:.1}, F2 prepare {:.1} + solve {:.1}",
                 out.display(), result.timings.total_ms, result.timings.lift_ms, result.timings.correspond_ms, result.timings.f1_ms, result.timings.f2_prepare_ms, result.timings.f2_solve_ms
             );
+        }
+        Command::Run { job, out } => jobs::run(&job, out)?,
+        Command::Eval { jobs: list, json } => jobs::eval(&list, json)?,
+        Command::ScriptDefs { out } => {
+            let d = sketchface_script::definitions();
+            match out {
+                Some(p) => sketchface_core::atomic::write_bytes_atomic(&p, d.as_bytes())?,
+                None => print!("{d}"),
+            }
         }
         Command::Plugins => {
             for (kind, id, description) in sketchface::default_registry().listing() {

@@ -34,7 +34,7 @@ use std::sync::Arc;
 use sketchface_core::{Error, Result};
 
 pub use engine::{definitions, MAX_ARRAY, MAX_OPERATIONS};
-pub use spec::{build_job, JobSpec};
+pub use spec::{build_job, job_camera, region_chains, JobSpec};
 
 /// A job script after evaluation.
 #[derive(Clone, Debug)]

@@ -180,6 +180,23 @@ fn camera(spec: &CameraSpec, rig: &Rig, script: &Path) -> Result<Camera> {
     Ok(cam)
 }
 
+/// The landmark chains of a job script's regions, by name (without
+/// reading any stroke file).
+///
+/// # Errors
+/// As [`build_job`] for landmarks.
+pub fn region_chains(loaded: &LoadedJob, rig: &Rig) -> Result<Vec<(String, LandmarkSet)>> {
+    loaded.spec.regions.iter().map(|r| Ok((r.name.clone(), landmarks(&r.landmarks, rig, &r.name, &loaded.path)?))).collect()
+}
+
+/// A job script's camera.
+///
+/// # Errors
+/// For an unknown preset or a degenerate camera.
+pub fn job_camera(loaded: &LoadedJob, rig: &Rig) -> Result<Camera> {
+    camera(&loaded.spec.camera, rig, &loaded.path)
+}
+
 /// Turns an evaluated job script into a pipeline job: loads the rig through
 /// `load_rig(path, neutral)` (the caller caches), resolves landmark chains
 /// and reads the stroke files (recorded in `loaded.files`).

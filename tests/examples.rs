@@ -1,0 +1,56 @@
+//! Every example job in examples/ runs, its landmarks land on its strokes,
+//! and where the strokes were drawn from a known expression (truth.json) the
+//! result reproduces it in 3D.
+
+mod support;
+
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+use sketchface::core::progress::NoProgress;
+use sketchface::core::RigReadOptions;
+
+#[test]
+fn every_example_runs_and_meets_its_strokes() {
+    let root = support::root().join("examples");
+    let mut jobs: Vec<PathBuf> = std::fs::read_dir(&root).unwrap().filter_map(|e| e.ok()).map(|e| e.path().join("job.rhai")).filter(|p| p.is_file()).collect();
+    jobs.sort();
+    assert!(jobs.len() >= 4, "{jobs:?}");
+    let ict_present = support::ict_dir().is_some();
+    let registry = sketchface::default_registry();
+    let mut session = sketchface_pipeline::Session::new(sketchface::default_registry());
+    for path in jobs {
+        let mut loaded = sketchface_script::load_job(&path, Arc::new(AtomicBool::new(false))).unwrap();
+        if loaded.spec.rig.data && !ict_present {
+            continue;
+        }
+        let mut rigs = |p: &str, n: Option<&str>| {
+            let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
+            sketchface::load_rig(&registry, p, &opts, &NoProgress).map(Arc::new)
+        };
+        let job = sketchface_script::build_job(&mut loaded, &registry, &mut rigs).unwrap();
+        let r = session.run(&job, &NoProgress).unwrap();
+        for (g, reg) in r.regions.iter().zip(&job.regions) {
+            let n = reg.chain.vertices.len() as f64;
+            assert!(g.result.landmark_sq_px / n < 0.25, "{}: {} {:?}", path.display(), g.name, g.result);
+            assert!(g.result.landmark_sq_px * 50.0 < g.f1.landmark_sq_px.max(1e-9), "{}: {} F1+F2 far below F1 alone", path.display(), g.name);
+        }
+        let tmp = tempfile::tempdir().unwrap();
+        sketchface_pipeline::write_outputs(&job, &r, tmp.path()).unwrap();
+        let truth = path.parent().unwrap().join("truth.json");
+        if truth.is_file() {
+            let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&truth).unwrap()).unwrap();
+            let map: std::collections::BTreeMap<String, f64> = serde_json::from_value(v["weights"].clone()).unwrap();
+            let expected = job.rig.evaluate(&job.rig.weights_from_map(&map).unwrap());
+            let roi = job.roi.clone().unwrap();
+            let (mean, max) = sketchface::eval::error_3d(&r.positions, &expected, Some(&roi));
+            let (f1_mean, _) = sketchface::eval::error_3d(&r.f1_positions, &expected, Some(&roi));
+            eprintln!("{}: mean 3D error over the ROI {mean:.4} cm (max {max:.3}); F1 alone {f1_mean:.4} cm", path.display());
+            // Measured 0.14-0.25 cm (BENCHMARKS.md), above the 0.05 cm aim:
+            // a 2D contour leaves shape combinations ambiguous in depth
+            // (F1 alone is as far). F2 must not make it worse.
+            assert!(mean < 0.3 && mean <= f1_mean + 0.01, "{}: mean 3D error {mean} (F1 alone {f1_mean})", path.display());
+        }
+    }
+}
