@@ -1,0 +1,58 @@
+//! The ICT five-region job (examples/ict-surprised): cold (load the rig,
+//! prepare, solve) once, then warm runs with one stroke changed (the lifting
+//! BVH and the F2 factorisation reused): search + F1 + F2 and the whole run.
+//! `cargo bench -p sketchface --bench pipeline`.
+
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Instant;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use sketchface::core::progress::NoProgress;
+use sketchface::core::RigReadOptions;
+
+fn bench(c: &mut Criterion) {
+    let job_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/ict-surprised/job.rhai");
+    let t = Instant::now();
+    let mut loaded = sketchface_script::load_job(&job_path, Arc::new(AtomicBool::new(false))).unwrap();
+    let registry = sketchface::default_registry();
+    let mut rigs = |p: &str, n: Option<&str>| {
+        let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
+        sketchface::load_rig(&registry, p, &opts, &NoProgress).map(Arc::new)
+    };
+    let Ok(job) = sketchface_script::build_job(&mut loaded, &registry, &mut rigs) else {
+        eprintln!("ICT-FaceKit not found: set SKETCHFACE_ICT_DIR");
+        return;
+    };
+    let t_load = t.elapsed();
+    let mut session = sketchface_pipeline::Session::new(sketchface::default_registry());
+    let t = Instant::now();
+    let cold = session.run(&job, &NoProgress).unwrap();
+    let t_cold = t.elapsed();
+    eprintln!(
+        "cold: script + rig load {t_load:?}, first run {t_cold:?} (lift {:.1} ms, correspond {:.1}, F1 {:.1}, F2 prepare {:.1}, F2 solve {:.1})",
+        cold.timings.lift_ms, cold.timings.correspond_ms, cold.timings.f1_ms, cold.timings.f2_prepare_ms, cold.timings.f2_solve_ms
+    );
+    let mut warm = job.clone();
+    let mut k = 0usize;
+    let mut g = c.benchmark_group("ict five-region job");
+    g.sample_size(20);
+    g.bench_function("warm run, one stroke changed", |b| {
+        b.iter(|| {
+            k += 1;
+            for p in &mut warm.regions[0].stroke.points {
+                p.y += if k % 2 == 0 { 0.5 } else { -0.5 };
+            }
+            session.run(&warm, &NoProgress).unwrap()
+        })
+    });
+    g.finish();
+    let r = session.run(&warm, &NoProgress).unwrap();
+    eprintln!(
+        "warm breakdown: lift {:.2} ms, correspond {:.2}, F1 {:.2}, F2 prepare (cached: {}) {:.3}, F2 solve {:.2}, metrics {:.2}, total {:.1}",
+        r.timings.lift_ms, r.timings.correspond_ms, r.timings.f1_ms, r.f2_cached, r.timings.f2_prepare_ms, r.timings.f2_solve_ms, r.timings.metrics_ms, r.timings.total_ms
+    );
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
