@@ -92,7 +92,11 @@ fn exhaustive_recovers_the_true_correspondence_and_fast_agrees() {
         let dp_err = mean_error(&dp.targets, &case.truth);
         eprintln!("{}: dp energy {:.5} vs {:.5}, dp mean target error {dp_err:.4}", case.name, dp.energy, ex.energy);
         assert!(fast.candidates < ex.candidates, "{}: fast scored {} of {}", case.name, fast.candidates, ex.candidates);
+        total_ex += err;
+        total_dp += dp_err;
     }
+    eprintln!("built-in: total mean target error, exhaustive {total_ex:.4}, dp {total_dp:.4}");
+    assert!(total_dp < 0.5 * total_ex, "dp should beat the paper's search on stretched features: {total_dp} vs {total_ex}");
 }
 
 #[test]

@@ -46,7 +46,7 @@ fn broken_scripts_give_file_line_and_column() {
         ("syntax.rhai", "let x = ;\n", "syntax.rhai:1:"),
         ("runtime.rhai", "let a = 1;\nlet b = a + \"x\" * 2;\n", "runtime.rhai:2:"),
         ("forever.rhai", "let i = 0;\nloop { i += 1; }\n", "operations"),
-        ("huge.rhai", "let a = [];\nfor i in 0..10000000 { a.push(i); }\na\n", "too large"),
+        ("huge.rhai", "let a = [];\na.pad(1000000, 0);\na\n", "too large"),
         ("missing.rhai", "import \"rigs/nope\" as r;\n#{}\n", "scripts/"),
         ("escape.rhai", "import \"../../../../../../etc/passwd\" as r;\n", "escape.rhai"),
         ("notajob.rhai", "42\n", "not a job"),
