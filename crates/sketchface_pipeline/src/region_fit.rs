@@ -11,13 +11,15 @@ pub struct RegionFit<'a> {
     offset: usize,
     count: usize,
     all: Vec<Vec3>,
+    /// The last bounded solution: the next nearby candidate starts from it.
+    last: std::sync::Mutex<Option<Vec<f64>>>,
 }
 
 impl<'a> RegionFit<'a> {
     /// Region landmarks `offset..offset + count` of the joint set; `all`
     /// holds every landmark's current target.
     pub fn new(joint: &'a Dmb, lin: &'a LinearFit, offset: usize, count: usize, all: &[Vec3]) -> Self {
-        Self { joint, lin, offset, count, all: all.to_vec() }
+        Self { joint, lin, offset, count, all: all.to_vec(), last: std::sync::Mutex::new(None) }
     }
 }
 
@@ -29,7 +31,11 @@ impl LandmarkFit for RegionFit<'_> {
     fn fit(&self, targets: &[Vec3]) -> Result<Vec<Vec3>> {
         let mut all = self.all.clone();
         all[self.offset..self.offset + self.count].copy_from_slice(targets);
-        let w = self.joint.solve(&all, None)?.weights;
+        let start = self.last.lock().ok().and_then(|l| l.clone());
+        let w = self.joint.solve_from(&all, None, start.as_deref())?.weights;
+        if let Ok(mut l) = self.last.lock() {
+            *l = Some(w.clone());
+        }
         Ok(self.joint.landmark_positions(&w)[self.offset..self.offset + self.count].to_vec())
     }
 

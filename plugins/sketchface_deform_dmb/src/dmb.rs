@@ -208,6 +208,17 @@ impl Dmb {
     /// # Errors
     /// [`Error::Invalid`] for a wrong number of targets or non-finite values.
     pub fn solve(&self, targets: &[Vec3], w0: Option<&[f64]>) -> Result<DmbSolution> {
+        self.solve_from(targets, w0, None)
+    }
+
+    /// As [`Dmb::solve`], with the bounded search started from `start`
+    /// (e.g. the previous solution of a nearby problem, whose active bounds
+    /// are then usually right at once). The answer is the same exact
+    /// minimiser; only the number of active-set steps changes.
+    ///
+    /// # Errors
+    /// As [`Dmb::solve`].
+    pub fn solve_from(&self, targets: &[Vec3], w0: Option<&[f64]>, start: Option<&[f64]>) -> Result<DmbSolution> {
         self.check_targets(targets)?;
         let n = self.dt.nrows();
         let w0 = match w0 {
@@ -224,7 +235,11 @@ impl Dmb {
         if (0..n).all(|i| free[i] >= lower[i] && free[i] <= upper[i]) {
             return Ok(DmbSolution { weights: free.as_slice().to_vec(), active: vec![Bound::Free; n], steps: 0 });
         }
-        let s = solve_box_qp(&self.h, &g, lower, upper, &free).ok_or_else(|| {
+        let from = match start {
+            Some(st) if st.len() == n => DVector::from_column_slice(st),
+            _ => free,
+        };
+        let s = solve_box_qp(&self.h, &g, lower, upper, &from).ok_or_else(|| {
             Error::invalid("deform.dmb", "the bounded solve did not converge", "report this bug with the targets")
         })?;
         Ok(DmbSolution { weights: s.w.as_slice().to_vec(), active: s.state, steps: s.steps })

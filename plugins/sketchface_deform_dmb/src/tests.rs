@@ -64,6 +64,10 @@ fn bounds_hold_and_the_kkt_conditions_are_met() {
         let w = nalgebra::DVector::from_column_slice(&s.weights);
         let v = kkt_violation(&h, &g, &vec![0.0; n], &vec![1.0; n], &w);
         assert!(v < 1e-9 * g.amax().max(1.0), "seed {seed}: KKT violation {v}");
+        // A warm start from another problem's solution gives the same minimiser.
+        let other = dmb.solve(&targets(&rig, &lm, &pseudo_random(n, -1.0, 2.0, 500 + seed)), None).unwrap();
+        let warm = dmb.solve_from(&t, Some(&w0), Some(&other.weights)).unwrap();
+        assert!(warm.weights.iter().zip(&s.weights).all(|(a, b)| (a - b).abs() < 1e-9), "warm start changed the answer");
         // Clipping the unbounded answer is worse (not the constrained optimum).
         let free = Dmb::new(&rig, &lm, DmbOptions { alpha: 0.1, bounds: None }).unwrap().solve(&t, Some(&w0)).unwrap();
         let clipped = nalgebra::DVector::from_iterator(n, free.weights.iter().map(|w| w.clamp(0.0, 1.0)));
