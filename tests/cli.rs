@@ -205,3 +205,35 @@ fn demo_writes_every_output_and_the_result_glb_validates() {
     let strokes = sketchface::default_registry().sketch_source("sketch.svg").unwrap().read(&out.join("strokes.svg")).unwrap();
     assert_eq!(strokes.len(), 5);
 }
+
+#[test]
+fn run_writes_outputs_and_a_failed_run_keeps_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let job = dir.path().join("job.rhai");
+    std::fs::copy(support::root().join("examples/builtin-surprise/strokes.svg"), dir.path().join("strokes.svg")).unwrap();
+    let text = std::fs::read_to_string(support::root().join("examples/builtin-surprise/job.rhai")).unwrap();
+    std::fs::write(&job, &text).unwrap();
+    let out = dir.path().join("out");
+    let o = sketchface(&["run", job.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let before = std::fs::read(out.join("result.obj")).unwrap();
+    // A broken edit: the error names the script, line and column; the outputs stay.
+    std::fs::write(&job, text.replace("strategy: \"correspond.fast\",", "strategy: \"correspond.fast\" beta")).unwrap();
+    let o = sketchface(&["run", job.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(err.contains("job.rhai:") && err.contains("syntax error"), "{err}");
+    let line = err.split("job.rhai:").nth(1).and_then(|s| s.split(':').next()).and_then(|n| n.parse::<usize>().ok()).unwrap_or(0);
+    assert!(line > 5, "the error names the line: {err}");
+    // A missing stroke file fails before writing anything.
+    std::fs::write(&job, text.replace("strokes.svg", "gone.svg")).unwrap();
+    let o = sketchface(&["run", job.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success() && stderr(&o).contains("gone.svg"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(out.join("result.obj")).unwrap(), before, "earlier outputs are kept");
+    // eval prints the paper's comparison.
+    std::fs::write(&job, &text).unwrap();
+    let o = sketchface(&["eval", job.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v[0]["regions"].as_array().unwrap().len(), 5);
+}
