@@ -43,7 +43,8 @@ fn convert_writes_a_valid_glb_and_an_obj_folder_that_read_back_the_same() {
     assert!(folder.join("neutral.obj").is_file() && folder.join("jawOpen.obj").is_file() && folder.join("rig.json").is_file());
     let a = sketchface(&["info", "builtin", "--json"]);
     let b = sketchface(&["info", folder.to_str().unwrap(), "--json"]);
-    let (a, b): (serde_json::Value, serde_json::Value) = (serde_json::from_slice(&a.stdout).unwrap(), serde_json::from_slice(&b.stdout).unwrap());
+    let (a, b): (serde_json::Value, serde_json::Value) =
+        (serde_json::from_slice(&a.stdout).unwrap(), serde_json::from_slice(&b.stdout).unwrap());
     assert_eq!(a["vertices"], b["vertices"]);
     assert_eq!(a["landmarks"], b["landmarks"]);
     let shapes = |v: &serde_json::Value| {
@@ -125,7 +126,18 @@ fn deform_runs_each_deformer_and_meets_the_constraints() {
     let (targets, t) = mouth_corner_targets(dir.path());
     for deformer in ["deform.lse", "lse", "deform.arap"] {
         let out = dir.path().join(deformer);
-        let o = sketchface(&["deform", "builtin", "--targets", targets.to_str().unwrap(), "--deformer", deformer, "--roi", "face", "--out", out.to_str().unwrap()]);
+        let o = sketchface(&[
+            "deform",
+            "builtin",
+            "--targets",
+            targets.to_str().unwrap(),
+            "--deformer",
+            deformer,
+            "--roi",
+            "face",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert!(o.status.success(), "{deformer}: {}", stderr(&o));
         let mesh = sketchface_io_obj::read_obj(&out.join("result.obj")).unwrap().mesh;
         for (v, p) in &t {
@@ -135,7 +147,18 @@ fn deform_runs_each_deformer_and_meets_the_constraints() {
         assert!(!out.join("weights.json").exists());
     }
     let out = dir.path().join("dmb");
-    let o = sketchface(&["deform", "builtin", "--targets", targets.to_str().unwrap(), "--deformer", "deform.dmb", "--param", "alpha=0.05", "--out", out.to_str().unwrap()]);
+    let o = sketchface(&[
+        "deform",
+        "builtin",
+        "--targets",
+        targets.to_str().unwrap(),
+        "--deformer",
+        "deform.dmb",
+        "--param",
+        "alpha=0.05",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let w: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("weights.json")).unwrap()).unwrap();
     let smile = w["weights"]["mouthSmile_L"].as_f64().unwrap();

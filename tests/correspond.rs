@@ -4,7 +4,7 @@
 
 mod support;
 
-use sketchface::core::{CorrespondenceProblem, LandmarkSet, Params, ParamValue, Rig, Vec3};
+use sketchface::core::{CorrespondenceProblem, LandmarkSet, ParamValue, Params, Rig, Vec3};
 use sketchface::correspond::synthetic_stroke;
 use sketchface_deform_dmb::{Dmb, DmbOptions};
 
@@ -35,7 +35,14 @@ fn run(rig: &Rig, case: &Case, strategy: &str, params: &Params) -> sketchface::c
     let fit = Dmb::new(rig, &case.set.vertices, DmbOptions::default_for(rig)).unwrap();
     let chain_positions: Vec<Vec3> = case.set.vertices.iter().map(|&v| rig.neutral.positions[v as usize]).collect();
     let stroke = synthetic_stroke(case.stroke.clone(), case.set.closed);
-    let problem = CorrespondenceProblem { region: &case.name, chain: &case.set, chain_positions: &chain_positions, stroke: &stroke, fit: &fit, params };
+    let problem = CorrespondenceProblem {
+        region: &case.name,
+        chain: &case.set,
+        chain_positions: &chain_positions,
+        stroke: &stroke,
+        fit: &fit,
+        params,
+    };
     s.correspond(&problem).unwrap()
 }
 
@@ -77,10 +84,15 @@ fn exhaustive_recovers_the_true_correspondence_and_fast_agrees() {
         let ex = run(&rig, &case, "correspond.exhaustive", &params);
         let spacing = mean_spacing(&case.set, &rig.neutral.positions);
         let err = mean_error(&ex.targets, &case.truth);
-        let corner_err = case.set.corners.iter().map(|c| {
-            let k = case.set.vertices.iter().position(|v| v == c).unwrap();
-            (ex.targets[k] - case.truth[k]).norm()
-        }).fold(0.0, f64::max);
+        let corner_err = case
+            .set
+            .corners
+            .iter()
+            .map(|c| {
+                let k = case.set.vertices.iter().position(|v| v == c).unwrap();
+                (ex.targets[k] - case.truth[k]).norm()
+            })
+            .fold(0.0, f64::max);
         let sample = sketchface::core::sketch::polyline_length(&case.stroke, case.set.closed) / case.stroke.len() as f64;
         eprintln!("{}: mean target error {err:.4}, corner error {corner_err:.4}, spacing {spacing:.4}, sample {sample:.4}", case.name);
         assert!(err < spacing, "{}: mean target error {err:.4} vs landmark spacing {spacing:.4}", case.name);
@@ -122,11 +134,17 @@ fn strokes_that_do_not_fit_the_chain_are_rejected() {
     let cp: Vec<Vec3> = set.vertices.iter().map(|&v| rig.neutral.positions[v as usize]).collect();
     let closed = synthetic_stroke(stroke_from(&rig.landmarks["eye_l"], &rig.neutral.positions, 40, 0, false), true);
     let p = Params::new();
-    let e = s.correspond(&CorrespondenceProblem { region: "brow_l", chain: &set, chain_positions: &cp, stroke: &closed, fit: &fit, params: &p }).unwrap_err().to_string();
+    let e = s
+        .correspond(&CorrespondenceProblem { region: "brow_l", chain: &set, chain_positions: &cp, stroke: &closed, fit: &fit, params: &p })
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("region `brow_l`") && e.contains("stroke is closed"), "{e}");
     let bad = Params::new().with("beta", ParamValue::Number(-1.0));
     let open = synthetic_stroke(cp.clone(), false);
-    let e = s.correspond(&CorrespondenceProblem { region: "brow_l", chain: &set, chain_positions: &cp, stroke: &open, fit: &fit, params: &bad }).unwrap_err().to_string();
+    let e = s
+        .correspond(&CorrespondenceProblem { region: "brow_l", chain: &set, chain_positions: &cp, stroke: &open, fit: &fit, params: &bad })
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("beta is -1"), "{e}");
 }
 
@@ -164,7 +182,8 @@ fn ict_lip(rig: &Rig, dir: &std::path::Path) -> LandmarkSet {
 fn ict_outer_lip_fast_matches_exhaustive_and_is_much_faster() {
     let Some(dir) = support::ict_dir() else { return };
     let opts = sketchface::core::RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
-    let rig = sketchface::load_rig(&sketchface::default_registry(), dir.to_str().unwrap(), &opts, &sketchface::core::progress::NoProgress).unwrap();
+    let rig = sketchface::load_rig(&sketchface::default_registry(), dir.to_str().unwrap(), &opts, &sketchface::core::progress::NoProgress)
+        .unwrap();
     let set = ict_lip(&rig, &dir);
     assert!((30..100).contains(&set.vertices.len()), "{} chain vertices", set.vertices.len());
     let mut w = vec![0.0; rig.shapes.len()];
@@ -172,7 +191,12 @@ fn ict_outer_lip_fast_matches_exhaustive_and_is_much_faster() {
         w[rig.shape_index(name).unwrap()] = x;
     }
     let posed = rig.evaluate(&w);
-    let case = Case { name: "ict mouth".into(), truth: set.vertices.iter().map(|&v| posed[v as usize]).collect(), stroke: stroke_from(&set, &posed, 120, 30, true), set };
+    let case = Case {
+        name: "ict mouth".into(),
+        truth: set.vertices.iter().map(|&v| posed[v as usize]).collect(),
+        stroke: stroke_from(&set, &posed, 120, 30, true),
+        set,
+    };
     let t0 = std::time::Instant::now();
     let ex = run(&rig, &case, "correspond.exhaustive", &Params::new());
     let t1 = std::time::Instant::now();
@@ -180,12 +204,25 @@ fn ict_outer_lip_fast_matches_exhaustive_and_is_much_faster() {
     let t2 = std::time::Instant::now();
     eprintln!(
         "ICT outer lip ({} landmarks, 120 samples): exhaustive {:?} ({} candidates), fast {:?} ({} scored); energy {:.5} vs {:.5}",
-        case.set.vertices.len(), t1 - t0, ex.candidates, t2 - t1, fast.candidates, ex.energy, fast.energy
+        case.set.vertices.len(),
+        t1 - t0,
+        ex.candidates,
+        t2 - t1,
+        fast.candidates,
+        ex.energy,
+        fast.energy
     );
     assert_eq!(fast.targets, ex.targets);
     let t3 = std::time::Instant::now();
     let dp = run(&rig, &case, "correspond.dp", &Params::new());
-    eprintln!("ICT outer lip dp: {:?}, energy {:.5} (exhaustive {:.5}), mean target error {:.4} (exhaustive {:.4})", t3.elapsed(), dp.energy, ex.energy, mean_error(&dp.targets, &case.truth), mean_error(&ex.targets, &case.truth));
+    eprintln!(
+        "ICT outer lip dp: {:?}, energy {:.5} (exhaustive {:.5}), mean target error {:.4} (exhaustive {:.4})",
+        t3.elapsed(),
+        dp.energy,
+        ex.energy,
+        mean_error(&dp.targets, &case.truth),
+        mean_error(&ex.targets, &case.truth)
+    );
     assert!(dp.energy <= ex.energy + 1e-12);
     assert!(mean_error(&dp.targets, &case.truth) < mean_error(&ex.targets, &case.truth));
     let spacing = mean_spacing(&case.set, &rig.neutral.positions);

@@ -5,16 +5,17 @@
 mod support;
 
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
-use sketchface::core::progress::NoProgress;
 use sketchface::core::RigReadOptions;
+use sketchface::core::progress::NoProgress;
 
 #[test]
 fn every_example_runs_and_meets_its_strokes() {
     let root = support::root().join("examples");
-    let mut jobs: Vec<PathBuf> = std::fs::read_dir(&root).unwrap().filter_map(|e| e.ok()).map(|e| e.path().join("job.rhai")).filter(|p| p.is_file()).collect();
+    let mut jobs: Vec<PathBuf> =
+        std::fs::read_dir(&root).unwrap().filter_map(|e| e.ok()).map(|e| e.path().join("job.rhai")).filter(|p| p.is_file()).collect();
     jobs.sort();
     assert!(jobs.len() >= 4, "{jobs:?}");
     let ict_present = support::ict_dir().is_some();
@@ -34,7 +35,12 @@ fn every_example_runs_and_meets_its_strokes() {
         for (g, reg) in r.regions.iter().zip(&job.regions) {
             let n = reg.chain.vertices.len() as f64;
             assert!(g.result.landmark_sq_px / n < 0.25, "{}: {} {:?}", path.display(), g.name, g.result);
-            assert!(g.result.landmark_sq_px * 50.0 < g.f1.landmark_sq_px.max(1e-9), "{}: {} F1+F2 far below F1 alone", path.display(), g.name);
+            assert!(
+                g.result.landmark_sq_px * 50.0 < g.f1.landmark_sq_px.max(1e-9),
+                "{}: {} F1+F2 far below F1 alone",
+                path.display(),
+                g.name
+            );
         }
         let tmp = tempfile::tempdir().unwrap();
         sketchface_pipeline::write_outputs(&job, &r, tmp.path()).unwrap();

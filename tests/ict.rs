@@ -3,8 +3,8 @@
 
 mod support;
 
-use sketchface::core::progress::NoProgress;
 use sketchface::core::RigReadOptions;
+use sketchface::core::progress::NoProgress;
 
 fn options() -> RigReadOptions {
     RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() }

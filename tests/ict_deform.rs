@@ -51,7 +51,8 @@ fn f2_on_the_face_area_moves_the_mouth_without_ballooning() {
         for (k, &v) in mouth.iter().enumerate() {
             assert!((out[v as usize] - targets[k]).norm() < 1e-9, "constraint {v} missed");
         }
-        let (worst_v, worst) = out.iter().zip(p).map(|(a, b)| (a - b).norm()).enumerate().fold((0, 0.0), |a, (i, d)| if d > a.1 { (i, d) } else { a });
+        let (worst_v, worst) =
+            out.iter().zip(p).map(|(a, b)| (a - b).norm()).enumerate().fold((0, 0.0), |a, (i, d)| if d > a.1 { (i, d) } else { a });
         eprintln!("seed {seed}: largest landmark move {largest:.4} cm, largest vertex move {worst:.4} cm (vertex {worst_v})");
         assert!(worst <= 2.0 * largest, "vertex {worst_v} moved {worst} cm > 2 x {largest}");
         assert!((9409..p.len()).all(|v| out[v] == p[v]), "outside the ROI nothing moves");
@@ -66,7 +67,11 @@ fn f1_recovers_a_known_ict_expression_from_its_landmarks() {
     let targets: Vec<Vec3> = landmarks.iter().map(|&v| posed[v as usize]).collect();
     let registry = sketchface::default_registry();
     let params = Params::new().with("alpha", sketchface::core::ParamValue::Number(0.1));
-    let prepared = registry.deformer("deform.dmb").unwrap().prepare(&DeformSetup { rig: &rig, constrained: &landmarks, roi: None, params: &params }).unwrap();
+    let prepared = registry
+        .deformer("deform.dmb")
+        .unwrap()
+        .prepare(&DeformSetup { rig: &rig, constrained: &landmarks, roi: None, params: &params })
+        .unwrap();
     let out = prepared.solve(&rig.neutral.positions, &targets, None).unwrap();
     let w = out.weights.unwrap();
     assert!(w.iter().all(|&x| (0.0..=1.0).contains(&x)));
@@ -89,8 +94,16 @@ fn an_unanchored_part_is_singular_for_arap_and_stays_put_for_lse() {
     let run = |deformer: &str| {
         let out = tmp.path().join(deformer);
         support::sketchface(&[
-            "deform", dir.to_str().unwrap(), "--neutral", "generic_neutral_mesh.obj", "--targets", tf.to_str().unwrap(),
-            "--deformer", deformer, "--out", out.to_str().unwrap(),
+            "deform",
+            dir.to_str().unwrap(),
+            "--neutral",
+            "generic_neutral_mesh.obj",
+            "--targets",
+            tf.to_str().unwrap(),
+            "--deformer",
+            deformer,
+            "--out",
+            out.to_str().unwrap(),
         ])
     };
     // Whole-head ROI: the eyeballs, teeth and lashes are separate parts with no constraint.

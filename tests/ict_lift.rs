@@ -8,7 +8,7 @@ mod support;
 
 use sketchface::core::progress::NoProgress;
 use sketchface::core::{Camera, Rig, RigReadOptions, Vec2, Vec3};
-use sketchface::lift::{fallback_plane, lift, Surface};
+use sketchface::lift::{Surface, fallback_plane, lift};
 use sketchface_deform_dmb::{Dmb, DmbOptions};
 
 fn face_error(rig: &Rig, w: &[f64], truth: &[Vec3]) -> f64 {
@@ -78,7 +78,10 @@ fn lifting_depth_choices_measured_on_known_expressions() {
         let rays = Dmb::with_rays(&rig, &landmarks, &origins, &dirs, DmbOptions::default_for(&rig)).unwrap();
         let wr = rays.solve(&vec![Vec3::zeros(); landmarks.len()], None).unwrap().weights;
         let e_rays = face_error(&rig, &wr, &truth);
-        eprintln!("expression {:?}: F1 mean face error (cm): truth {e_true:.4}, lifted on neutral {e_neutral:.4}, re-lifted x3 {e_relift:.4}, rays {e_rays:.4}", expr.iter().map(|e| e.0).collect::<Vec<_>>());
+        eprintln!(
+            "expression {:?}: F1 mean face error (cm): truth {e_true:.4}, lifted on neutral {e_neutral:.4}, re-lifted x3 {e_relift:.4}, rays {e_rays:.4}",
+            expr.iter().map(|e| e.0).collect::<Vec<_>>()
+        );
         rows.push((e_true, e_neutral, e_relift, e_rays));
     }
     let mean = |f: fn(&(f64, f64, f64, f64)) -> f64| rows.iter().map(f).sum::<f64>() / rows.len() as f64;

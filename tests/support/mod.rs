@@ -19,9 +19,7 @@ pub fn sketchface(args: &[&str]) -> Output {
 /// `../shared/data/ict-facekit` beside the checkout. `None` (with a loud
 /// message) outside CI when it is missing; in CI a missing rig fails.
 pub fn ict_dir() -> Option<PathBuf> {
-    let dir = std::env::var_os("SKETCHFACE_ICT_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| root().join("../shared/data/ict-facekit"));
+    let dir = std::env::var_os("SKETCHFACE_ICT_DIR").map(PathBuf::from).unwrap_or_else(|| root().join("../shared/data/ict-facekit"));
     if dir.join("generic_neutral_mesh.obj").is_file() {
         return Some(dir);
     }
@@ -40,9 +38,9 @@ pub fn ict_dir() -> Option<PathBuf> {
 /// `SKETCHFACE_GLTF_VALIDATOR_DIR`, else `~/.cache/sketchface-node`,
 /// installed there with npm on first use.
 fn validator_dir() -> PathBuf {
-    let dir = std::env::var_os("SKETCHFACE_GLTF_VALIDATOR_DIR").map(PathBuf::from).unwrap_or_else(|| {
-        PathBuf::from(std::env::var_os("HOME").unwrap_or_else(|| "/tmp".into())).join(".cache/sketchface-node")
-    });
+    let dir = std::env::var_os("SKETCHFACE_GLTF_VALIDATOR_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(std::env::var_os("HOME").unwrap_or_else(|| "/tmp".into())).join(".cache/sketchface-node"));
     if !dir.join("node_modules/gltf-validator/package.json").is_file() {
         std::fs::create_dir_all(&dir).expect("create the validator folder");
         let out = Command::new("npm")

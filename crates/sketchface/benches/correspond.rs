@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use sketchface::core::progress::NoProgress;
 use sketchface::core::{Camera, CorrespondenceProblem, LandmarkSet, Params, RigReadOptions, Vec2, Vec3};
 use sketchface_deform_dmb::{Dmb, DmbOptions};
@@ -24,7 +24,8 @@ fn bench(c: &mut Criterion) {
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("vertex_indices.json")).unwrap()).unwrap();
     let lm: Vec<u32> = json["idx_to_landmark_verts"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as u32).collect();
     let skin: Vec<u32> = (0..9409).collect();
-    let chain = sketchface::geometry::chain::walk_chain(&rig.neutral.topology, &rig.neutral.positions, &lm[48..60], true, Some(&skin)).unwrap();
+    let chain =
+        sketchface::geometry::chain::walk_chain(&rig.neutral.topology, &rig.neutral.positions, &lm[48..60], true, Some(&skin)).unwrap();
     let set = LandmarkSet { vertices: chain, closed: true, corners: vec![lm[48], lm[54]] };
     let mut w = vec![0.0; rig.shapes.len()];
     for (name, x) in [("mouthSmile_L", 0.7), ("mouthSmile_R", 0.5), ("jawOpen", 0.2)] {
@@ -63,12 +64,16 @@ fn bench(c: &mut Criterion) {
         g.bench_function(format!("{id}, outer lip, 200 samples"), |b| b.iter(|| s.correspond(&problem).unwrap()));
     }
     let cam = Camera::ict_framing();
-    g.bench_function("lifting surface (face skin) BVH build", |b| b.iter(|| sketchface::lift::Surface::new(&rig.neutral.positions, rig.neutral.topology.triangles(), Some(&skin)).unwrap()));
+    g.bench_function("lifting surface (face skin) BVH build", |b| {
+        b.iter(|| sketchface::lift::Surface::new(&rig.neutral.positions, rig.neutral.topology.triangles(), Some(&skin)).unwrap())
+    });
     let surface = sketchface::lift::Surface::new(&rig.neutral.positions, rig.neutral.topology.triangles(), Some(&skin)).unwrap();
     let lip_px: Vec<Vec2> = truth.iter().map(|p| cam.project(p).0).collect();
     let pixels = sketchface::core::sketch::resample(&lip_px, true, 1000);
     let plane = Some(sketchface::lift::fallback_plane(&cam, &cp));
-    g.bench_function("lift 1000 stroke points", |b| b.iter(|| sketchface::lift::lift("mouth", &surface, &cam, &pixels, true, plane).unwrap()));
+    g.bench_function("lift 1000 stroke points", |b| {
+        b.iter(|| sketchface::lift::lift("mouth", &surface, &cam, &pixels, true, plane).unwrap())
+    });
     g.finish();
 }
 

@@ -3,13 +3,13 @@
 //! BVH and the F2 factorisation reused): search + F1 + F2 and the whole run.
 //! `cargo bench -p sketchface --bench pipeline`.
 
-use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use criterion::{criterion_group, criterion_main, Criterion};
-use sketchface::core::progress::NoProgress;
+use criterion::{Criterion, criterion_group, criterion_main};
 use sketchface::core::RigReadOptions;
+use sketchface::core::progress::NoProgress;
 
 fn bench(c: &mut Criterion) {
     let job_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/ict-surprised/job.rhai");
@@ -50,7 +50,14 @@ fn bench(c: &mut Criterion) {
     let r = session.run(&warm, &NoProgress).unwrap();
     eprintln!(
         "warm breakdown: lift {:.2} ms, correspond {:.2}, F1 {:.2}, F2 prepare (cached: {}) {:.3}, F2 solve {:.2}, metrics {:.2}, total {:.1}",
-        r.timings.lift_ms, r.timings.correspond_ms, r.timings.f1_ms, r.f2_cached, r.timings.f2_prepare_ms, r.timings.f2_solve_ms, r.timings.metrics_ms, r.timings.total_ms
+        r.timings.lift_ms,
+        r.timings.correspond_ms,
+        r.timings.f1_ms,
+        r.f2_cached,
+        r.timings.f2_prepare_ms,
+        r.timings.f2_solve_ms,
+        r.timings.metrics_ms,
+        r.timings.total_ms
     );
 }
 

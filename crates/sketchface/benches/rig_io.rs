@@ -4,9 +4,9 @@
 
 use std::path::PathBuf;
 
-use criterion::{criterion_group, criterion_main, Criterion};
-use sketchface::core::progress::NoProgress;
+use criterion::{Criterion, criterion_group, criterion_main};
 use sketchface::core::RigReadOptions;
+use sketchface::core::progress::NoProgress;
 
 fn ict_dir() -> Option<PathBuf> {
     let dir = std::env::var_os("SKETCHFACE_ICT_DIR")

@@ -8,7 +8,7 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use sketchface::core::progress::NoProgress;
 use sketchface::core::{DeformSetup, ParamValue, Params, Rig, RigReadOptions, Vec3};
 
@@ -70,20 +70,28 @@ fn bench(c: &mut Criterion) {
     for reg in [0.0, 1e-6, 1e-5, 1e-4, 1e-3] {
         for refine in [0.0, 1.0] {
             let params = Params::new().with("regularization", ParamValue::Number(reg)).with("refine", ParamValue::Number(refine));
-            let Ok(prepared) = registry.deformer("deform.lse").unwrap().prepare(&DeformSetup { rig: &rig, constrained: &mouth, roi: Some(&face), params: &params }) else {
+            let Ok(prepared) = registry.deformer("deform.lse").unwrap().prepare(&DeformSetup {
+                rig: &rig,
+                constrained: &mouth,
+                roi: Some(&face),
+                params: &params,
+            }) else {
                 eprintln!("regularization {reg}: prepare failed");
                 continue;
             };
             let mut worst_ratio = 0.0f64;
             for seed in 0..5 {
                 let off = pseudo_random(3 * mouth.len(), -0.17, 0.17, 10 + seed);
-                let t: Vec<Vec3> = mouth.iter().enumerate().map(|(k, &v)| p[v as usize] + Vec3::new(off[3 * k], off[3 * k + 1], off[3 * k + 2])).collect();
+                let t: Vec<Vec3> =
+                    mouth.iter().enumerate().map(|(k, &v)| p[v as usize] + Vec3::new(off[3 * k], off[3 * k + 1], off[3 * k + 2])).collect();
                 let largest = mouth.iter().zip(&t).map(|(&v, t)| (t - p[v as usize]).norm()).fold(0.0, f64::max);
                 let out = prepared.solve(p, &t, None).unwrap().positions;
                 let worst = out.iter().zip(p).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
                 worst_ratio = worst_ratio.max(worst / largest);
             }
-            eprintln!("LSE mouth moves <= 3 mm, regularization {reg:e}, refine {refine}: largest vertex move / largest landmark move = {worst_ratio:.2}");
+            eprintln!(
+                "LSE mouth moves <= 3 mm, regularization {reg:e}, refine {refine}: largest vertex move / largest landmark move = {worst_ratio:.2}"
+            );
         }
     }
 
@@ -110,7 +118,9 @@ fn bench(c: &mut Criterion) {
         g.bench_function(format!("F2 solve, ROI {name}"), |b| b.iter(|| prepared.solve(&posed, &targets, None).unwrap()));
         let refined = Params::new().with("refine", ParamValue::Number(1.0));
         let prepared = lse.prepare(&DeformSetup { params: &refined, ..setup }).unwrap();
-        g.bench_function(format!("F2 solve with one refinement pass, ROI {name}"), |b| b.iter(|| prepared.solve(&posed, &targets, None).unwrap()));
+        g.bench_function(format!("F2 solve with one refinement pass, ROI {name}"), |b| {
+            b.iter(|| prepared.solve(&posed, &targets, None).unwrap())
+        });
     }
     let arap = registry.deformer("deform.arap").unwrap();
     for it in [0.0, 10.0] {
@@ -120,7 +130,9 @@ fn bench(c: &mut Criterion) {
             g.bench_function("ARAP prepare, ROI face area", |b| b.iter(|| arap.prepare(&setup).unwrap()));
         }
         let prepared = arap.prepare(&setup).unwrap();
-        g.bench_function(format!("ARAP solve, {it} iterations, ROI face area"), |b| b.iter(|| prepared.solve(&posed, &targets, None).unwrap()));
+        g.bench_function(format!("ARAP solve, {it} iterations, ROI face area"), |b| {
+            b.iter(|| prepared.solve(&posed, &targets, None).unwrap())
+        });
     }
     g.finish();
 }

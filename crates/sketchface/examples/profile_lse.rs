@@ -7,7 +7,8 @@ use sketchface::core::{RigReadOptions, Vec3};
 use sketchface_deform_lse::{Lse, LseOptions};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let dir = std::env::var("SKETCHFACE_ICT_DIR").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/ict-facekit").into());
+    let dir = std::env::var("SKETCHFACE_ICT_DIR")
+        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/ict-facekit").into());
     let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
     let rig = sketchface::load_rig(&sketchface::default_registry(), &dir, &opts, &NoProgress)?;
     let cons: Vec<u32> = (0..100).map(|k| 5000 + 17 * k).collect();

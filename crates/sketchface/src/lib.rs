@@ -15,7 +15,7 @@ pub use sketchface_correspond as correspond;
 pub use sketchface_eval as eval;
 pub use sketchface_geometry as geometry;
 pub use sketchface_lift as lift;
-pub use sketchface_rig_builtin::{builtin_camera, builtin_rig, BUILTIN};
+pub use sketchface_rig_builtin::{BUILTIN, builtin_camera, builtin_rig};
 
 /// Every plugin that ships with sketchface, registered explicitly.
 ///

@@ -23,10 +23,21 @@ pub fn read_targets(path: &Path, vertex_count: usize) -> Result<(Vec<u32>, Vec<V
     let mut out: Vec<(u32, Vec3)> = Vec::with_capacity(file.targets.len());
     for (key, xyz) in &file.targets {
         let v: u32 = key.trim().parse().map_err(|_| {
-            Error::parse(path, None, format!("target key `{key}` is not a vertex index"), "keys are 0-based vertex indices as strings, e.g. \"5708\"")
+            Error::parse(
+                path,
+                None,
+                format!("target key `{key}` is not a vertex index"),
+                "keys are 0-based vertex indices as strings, e.g. \"5708\"",
+            )
         })?;
         if v as usize >= vertex_count {
-            return Err(Error::parse(path, None, format!("target vertex {v} is out of range: the rig has {vertex_count} vertices"), "use 0-based vertex indices of this rig").into());
+            return Err(Error::parse(
+                path,
+                None,
+                format!("target vertex {v} is out of range: the rig has {vertex_count} vertices"),
+                "use 0-based vertex indices of this rig",
+            )
+            .into());
         }
         if !xyz.iter().all(|c| c.is_finite()) {
             return Err(Error::parse(path, None, format!("target of vertex {v} is not finite"), "give finite coordinates").into());
@@ -46,7 +57,11 @@ pub fn read_roi(spec: &str, rig: &Rig) -> Result<Vec<u32>> {
     if let Some((a, b)) = spec.split_once("..") {
         if let (Ok(a), Ok(b)) = (a.trim().parse::<u32>(), b.trim().parse::<u32>()) {
             if a >= b || b as usize > rig.vertex_count() {
-                anyhow::bail!(Error::invalid("--roi", format!("range {a}..{b} is empty or beyond the rig's {} vertices", rig.vertex_count()), "give A..B with A < B <= the vertex count (end exclusive)"));
+                anyhow::bail!(Error::invalid(
+                    "--roi",
+                    format!("range {a}..{b} is empty or beyond the rig's {} vertices", rig.vertex_count()),
+                    "give A..B with A < B <= the vertex count (end exclusive)"
+                ));
             }
             return Ok((a..b).collect());
         }
@@ -55,9 +70,8 @@ pub fn read_roi(spec: &str, rig: &Rig) -> Result<Vec<u32>> {
         return Ok(g.clone());
     }
     let path = PathBuf::from(spec);
-    let bytes = std::fs::read(&path).map_err(|e| {
-        Error::io(&path, "is not a range A..B nor a vertex group of the rig, and cannot be read as a JSON file", e)
-    })?;
+    let bytes = std::fs::read(&path)
+        .map_err(|e| Error::io(&path, "is not a range A..B nor a vertex group of the rig, and cannot be read as a JSON file", e))?;
     let list: Vec<u32> = serde_json::from_slice(&bytes)
         .map_err(|e| Error::parse(&path, Some(e.line()), e.to_string(), "a ROI file is a JSON list of vertex indices, e.g. [0, 1, 2]"))?;
     Ok(list)
@@ -80,7 +94,15 @@ pub fn parse_param(s: &str) -> Result<(String, ParamValue)> {
 
 /// Runs one deformer and writes `DIR/result.obj` (+ `DIR/weights.json`).
 #[allow(clippy::too_many_arguments)]
-pub fn run(rig: Rig, targets: &Path, deformer: &str, roi: Option<&str>, weights: Option<&Path>, params: &[String], out: &Path) -> Result<()> {
+pub fn run(
+    rig: Rig,
+    targets: &Path,
+    deformer: &str,
+    roi: Option<&str>,
+    weights: Option<&Path>,
+    params: &[String],
+    out: &Path,
+) -> Result<()> {
     let registry = sketchface::default_registry();
     let id = if deformer.starts_with("deform.") { deformer.to_owned() } else { format!("deform.{deformer}") };
     let deformer = registry.deformer(&id)?;

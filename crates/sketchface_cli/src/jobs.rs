@@ -2,8 +2,8 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result};
 use sketchface_core::{Rig, RigReadOptions};
@@ -33,7 +33,8 @@ impl Rigs {
 pub fn run_job(path: &Path, rigs: &mut Rigs, session: &mut Session) -> Result<(Job, JobResult)> {
     let mut loaded = sketchface_script::load_job(path, Arc::new(AtomicBool::new(false)))?;
     let registry = sketchface::default_registry();
-    let job = sketchface_script::build_job(&mut loaded, &registry, &mut |p, n| rigs.get(p, n)).with_context(|| format!("building the job {}", path.display()))?;
+    let job = sketchface_script::build_job(&mut loaded, &registry, &mut |p, n| rigs.get(p, n))
+        .with_context(|| format!("building the job {}", path.display()))?;
     let bar = crate::progress::Bar::new();
     let result = session.run(&job, &bar);
     bar.finish();
@@ -62,7 +63,10 @@ fn print_table(rows: &[(String, JobResult)]) {
     println!("{:<32} {:<8} {:>16} {:>16} {:>10}", "job", "region", "F1 only (px²)", "F1+F2 (px²)", "mean px");
     for (name, r) in rows {
         for g in &r.regions {
-            println!("{:<32} {:<8} {:>16.1} {:>16.4} {:>10.3}", name, g.name, g.f1.landmark_sq_px, g.result.landmark_sq_px, g.result.chain_to_stroke_mean_px);
+            println!(
+                "{:<32} {:<8} {:>16.1} {:>16.4} {:>10.3}",
+                name, g.name, g.f1.landmark_sq_px, g.result.landmark_sq_px, g.result.chain_to_stroke_mean_px
+            );
         }
     }
 }

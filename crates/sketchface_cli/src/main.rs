@@ -289,14 +289,26 @@ fn run(cli: Cli) -> Result<()> {
             let result = result.context("running the demo job")?;
             sketchface_pipeline::write_outputs(&job, &result, &out).with_context(|| format!("writing {}", out.display()))?;
             let strokes: Vec<_> = job.regions.iter().map(|r| r.stroke.clone()).collect();
-            sketchface_core::atomic::write_bytes_atomic(&out.join("strokes.svg"), sketchface_pipeline::demo::strokes_svg(&camera, &strokes).as_bytes())?;
+            sketchface_core::atomic::write_bytes_atomic(
+                &out.join("strokes.svg"),
+                sketchface_pipeline::demo::strokes_svg(&camera, &strokes).as_bytes(),
+            )?;
             println!("{:<8} {:>14} {:>14} {:>12}", "region", "F1 only (px²)", "F1+F2 (px²)", "mean px");
             for r in &result.regions {
-                println!("{:<8} {:>14.1} {:>14.4} {:>12.3}", r.name, r.f1.landmark_sq_px, r.result.landmark_sq_px, r.result.chain_to_stroke_mean_px);
+                println!(
+                    "{:<8} {:>14.1} {:>14.4} {:>12.3}",
+                    r.name, r.f1.landmark_sq_px, r.result.landmark_sq_px, r.result.chain_to_stroke_mean_px
+                );
             }
             println!(
                 "wrote {} (report.png: neutral | F1 only | final); {:.0} ms: lift {:.1}, correspond {:.1}, F1 {:.1}, F2 prepare {:.1} + solve {:.1}",
-                out.display(), result.timings.total_ms, result.timings.lift_ms, result.timings.correspond_ms, result.timings.f1_ms, result.timings.f2_prepare_ms, result.timings.f2_solve_ms
+                out.display(),
+                result.timings.total_ms,
+                result.timings.lift_ms,
+                result.timings.correspond_ms,
+                result.timings.f1_ms,
+                result.timings.f2_prepare_ms,
+                result.timings.f2_solve_ms
             );
         }
         Command::Run { job, out } => jobs::run(&job, out)?,

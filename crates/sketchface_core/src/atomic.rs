@@ -27,11 +27,8 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&mut dyn Write) -> Result<()
         write(&mut buf)?;
         buf.flush().map_err(|e| Error::io(path, "cannot write", e))?;
     }
-    tmp.as_file()
-        .sync_all()
-        .map_err(|e| Error::io(path, "cannot write", e))?;
-    tmp.persist(path)
-        .map_err(|e| Error::io(path, "cannot replace", e.error))?;
+    tmp.as_file().sync_all().map_err(|e| Error::io(path, "cannot write", e))?;
+    tmp.persist(path).map_err(|e| Error::io(path, "cannot replace", e.error))?;
     Ok(())
 }
 

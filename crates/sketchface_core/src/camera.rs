@@ -60,14 +60,7 @@ impl Camera {
     /// parallel to the view direction, a value is not finite, or the
     /// projection's parameter is out of range.
     pub fn look_at(eye: Vec3, target: Vec3, up: Vec3, projection: Projection, width: u32, height: u32) -> Result<Self> {
-        let cam = Self {
-            eye,
-            target,
-            up,
-            projection,
-            width,
-            height,
-        };
+        let cam = Self { eye, target, up, projection, width, height };
         cam.validate()?;
         Ok(cam)
     }
@@ -193,15 +186,9 @@ impl Camera {
         match self.projection {
             Projection::Perspective { .. } => {
                 let p = self.unproject(pixel, 1.0);
-                Ray {
-                    origin: self.eye,
-                    direction: (p - self.eye).normalize(),
-                }
+                Ray { origin: self.eye, direction: (p - self.eye).normalize() }
             }
-            Projection::Orthographic { .. } => Ray {
-                origin: self.unproject(pixel, 0.0),
-                direction: fr.forward,
-            },
+            Projection::Orthographic { .. } => Ray { origin: self.unproject(pixel, 0.0), direction: fr.forward },
         }
     }
 

@@ -6,10 +6,10 @@
 
 use std::sync::Arc;
 
+use crate::Vec3;
 use crate::error::Result;
 use crate::params::Params;
 use crate::rig::Rig;
-use crate::Vec3;
 
 /// What a deformer is prepared for.
 pub struct DeformSetup<'a> {

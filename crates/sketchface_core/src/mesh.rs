@@ -6,8 +6,8 @@
 
 use std::sync::Arc;
 
-use crate::error::{Error, Result};
 use crate::Vec3;
+use crate::error::{Error, Result};
 
 /// Per-corner texture coordinates (OBJ `vt`), kept so outputs stay textured.
 #[derive(Clone, Debug, PartialEq)]
@@ -58,9 +58,8 @@ impl Topology {
                 ));
             }
             total += n as usize;
-            face_offsets.push(u32::try_from(total).map_err(|_| {
-                Error::invalid(context, "more than 4 billion face corners", "split the mesh")
-            })?);
+            face_offsets
+                .push(u32::try_from(total).map_err(|_| Error::invalid(context, "more than 4 billion face corners", "split the mesh"))?);
         }
         if total != face_indices.len() {
             return Err(Error::invalid(
@@ -108,13 +107,7 @@ impl Topology {
                 triangles.push([face[0], face[k], face[k + 1]]);
             }
         }
-        Ok(Self {
-            vertex_count,
-            face_offsets,
-            face_indices,
-            triangles,
-            uv,
-        })
+        Ok(Self { vertex_count, face_offsets, face_indices, triangles, uv })
     }
 
     /// Builds a topology from triangles.
@@ -169,9 +162,7 @@ impl Topology {
 
     /// Whether two topologies have the same faces (texture layout ignored).
     pub fn same_faces(&self, other: &Topology) -> bool {
-        self.vertex_count == other.vertex_count
-            && self.face_offsets == other.face_offsets
-            && self.face_indices == other.face_indices
+        self.vertex_count == other.vertex_count && self.face_offsets == other.face_offsets && self.face_indices == other.face_indices
     }
 
     /// The first face that differs from `other`, with a description.
@@ -183,10 +174,7 @@ impl Topology {
             }
         }
         if self.face_count() != other.face_count() {
-            return Some((
-                n,
-                format!("{} faces instead of {}", other.face_count(), self.face_count()),
-            ));
+            return Some((n, format!("{} faces instead of {}", other.face_count(), self.face_count())));
         }
         None
     }

@@ -41,11 +41,7 @@ impl Params {
         match self.0.get(name) {
             None => Ok(default),
             Some(ParamValue::Number(x)) if x.is_finite() => Ok(*x),
-            Some(other) => Err(Error::invalid(
-                owner,
-                format!("parameter `{name}` is {other:?}"),
-                format!("give `{name}` a finite number"),
-            )),
+            Some(other) => Err(Error::invalid(owner, format!("parameter `{name}` is {other:?}"), format!("give `{name}` a finite number"))),
         }
     }
 

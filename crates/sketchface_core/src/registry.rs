@@ -39,11 +39,7 @@ pub struct Registry {
 }
 
 fn lookup<T: ?Sized>(map: &BTreeMap<String, Arc<T>>, kind: &'static str, id: &str) -> Result<Arc<T>> {
-    map.get(id).cloned().ok_or_else(|| Error::UnknownPlugin {
-        kind,
-        name: id.to_owned(),
-        available: map.keys().cloned().collect(),
-    })
+    map.get(id).cloned().ok_or_else(|| Error::UnknownPlugin { kind, name: id.to_owned(), available: map.keys().cloned().collect() })
 }
 
 impl Registry {
@@ -95,18 +91,10 @@ impl Registry {
     /// # Errors
     /// [`Error::NoIoForPath`] listing the known extensions.
     pub fn mesh_io_for(&self, path: &Path, mode: IoMode) -> Result<Arc<dyn MeshIo>> {
-        self.mesh_io
-            .values()
-            .find(|io| io.handles(path, mode))
-            .cloned()
-            .ok_or_else(|| Error::NoIoForPath {
-                path: path.to_owned(),
-                known: self
-                    .mesh_io
-                    .values()
-                    .flat_map(|io| io.extensions().iter().map(|e| format!(".{e}")))
-                    .collect(),
-            })
+        self.mesh_io.values().find(|io| io.handles(path, mode)).cloned().ok_or_else(|| Error::NoIoForPath {
+            path: path.to_owned(),
+            known: self.mesh_io.values().flat_map(|io| io.extensions().iter().map(|e| format!(".{e}"))).collect(),
+        })
     }
 
     /// The sketch source with this id.
@@ -123,15 +111,11 @@ impl Registry {
     /// [`Error::UnknownPlugin`] when no source reads that extension.
     pub fn sketch_source_for(&self, path: &Path) -> Result<Arc<dyn SketchSource>> {
         let ext = crate::io::extension(path).unwrap_or_default();
-        self.sketch
-            .values()
-            .find(|s| s.extensions().contains(&ext.as_str()))
-            .cloned()
-            .ok_or_else(|| Error::UnknownPlugin {
-                kind: "stroke file type",
-                name: format!(".{ext} ({})", path.display()),
-                available: self.sketch.values().flat_map(|s| s.extensions().iter().map(|e| format!(".{e}"))).collect(),
-            })
+        self.sketch.values().find(|s| s.extensions().contains(&ext.as_str())).cloned().ok_or_else(|| Error::UnknownPlugin {
+            kind: "stroke file type",
+            name: format!(".{ext} ({})", path.display()),
+            available: self.sketch.values().flat_map(|s| s.extensions().iter().map(|e| format!(".{e}"))).collect(),
+        })
     }
 
     /// The correspondence strategy with this id.

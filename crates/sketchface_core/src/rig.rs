@@ -8,9 +8,9 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use crate::Vec3;
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
-use crate::Vec3;
 
 /// The default sparsity threshold of shapes built from full meshes: the
 /// `f32` precision of the mesh's largest coordinate
@@ -69,11 +69,7 @@ impl Shape {
                 "every coordinate must be a finite number",
             ));
         }
-        let (indices, deltas) = indices
-            .into_iter()
-            .zip(deltas)
-            .filter(|(_, d)| d.iter().any(|&c| c != 0.0))
-            .unzip();
+        let (indices, deltas) = indices.into_iter().zip(deltas).filter(|(_, d)| d.iter().any(|&c| c != 0.0)).unzip();
         Ok(Self { name, indices, deltas })
     }
 
@@ -91,11 +87,7 @@ impl Shape {
                 deltas.push([d.x as f32, d.y as f32, d.z as f32]);
             }
         }
-        Self {
-            name: name.into(),
-            indices,
-            deltas,
-        }
+        Self { name: name.into(), indices, deltas }
     }
 
     /// Vertex indices this shape moves, ascending.
@@ -110,10 +102,7 @@ impl Shape {
 
     /// `(vertex, delta)` pairs.
     pub fn iter(&self) -> impl Iterator<Item = (usize, Vec3)> + '_ {
-        self.indices
-            .iter()
-            .zip(&self.deltas)
-            .map(|(&i, d)| (i as usize, Vec3::new(d[0] as f64, d[1] as f64, d[2] as f64)))
+        self.indices.iter().zip(&self.deltas).map(|(&i, d)| (i as usize, Vec3::new(d[0] as f64, d[1] as f64, d[2] as f64)))
     }
 
     /// The delta of one vertex (zero where the shape does not move it).
@@ -129,16 +118,8 @@ impl Shape {
 
     /// Moved vertex count and largest displacement.
     pub fn stats(&self) -> ShapeStats {
-        let max = self
-            .deltas
-            .iter()
-            .map(|d| (d[0] as f64).hypot(d[1] as f64).hypot(d[2] as f64))
-            .fold(0.0, f64::max);
-        ShapeStats {
-            name: self.name.clone(),
-            moved_vertices: self.indices.len(),
-            max_displacement: max,
-        }
+        let max = self.deltas.iter().map(|d| (d[0] as f64).hypot(d[1] as f64).hypot(d[2] as f64)).fold(0.0, f64::max);
+        ShapeStats { name: self.name.clone(), moved_vertices: self.indices.len(), max_displacement: max }
     }
 
     /// Heap bytes held.
@@ -261,13 +242,7 @@ impl Rig {
                 ));
             }
         }
-        Ok(Self {
-            name,
-            neutral,
-            shapes,
-            landmarks,
-            groups,
-        })
+        Ok(Self { name, neutral, shapes, landmarks, groups })
     }
 
     /// Number of vertices.

@@ -2,8 +2,8 @@
 
 use std::path::Path;
 
-use crate::error::Result;
 use crate::Vec2;
+use crate::error::Result;
 
 /// One stroke: a polyline in image pixels (origin top-left, y down; see
 /// [`crate::camera`]) for one named region.

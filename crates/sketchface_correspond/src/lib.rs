@@ -146,12 +146,20 @@ impl Layout {
         let closing = (stroke[0] - stroke[stroke.len() - 1]).norm();
         let stroke_closed = if chain.closed {
             if !problem.stroke.closed && closing > 0.1 * open_len {
-                return Err(Error::invalid(ctx, "the landmark chain is a closed loop but the stroke is open", "draw the outline as a closed path (end it where it started, or close it with z)"));
+                return Err(Error::invalid(
+                    ctx,
+                    "the landmark chain is a closed loop but the stroke is open",
+                    "draw the outline as a closed path (end it where it started, or close it with z)",
+                ));
             }
             true
         } else {
             if problem.stroke.closed {
-                return Err(Error::invalid(ctx, "the landmark chain is open but the stroke is closed", "draw an open stroke for this region"));
+                return Err(Error::invalid(
+                    ctx,
+                    "the landmark chain is open but the stroke is closed",
+                    "draw an open stroke for this region",
+                ));
             }
             false
         };
@@ -168,11 +176,7 @@ impl Layout {
             if c0 > c1 {
                 std::mem::swap(&mut c0, &mut c1);
             }
-            if c0 == c1 {
-                Kind::Shift
-            } else {
-                Kind::Corners(c0, c1)
-            }
+            if c0 == c1 { Kind::Shift } else { Kind::Corners(c0, c1) }
         } else {
             Kind::Shift
         };
@@ -250,11 +254,7 @@ impl Layout {
         let n = self.samples() as isize;
         let r = radius as isize;
         let wrap = |x: isize| -> Option<usize> {
-            if self.stroke_closed {
-                Some(x.rem_euclid(n) as usize)
-            } else {
-                (0..n).contains(&x).then_some(x as usize)
-            }
+            if self.stroke_closed { Some(x.rem_euclid(n) as usize) } else { (0..n).contains(&x).then_some(x as usize) }
         };
         let mut out = Vec::new();
         let offsets: Vec<isize> = (-r..=r).filter(|d| d % step == 0).collect();
@@ -302,13 +302,7 @@ impl Layout {
         let ua = self.s[c.a];
         let ub = self.s[c.b];
         let dir = c.dir as f64;
-        let span = |from: f64, to: f64| -> f64 {
-            if self.stroke_closed {
-                (dir * (to - from)).rem_euclid(self.total)
-            } else {
-                to - from
-            }
-        };
+        let span = |from: f64, to: f64| -> f64 { if self.stroke_closed { (dir * (to - from)).rem_euclid(self.total) } else { to - from } };
         match self.kind {
             Kind::Open => {
                 u[0] = ua;
@@ -369,11 +363,7 @@ pub fn bend(points: &[Vec3], closed: bool) -> Vec<f64> {
             let (a, b, c) = (points[(i + m - 1) % m], points[i], points[(i + 1) % m]);
             let (u, v) = (a - b, c - b);
             let (nu, nv) = (u.norm(), v.norm());
-            if nu == 0.0 || nv == 0.0 {
-                0.0
-            } else {
-                u.dot(&v) / (nu * nv)
-            }
+            if nu == 0.0 || nv == 0.0 { 0.0 } else { u.dot(&v) / (nu * nv) }
         })
         .collect()
 }
@@ -445,54 +435,60 @@ impl Model<'_> {
     }
 }
 
-
 /// The fast search (see the `correspond.fast` plugin): the best candidate,
 /// its exact eq. 2 energy, and how many candidates were scored.
 ///
 /// # Errors
 /// When the fit has no affine form, or a bounded fit fails.
-pub fn fast_search(problem: &CorrespondenceProblem<'_>, layout: &Layout, settings: &Settings, stride: usize, seeds: usize) -> Result<(Candidate, f64, usize)> {
+pub fn fast_search(
+    problem: &CorrespondenceProblem<'_>,
+    layout: &Layout,
+    settings: &Settings,
+    stride: usize,
+    seeds: usize,
+) -> Result<(Candidate, f64, usize)> {
     let owner = "correspond.fast";
-        let Some(lin) = problem.fit.linear() else {
-            return Err(Error::invalid(owner, "the F1 fit has no affine form", "use correspond.exhaustive with this fit"));
-        };
-        let svd = lin.d.clone().svd(true, false);
-        let u = svd.u.as_ref().ok_or_else(|| Error::invalid(owner, "SVD failed", "report this bug"))?;
-        let tol = 1e-10 * svd.singular_values.max().max(1e-300);
-        let cols: Vec<usize> = (0..svd.singular_values.len()).filter(|&i| svd.singular_values[i] > tol).collect();
-        let q = DMatrix::from_fn(u.nrows(), cols.len(), |r, c| u[(r, cols[c])]);
-        let model = Model { lin, q, layout: &layout, beta: settings.beta };
+    let Some(lin) = problem.fit.linear() else {
+        return Err(Error::invalid(owner, "the F1 fit has no affine form", "use correspond.exhaustive with this fit"));
+    };
+    let svd = lin.d.clone().svd(true, false);
+    let u = svd.u.as_ref().ok_or_else(|| Error::invalid(owner, "SVD failed", "report this bug"))?;
+    let tol = 1e-10 * svd.singular_values.max().max(1e-300);
+    let cols: Vec<usize> = (0..svd.singular_values.len()).filter(|&i| svd.singular_values[i] > tol).collect();
+    let q = DMatrix::from_fn(u.nrows(), cols.len(), |r, c| u[(r, cols[c])]);
+    let model = Model { lin, q, layout: &layout, beta: settings.beta };
 
-        let mut seen: HashMap<Candidate, Eval> = HashMap::new();
-        let eval = |c: Candidate, seen: &mut HashMap<Candidate, Eval>| -> Eval { *seen.entry(c).or_insert_with(|| model.eval(c)) };
-        // 1. A pyramid: every `stride`-th sample, then around the best
-        //    `seeds` at half the stride, down to full resolution.
-        let mut level: Vec<(f64, Candidate)> = layout.candidates(stride).into_iter().map(|c| (eval(c, &mut seen).e, c)).collect();
-        let mut step = stride;
-        while step > 1 {
-            level.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let finer = (step / 2).max(1);
-            let mut next = Vec::new();
-            for &(_, c) in level.iter().take(seeds) {
-                for d in layout.neighbourhood_stepped(c, step, finer) {
-                    next.push((eval(d, &mut seen).e, d));
-                }
-            }
-            level = next;
-            step = finer;
-        }
-        // 2. Full resolution around the final seeds.
+    let mut seen: HashMap<Candidate, Eval> = HashMap::new();
+    let eval = |c: Candidate, seen: &mut HashMap<Candidate, Eval>| -> Eval { *seen.entry(c).or_insert_with(|| model.eval(c)) };
+    // 1. A pyramid: every `stride`-th sample, then around the best
+    //    `seeds` at half the stride, down to full resolution.
+    let mut level: Vec<(f64, Candidate)> = layout.candidates(stride).into_iter().map(|c| (eval(c, &mut seen).e, c)).collect();
+    let mut step = stride;
+    while step > 1 {
         level.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let finer = (step / 2).max(1);
+        let mut next = Vec::new();
         for &(_, c) in level.iter().take(seeds) {
-            for d in layout.neighbourhood(c, 1) {
-                eval(d, &mut seen);
+            for d in layout.neighbourhood_stepped(c, step, finer) {
+                next.push((eval(d, &mut seen).e, d));
             }
         }
-        // Exact energies: in-bounds candidates are exact; the rest get the
-        // bounded F1 when their lower bound could still win.
-        let mut exact: HashMap<Candidate, f64> = HashMap::new();
-        let mut best = (f64::INFINITY, None);
-        let settle = |seen: &HashMap<Candidate, Eval>, exact: &mut HashMap<Candidate, f64>, best: &mut (f64, Option<Candidate>)| -> Result<()> {
+        level = next;
+        step = finer;
+    }
+    // 2. Full resolution around the final seeds.
+    level.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for &(_, c) in level.iter().take(seeds) {
+        for d in layout.neighbourhood(c, 1) {
+            eval(d, &mut seen);
+        }
+    }
+    // Exact energies: in-bounds candidates are exact; the rest get the
+    // bounded F1 when their lower bound could still win.
+    let mut exact: HashMap<Candidate, f64> = HashMap::new();
+    let mut best = (f64::INFINITY, None);
+    let settle =
+        |seen: &HashMap<Candidate, Eval>, exact: &mut HashMap<Candidate, f64>, best: &mut (f64, Option<Candidate>)| -> Result<()> {
             for (&c, ev) in seen.iter() {
                 if ev.in_bounds && ev.e < best.0 {
                     *best = (ev.e, Some(c));
@@ -514,21 +510,22 @@ pub fn fast_search(problem: &CorrespondenceProblem<'_>, layout: &Layout, setting
             }
             Ok(())
         };
-        settle(&seen, &mut exact, &mut best)?;
-        // 3. Descent over neighbouring samples at full resolution.
-        loop {
-            let Some(c) = best.1 else { break };
-            let before = best.0;
-            for d in layout.neighbourhood(c, 1) {
-                eval(d, &mut seen);
-            }
-            settle(&seen, &mut exact, &mut best)?;
-            if best.0 >= before {
-                break;
-            }
+    settle(&seen, &mut exact, &mut best)?;
+    // 3. Descent over neighbouring samples at full resolution.
+    loop {
+        let Some(c) = best.1 else { break };
+        let before = best.0;
+        for d in layout.neighbourhood(c, 1) {
+            eval(d, &mut seen);
         }
-        let c = best.1.ok_or_else(|| Error::invalid(format!("region `{}`", problem.region), "no candidate placement", "draw a longer stroke"))?;
-        Ok((c, best.0, seen.len() + exact.len()))
+        settle(&seen, &mut exact, &mut best)?;
+        if best.0 >= before {
+            break;
+        }
+    }
+    let c =
+        best.1.ok_or_else(|| Error::invalid(format!("region `{}`", problem.region), "no candidate placement", "draw a longer stroke"))?;
+    Ok((c, best.0, seen.len() + exact.len()))
 }
 
 /// The fast search's `stride` (default: samples / 12) and `seeds` (8).

@@ -56,7 +56,14 @@ pub fn polyline_distance(a: &[Vec2], a_closed: bool, b: &[Vec2], b_closed: bool)
 /// Metrics of one region: `landmarks` (3D, chain order) against the
 /// stroke points each landmark was assigned (`assigned`, pixels) and the
 /// stroke polyline (pixels).
-pub fn region_metrics(camera: &Camera, landmarks: &[Vec3], closed: bool, assigned: &[Vec2], stroke: &[Vec2], stroke_closed: bool) -> RegionMetrics {
+pub fn region_metrics(
+    camera: &Camera,
+    landmarks: &[Vec3],
+    closed: bool,
+    assigned: &[Vec2],
+    stroke: &[Vec2],
+    stroke_closed: bool,
+) -> RegionMetrics {
     let projected: Vec<Vec2> = landmarks.iter().map(|p| camera.project(p).0).collect();
     let landmark_sq_px = projected.iter().zip(assigned).map(|(p, q)| (p - q).norm_squared()).sum();
     let (c2s_mean, c2s_max) = polyline_distance(&projected, closed, stroke, stroke_closed);

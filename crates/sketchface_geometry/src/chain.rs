@@ -32,7 +32,11 @@ pub fn walk_chain(topology: &Topology, positions: &[Vec3], picks: &[u32], closed
         return Err(Error::invalid(ctx, format!("{} picked vertices", picks.len()), "pick at least two vertices"));
     }
     if let Some(&v) = picks.iter().find(|&&v| v as usize >= n) {
-        return Err(Error::invalid(ctx, format!("picked vertex {v} is out of range: the mesh has {n} vertices"), "use 0-based vertex indices of this rig"));
+        return Err(Error::invalid(
+            ctx,
+            format!("picked vertex {v} is out of range: the mesh has {n} vertices"),
+            "use 0-based vertex indices of this rig",
+        ));
     }
     let ok: Vec<bool> = match allowed {
         Some(a) => {
@@ -81,7 +85,11 @@ pub fn walk_chain(topology: &Topology, positions: &[Vec3], picks: &[u32], closed
             }
         }
         if !dist[b as usize].is_finite() {
-            return Err(Error::invalid(ctx, format!("no path along mesh edges from vertex {a} to {b} (inside the allowed vertices, without crossing the chain so far)"), "check the picked vertices and their order"));
+            return Err(Error::invalid(
+                ctx,
+                format!("no path along mesh edges from vertex {a} to {b} (inside the allowed vertices, without crossing the chain so far)"),
+                "check the picked vertices and their order",
+            ));
         }
         let mut leg_path = vec![b];
         let mut v = b;
@@ -96,7 +104,11 @@ pub fn walk_chain(topology: &Topology, positions: &[Vec3], picks: &[u32], closed
                 break;
             }
             if used[v as usize] {
-                return Err(Error::invalid(ctx, format!("the walk passes vertex {v} twice"), "pick the vertices in order along the feature"));
+                return Err(Error::invalid(
+                    ctx,
+                    format!("the walk passes vertex {v} twice"),
+                    "pick the vertices in order along the feature",
+                ));
             }
             used[v as usize] = true;
             chain.push(v);

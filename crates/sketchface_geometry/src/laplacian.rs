@@ -92,12 +92,7 @@ impl Laplacian {
         for v in 0..n {
             offsets[v + 1] += offsets[v];
         }
-        Self {
-            kind,
-            offsets,
-            neighbors: pairs.iter().map(|p| p.1).collect(),
-            weights: pairs.iter().map(|p| p.2).collect(),
-        }
+        Self { kind, offsets, neighbors: pairs.iter().map(|p| p.1).collect(), weights: pairs.iter().map(|p| p.2).collect() }
     }
 
     /// Neighbours and weights of `v`.

@@ -42,16 +42,31 @@ impl Partition {
     /// or (with `require_anchors`) a connected part of the ROI with neither a
     /// constrained vertex nor a fixed neighbour (its position would be
     /// undetermined: singular).
-    pub fn new(owner: &str, vertex_count: usize, constrained: &[u32], roi: Option<&[u32]>, neighbors: (&[u32], &[u32]), require_anchors: bool) -> Result<Self> {
+    pub fn new(
+        owner: &str,
+        vertex_count: usize,
+        constrained: &[u32],
+        roi: Option<&[u32]>,
+        neighbors: (&[u32], &[u32]),
+        require_anchors: bool,
+    ) -> Result<Self> {
         let mut role = vec![Role::Fixed; vertex_count];
         let mut in_roi = vec![roi.is_none(); vertex_count];
         if let Some(roi) = roi {
             if roi.is_empty() {
-                return Err(Error::invalid(owner, "the region of interest is empty", "give the vertices that may move, e.g. --roi 0..9409"));
+                return Err(Error::invalid(
+                    owner,
+                    "the region of interest is empty",
+                    "give the vertices that may move, e.g. --roi 0..9409",
+                ));
             }
             for (k, &v) in roi.iter().enumerate() {
                 let Some(slot) = in_roi.get_mut(v as usize) else {
-                    return Err(Error::invalid(owner, format!("ROI vertex {v} (entry {k}) is out of range: the mesh has {vertex_count} vertices"), "use 0-based vertex indices of this rig"));
+                    return Err(Error::invalid(
+                        owner,
+                        format!("ROI vertex {v} (entry {k}) is out of range: the mesh has {vertex_count} vertices"),
+                        "use 0-based vertex indices of this rig",
+                    ));
                 };
                 if *slot {
                     return Err(Error::invalid(owner, format!("ROI vertex {v} is listed twice"), "list each vertex once"));
@@ -61,7 +76,11 @@ impl Partition {
         }
         for (k, &v) in constrained.iter().enumerate() {
             let Some(r) = role.get_mut(v as usize) else {
-                return Err(Error::invalid(owner, format!("constrained vertex {v} (entry {k}) is out of range: the mesh has {vertex_count} vertices"), "use 0-based vertex indices of this rig"));
+                return Err(Error::invalid(
+                    owner,
+                    format!("constrained vertex {v} (entry {k}) is out of range: the mesh has {vertex_count} vertices"),
+                    "use 0-based vertex indices of this rig",
+                ));
             };
             if *r != Role::Fixed {
                 return Err(Error::invalid(owner, format!("vertex {v} is constrained twice"), "give each vertex one target"));
@@ -75,12 +94,7 @@ impl Partition {
                 free.push(v as u32);
             }
         }
-        let p = Self {
-            role,
-            free,
-            constrained: constrained.to_vec(),
-            in_roi,
-        };
+        let p = Self { role, free, constrained: constrained.to_vec(), in_roi };
         if require_anchors {
             p.check_components(owner, neighbors)?;
         }
@@ -116,7 +130,9 @@ impl Partition {
             if !anchored {
                 return Err(Error::invalid(
                     owner,
-                    format!("the part of the region of interest containing vertex {start} ({size} vertices) has no constrained vertex and no fixed neighbour, so its position is undetermined (singular system)"),
+                    format!(
+                        "the part of the region of interest containing vertex {start} ({size} vertices) has no constrained vertex and no fixed neighbour, so its position is undetermined (singular system)"
+                    ),
                     "constrain a vertex in that part, or leave it out of the region of interest",
                 ));
             }

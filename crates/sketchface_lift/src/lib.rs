@@ -114,7 +114,11 @@ impl Surface {
             })
             .collect();
         if tris.is_empty() {
-            return Err(Error::invalid("lifting surface", "no triangle lies inside the lifting surface", "choose a vertex group that covers whole triangles of the face"));
+            return Err(Error::invalid(
+                "lifting surface",
+                "no triangle lies inside the lifting surface",
+                "choose a vertex group that covers whole triangles of the face",
+            ));
         }
         let bvh = Some(Bvh::build(&mut tris));
         Ok(Self { points, tris, bvh })
@@ -196,7 +200,14 @@ fn intersect_plane(ray: &sketchface_core::Ray, (origin, normal): (Vec3, Vec3)) -
 /// [`Error::Invalid`] naming `region` when every ray misses both the
 /// surface and the plane (the stroke is off the face and behind the camera),
 /// or when nothing hits the surface and no plane is given.
-pub fn lift(region: &str, surface: &Surface, camera: &Camera, pixels: &[Vec2], closed: bool, plane: Option<(Vec3, Vec3)>) -> Result<LiftedStroke> {
+pub fn lift(
+    region: &str,
+    surface: &Surface,
+    camera: &Camera,
+    pixels: &[Vec2],
+    closed: bool,
+    plane: Option<(Vec3, Vec3)>,
+) -> Result<LiftedStroke> {
     let mut points = Vec::with_capacity(pixels.len());
     let mut hit = Vec::with_capacity(pixels.len());
     for (k, px) in pixels.iter().enumerate() {
@@ -210,7 +221,10 @@ pub fn lift(region: &str, surface: &Surface, camera: &Camera, pixels: &[Vec2], c
                 let p = plane.and_then(|pl| intersect_plane(&ray, pl)).ok_or_else(|| {
                     Error::invalid(
                         format!("stroke for region `{region}`"),
-                        format!("point {k} at pixel ({:.1}, {:.1}) misses the face and has no fallback plane in front of the camera", px.x, px.y),
+                        format!(
+                            "point {k} at pixel ({:.1}, {:.1}) misses the face and has no fallback plane in front of the camera",
+                            px.x, px.y
+                        ),
                         "draw the stroke over the face in the reference render, with the job's camera",
                     )
                 })?;

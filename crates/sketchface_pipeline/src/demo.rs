@@ -12,7 +12,9 @@ use crate::{Job, RegionJob};
 /// The strokes of the demo, in pixels of `camera`.
 pub fn demo_strokes(rig: &Rig, camera: &Camera) -> Vec<Stroke> {
     let mut w = vec![0.0; rig.shapes.len()];
-    for (name, x) in [("jawOpen", 0.45), ("browUp_L", 0.9), ("browUp_R", 0.9), ("eyeWide_L", 0.8), ("eyeWide_R", 0.8), ("mouthPucker", 0.25)] {
+    for (name, x) in
+        [("jawOpen", 0.45), ("browUp_L", 0.9), ("browUp_R", 0.9), ("eyeWide_L", 0.8), ("eyeWide_R", 0.8), ("mouthPucker", 0.25)]
+    {
         if let Some(k) = rig.shape_index(name) {
             w[k] = x;
         }

@@ -19,7 +19,8 @@ use std::time::Instant;
 
 use serde::Serialize;
 use sketchface_core::{
-    Camera, Correspondence, CorrespondenceProblem, DeformSetup, Error, LandmarkSet, Params, PreparedDeform, Progress, ProgressEvent, Registry, Result, Rig, Stroke, Vec3,
+    Camera, Correspondence, CorrespondenceProblem, DeformSetup, Error, LandmarkSet, Params, PreparedDeform, Progress, ProgressEvent,
+    Registry, Result, Rig, Stroke, Vec3,
 };
 use sketchface_deform_dmb::{Dmb, DmbOptions};
 use sketchface_eval::{Distortion, RegionMetrics};
@@ -157,7 +158,11 @@ impl Session {
             r.stroke.validate(&format!("region `{}`", r.name))?;
             for &v in &r.chain.vertices {
                 if let Some(other) = seen.insert(v, &r.name) {
-                    return Err(Error::invalid("job", format!("vertex {v} is in the chains of both `{other}` and `{}`", r.name), "regions' landmark chains must not share vertices"));
+                    return Err(Error::invalid(
+                        "job",
+                        format!("vertex {v} is in the chains of both `{other}` and `{}`", r.name),
+                        "regions' landmark chains must not share vertices",
+                    ));
                 }
             }
         }
@@ -194,10 +199,12 @@ impl Session {
         for r in &job.regions {
             let current: Vec<Vec3> = r.chain.vertices.iter().map(|&v| p0[v as usize]).collect();
             sketchface_lift::check_visible(&r.name, &job.camera, &current)?;
-            let closed = r.stroke.closed || (r.chain.closed && {
-                let n = r.stroke.points.len();
-                (r.stroke.points[0] - r.stroke.points[n - 1]).norm() < 0.1 * sketchface_core::sketch::polyline_length(&r.stroke.points, false)
-            });
+            let closed = r.stroke.closed
+                || (r.chain.closed && {
+                    let n = r.stroke.points.len();
+                    (r.stroke.points[0] - r.stroke.points[n - 1]).norm()
+                        < 0.1 * sketchface_core::sketch::polyline_length(&r.stroke.points, false)
+                });
             let pixels = sketchface_core::sketch::resample(&r.stroke.points, closed, job.samples);
             let plane = sketchface_lift::fallback_plane(&job.camera, &current);
             lifted.push(sketchface_lift::lift(&r.name, surface, &job.camera, &pixels, closed, Some(plane))?);
@@ -211,11 +218,15 @@ impl Session {
         // Correspond, two passes, the other regions held.
         let t = Instant::now();
         let all: Vec<u32> = job.regions.iter().flat_map(|r| r.chain.vertices.iter().copied()).collect();
-        let offsets: Vec<usize> = job.regions.iter().scan(0, |acc, r| {
-            let o = *acc;
-            *acc += r.chain.vertices.len();
-            Some(o)
-        }).collect();
+        let offsets: Vec<usize> = job
+            .regions
+            .iter()
+            .scan(0, |acc, r| {
+                let o = *acc;
+                *acc += r.chain.vertices.len();
+                Some(o)
+            })
+            .collect();
         let options = DmbOptions::from_params(rig, &job.f1_params)?;
         let joint = Dmb::new(rig, &all, options.clone())?;
         let lin = joint.linear_fit(None);
@@ -227,7 +238,14 @@ impl Session {
                 let n = r.chain.vertices.len();
                 let fit = RegionFit::new(&joint, &lin, offsets[k], n, &targets);
                 let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| p0[v as usize]).collect();
-                let problem = CorrespondenceProblem { region: &r.name, chain: &r.chain, chain_positions: &positions, stroke: &lifted[k], fit: &fit, params: &job.strategy_params };
+                let problem = CorrespondenceProblem {
+                    region: &r.name,
+                    chain: &r.chain,
+                    chain_positions: &positions,
+                    stroke: &lifted[k],
+                    fit: &fit,
+                    params: &job.strategy_params,
+                };
                 let c = strategy.correspond(&problem)?;
                 targets[offsets[k]..offsets[k] + n].copy_from_slice(&c.targets);
                 found[k] = Some(c);
@@ -249,7 +267,8 @@ impl Session {
                 let w = rays.solve(&vec![Vec3::zeros(); all.len()], None)?.weights;
                 let tmp = rig.evaluate(&w);
                 // Each landmark goes to the point of its ray nearest to B_tmp.
-                let pinned = all.iter().enumerate().map(|(k, &v)| origins[k] + dirs[k] * (tmp[v as usize] - origins[k]).dot(&dirs[k])).collect();
+                let pinned =
+                    all.iter().enumerate().map(|(k, &v)| origins[k] + dirs[k] * (tmp[v as usize] - origins[k]).dot(&dirs[k])).collect();
                 (w, pinned)
             }
             DepthMode::Neutral => (joint.solve(&targets, None)?.weights, targets.clone()),
@@ -259,10 +278,7 @@ impl Session {
                 for _ in 0..2 {
                     let tmp = rig.evaluate(&w);
                     let s = Surface::new(&tmp, rig.neutral.topology.triangles(), job.lifting_surface.as_deref())?;
-                    t3 = t3
-                        .iter()
-                        .map(|p| s.cast(&job.camera.ray(&job.camera.project(p).0)).map_or(*p, |h| h.point))
-                        .collect();
+                    t3 = t3.iter().map(|p| s.cast(&job.camera.ray(&job.camera.project(p).0)).map_or(*p, |h| h.point)).collect();
                     w = joint.solve(&t3, None)?.weights;
                 }
                 (w, t3)
@@ -274,11 +290,13 @@ impl Session {
 
         // F2, prepared once per constrained set and ROI.
         let t = Instant::now();
-        let f2_key = format!("{key}|{}|{:?}|{:?}|{}", job.deformer, all, job.roi, serde_json::to_string(&job.deformer_params).unwrap_or_default());
+        let f2_key =
+            format!("{key}|{}|{:?}|{:?}|{}", job.deformer, all, job.roi, serde_json::to_string(&job.deformer_params).unwrap_or_default());
         let f2_cached = self.f2.contains_key(&f2_key);
         if !f2_cached {
             let deformer = self.registry.deformer(&job.deformer)?;
-            let prepared = deformer.prepare(&DeformSetup { rig, constrained: &all, roi: job.roi.as_deref(), params: &job.deformer_params })?;
+            let prepared =
+                deformer.prepare(&DeformSetup { rig, constrained: &all, roi: job.roi.as_deref(), params: &job.deformer_params })?;
             self.f2.insert(f2_key.clone(), prepared);
         }
         timings.f2_prepare_ms = ms(t);
@@ -294,7 +312,9 @@ impl Session {
             let c = found[k].take().ok_or_else(|| Error::invalid("job", "a region was not solved", "report this bug"))?;
             let assigned: Vec<_> = c.targets.iter().map(|p| job.camera.project(p).0).collect();
             let at = |pos: &[Vec3]| -> Vec<Vec3> { r.chain.vertices.iter().map(|&v| pos[v as usize]).collect() };
-            let metric = |pos: &[Vec3]| sketchface_eval::region_metrics(&job.camera, &at(pos), r.chain.closed, &assigned, &r.stroke.points, r.stroke.closed);
+            let metric = |pos: &[Vec3]| {
+                sketchface_eval::region_metrics(&job.camera, &at(pos), r.chain.closed, &assigned, &r.stroke.points, r.stroke.closed)
+            };
             regions.push(RegionResult {
                 name: r.name.clone(),
                 correspondence_energy: c.energy,
@@ -341,10 +361,18 @@ pub fn write_outputs(job: &Job, result: &JobResult, dir: &Path) -> Result<()> {
     while with_result.shape_index(&name).is_some() {
         name.push('_');
     }
-    with_result.shapes.push(sketchface_core::Shape::from_target(name, &rig.neutral.positions, &result.positions, sketchface_core::rig::default_delta_epsilon(&rig.neutral)));
+    with_result.shapes.push(sketchface_core::Shape::from_target(
+        name,
+        &rig.neutral.positions,
+        &result.positions,
+        sketchface_core::rig::default_delta_epsilon(&rig.neutral),
+    ));
     sketchface_io_gltf::write_glb(&with_result, &dir.join("result.glb"))?;
-    let weights: std::collections::BTreeMap<&str, f64> = rig.shapes.iter().zip(&result.weights).map(|(s, &w)| (s.name.as_str(), w)).collect();
-    let json = |v: &serde_json::Value| serde_json::to_vec_pretty(v).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"));
+    let weights: std::collections::BTreeMap<&str, f64> =
+        rig.shapes.iter().zip(&result.weights).map(|(s, &w)| (s.name.as_str(), w)).collect();
+    let json = |v: &serde_json::Value| {
+        serde_json::to_vec_pretty(v).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))
+    };
     sketchface_core::atomic::write_bytes_atomic(&dir.join("weights.json"), &json(&serde_json::json!({ "weights": weights }))?)?;
     let parameters = serde_json::json!({
         "strategy": job.strategy, "strategy_params": job.strategy_params,
@@ -352,7 +380,14 @@ pub fn write_outputs(job: &Job, result: &JobResult, dir: &Path) -> Result<()> {
         "depth": format!("{:?}", job.depth).to_lowercase(), "samples": job.samples,
         "camera": job.camera,
     });
-    let report = Report { regions: &result.regions, distortion: &result.distortion, timings: &result.timings, f2_cached: result.f2_cached, parameters, report_png: "neutral | F1 only | final, strokes in orange, landmark chains in cyan" };
+    let report = Report {
+        regions: &result.regions,
+        distortion: &result.distortion,
+        timings: &result.timings,
+        f2_cached: result.f2_cached,
+        parameters,
+        report_png: "neutral | F1 only | final, strokes in orange, landmark chains in cyan",
+    };
     let value = serde_json::to_value(&report).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))?;
     sketchface_core::atomic::write_bytes_atomic(&dir.join("report.json"), &json(&value)?)?;
     sketchface_render::save_png(&report::render(job, result), &dir.join("report.png"))?;

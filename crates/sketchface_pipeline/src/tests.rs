@@ -26,7 +26,12 @@ fn the_demo_lands_every_landmark_on_its_stroke_and_beats_f1_alone() {
         assert!(reg.result.chain_to_stroke_mean_px < 1.0, "{}: {:?}", reg.name, reg.result);
     }
     let mouth = r.regions.iter().find(|x| x.name == "mouth").unwrap();
-    assert!(mouth.result.landmark_sq_px * 100.0 < mouth.f1.landmark_sq_px, "F1+F2 far below F1 alone on the exaggerated mouth: {:?} vs {:?}", mouth.result, mouth.f1);
+    assert!(
+        mouth.result.landmark_sq_px * 100.0 < mouth.f1.landmark_sq_px,
+        "F1+F2 far below F1 alone on the exaggerated mouth: {:?} vs {:?}",
+        mouth.result,
+        mouth.f1
+    );
     assert!(r.distortion.flipped_triangles <= 2 && r.distortion.mean_relative_edge_change < 0.1, "{:?}", r.distortion);
     assert!(!r.f2_cached);
     // A second run with one stroke changed reuses the factorisation.

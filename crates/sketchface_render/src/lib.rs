@@ -27,12 +27,7 @@ pub struct Style {
 
 impl Default for Style {
     fn default() -> Self {
-        Self {
-            color: [0.86, 0.68, 0.58],
-            inside: [0.35, 0.08, 0.1],
-            background: [38, 40, 46],
-            supersample: 2,
-        }
+        Self { color: [0.86, 0.68, 0.58], inside: [0.35, 0.08, 0.1], background: [38, 40, 46], supersample: 2 }
     }
 }
 
@@ -184,8 +179,7 @@ pub fn draw_polyline(img: &mut RgbImage, points: &[Vec2], closed: bool, width: f
 /// [`Error::Invalid`] if encoding fails.
 pub fn png_bytes(img: &RgbImage) -> Result<Vec<u8>> {
     let mut out = Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png)
-        .map_err(|e| Error::invalid("encoding PNG", e.to_string(), "report this bug"))?;
+    img.write_to(&mut out, image::ImageFormat::Png).map_err(|e| Error::invalid("encoding PNG", e.to_string(), "report this bug"))?;
     Ok(out.into_inner())
 }
 
@@ -204,7 +198,8 @@ mod tests {
 
     #[test]
     fn a_square_facing_the_camera_covers_its_projection_and_nothing_else() {
-        let cam = Camera::look_at(Vec3::new(0.0, 0.0, 10.0), Vec3::zeros(), Vec3::y(), Projection::Orthographic { height: 4.0 }, 40, 40).unwrap();
+        let cam =
+            Camera::look_at(Vec3::new(0.0, 0.0, 10.0), Vec3::zeros(), Vec3::y(), Projection::Orthographic { height: 4.0 }, 40, 40).unwrap();
         let p = vec![Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(-1.0, 1.0, 0.0)];
         let style = Style { supersample: 1, ..Style::default() };
         let img = render(&cam, &p, &[[0, 1, 2], [0, 2, 3]], None, &style);

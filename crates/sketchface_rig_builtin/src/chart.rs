@@ -108,10 +108,7 @@ impl Lens {
         } else {
             let dist = if t < 0.0 { self.phi0 - phi } else { phi - self.phi1 };
             let k = smoothstep(0.0, self.fade, dist);
-            (
-                lerp(c - self.up * CORNER_OPENING, nat_up, k),
-                lerp(c + self.down * CORNER_OPENING, nat_down, k),
-            )
+            (lerp(c - self.up * CORNER_OPENING, nat_up, k), lerp(c + self.down * CORNER_OPENING, nat_down, k))
         }
     }
 
@@ -223,23 +220,9 @@ impl Head {
         let (e_in, e_out) = (nearest_column(9.5), nearest_column(26.0));
         let eye = |side: f64| {
             let (a, b) = (side * column_phi(e_in).to_degrees(), side * column_phi(e_out).to_degrees());
-            let (phi0, phi1, upper, lower): (f64, f64, fn(f64) -> f64, fn(f64) -> f64) = if side > 0.0 {
-                (a, b, eye_upper, eye_lower)
-            } else {
-                (b, a, |t| eye_upper(1.0 - t), |t| eye_lower(1.0 - t))
-            };
-            Lens {
-                centre_row: eye_row,
-                rows: 2,
-                blend: 4,
-                phi0,
-                phi1,
-                up: 3.3,
-                down: 2.3,
-                fade: 5.0,
-                upper,
-                lower,
-            }
+            let (phi0, phi1, upper, lower): (f64, f64, fn(f64) -> f64, fn(f64) -> f64) =
+                if side > 0.0 { (a, b, eye_upper, eye_lower) } else { (b, a, |t| eye_upper(1.0 - t), |t| eye_lower(1.0 - t)) };
+            Lens { centre_row: eye_row, rows: 2, blend: 4, phi0, phi1, up: 3.3, down: 2.3, fade: 5.0, upper, lower }
         };
         let mouth_row = nearest_row(110.0);
         let corner = nearest_column(16.0);
@@ -422,11 +405,7 @@ impl Head {
         let dphi = self.base(phi + h, theta) - self.base(phi - h, theta);
         let dtheta = self.base(phi, theta + h) - self.base(phi, theta - h);
         let n = dtheta.cross(&dphi);
-        if n.norm() > 1e-12 {
-            n.normalize()
-        } else {
-            self.base(phi, theta).normalize()
-        }
+        if n.norm() > 1e-12 { n.normalize() } else { self.base(phi, theta).normalize() }
     }
 
     /// Displacement along the normal (cm): the sum of the feature terms.
@@ -476,11 +455,8 @@ impl Head {
                 rim * gauss(dist.max(0.0), 2.4)
             }
             None => {
-                let (corner_phi, c) = if (phi - lens.phi0).abs() < (phi - lens.phi1).abs() {
-                    (lens.phi0, lens.centre())
-                } else {
-                    (lens.phi1, lens.centre())
-                };
+                let (corner_phi, c) =
+                    if (phi - lens.phi0).abs() < (phi - lens.phi1).abs() { (lens.phi0, lens.centre()) } else { (lens.phi1, lens.centre()) };
                 let dist = ((phi - corner_phi).powi(2) + (theta - c).powi(2)).sqrt();
                 rim * gauss(dist, 2.4)
             }

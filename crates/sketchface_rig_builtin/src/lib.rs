@@ -39,47 +39,18 @@ pub const BUILTIN: &str = "builtin";
 pub fn builtin_rig() -> Result<Rig> {
     let head = chart::Head::new();
     let neutral_positions = head.neutral_positions();
-    let topology = Arc::new(Topology::from_polygons(
-        "builtin rig",
-        head.vertex_count(),
-        &head.face_sizes(),
-        head.face_indices(),
-        None,
-    )?);
+    let topology = Arc::new(Topology::from_polygons("builtin rig", head.vertex_count(), &head.face_sizes(), head.face_indices(), None)?);
     let neutral = Mesh::new("builtin rig", neutral_positions.clone(), topology)?;
     let epsilon = sketchface_core::rig::default_delta_epsilon(&neutral);
-    let shapes: Vec<Shape> = shapes::all(&head)
-        .into_iter()
-        .map(|(name, target)| Shape::from_target(name, &neutral_positions, &target, epsilon))
-        .collect();
+    let shapes: Vec<Shape> =
+        shapes::all(&head).into_iter().map(|(name, target)| Shape::from_target(name, &neutral_positions, &target, epsilon)).collect();
     let mut landmarks = BTreeMap::new();
-    landmarks.insert(
-        "mouth".to_owned(),
-        LandmarkSet {
-            vertices: head.mouth_loop(),
-            closed: true,
-            corners: head.mouth_corners().to_vec(),
-        },
-    );
+    landmarks.insert("mouth".to_owned(), LandmarkSet { vertices: head.mouth_loop(), closed: true, corners: head.mouth_corners().to_vec() });
     for (side, name) in [(1.0, "eye_l"), (-1.0, "eye_r")] {
-        landmarks.insert(
-            name.to_owned(),
-            LandmarkSet {
-                vertices: head.eye_loop(side),
-                closed: true,
-                corners: Vec::new(),
-            },
-        );
+        landmarks.insert(name.to_owned(), LandmarkSet { vertices: head.eye_loop(side), closed: true, corners: Vec::new() });
     }
     for (side, name) in [(1.0, "brow_l"), (-1.0, "brow_r")] {
-        landmarks.insert(
-            name.to_owned(),
-            LandmarkSet {
-                vertices: head.brow_chain(side),
-                closed: false,
-                corners: Vec::new(),
-            },
-        );
+        landmarks.insert(name.to_owned(), LandmarkSet { vertices: head.brow_chain(side), closed: false, corners: Vec::new() });
     }
     let mut groups = BTreeMap::new();
     groups.insert("skin".to_owned(), head.skin_vertices());

@@ -7,7 +7,7 @@
 
 use sketchface_core::Vec3;
 
-use crate::chart::{gauss, smoothstep, Head, Kind, Vertex};
+use crate::chart::{Head, Kind, Vertex, gauss, smoothstep};
 
 /// Local frame at a vertex: (out along +x on the surface, up, normal).
 fn frame(head: &Head, v: &Vertex) -> (Vec3, Vec3, Vec3) {
@@ -171,11 +171,7 @@ fn brow(head: &Head, neutral: &[Vec3], side: f64, up: bool) -> Vec<Vec3> {
         }
         let sp = side * v.phi;
         let g = gauss(sp - 18.0, 11.0) * gauss(v.theta - 69.0, 7.0) * (sp > -3.0) as u8 as f64;
-        if up {
-            (0.0, 0.75 * g, 0.05 * g)
-        } else {
-            (-side * 0.2 * g * gauss(sp - 10.0, 8.0), -0.6 * g, -0.05 * g)
-        }
+        if up { (0.0, 0.75 * g, 0.05 * g) } else { (-side * 0.2 * g * gauss(sp - 10.0, 8.0), -0.6 * g, -0.05 * g) }
     })
 }
 

@@ -93,8 +93,19 @@ fn every_required_shape_exists_and_moves_what_its_name_says() {
     let rig = rig();
     let names = rig.shape_names();
     for want in [
-        "jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker", "mouthWide",
-        "eyeBlink_L", "eyeBlink_R", "browUp_L", "browUp_R", "browDown_L", "browDown_R",
+        "jawOpen",
+        "mouthSmile_L",
+        "mouthSmile_R",
+        "mouthFrown_L",
+        "mouthFrown_R",
+        "mouthPucker",
+        "mouthWide",
+        "eyeBlink_L",
+        "eyeBlink_R",
+        "browUp_L",
+        "browUp_R",
+        "browDown_L",
+        "browDown_R",
     ] {
         assert!(names.contains(&want), "missing {want}");
     }
@@ -131,14 +142,23 @@ fn every_required_shape_exists_and_moves_what_its_name_says() {
         // Area of the lid opening seen from the front (shoelace).
         let h = |p: &[Vec3]| {
             let v = lm(eye);
-            (0..v.len()).map(|k| {
-                let (a, b) = (p[v[k] as usize], p[v[(k + 1) % v.len()] as usize]);
-                a.x * b.y - b.x * a.y
-            }).sum::<f64>().abs() / 2.0
+            (0..v.len())
+                .map(|k| {
+                    let (a, b) = (p[v[k] as usize], p[v[(k + 1) % v.len()] as usize]);
+                    a.x * b.y - b.x * a.y
+                })
+                .sum::<f64>()
+                .abs()
+                / 2.0
         };
         assert!(h(&s) < 0.12 * h(n), "{name} closes {eye}: area {} -> {}", h(n), h(&s));
     }
-    for (name, brow, other, up) in [("browUp_L", "brow_l", "brow_r", true), ("browUp_R", "brow_r", "brow_l", true), ("browDown_L", "brow_l", "brow_r", false), ("browDown_R", "brow_r", "brow_l", false)] {
+    for (name, brow, other, up) in [
+        ("browUp_L", "brow_l", "brow_r", true),
+        ("browUp_R", "brow_r", "brow_l", true),
+        ("browDown_L", "brow_l", "brow_r", false),
+        ("browDown_R", "brow_r", "brow_l", false),
+    ] {
         let s = shape(name);
         let dy = centroid(&s, &lm(brow)).y - centroid(n, &lm(brow)).y;
         assert!(if up { dy > 0.35 } else { dy < -0.3 }, "{name}: {dy}");

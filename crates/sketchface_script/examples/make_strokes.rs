@@ -2,8 +2,8 @@
 //! the given weights, projects each region's chain with the job's camera and
 //! writes `strokes.svg` and `truth.json` (the weights) beside the job.
 //! `cargo run --release -p sketchface_script --example make_strokes -- examples/ict-smile/job.rhai mouthSmile_L=0.8 ...`
-use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use sketchface_core::{RigReadOptions, Stroke, Vec2};
 

@@ -35,12 +35,14 @@ impl ModuleResolver for Resolver {
             let Ok(canonical) = candidate.canonicalize() else { continue };
             if !self.roots.iter().any(|r| r.canonicalize().is_ok_and(|r| canonical.starts_with(r))) {
                 return Err(Box::new(EvalAltResult::ErrorRuntime(
-                    format!("import `{path}`: {} is outside the job's folder and the project's scripts/ folder", canonical.display()).into(),
+                    format!("import `{path}`: {} is outside the job's folder and the project's scripts/ folder", canonical.display())
+                        .into(),
                     pos,
                 )));
             }
-            let text = std::fs::read_to_string(&canonical)
-                .map_err(|e| Box::new(EvalAltResult::ErrorRuntime(format!("import `{path}`: cannot read {}: {e}", canonical.display()).into(), pos)))?;
+            let text = std::fs::read_to_string(&canonical).map_err(|e| {
+                Box::new(EvalAltResult::ErrorRuntime(format!("import `{path}`: cannot read {}: {e}", canonical.display()).into(), pos))
+            })?;
             let mut ast = engine.compile(&text).map_err(|e| {
                 let at = e.1;
                 Box::new(EvalAltResult::ErrorRuntime(
@@ -95,7 +97,12 @@ fn register_api(engine: &mut Engine, data_dir: Option<PathBuf>) {
 }
 
 /// A configured engine and the list it records imports into.
-pub(crate) fn engine(job_dir: &Path, scripts_dir: &Path, data_dir: Option<PathBuf>, cancel: Arc<AtomicBool>) -> (Engine, Arc<Mutex<Vec<PathBuf>>>) {
+pub(crate) fn engine(
+    job_dir: &Path,
+    scripts_dir: &Path,
+    data_dir: Option<PathBuf>,
+    cancel: Arc<AtomicBool>,
+) -> (Engine, Arc<Mutex<Vec<PathBuf>>>) {
     let mut e = Engine::new_raw();
     e.register_global_module(CorePackage::new().as_shared_module());
     e.register_global_module(LogicPackage::new().as_shared_module());

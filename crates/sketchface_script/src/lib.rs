@@ -28,13 +28,13 @@ mod engine;
 mod spec;
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use sketchface_core::{Error, Result};
 
-pub use engine::{definitions, MAX_ARRAY, MAX_OPERATIONS};
-pub use spec::{build_job, job_camera, region_chains, JobSpec};
+pub use engine::{MAX_ARRAY, MAX_OPERATIONS, definitions};
+pub use spec::{JobSpec, build_job, job_camera, region_chains};
 
 /// A job script after evaluation.
 #[derive(Clone, Debug)]
@@ -51,9 +51,7 @@ pub struct LoadedJob {
 /// Where the project's `scripts/` folder is: `SKETCHFACE_SCRIPTS`, else
 /// `scripts/` of the workspace this binary was built from.
 pub fn scripts_dir() -> PathBuf {
-    std::env::var_os("SKETCHFACE_SCRIPTS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts"))
+    std::env::var_os("SKETCHFACE_SCRIPTS").map(PathBuf::from).unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts"))
 }
 
 /// Where ICT-FaceKit is: `SKETCHFACE_ICT_DIR`, else
@@ -72,9 +70,15 @@ fn script_error(path: &Path, e: &rhai::EvalAltResult) -> Error {
         _ => String::new(),
     };
     let fix = match e {
-        rhai::EvalAltResult::ErrorTooManyOperations(..) => format!("the script ran more than {MAX_OPERATIONS} operations: remove endless loops"),
-        rhai::EvalAltResult::ErrorDataTooLarge(..) => format!("the script built too large a value (arrays are limited to {MAX_ARRAY} items)"),
-        rhai::EvalAltResult::ErrorModuleNotFound(..) => "imports resolve in the job's folder and the project's scripts/ (e.g. import \"rigs/ict\" as rig;)".into(),
+        rhai::EvalAltResult::ErrorTooManyOperations(..) => {
+            format!("the script ran more than {MAX_OPERATIONS} operations: remove endless loops")
+        }
+        rhai::EvalAltResult::ErrorDataTooLarge(..) => {
+            format!("the script built too large a value (arrays are limited to {MAX_ARRAY} items)")
+        }
+        rhai::EvalAltResult::ErrorModuleNotFound(..) => {
+            "imports resolve in the job's folder and the project's scripts/ (e.g. import \"rigs/ict\" as rig;)".into()
+        }
         _ => "fix the script at that position".into(),
     };
     Error::parse(format!("{}{at}", path.display()), None, e.to_string().replace('\n', " "), fix)

@@ -45,7 +45,9 @@ pub enum VertexSpec {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(untagged)]
 pub enum LandmarkSpec {
-    Set { set: String },
+    Set {
+        set: String,
+    },
     Chain {
         picks: Vec<u32>,
         closed: bool,
@@ -126,11 +128,19 @@ fn vertices(spec: &VertexSpec, rig: &Rig, script: &Path, what: &str) -> Result<V
     let ctx = || script.display().to_string();
     match spec {
         VertexSpec::Group { group } => rig.groups.get(group).cloned().ok_or_else(|| {
-            Error::invalid(ctx(), format!("{what}: the rig has no vertex group `{group}`"), format!("groups: {}", rig.groups.keys().cloned().collect::<Vec<_>>().join(", ")))
+            Error::invalid(
+                ctx(),
+                format!("{what}: the rig has no vertex group `{group}`"),
+                format!("groups: {}", rig.groups.keys().cloned().collect::<Vec<_>>().join(", ")),
+            )
         }),
         VertexSpec::Range { range: [a, b] } => {
             if a >= b || *b as usize > rig.vertex_count() {
-                return Err(Error::invalid(ctx(), format!("{what}: range {a}..{b} is empty or beyond the rig's {} vertices", rig.vertex_count()), "use range(a, b) with a < b <= the vertex count"));
+                return Err(Error::invalid(
+                    ctx(),
+                    format!("{what}: range {a}..{b} is empty or beyond the rig's {} vertices", rig.vertex_count()),
+                    "use range(a, b) with a < b <= the vertex count",
+                ));
             }
             Ok((*a..*b).collect())
         }
@@ -142,13 +152,20 @@ fn landmarks(spec: &LandmarkSpec, rig: &Rig, region: &str, script: &Path) -> Res
     let ctx = || script.display().to_string();
     let set = match spec {
         LandmarkSpec::Set { set } => rig.landmarks.get(set).cloned().ok_or_else(|| {
-            Error::invalid(ctx(), format!("region `{region}` names landmark set `{set}`, which the rig does not have"), format!("sets: {}", rig.landmarks.keys().cloned().collect::<Vec<_>>().join(", ")))
+            Error::invalid(
+                ctx(),
+                format!("region `{region}` names landmark set `{set}`, which the rig does not have"),
+                format!("sets: {}", rig.landmarks.keys().cloned().collect::<Vec<_>>().join(", ")),
+            )
         })?,
-        LandmarkSpec::Vertices { vertices, closed, corners } => LandmarkSet { vertices: vertices.clone(), closed: *closed, corners: corners.clone() },
+        LandmarkSpec::Vertices { vertices, closed, corners } => {
+            LandmarkSet { vertices: vertices.clone(), closed: *closed, corners: corners.clone() }
+        }
         LandmarkSpec::Chain { picks, closed, corners, within } => {
             let allowed = within.as_ref().map(|w| vertices(w, rig, script, "chain `within`")).transpose()?;
-            let chain = sketchface_geometry::chain::walk_chain(&rig.neutral.topology, &rig.neutral.positions, picks, *closed, allowed.as_deref())
-                .map_err(|e| Error::invalid(ctx(), format!("region `{region}`: {e}"), "check the picked vertices"))?;
+            let chain =
+                sketchface_geometry::chain::walk_chain(&rig.neutral.topology, &rig.neutral.positions, picks, *closed, allowed.as_deref())
+                    .map_err(|e| Error::invalid(ctx(), format!("region `{region}`: {e}"), "check the picked vertices"))?;
             LandmarkSet { vertices: chain, closed: *closed, corners: corners.clone() }
         }
     };
@@ -165,7 +182,13 @@ fn camera(spec: &CameraSpec, rig: &Rig, script: &Path) -> Result<Camera> {
                 let (lo, hi) = rig.neutral.bounds();
                 Camera::front_framing(lo, hi, 1024, 1024)
             }
-            other => return Err(Error::invalid(script.display().to_string(), format!("unknown camera preset `{other}`"), "use `builtin`, `ict` or `front`, or a look-at map")),
+            other => {
+                return Err(Error::invalid(
+                    script.display().to_string(),
+                    format!("unknown camera preset `{other}`"),
+                    "use `builtin`, `ict` or `front`, or a look-at map",
+                ));
+            }
         },
         CameraSpec::LookAt { eye, target, up, fov, width, height } => Camera::look_at(
             Vec3::from(*eye),
@@ -205,7 +228,11 @@ pub fn job_camera(loaded: &LoadedJob, rig: &Rig) -> Result<Camera> {
 /// [`Error::Invalid`] naming the script for unknown sets, groups, presets
 /// or strategies, paths outside the job folder; the readers' errors for
 /// missing or malformed stroke files.
-pub fn build_job(loaded: &mut LoadedJob, registry: &Registry, load_rig: &mut dyn FnMut(&str, Option<&str>) -> Result<Arc<Rig>>) -> Result<Job> {
+pub fn build_job(
+    loaded: &mut LoadedJob,
+    registry: &Registry,
+    load_rig: &mut dyn FnMut(&str, Option<&str>) -> Result<Arc<Rig>>,
+) -> Result<Job> {
     let script = loaded.path.clone();
     let spec = loaded.spec.clone();
     let job_dir = script.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_owned();
@@ -221,11 +248,15 @@ pub fn build_job(loaded: &mut LoadedJob, registry: &Registry, load_rig: &mut dyn
     job.roi = spec.roi.as_ref().map(|v| vertices(v, &rig, &script, "roi")).transpose()?;
     if let Some(s) = &spec.strategy {
         job.strategy = if s.starts_with("correspond.") { s.clone() } else { format!("correspond.{s}") };
-        registry.correspondence(&job.strategy).map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use a registered strategy"))?;
+        registry
+            .correspondence(&job.strategy)
+            .map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use a registered strategy"))?;
     }
     if let Some(d) = &spec.deformer {
         job.deformer = if d.starts_with("deform.") { d.clone() } else { format!("deform.{d}") };
-        registry.deformer(&job.deformer).map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use a registered deformer"))?;
+        registry
+            .deformer(&job.deformer)
+            .map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use a registered deformer"))?;
     }
     if let Some(b) = spec.beta {
         job.strategy_params = job.strategy_params.with("beta", ParamValue::Number(b));
@@ -245,7 +276,8 @@ pub fn build_job(loaded: &mut LoadedJob, registry: &Registry, load_rig: &mut dyn
         job.deformer_params = job.deformer_params.with("laplacian", ParamValue::Text(l.clone()));
     }
     if let Some(d) = &spec.depth {
-        job.depth = DepthMode::parse(d).map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use rays, neutral or relift"))?;
+        job.depth =
+            DepthMode::parse(d).map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use rays, neutral or relift"))?;
     }
     if let Some(n) = spec.samples {
         job.samples = n as usize;
@@ -267,7 +299,11 @@ pub fn build_job(loaded: &mut LoadedJob, registry: &Registry, load_rig: &mut dyn
     for r in &spec.regions {
         let chain = landmarks(&r.landmarks, &rig, &r.name, &script)?;
         let file = r.strokes.as_deref().or(spec.strokes.as_deref()).ok_or_else(|| {
-            Error::invalid(script.display().to_string(), format!("region `{}` has no stroke file", r.name), "give the region `strokes: \"file.svg\"` or the job a `strokes` file")
+            Error::invalid(
+                script.display().to_string(),
+                format!("region `{}` has no stroke file", r.name),
+                "give the region `strokes: \"file.svg\"` or the job a `strokes` file",
+            )
         })?;
         let strokes = read(file, &mut loaded.files)?;
         let mut mine: Vec<Stroke> = strokes.into_iter().filter(|s| s.region == r.name).collect();

@@ -1,5 +1,5 @@
-use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use super::*;
 
@@ -19,12 +19,16 @@ const STROKES: &str = r#"{"strokes": [{"region": "brow_l", "points": [[560, 380]
 fn a_job_script_imports_its_rig_script_and_builds_a_job() {
     let dir = tempfile::tempdir().unwrap();
     write(dir.path(), "s.json", STROKES);
-    let p = write(dir.path(), "job.rhai", r#"
+    let p = write(
+        dir.path(),
+        "job.rhai",
+        r#"
         import "rigs/builtin" as rig;
         #{ rig: rig::rig(), camera: rig::camera(), lifting_surface: rig::skin(), roi: rig::roi(),
            strokes: "s.json", regions: [ #{ name: "brow_l", landmarks: rig::brow_l() } ],
            strategy: "fast", beta: 0.02, alpha: 0.1, depth: "rays" }
-    "#);
+    "#,
+    );
     let mut loaded = load(&p).unwrap();
     assert!(loaded.files.iter().any(|f| f.ends_with("scripts/rigs/builtin.rhai")), "{:?}", loaded.files);
     let registry = sketchface::default_registry();
@@ -65,10 +69,22 @@ fn bad_jobs_name_the_problem() {
     let registry = sketchface::default_registry();
     let mut rigs = |_: &str, _: Option<&str>| -> Result<Arc<sketchface_core::Rig>> { Ok(Arc::new(sketchface::builtin_rig()?)) };
     let cases = [
-        (r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_left") } ], strokes: "s.json" }"#, "landmark set `brow_left`"),
-        (r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_l") } ], strokes: "nope.svg" }"#, "nope.svg"),
-        (r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_l") } ], strokes: "../../etc/hosts" }"#, "outside the job's folder"),
-        (r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "mouth", landmarks: landmarks("mouth") } ], strokes: "s.json" }"#, "region `brow_l`, which the job does not define"),
+        (
+            r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_left") } ], strokes: "s.json" }"#,
+            "landmark set `brow_left`",
+        ),
+        (
+            r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_l") } ], strokes: "nope.svg" }"#,
+            "nope.svg",
+        ),
+        (
+            r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_l") } ], strokes: "../../etc/hosts" }"#,
+            "outside the job's folder",
+        ),
+        (
+            r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "mouth", landmarks: landmarks("mouth") } ], strokes: "s.json" }"#,
+            "region `brow_l`, which the job does not define",
+        ),
         (r#"#{ rig: builtin_rig(), camera: camera_preset("sideways"), regions: [], strokes: "s.json" }"#, "unknown camera preset"),
         (r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [], strategy: "magic" }"#, "correspond.magic"),
     ];

@@ -23,7 +23,7 @@
 use std::sync::Arc;
 
 use sketchface_core::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, Registry, Result, Vec3};
-use sketchface_correspond::{bend, energy, fast_search, search_params, to_sample_units, Layout, Settings};
+use sketchface_correspond::{Layout, Settings, bend, energy, fast_search, search_params, to_sample_units};
 
 /// Registers `correspond.dp`.
 pub fn plugin(registry: &mut Registry) {

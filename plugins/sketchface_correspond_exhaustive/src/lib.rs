@@ -8,7 +8,7 @@
 use std::sync::Arc;
 
 use sketchface_core::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, Registry, Result};
-use sketchface_correspond::{energy, to_sample_units, Layout, Settings};
+use sketchface_correspond::{Layout, Settings, energy, to_sample_units};
 
 /// Registers `correspond.exhaustive`.
 pub fn plugin(registry: &mut Registry) {
@@ -41,7 +41,9 @@ impl CorrespondenceStrategy for Exhaustive {
                 best = Some((e, p, u));
             }
         }
-        let (energy, targets, u) = best.ok_or_else(|| sketchface_core::Error::invalid(format!("region `{}`", problem.region), "no candidate placement", "draw a longer stroke"))?;
+        let (energy, targets, u) = best.ok_or_else(|| {
+            sketchface_core::Error::invalid(format!("region `{}`", problem.region), "no candidate placement", "draw a longer stroke")
+        })?;
         Ok(Correspondence { targets, stroke_positions: to_sample_units(&layout, &u), energy, candidates: candidates.len() })
     }
 }

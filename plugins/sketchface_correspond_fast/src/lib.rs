@@ -25,7 +25,7 @@
 use std::sync::Arc;
 
 use sketchface_core::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, Registry, Result};
-use sketchface_correspond::{fast_search, search_params, to_sample_units, Layout, Settings};
+use sketchface_correspond::{Layout, Settings, fast_search, search_params, to_sample_units};
 
 /// Registers `correspond.fast`.
 pub fn plugin(registry: &mut Registry) {

@@ -15,8 +15,8 @@ use std::sync::Arc;
 
 use nalgebra::Matrix3;
 use sketchface_core::{DeformResult, DeformSetup, Deformer, Error, Params, PreparedDeform, Registry, Result, Topology, Vec3};
-use sketchface_geometry::partition::{check_manifold, Role};
-use sketchface_geometry::{rotation, Laplacian, LaplacianKind, Partition, SpdSolver};
+use sketchface_geometry::partition::{Role, check_manifold};
+use sketchface_geometry::{Laplacian, LaplacianKind, Partition, SpdSolver, rotation};
 
 /// Registers `deform.arap`.
 pub fn plugin(registry: &mut Registry) {
@@ -172,10 +172,24 @@ impl Arap {
     pub fn solve_with_energies(&self, input: &[Vec3], targets: &[Vec3]) -> Result<(Vec<Vec3>, Vec<f64>)> {
         let p = &self.partition;
         if input.len() != p.role.len() || targets.len() != p.constrained.len() {
-            return Err(Error::invalid("deform.arap", format!("{} positions and {} targets for {} vertices and {} constraints", input.len(), targets.len(), p.role.len(), p.constrained.len()), "give the whole mesh and one target per constrained vertex"));
+            return Err(Error::invalid(
+                "deform.arap",
+                format!(
+                    "{} positions and {} targets for {} vertices and {} constraints",
+                    input.len(),
+                    targets.len(),
+                    p.role.len(),
+                    p.constrained.len()
+                ),
+                "give the whole mesh and one target per constrained vertex",
+            ));
         }
         if let Some(k) = targets.iter().position(|t| !t.iter().all(|c| c.is_finite())) {
-            return Err(Error::invalid("deform.arap", format!("target of vertex {} is not finite: {:?}", p.constrained[k], targets[k]), "give finite coordinates"));
+            return Err(Error::invalid(
+                "deform.arap",
+                format!("target of vertex {} is not finite: {:?}", p.constrained[k], targets[k]),
+                "give finite coordinates",
+            ));
         }
         if let Some(v) = sketchface_core::mesh::first_non_finite(input) {
             return Err(Error::invalid("deform.arap", format!("input vertex {v} is not finite"), "give finite input positions"));
@@ -211,7 +225,13 @@ impl Deformer for ArapDeformer {
 
     fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>> {
         let options = ArapOptions::from_params(setup.params)?;
-        Ok(Box::new(PreparedArap(Arap::new(&setup.rig.neutral.topology, &setup.rig.neutral.positions, setup.constrained, setup.roi, options)?)))
+        Ok(Box::new(PreparedArap(Arap::new(
+            &setup.rig.neutral.topology,
+            &setup.rig.neutral.positions,
+            setup.constrained,
+            setup.roi,
+            options,
+        )?)))
     }
 }
 

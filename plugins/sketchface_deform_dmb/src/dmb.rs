@@ -13,7 +13,7 @@
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 use sketchface_core::{Error, Params, Result, Rig, Vec3};
 
-use crate::box_qp::{solve_box_qp, Bound};
+use crate::box_qp::{Bound, solve_box_qp};
 
 /// F1's settings.
 #[derive(Clone, Debug, PartialEq)]
@@ -27,10 +27,7 @@ pub struct DmbOptions {
 impl DmbOptions {
     /// alpha 0.1 and `[0, 1]` bounds for every shape of `rig`.
     pub fn default_for(rig: &Rig) -> Self {
-        Self {
-            alpha: 0.1,
-            bounds: Some((vec![0.0; rig.shapes.len()], vec![1.0; rig.shapes.len()])),
-        }
+        Self { alpha: 0.1, bounds: Some((vec![0.0; rig.shapes.len()], vec![1.0; rig.shapes.len()])) }
     }
 
     /// Reads `alpha`, `bounded` (default true), `lower` and `upper` (default
@@ -54,19 +51,33 @@ impl DmbOptions {
         let mut lower = vec![params.number(OWNER, "lower", 0.0)?; n];
         let mut upper = vec![params.number(OWNER, "upper", 1.0)?; n];
         for item in params.text(OWNER, "bounds", "")?.split([',', ';']).map(str::trim).filter(|s| !s.is_empty()) {
-            let bad = || Error::invalid(OWNER, format!("bound `{item}` is not `shape=lower..upper`"), "write bounds like `jawOpen=0..0.6, mouthSmile_L=-0.5..1`");
+            let bad = || {
+                Error::invalid(
+                    OWNER,
+                    format!("bound `{item}` is not `shape=lower..upper`"),
+                    "write bounds like `jawOpen=0..0.6, mouthSmile_L=-0.5..1`",
+                )
+            };
             let (name, range) = item.split_once('=').ok_or_else(bad)?;
             let (lo, hi) = range.split_once("..").ok_or_else(bad)?;
             let (lo, hi): (f64, f64) = (lo.trim().parse().map_err(|_| bad())?, hi.trim().parse().map_err(|_| bad())?);
             let k = rig.shape_index(name.trim()).ok_or_else(|| {
-                Error::invalid(OWNER, format!("bound for unknown shape `{}`", name.trim()), format!("shapes: {}", rig.shape_names().join(", ")))
+                Error::invalid(
+                    OWNER,
+                    format!("bound for unknown shape `{}`", name.trim()),
+                    format!("shapes: {}", rig.shape_names().join(", ")),
+                )
             })?;
             lower[k] = lo;
             upper[k] = hi;
         }
         for k in 0..n {
             if !(lower[k] <= upper[k]) || !lower[k].is_finite() || !upper[k].is_finite() {
-                return Err(Error::invalid(OWNER, format!("shape `{}` has bounds {}..{}", rig.shapes[k].name, lower[k], upper[k]), "each bound needs finite lower <= upper"));
+                return Err(Error::invalid(
+                    OWNER,
+                    format!("shape `{}` has bounds {}..{}", rig.shapes[k].name, lower[k], upper[k]),
+                    "each bound needs finite lower <= upper",
+                ));
             }
         }
         Ok(Self { alpha, bounds: Some((lower, upper)) })
@@ -109,7 +120,11 @@ impl Dmb {
         const OWNER: &str = "deform.dmb";
         let n = rig.shapes.len();
         if n == 0 {
-            return Err(Error::invalid(OWNER, format!("rig `{}` has no blendshapes", rig.name), "F1 solves for blendshape weights: use a rig with shapes"));
+            return Err(Error::invalid(
+                OWNER,
+                format!("rig `{}` has no blendshapes", rig.name),
+                "F1 solves for blendshape weights: use a rig with shapes",
+            ));
         }
         if landmarks.is_empty() {
             return Err(Error::invalid(OWNER, "no landmark vertices", "constrain at least one vertex"));
@@ -117,7 +132,11 @@ impl Dmb {
         let mut seen = std::collections::HashSet::new();
         for (k, &v) in landmarks.iter().enumerate() {
             if v as usize >= rig.vertex_count() {
-                return Err(Error::invalid(OWNER, format!("landmark vertex {v} (entry {k}) is out of range: the rig has {} vertices", rig.vertex_count()), "use 0-based vertex indices of this rig"));
+                return Err(Error::invalid(
+                    OWNER,
+                    format!("landmark vertex {v} (entry {k}) is out of range: the rig has {} vertices", rig.vertex_count()),
+                    "use 0-based vertex indices of this rig",
+                ));
             }
             if !seen.insert(v) {
                 return Err(Error::invalid(OWNER, format!("vertex {v} is constrained twice"), "give each vertex one target"));
@@ -179,7 +198,8 @@ impl Dmb {
             }
         }
         d.h = &d.dt * d.dt.transpose() + DMatrix::identity(n, n) * d.options.alpha;
-        d.chol = Cholesky::new(d.h.clone()).ok_or_else(|| Error::invalid("deform.dmb", "the ray-constrained weights are undetermined", "use alpha > 0"))?;
+        d.chol = Cholesky::new(d.h.clone())
+            .ok_or_else(|| Error::invalid("deform.dmb", "the ray-constrained weights are undetermined", "use alpha > 0"))?;
         Ok(d)
     }
 
@@ -195,10 +215,18 @@ impl Dmb {
 
     fn check_targets(&self, targets: &[Vec3]) -> Result<()> {
         if targets.len() != self.landmarks.len() {
-            return Err(Error::invalid("deform.dmb", format!("{} targets for {} landmarks", targets.len(), self.landmarks.len()), "give one target per landmark"));
+            return Err(Error::invalid(
+                "deform.dmb",
+                format!("{} targets for {} landmarks", targets.len(), self.landmarks.len()),
+                "give one target per landmark",
+            ));
         }
         if let Some(k) = targets.iter().position(|t| !t.iter().all(|c| c.is_finite())) {
-            return Err(Error::invalid("deform.dmb", format!("target of vertex {} is not finite: {:?}", self.landmarks[k], targets[k]), "give finite coordinates"));
+            return Err(Error::invalid(
+                "deform.dmb",
+                format!("target of vertex {} is not finite: {:?}", self.landmarks[k], targets[k]),
+                "give finite coordinates",
+            ));
         }
         Ok(())
     }
@@ -223,7 +251,9 @@ impl Dmb {
         let n = self.dt.nrows();
         let w0 = match w0 {
             Some(w) if w.len() == n => DVector::from_column_slice(w),
-            Some(w) => return Err(Error::invalid("deform.dmb", format!("{} start weights for {n} shapes", w.len()), "give one weight per shape")),
+            Some(w) => {
+                return Err(Error::invalid("deform.dmb", format!("{} start weights for {n} shapes", w.len()), "give one weight per shape"));
+            }
             None => DVector::zeros(n),
         };
         let p = DVector::from_fn(3 * targets.len(), |r, _| targets[r / 3][r % 3]);
@@ -239,9 +269,8 @@ impl Dmb {
             Some(st) if st.len() == n => DVector::from_column_slice(st),
             _ => free,
         };
-        let s = solve_box_qp(&self.h, &g, lower, upper, &from).ok_or_else(|| {
-            Error::invalid("deform.dmb", "the bounded solve did not converge", "report this bug with the targets")
-        })?;
+        let s = solve_box_qp(&self.h, &g, lower, upper, &from)
+            .ok_or_else(|| Error::invalid("deform.dmb", "the bounded solve did not converge", "report this bug with the targets"))?;
         Ok(DmbSolution { weights: s.w.as_slice().to_vec(), active: s.state, steps: s.steps })
     }
 

@@ -98,9 +98,8 @@ fn larger_alpha_never_moves_further_from_the_start() {
 #[test]
 fn params_set_alpha_and_per_shape_bounds() {
     let rig = rig();
-    let p = Params::new()
-        .with("alpha", ParamValue::Number(0.5))
-        .with("bounds", ParamValue::Text("jawOpen=0..0.25, mouthSmile_L=-1..2".into()));
+    let p =
+        Params::new().with("alpha", ParamValue::Number(0.5)).with("bounds", ParamValue::Text("jawOpen=0..0.25, mouthSmile_L=-1..2".into()));
     let o = DmbOptions::from_params(&rig, &p).unwrap();
     let (lo, hi) = o.bounds.clone().unwrap();
     let k = rig.shape_index("jawOpen").unwrap();

@@ -30,7 +30,11 @@ impl LseOptions {
         let d = Self::default();
         let regularization = params.number(OWNER, "regularization", d.regularization)?;
         if regularization < 0.0 {
-            return Err(sketchface_core::Error::invalid(OWNER, format!("regularization is {regularization}"), "use zero or a small positive number (default 1e-4)"));
+            return Err(sketchface_core::Error::invalid(
+                OWNER,
+                format!("regularization is {regularization}"),
+                "use zero or a small positive number (default 1e-4)",
+            ));
         }
         Ok(Self {
             laplacian: LaplacianKind::parse(OWNER, params.text(OWNER, "laplacian", "cotangent")?)?,
@@ -39,7 +43,11 @@ impl LseOptions {
             refine: {
                 let r = params.number(OWNER, "refine", d.refine as f64)?;
                 if !(0.0..=20.0).contains(&r) || r.fract() != 0.0 {
-                    return Err(sketchface_core::Error::invalid(OWNER, format!("refine is {r}"), "use a whole number of passes from 0 to 20 (default 0)"));
+                    return Err(sketchface_core::Error::invalid(
+                        OWNER,
+                        format!("refine is {r}"),
+                        "use a whole number of passes from 0 to 20 (default 0)",
+                    ));
                 }
                 r as usize
             },

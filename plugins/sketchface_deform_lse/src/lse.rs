@@ -29,8 +29,8 @@
 //! that fraction. See BENCHMARKS.md for the measurement.
 
 use sketchface_core::{Error, Result, Topology, Vec3};
-use sketchface_geometry::partition::{check_manifold, Role};
-use sketchface_geometry::{rotation, Laplacian, LaplacianKind, Partition, SpdSolver};
+use sketchface_geometry::partition::{Role, check_manifold};
+use sketchface_geometry::{Laplacian, LaplacianKind, Partition, SpdSolver, rotation};
 
 /// F2's settings.
 #[derive(Clone, Debug, PartialEq)]
@@ -57,12 +57,7 @@ pub struct LseOptions {
 
 impl Default for LseOptions {
     fn default() -> Self {
-        Self {
-            laplacian: LaplacianKind::Cotangent,
-            transforms: true,
-            regularization: 1e-4,
-            refine: 0,
-        }
+        Self { laplacian: LaplacianKind::Cotangent, transforms: true, regularization: 1e-4, refine: 0 }
     }
 }
 
@@ -94,11 +89,7 @@ fn t_delta(d: &Vec3) -> [[f64; 4]; 3] {
 /// Rows of the similarity-fit matrix `A` for one rest point `x`: the
 /// coefficients of `(s, h1, h2, h3, tx, ty, tz)` in `T x + t`.
 fn fit_rows(x: &Vec3) -> [[f64; 7]; 3] {
-    [
-        [x.x, 0.0, x.z, -x.y, 1.0, 0.0, 0.0],
-        [x.y, -x.z, 0.0, x.x, 0.0, 1.0, 0.0],
-        [x.z, x.y, -x.x, 0.0, 0.0, 0.0, 1.0],
-    ]
+    [[x.x, 0.0, x.z, -x.y, 1.0, 0.0, 0.0], [x.y, -x.z, 0.0, x.x, 0.0, 1.0, 0.0], [x.z, x.y, -x.x, 0.0, 0.0, 0.0, 1.0]]
 }
 
 /// `M_i = (A^T A)^-1 A^T` restricted to `(s, h1, h2, h3)`: 4 x 3r,
@@ -152,7 +143,13 @@ fn lse_block(ring: &[u32], coef: &[f64], fit: Option<&[f64]>, rest: &[Vec3]) -> 
 /// dimension `d` and factors it; also returns, per free vertex, the
 /// `d x d` blocks of `K_f^T K_c` against constrained vertices.
 #[allow(clippy::type_complexity)]
-fn assemble(owner: &str, rows: &[RowBlock], d: usize, partition: &Partition, regularization: f64) -> Result<(SpdSolver, Vec<Vec<(u32, Vec<f64>)>>)> {
+fn assemble(
+    owner: &str,
+    rows: &[RowBlock],
+    d: usize,
+    partition: &Partition,
+    regularization: f64,
+) -> Result<(SpdSolver, Vec<Vec<(u32, Vec<f64>)>>)> {
     let n = partition.role.len();
     let mut incidence: Vec<Vec<(u32, u32)>> = vec![Vec::new(); n];
     for (b, row) in rows.iter().enumerate() {
@@ -291,12 +288,10 @@ impl Lse {
         let partition = Partition::new(OWNER, n, constrained, roi, (&lap.offsets, &lap.neighbors), options.regularization == 0.0)?;
         check_manifold(OWNER, topology, &partition.in_roi)?;
         let lrows: Vec<(Vec<u32>, Vec<f64>)> = (0..n).filter(|&i| partition.in_roi[i]).map(|i| laplacian_row(i, &lap)).collect();
-        let fits: Vec<Vec<f64>> = if options.transforms { lrows.iter().map(|(ring, _)| similarity_fit(ring, rest)).collect() } else { Vec::new() };
-        let blocks: Vec<RowBlock> = lrows
-            .iter()
-            .enumerate()
-            .map(|(b, (ring, coef))| lse_block(ring, coef, fits.get(b).map(Vec::as_slice), rest))
-            .collect();
+        let fits: Vec<Vec<f64>> =
+            if options.transforms { lrows.iter().map(|(ring, _)| similarity_fit(ring, rest)).collect() } else { Vec::new() };
+        let blocks: Vec<RowBlock> =
+            lrows.iter().enumerate().map(|(b, (ring, coef))| lse_block(ring, coef, fits.get(b).map(Vec::as_slice), rest)).collect();
         let (solver, cross) = assemble(OWNER, &blocks, 3, &partition, options.regularization)?;
         drop(blocks);
         let refinement = if options.transforms && options.refine > 0 {
@@ -317,13 +312,25 @@ impl Lse {
     fn check(&self, input: &[Vec3], targets: &[Vec3]) -> Result<()> {
         let p = &self.partition;
         if input.len() != p.role.len() {
-            return Err(Error::invalid("deform.lse", format!("{} input positions for {} vertices", input.len(), p.role.len()), "give the whole mesh"));
+            return Err(Error::invalid(
+                "deform.lse",
+                format!("{} input positions for {} vertices", input.len(), p.role.len()),
+                "give the whole mesh",
+            ));
         }
         if targets.len() != p.constrained.len() {
-            return Err(Error::invalid("deform.lse", format!("{} targets for {} constrained vertices", targets.len(), p.constrained.len()), "give one target per constrained vertex"));
+            return Err(Error::invalid(
+                "deform.lse",
+                format!("{} targets for {} constrained vertices", targets.len(), p.constrained.len()),
+                "give one target per constrained vertex",
+            ));
         }
         if let Some(k) = targets.iter().position(|t| !t.iter().all(|c| c.is_finite())) {
-            return Err(Error::invalid("deform.lse", format!("target of vertex {} is not finite: {:?}", p.constrained[k], targets[k]), "give finite coordinates"));
+            return Err(Error::invalid(
+                "deform.lse",
+                format!("target of vertex {} is not finite: {:?}", p.constrained[k], targets[k]),
+                "give finite coordinates",
+            ));
         }
         if let Some(v) = sketchface_core::mesh::first_non_finite(input) {
             return Err(Error::invalid("deform.lse", format!("input vertex {v} is not finite"), "give finite input positions"));

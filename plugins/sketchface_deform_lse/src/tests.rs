@@ -96,7 +96,9 @@ fn under_a_45_degree_rotation_lse_keeps_detail_far_better_than_plain_laplacian_e
     let (edge_lin, detail_lin) = run(true, 0);
     let (edge_lse, detail_lse) = run(true, 1);
     let (edge_plain, detail_plain) = run(false, 0);
-    eprintln!("45 degrees: edge change / detail error: plain {edge_plain:.4} / {detail_plain:.4}, linearised {edge_lin:.4} / {detail_lin:.4}, refined {edge_lse:.4} / {detail_lse:.4}");
+    eprintln!(
+        "45 degrees: edge change / detail error: plain {edge_plain:.4} / {detail_plain:.4}, linearised {edge_lin:.4} / {detail_lin:.4}, refined {edge_lse:.4} / {detail_lse:.4}"
+    );
     assert!(detail_lin < detail_plain && edge_lin < edge_plain);
     assert!(detail_lse * 4.0 < detail_plain, "detail: LSE {detail_lse} vs plain {detail_plain}");
     assert!(edge_lse * 2.0 < edge_plain, "edges: LSE {edge_lse} vs plain {edge_plain}");
@@ -108,9 +110,8 @@ fn the_builtin_mouth_moves_locally_and_lands_exactly() {
     let mouth = rig.landmarks["mouth"].vertices.clone();
     let roi = rig.groups["face"].clone();
     let params = sketchface_core::Params::new();
-    let prepared = LseDeformer
-        .prepare(&sketchface_core::DeformSetup { rig: &rig, constrained: &mouth, roi: Some(&roi), params: &params })
-        .unwrap();
+    let prepared =
+        LseDeformer.prepare(&sketchface_core::DeformSetup { rig: &rig, constrained: &mouth, roi: Some(&roi), params: &params }).unwrap();
     let p = &rig.neutral.positions;
     let targets: Vec<Vec3> = mouth.iter().map(|&v| p[v as usize] + Vec3::new(0.0, 0.25 * p[v as usize].x.abs(), 0.0)).collect();
     let out = prepared.solve(p, &targets, None).unwrap().positions;

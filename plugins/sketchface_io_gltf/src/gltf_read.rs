@@ -129,7 +129,12 @@ pub fn read_gltf(path: &Path, _options: &RigReadOptions) -> Result<Rig> {
                 None => (0..count).collect(),
             };
             if let Some(bad) = idx.iter().find(|&&i| i >= count) {
-                return Err(Error::parse(path, None, format!("{where_}: index {bad} out of range ({count} vertices)"), "the file is corrupt: export it again"));
+                return Err(Error::parse(
+                    path,
+                    None,
+                    format!("{where_}: index {bad} out of range ({count} vertices)"),
+                    "the file is corrupt: export it again",
+                ));
             }
             use gltf::mesh::Mode;
             match prim.mode() {
@@ -203,5 +208,6 @@ pub fn read_gltf(path: &Path, _options: &RigReadOptions) -> Result<Rig> {
         })
         .collect::<Result<Vec<_>>>()?;
     let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    Rig::new(name, mesh, shapes, sidecar.landmarks, sidecar.groups).map_err(|e| Error::parse(path, None, e.to_string(), "the sketchface extras do not match this mesh"))
+    Rig::new(name, mesh, shapes, sidecar.landmarks, sidecar.groups)
+        .map_err(|e| Error::parse(path, None, e.to_string(), "the sketchface extras do not match this mesh"))
 }

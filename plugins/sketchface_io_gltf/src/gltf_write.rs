@@ -133,11 +133,7 @@ pub fn glb_bytes(rig: &Rig) -> Result<Vec<u8>> {
             });
         }
         let a = root.push(acc);
-        let mut t = json::mesh::MorphTarget {
-            positions: None,
-            normals: None,
-            tangents: None,
-        };
+        let mut t = json::mesh::MorphTarget { positions: None, normals: None, tangents: None };
         t.positions = Some(a);
         targets.push(t);
     }
@@ -165,17 +161,8 @@ pub fn glb_bytes(rig: &Rig) -> Result<Vec<u8>> {
         primitives: vec![primitive],
         weights: (!rig.shapes.is_empty()).then(|| vec![0.0; rig.shapes.len()]),
     });
-    let node = root.push(json::Node {
-        mesh: Some(mesh),
-        name: Some(rig.name.clone()),
-        ..Default::default()
-    });
-    let scene = root.push(json::Scene {
-        extensions: Default::default(),
-        extras: Default::default(),
-        name: None,
-        nodes: vec![node],
-    });
+    let node = root.push(json::Node { mesh: Some(mesh), name: Some(rig.name.clone()), ..Default::default() });
+    let scene = root.push(json::Scene { extensions: Default::default(), extras: Default::default(), name: None, nodes: vec![node] });
     root.scene = Some(scene);
     while bin.data.len() % 4 != 0 {
         bin.data.push(0);

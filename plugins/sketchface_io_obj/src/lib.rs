@@ -27,11 +27,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sketchface_core::io::extension;
 use sketchface_core::progress::Progress;
-use sketchface_core::{
-    Error, IoMode, LandmarkSet, Mesh, MeshIo, ProgressEvent, Registry, Result, Rig, RigReadOptions, Shape,
-};
+use sketchface_core::{Error, IoMode, LandmarkSet, Mesh, MeshIo, ProgressEvent, Registry, Result, Rig, RigReadOptions, Shape};
 
-pub use obj_read::{read_obj, ObjMesh};
+pub use obj_read::{ObjMesh, read_obj};
 pub use obj_write::write_obj;
 
 /// Sidecar file of a rig folder with landmark sets and vertex groups.
@@ -151,18 +149,12 @@ fn read_folder(dir: &Path, options: &RigReadOptions, progress: &dyn Progress) ->
         return Err(Error::MissingNeutral {
             dir: dir.to_owned(),
             name: neutral_name,
-            candidates: files
-                .iter()
-                .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
-                .collect(),
+            candidates: files.iter().filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned())).collect(),
         });
     };
     let neutral_path = files.remove(pos);
 
-    progress.event(ProgressEvent::Start {
-        task: format!("loading {} OBJ files", files.len() + 1),
-        total: files.len() as u64 + 1,
-    });
+    progress.event(ProgressEvent::Start { task: format!("loading {} OBJ files", files.len() + 1), total: files.len() as u64 + 1 });
     let neutral = read_obj(&neutral_path)?;
     progress.event(ProgressEvent::Advance { by: 1 });
     let epsilon = options.delta_epsilon.unwrap_or_else(|| sketchface_core::rig::default_delta_epsilon(&neutral.mesh));
@@ -183,12 +175,7 @@ fn read_folder(dir: &Path, options: &RigReadOptions, progress: &dyn Progress) ->
                 });
             }
             if let Some((face, detail)) = neutral.mesh.topology.first_face_difference(&obj.mesh.topology) {
-                return Err(Error::TopologyMismatch {
-                    path: file.clone(),
-                    neutral: neutral_path.clone(),
-                    face,
-                    detail,
-                });
+                return Err(Error::TopologyMismatch { path: file.clone(), neutral: neutral_path.clone(), face, detail });
             }
             let name = file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
             let shape = Shape::from_target(name, &neutral.mesh.positions, &obj.mesh.positions, epsilon);
@@ -222,11 +209,9 @@ fn read_folder(dir: &Path, options: &RigReadOptions, progress: &dyn Progress) ->
         .and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()))
         .unwrap_or_else(|| dir.display().to_string());
     Rig::new(name, neutral.mesh, shapes, sidecar.landmarks, sidecar.groups).map_err(|e| match e {
-        Error::Invalid { context, message, fix } => Error::Invalid {
-            context: format!("{}: {context}", sidecar_path.display()),
-            message,
-            fix,
-        },
+        Error::Invalid { context, message, fix } => {
+            Error::Invalid { context: format!("{}: {context}", sidecar_path.display()), message, fix }
+        }
         other => other,
     })
 }

@@ -78,15 +78,10 @@ pub fn read_obj(path: &Path) -> Result<ObjMesh> {
     buf.extend_from_slice(&body);
     drop(body);
 
-    let options = tobj::LoadOptions {
-        single_index: false,
-        triangulate: false,
-        ignore_points: false,
-        ignore_lines: false,
-        ..Default::default()
-    };
-    let (models, _) = tobj::load_obj_buf(&mut &buf[..], &options, |_| Ok(Default::default()))
-        .map_err(|e| locate(path, &bytes, vertex_count, e))?;
+    let options =
+        tobj::LoadOptions { single_index: false, triangulate: false, ignore_points: false, ignore_lines: false, ..Default::default() };
+    let (models, _) =
+        tobj::load_obj_buf(&mut &buf[..], &options, |_| Ok(Default::default())).map_err(|e| locate(path, &bytes, vertex_count, e))?;
     drop(buf);
     let Some(model) = models.into_iter().next() else {
         return Err(Error::parse(path, None, "no mesh in the file", "export the mesh as Wavefront OBJ"));
@@ -100,11 +95,7 @@ pub fn read_obj(path: &Path) -> Result<ObjMesh> {
     if m.positions.len() != 3 * n || m.face_arities.first().copied() != Some(n as u32) || m.indices.len() < n {
         return Err(Error::parse(path, None, "vertex order could not be kept while parsing", "report this bug with the file"));
     }
-    let positions: Vec<Vec3> = m
-        .positions
-        .chunks_exact(3)
-        .map(|c| Vec3::new(c[0] as f64, c[1] as f64, c[2] as f64))
-        .collect();
+    let positions: Vec<Vec3> = m.positions.chunks_exact(3).map(|c| Vec3::new(c[0] as f64, c[1] as f64, c[2] as f64)).collect();
     if let Some(v) = sketchface_core::mesh::first_non_finite(&positions) {
         let line = lines(&bytes).filter(|(_, l)| keyword(l) == b"v").nth(v).map(|(i, _)| i);
         return Err(Error::NonFinite {
@@ -119,10 +110,7 @@ pub fn read_obj(path: &Path) -> Result<ObjMesh> {
         return Err(Error::parse(path, None, format!("{n} vertices but no faces"), "export the mesh with its faces"));
     }
     if let Some(f) = face_sizes.iter().position(|&k| k < 3) {
-        let line = lines(&bytes)
-            .filter(|(_, l)| matches!(keyword(l), b"f" | b"l"))
-            .nth(f)
-            .map(|(i, _)| i);
+        let line = lines(&bytes).filter(|(_, l)| matches!(keyword(l), b"f" | b"l")).nth(f).map(|(i, _)| i);
         return Err(Error::parse(
             path,
             line,
@@ -137,9 +125,7 @@ pub fn read_obj(path: &Path) -> Result<ObjMesh> {
     });
     let ctx = path.display().to_string();
     let topology = Topology::from_polygons(&ctx, n, face_sizes, indices, uv)?;
-    Ok(ObjMesh {
-        mesh: Mesh::new(&ctx, positions, Arc::new(topology))?,
-    })
+    Ok(ObjMesh { mesh: Mesh::new(&ctx, positions, Arc::new(topology))? })
 }
 
 /// Turns a tobj error (which has no position) into one naming the first
@@ -181,12 +167,12 @@ fn locate(path: &Path, bytes: &[u8], vertex_count: usize, e: tobj::LoadError) ->
             "every `v` line needs x y z (optionally w or r g b); the file may be truncated or garbled",
             find(b"v", &|l, _| parses_floats(l, 3)),
         ),
-        L::TexcoordParseError => (
-            "a texture coordinate line does not hold 2 numbers",
-            "every `vt` line needs u v",
-            find(b"vt", &|l, _| parses_floats(l, 2)),
-        ),
-        L::NormalParseError => ("a normal line does not hold 3 numbers", "every `vn` line needs x y z", find(b"vn", &|l, _| parses_floats(l, 3))),
+        L::TexcoordParseError => {
+            ("a texture coordinate line does not hold 2 numbers", "every `vt` line needs u v", find(b"vt", &|l, _| parses_floats(l, 2)))
+        }
+        L::NormalParseError => {
+            ("a normal line does not hold 3 numbers", "every `vn` line needs x y z", find(b"vn", &|l, _| parses_floats(l, 3)))
+        }
         L::FaceParseError | L::FaceVertexOutOfBounds => (
             "a face refers to a vertex that does not exist or is not a number",
             "face indices are 1-based (or negative, relative) and must not exceed the vertex count; the file may be truncated",

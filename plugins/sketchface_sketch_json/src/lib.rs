@@ -51,7 +51,12 @@ impl SketchSource for JsonStrokes {
     fn read(&self, path: &Path) -> Result<Vec<Stroke>> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, "cannot read", e))?;
         let file: File = serde_json::from_slice(&bytes).map_err(|e| {
-            Error::parse(path, Some(e.line()), e.to_string(), r#"a stroke file is {"strokes": [{"region": "mouth", "points": [[x, y], ...], "closed": true}]}"#)
+            Error::parse(
+                path,
+                Some(e.line()),
+                e.to_string(),
+                r#"a stroke file is {"strokes": [{"region": "mouth", "points": [[x, y], ...], "closed": true}]}"#,
+            )
         })?;
         if file.strokes.is_empty() {
             return Err(Error::parse(path, None, "no strokes", "add at least one stroke"));
@@ -60,7 +65,8 @@ impl SketchSource for JsonStrokes {
         file.strokes
             .into_iter()
             .map(|s| {
-                let stroke = Stroke { region: s.region, points: s.points.iter().map(|p| Vec2::new(p[0], p[1])).collect(), closed: s.closed };
+                let stroke =
+                    Stroke { region: s.region, points: s.points.iter().map(|p| Vec2::new(p[0], p[1])).collect(), closed: s.closed };
                 stroke.validate(&ctx)?;
                 Ok(stroke)
             })

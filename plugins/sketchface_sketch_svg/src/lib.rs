@@ -170,11 +170,13 @@ impl SketchSource for SvgStrokes {
 
     fn read(&self, path: &Path) -> Result<Vec<Stroke>> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, "cannot read", e))?;
-        let text = String::from_utf8(bytes).map_err(|_| Error::parse(path, None, "not a text SVG file (not UTF-8)", "save the drawing as plain SVG"))?;
+        let text = String::from_utf8(bytes)
+            .map_err(|_| Error::parse(path, None, "not a text SVG file (not UTF-8)", "save the drawing as plain SVG"))?;
         let (text, regions) = region_attributes(&text, path)?;
         let mut options = usvg::Options::default();
         // The render the artist drew over is embedded or linked: never load it.
-        options.image_href_resolver = usvg::ImageHrefResolver { resolve_data: Box::new(|_, _, _| None), resolve_string: Box::new(|_, _| None) };
+        options.image_href_resolver =
+            usvg::ImageHrefResolver { resolve_data: Box::new(|_, _, _| None), resolve_string: Box::new(|_, _| None) };
         let tree = usvg::Tree::from_data(text.as_bytes(), &options)
             .map_err(|e| Error::parse(path, None, format!("not a usable SVG: {e}"), "save the drawing again as plain or Inkscape SVG"))?;
         let mut strokes = Vec::new();
@@ -232,9 +234,12 @@ mod tests {
     fn bad_svgs_are_explained() {
         let e = read("<svg xmlns=\"http://www.w3.org/2000/svg\">\n<path d=\"M 0 0 L 1 1\"").unwrap_err().to_string();
         assert!(e.contains("s.svg:") && e.contains("not a well-formed SVG"), "{e}");
-        let e = read(r#"<svg xmlns="http://www.w3.org/2000/svg" width="10" height="10"><rect width="10" height="10"/></svg>"#).unwrap_err().to_string();
+        let e = read(r#"<svg xmlns="http://www.w3.org/2000/svg" width="10" height="10"><rect width="10" height="10"/></svg>"#)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("no usable stroke") && e.contains("data-region"), "{e}");
-        let e = read(r#"<svg xmlns="http://www.w3.org/2000/svg" width="10" height="10"><path id="mouth" d="M 1 1 L 1 1" stroke="red"/></svg>"#);
+        let e =
+            read(r#"<svg xmlns="http://www.w3.org/2000/svg" width="10" height="10"><path id="mouth" d="M 1 1 L 1 1" stroke="red"/></svg>"#);
         assert!(e.is_err());
     }
 }
