@@ -257,13 +257,7 @@ fn run(cli: Cli) -> Result<()> {
                 }
             };
             let style = sketchface_render::Style::default();
-            let colors = r.groups.get("mouth_bag").map(|bag| {
-                let mut c = vec![style.color; r.vertex_count()];
-                for &v in bag {
-                    c[v as usize] = style.inside;
-                }
-                c
-            });
+            let colors = sketchface_render::rig_colors(&r, &style);
             let mut img = sketchface_render::render(&cam, &positions, r.neutral.topology.triangles(), colors.as_deref(), &style);
             if landmarks {
                 for set in r.landmarks.values() {

@@ -14,13 +14,7 @@ fn panel(job: &Job, positions: &[Vec3]) -> RgbImage {
     cam.width = ((cam.width as f64) * scale).round().max(1.0) as u32;
     cam.height = PANEL;
     let style = sketchface_render::Style::default();
-    let colors = job.rig.groups.get("mouth_bag").map(|bag| {
-        let mut c = vec![style.color; job.rig.vertex_count()];
-        for &v in bag {
-            c[v as usize] = style.inside;
-        }
-        c
-    });
+    let colors = sketchface_render::rig_colors(&job.rig, &style);
     let mut img = sketchface_render::render(&cam, positions, job.rig.neutral.topology.triangles(), colors.as_deref(), &style);
     for r in &job.regions {
         let stroke: Vec<Vec2> = r.stroke.points.iter().map(|p| p * scale).collect();

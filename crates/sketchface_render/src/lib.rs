@@ -31,6 +31,21 @@ impl Default for Style {
     }
 }
 
+/// Per-vertex colours for a rig: `style.color` everywhere, `style.inside`
+/// on its `mouth_bag` group (the inside of the mouth). `None` when the rig
+/// has no such group.
+pub fn rig_colors(rig: &sketchface_core::Rig, style: &Style) -> Option<Vec<[f32; 3]>> {
+    rig.groups.get("mouth_bag").map(|bag| {
+        let mut c = vec![style.color; rig.vertex_count()];
+        for &v in bag {
+            if let Some(slot) = c.get_mut(v as usize) {
+                *slot = style.inside;
+            }
+        }
+        c
+    })
+}
+
 /// Renders triangles (#T by 3 indices into `positions`) seen by `camera`.
 /// `colors`, when given, holds one colour per vertex and replaces
 /// `style.color`.

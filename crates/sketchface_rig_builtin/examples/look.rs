@@ -13,10 +13,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for k in 0..rig.shapes.len() {
         shots.push((rig.shapes[k].name.clone(), rig.shape_positions(k)));
     }
-    let mut colors = vec![style.color; rig.vertex_count()];
-    for &v in &rig.groups["mouth_bag"] {
-        colors[v as usize] = [0.3, 0.07, 0.08];
-    }
+    let colors = sketchface_render::rig_colors(&rig, &style).unwrap_or_else(|| vec![style.color; rig.vertex_count()]);
     let mut tiles = Vec::new();
     for (name, p) in shots {
         let mut img = sketchface_render::render(&cam, &p, tris, Some(&colors), &style);
