@@ -32,6 +32,9 @@ pub struct LinearFit {
     pub d: nalgebra::DMatrix<f64>,
     /// Neutral landmark positions, stacked.
     pub b0: nalgebra::DVector<f64>,
+    /// F1's Hessian `D^T D + alpha I` (shapes x shapes): the bounded fit of
+    /// targets `P` is the box QP with `H` and `g = H (G P + g0)`.
+    pub h: nalgebra::DMatrix<f64>,
     /// Weight bounds (infinite when unbounded).
     pub lower: Vec<f64>,
     pub upper: Vec<f64>,

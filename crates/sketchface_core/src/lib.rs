@@ -13,6 +13,7 @@
 //! [`registry`] for the explicit registration model.
 
 pub mod atomic;
+pub mod box_qp;
 pub mod camera;
 pub mod correspond;
 pub mod deform;

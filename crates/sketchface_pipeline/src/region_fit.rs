@@ -53,6 +53,7 @@ impl LandmarkFit for RegionFit<'_> {
             g0,
             d: self.lin.d.rows(r0, r1 - r0).into_owned(),
             b0: self.lin.b0.rows(r0, r1 - r0).into_owned(),
+            h: self.lin.h.clone(),
             lower: self.lin.lower.clone(),
             upper: self.lin.upper.clone(),
         })

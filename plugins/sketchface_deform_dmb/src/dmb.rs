@@ -292,7 +292,7 @@ impl Dmb {
             Some((lo, hi)) => (lo.clone(), hi.clone()),
             None => (vec![f64::NEG_INFINITY; n], vec![f64::INFINITY; n]),
         };
-        sketchface_core::LinearFit { g, g0, d: self.dt.transpose(), b0: self.b0.clone(), lower, upper }
+        sketchface_core::LinearFit { g, g0, d: self.dt.transpose(), b0: self.b0.clone(), h: self.h.clone(), lower, upper }
     }
 
     /// The quadratic `(H, g)` of the problem for `targets` and `w0`, for

@@ -6,7 +6,8 @@
 //! `bounds` (per shape, `"jawOpen=0..0.6, ..."`). The region of interest
 //! does not apply: F1 moves the whole mesh through the blendshapes.
 
-pub mod box_qp;
+/// The exact box-constrained solver (shared with the correspondence search).
+pub use sketchface_core::box_qp;
 pub mod dmb;
 
 use std::sync::Arc;

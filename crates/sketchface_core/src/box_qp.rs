@@ -1,4 +1,5 @@
-//! Box-constrained convex quadratic programs, solved exactly.
+//! Box-constrained convex quadratic programs, solved exactly (F1's bounded
+//! weights, and the correspondence search's exact re-scoring).
 //!
 //! `min_w 1/2 w^T H w - g^T w  subject to  lower <= w <= upper`, with `H`
 //! symmetric positive definite (n about 50 here). A primal active-set method
