@@ -9,8 +9,9 @@
 //!    For those, `||(I - Q Q^T)(P - b0)||^2` (`Q` an orthonormal basis of
 //!    `D`'s columns) bounds the true energy from below (no weights, bounded
 //!    or not, fit better than the least-squares projection); those whose
-//!    bound is below the best exact energy so far get the real bounded F1,
-//!    in order of their affine score.
+//!    bound is below the best exact energy so far get the exact bounded F1
+//!    (the box QP of F1's Hessian, warm-started from the previous exact
+//!    solution), in order of their affine score.
 //! 3. **Coarse to fine**: the anchors first on every `stride`-th sample,
 //!    then, level by level, around the `seeds` best at half the stride down
 //!    to full resolution, then a descent over neighbouring samples until no
