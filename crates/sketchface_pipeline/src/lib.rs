@@ -348,14 +348,15 @@ struct Report<'a> {
 
 /// Writes `result.obj`, `result.glb` (the rig with the result as a new morph
 /// target `sketch`), `weights.json`, `report.json` and `report.png` into
-/// `dir`, each atomically (a failure leaves earlier outputs in place).
+/// `dir`. Every output is first made in memory, then each is written
+/// atomically: a failure while making them leaves all earlier outputs in
+/// place, and no file is ever half-written.
 ///
 /// # Errors
 /// [`Error::Io`] when the folder or a file cannot be written.
 pub fn write_outputs(job: &Job, result: &JobResult, dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, "cannot create the output folder", e))?;
     let rig = &job.rig;
-    sketchface_io_obj::write_obj(&dir.join("result.obj"), "result", &result.positions, &rig.neutral.topology)?;
+    let obj = sketchface_io_obj::obj_bytes("result", &result.positions, &rig.neutral.topology)?;
     let mut with_result = (**rig).clone();
     let mut name = "sketch".to_owned();
     while with_result.shape_index(&name).is_some() {
@@ -367,13 +368,13 @@ pub fn write_outputs(job: &Job, result: &JobResult, dir: &Path) -> Result<()> {
         &result.positions,
         sketchface_core::rig::default_delta_epsilon(&rig.neutral),
     ));
-    sketchface_io_gltf::write_glb(&with_result, &dir.join("result.glb"))?;
+    let glb = sketchface_io_gltf::glb_bytes(&with_result)?;
     let weights: std::collections::BTreeMap<&str, f64> =
         rig.shapes.iter().zip(&result.weights).map(|(s, &w)| (s.name.as_str(), w)).collect();
     let json = |v: &serde_json::Value| {
         serde_json::to_vec_pretty(v).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))
     };
-    sketchface_core::atomic::write_bytes_atomic(&dir.join("weights.json"), &json(&serde_json::json!({ "weights": weights }))?)?;
+    let weights = json(&serde_json::json!({ "weights": weights }))?;
     let parameters = serde_json::json!({
         "strategy": job.strategy, "strategy_params": job.strategy_params,
         "f1_params": job.f1_params, "deformer": job.deformer, "deformer_params": job.deformer_params,
@@ -389,8 +390,14 @@ pub fn write_outputs(job: &Job, result: &JobResult, dir: &Path) -> Result<()> {
         report_png: "neutral | F1 only | final, strokes in orange, landmark chains in cyan",
     };
     let value = serde_json::to_value(&report).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))?;
-    sketchface_core::atomic::write_bytes_atomic(&dir.join("report.json"), &json(&value)?)?;
-    sketchface_render::save_png(&report::render(job, result), &dir.join("report.png"))?;
+    let report = json(&value)?;
+    let png = sketchface_render::png_bytes(&report::render(job, result))?;
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, "cannot create the output folder", e))?;
+    for (file, bytes) in
+        [("result.obj", &obj), ("result.glb", &glb), ("weights.json", &weights), ("report.json", &report), ("report.png", &png)]
+    {
+        sketchface_core::atomic::write_bytes_atomic(&dir.join(file), bytes)?;
+    }
     Ok(())
 }
 

@@ -30,7 +30,7 @@ use sketchface_core::progress::Progress;
 use sketchface_core::{Error, IoMode, LandmarkSet, Mesh, MeshIo, ProgressEvent, Registry, Result, Rig, RigReadOptions, Shape};
 
 pub use obj_read::{ObjMesh, read_obj};
-pub use obj_write::write_obj;
+pub use obj_write::{obj_bytes, write_obj};
 
 /// Sidecar file of a rig folder with landmark sets and vertex groups.
 pub const SIDECAR: &str = "rig.json";

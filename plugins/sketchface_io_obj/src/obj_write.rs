@@ -11,7 +11,21 @@ use sketchface_core::{Error, Result, Topology, Vec3};
 /// # Errors
 /// [`Error::Io`]; nothing is left at `path` on failure.
 pub fn write_obj(path: &Path, name: &str, positions: &[Vec3], topology: &Topology) -> Result<()> {
-    sketchface_core::atomic::write_atomic(path, |w| {
+    sketchface_core::atomic::write_atomic(path, |w| write_obj_to(w, path, name, positions, topology))
+}
+
+/// The OBJ text of a mesh, in memory.
+///
+/// # Errors
+/// Never in practice (writing to memory); the signature shares the writer.
+pub fn obj_bytes(name: &str, positions: &[Vec3], topology: &Topology) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    write_obj_to(&mut out, Path::new("<memory>"), name, positions, topology)?;
+    Ok(out)
+}
+
+fn write_obj_to(w: &mut dyn std::io::Write, path: &Path, name: &str, positions: &[Vec3], topology: &Topology) -> Result<()> {
+    {
         let io = |e| Error::io(path, "cannot write", e);
         writeln!(w, "# written by sketchface {}", env!("CARGO_PKG_VERSION")).map_err(io)?;
         writeln!(w, "o {name}").map_err(io)?;
@@ -38,5 +52,5 @@ pub fn write_obj(path: &Path, name: &str, positions: &[Vec3], topology: &Topolog
             w.write_all(b"\n").map_err(io)?;
         }
         Ok(())
-    })
+    }
 }
