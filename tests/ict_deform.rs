@@ -3,6 +3,7 @@
 
 mod support;
 
+use sketchface::core::testing::pseudo_random;
 use std::sync::Arc;
 
 use sketchface::core::progress::NoProgress;
@@ -15,16 +16,6 @@ fn ict() -> Option<(Arc<Rig>, Vec<u32>)> {
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("vertex_indices.json")).unwrap()).unwrap();
     let landmarks = json["idx_to_landmark_verts"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as u32).collect();
     Some((Arc::new(rig), landmarks))
-}
-
-fn pseudo_random(n: usize, lo: f64, hi: f64, seed: u64) -> Vec<f64> {
-    let mut s = seed;
-    (0..n)
-        .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            lo + (hi - lo) * ((s >> 11) as f64 / (1u64 << 53) as f64)
-        })
-        .collect()
 }
 
 #[test]

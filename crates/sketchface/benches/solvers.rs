@@ -5,6 +5,7 @@
 //! regulariser (the nostril ballooning of the issue).
 //! `cargo bench -p sketchface --bench solvers`.
 
+use sketchface::core::testing::pseudo_random;
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -21,16 +22,6 @@ fn ict() -> Option<(Arc<Rig>, Vec<u32>, PathBuf)> {
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("vertex_indices.json")).ok()?).ok()?;
     let lm = json["idx_to_landmark_verts"].as_array()?.iter().filter_map(|v| v.as_u64()).map(|v| v as u32).collect();
     Some((Arc::new(rig), lm, dir))
-}
-
-fn pseudo_random(n: usize, lo: f64, hi: f64, seed: u64) -> Vec<f64> {
-    let mut s = seed;
-    (0..n)
-        .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            lo + (hi - lo) * ((s >> 11) as f64 / (1u64 << 53) as f64)
-        })
-        .collect()
 }
 
 /// The 68 landmarks plus neighbours of the mouth and eye landmarks, 100 in all.

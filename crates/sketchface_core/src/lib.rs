@@ -25,6 +25,7 @@ pub mod progress;
 pub mod registry;
 pub mod rig;
 pub mod sketch;
+pub mod testing;
 
 pub use camera::{Camera, Projection, Ray};
 pub use correspond::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, LandmarkFit, LiftedStroke, LinearFit};

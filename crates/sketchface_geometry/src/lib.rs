@@ -10,6 +10,7 @@ pub mod laplacian;
 pub mod partition;
 pub mod rotation;
 pub mod spd;
+pub mod testing;
 
 pub use laplacian::{Laplacian, LaplacianKind};
 pub use partition::Partition;

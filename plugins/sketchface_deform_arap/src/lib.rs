@@ -249,19 +249,7 @@ mod tests {
 
     use super::*;
 
-    fn bumpy_grid(n: usize) -> (Topology, Vec<Vec3>) {
-        let id = |i: usize, j: usize| (i * n + j) as u32;
-        let mut faces = Vec::new();
-        for i in 0..n - 1 {
-            for j in 0..n - 1 {
-                faces.extend([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
-            }
-        }
-        let t = Topology::from_polygons("grid", n * n, &vec![4; (n - 1) * (n - 1)], faces, None).unwrap();
-        let h = 1.0 / (n - 1) as f64;
-        let p = (0..n * n).map(|k| Vec3::new((k / n) as f64 * h, (k % n) as f64 * h, 0.05 * (12.0 * (k / n) as f64 * h).sin())).collect();
-        (t, p)
-    }
+    use sketchface_geometry::testing::bumpy_grid;
 
     #[test]
     fn energy_decreases_monotonically() {

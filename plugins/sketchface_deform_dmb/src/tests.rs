@@ -1,3 +1,4 @@
+use sketchface_core::testing::pseudo_random;
 use std::sync::Arc;
 
 use sketchface_core::{ParamValue, Params, Rig, Vec3};
@@ -19,16 +20,6 @@ fn all_landmarks(rig: &Rig) -> Vec<u32> {
 fn targets(rig: &Rig, landmarks: &[u32], w: &[f64]) -> Vec<Vec3> {
     let p = rig.evaluate(w);
     landmarks.iter().map(|&v| p[v as usize]).collect()
-}
-
-fn pseudo_random(n: usize, lo: f64, hi: f64, seed: u64) -> Vec<f64> {
-    let mut s = seed;
-    (0..n)
-        .map(|_| {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            lo + (hi - lo) * ((s >> 11) as f64 / (1u64 << 53) as f64)
-        })
-        .collect()
 }
 
 #[test]
