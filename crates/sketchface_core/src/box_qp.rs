@@ -10,8 +10,57 @@
 //! wrong sign leaves it. It terminates at the KKT point in finitely many
 //! steps. Unlike clipping an unconstrained solution, the result is the true
 //! constrained minimiser.
+//!
+//! The primal method moves one bound per step, which is slow when many
+//! bounds change between nearby problems (the correspondence search's
+//! re-scoring: ~20 steps each). [`solve_box_qp_cached`] therefore first runs
+//! the primal-dual active-set method (Hintermüller, Ito & Kunisch 2002, a
+//! semismooth Newton method: every bound whose multiplier or value says so
+//! changes at once); its fixed point satisfies the KKT conditions exactly,
+//! so it is the same minimiser. Should it not settle within a few
+//! iterations (it can cycle on general `H`), the primal method finishes
+//! from where it stopped.
 
-use nalgebra::{DMatrix, DVector};
+use std::collections::HashMap;
+
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+
+/// Factorisations of `H` restricted to free sets, kept between solves of
+/// box QPs that share `H` (the correspondence search solves hundreds whose
+/// active sets mostly repeat). Holds at most `2 capacity` free sets, in two
+/// generations: when the newer fills, the older is dropped (the ones in use
+/// lately survive, as in a least-recently-used cache).
+pub struct FactorCache {
+    factors: HashMap<Vec<bool>, Cholesky<f64, Dyn>>,
+    older: HashMap<Vec<bool>, Cholesky<f64, Dyn>>,
+    capacity: usize,
+    /// Factorisations computed (cache misses).
+    pub factored: usize,
+    /// Factorisations reused (cache hits).
+    pub reused: usize,
+}
+
+impl FactorCache {
+    /// An empty cache for one `H`; use a new cache when `H` changes.
+    pub fn new(capacity: usize) -> Self {
+        Self { factors: HashMap::new(), older: HashMap::new(), capacity: capacity.max(1), factored: 0, reused: 0 }
+    }
+
+    fn get(&mut self, key: &[bool]) -> Option<&Cholesky<f64, Dyn>> {
+        if !self.factors.contains_key(key) {
+            let f = self.older.remove(key)?;
+            self.insert(key.to_vec(), f);
+        }
+        self.factors.get(key)
+    }
+
+    fn insert(&mut self, key: Vec<bool>, f: Cholesky<f64, Dyn>) {
+        if self.factors.len() >= self.capacity {
+            self.older = std::mem::take(&mut self.factors);
+        }
+        self.factors.insert(key, f);
+    }
+}
 
 /// Where a variable is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -33,8 +82,37 @@ pub struct BoxQpSolution {
 /// Returns `None` only if the step limit is reached (never seen; the limit
 /// guards against cycling from rounding).
 pub fn solve_box_qp(h: &DMatrix<f64>, g: &DVector<f64>, lower: &[f64], upper: &[f64], start: &DVector<f64>) -> Option<BoxQpSolution> {
+    solve_box_qp_cached(h, g, lower, upper, start, None)
+}
+
+/// [`solve_box_qp`], reusing (and filling) `cache`'s factorisations of the
+/// free blocks of `h`. The cache must only ever see this same `h`.
+pub fn solve_box_qp_cached(
+    h: &DMatrix<f64>,
+    g: &DVector<f64>,
+    lower: &[f64],
+    upper: &[f64],
+    start: &DVector<f64>,
+    cache: Option<&mut FactorCache>,
+) -> Option<BoxQpSolution> {
+    solve_inner(h, g, lower, upper, start, cache, 12)
+}
+
+fn solve_inner(
+    h: &DMatrix<f64>,
+    g: &DVector<f64>,
+    lower: &[f64],
+    upper: &[f64],
+    start: &DVector<f64>,
+    mut cache: Option<&mut FactorCache>,
+    primal_dual_iterations: usize,
+) -> Option<BoxQpSolution> {
     let n = g.len();
-    let mut w = DVector::from_fn(n, |i, _| start[i].clamp(lower[i], upper[i]));
+    let (pd, pd_steps) = match primal_dual(h, g, lower, upper, start, cache.as_deref_mut(), primal_dual_iterations) {
+        Ok(s) => return Some(s),
+        Err(last) => last,
+    };
+    let mut w = DVector::from_fn(n, |i, _| pd[i].clamp(lower[i], upper[i]));
     let mut state: Vec<Bound> = (0..n)
         .map(|i| {
             if w[i] <= lower[i] {
@@ -57,12 +135,8 @@ pub fn solve_box_qp(h: &DMatrix<f64>, g: &DVector<f64>, lower: &[f64], upper: &[
                 stationary = true;
                 continue;
             }
-            let hff = DMatrix::from_fn(free.len(), free.len(), |a, b| h[(free[a], free[b])]);
             let rhs = DVector::from_fn(free.len(), |a, _| -grad[free[a]]);
-            let p = match hff.clone().cholesky() {
-                Some(c) => c.solve(&rhs),
-                None => hff.lu().solve(&rhs)?,
-            };
+            let p = free_solve(h, &state, &free, &rhs, cache.as_deref_mut())?;
             let mut alpha = 1.0;
             let mut blocking = None;
             for (a, &i) in free.iter().enumerate() {
@@ -107,7 +181,7 @@ pub fn solve_box_qp(h: &DMatrix<f64>, g: &DVector<f64>, lower: &[f64], upper: &[
             }
         }
         match worst.1 {
-            None => return Some(BoxQpSolution { w, state, steps }),
+            None => return Some(BoxQpSolution { w, state, steps: pd_steps + steps }),
             Some(i) => {
                 state[i] = Bound::Free;
                 stationary = false;
@@ -115,6 +189,94 @@ pub fn solve_box_qp(h: &DMatrix<f64>, g: &DVector<f64>, lower: &[f64], upper: &[
         }
     }
     None
+}
+
+/// Solves `H_FF p = rhs` on the free set, through the cache when given.
+fn free_solve(
+    h: &DMatrix<f64>,
+    state: &[Bound],
+    free: &[usize],
+    rhs: &DVector<f64>,
+    cache: Option<&mut FactorCache>,
+) -> Option<DVector<f64>> {
+    let key: Vec<bool> = state.iter().map(|&b| b == Bound::Free).collect();
+    let mut cache = cache;
+    if let Some(c) = cache.as_deref_mut()
+        && let Some(f) = c.get(&key)
+    {
+        let p = f.solve(rhs);
+        c.reused += 1;
+        return Some(p);
+    }
+    let hff = DMatrix::from_fn(free.len(), free.len(), |a, b| h[(free[a], free[b])]);
+    match hff.clone().cholesky() {
+        Some(f) => {
+            let p = f.solve(rhs);
+            if let Some(c) = cache {
+                c.factored += 1;
+                c.insert(key, f);
+            }
+            Some(p)
+        }
+        None => hff.lu().solve(rhs),
+    }
+}
+
+/// The primal-dual active-set iteration. `Ok` at a fixed point (the exact
+/// minimiser); `Err((last iterate, iterations))` when it does not settle.
+fn primal_dual(
+    h: &DMatrix<f64>,
+    g: &DVector<f64>,
+    lower: &[f64],
+    upper: &[f64],
+    start: &DVector<f64>,
+    mut cache: Option<&mut FactorCache>,
+    max_iterations: usize,
+) -> std::result::Result<BoxQpSolution, (DVector<f64>, usize)> {
+    let n = g.len();
+    let c = (h.diagonal().sum() / n.max(1) as f64).max(1e-300);
+    let mut w = DVector::from_fn(n, |i, _| start[i].clamp(lower[i], upper[i]));
+    let mut prev: Option<Vec<Bound>> = None;
+    for it in 0..max_iterations {
+        let z = h * &w - g;
+        let state: Vec<Bound> = (0..n)
+            .map(|i| {
+                let t = w[i] - z[i] / c;
+                if lower[i] >= upper[i] || t <= lower[i] {
+                    Bound::Lower
+                } else if t >= upper[i] {
+                    Bound::Upper
+                } else {
+                    Bound::Free
+                }
+            })
+            .collect();
+        if prev.as_ref() == Some(&state) {
+            // Fixed point: free variables strictly inside with zero
+            // gradient, bound ones with multipliers of the right sign.
+            return Ok(BoxQpSolution { w, state, steps: it });
+        }
+        for i in 0..n {
+            match state[i] {
+                Bound::Lower => w[i] = lower[i],
+                Bound::Upper => w[i] = upper[i],
+                Bound::Free => {}
+            }
+        }
+        let free: Vec<usize> = (0..n).filter(|&i| state[i] == Bound::Free).collect();
+        if !free.is_empty() {
+            let grad = h * &w - g;
+            let rhs = DVector::from_fn(free.len(), |a, _| -grad[free[a]]);
+            let Some(p) = free_solve(h, &state, &free, &rhs, cache.as_deref_mut()) else {
+                return Err((w, it));
+            };
+            for (a, &i) in free.iter().enumerate() {
+                w[i] += p[a];
+            }
+        }
+        prev = Some(state);
+    }
+    Err((w, max_iterations))
 }
 
 /// Largest violation of the KKT conditions at `w` (zero at the solution):
@@ -161,6 +323,9 @@ mod tests {
             let (lo, hi) = ([0.0; 3], [1.0; 3]);
             let s = solve_box_qp(&h, &g, &lo, &hi, &DVector::zeros(3)).unwrap();
             assert!(kkt_violation(&h, &g, &lo, &hi, &s.w) < 1e-10);
+            // The primal method alone (no primal-dual start) agrees.
+            let primal = solve_inner(&h, &g, &lo, &hi, &DVector::zeros(3), None, 0).unwrap();
+            assert!((&primal.w - &s.w).amax() < 1e-10);
             let f = |w: &DVector<f64>| 0.5 * (w.transpose() * &h * w)[0] - g.dot(w);
             // Compare with a fine grid search.
             let mut best = f64::INFINITY;
@@ -175,5 +340,29 @@ mod tests {
             }
             assert!(f(&s.w) <= best + 1e-12, "{} > {}", f(&s.w), best);
         }
+    }
+
+    #[test]
+    fn cached_factors_give_the_same_solutions() {
+        let mut seed = 777u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let n = 12;
+        let a = DMatrix::from_fn(20, n, |_, _| rnd());
+        let h = a.transpose() * &a + DMatrix::identity(n, n) * 0.01;
+        let (lo, hi) = (vec![0.0; n], vec![1.0; n]);
+        let mut cache = FactorCache::new(64);
+        let mut last = DVector::zeros(n);
+        for _ in 0..100 {
+            let g = DVector::from_fn(n, |_, _| 3.0 * rnd());
+            let plain = solve_box_qp(&h, &g, &lo, &hi, &DVector::zeros(n)).unwrap();
+            let cached = solve_box_qp_cached(&h, &g, &lo, &hi, &last, Some(&mut cache)).unwrap();
+            assert!((&plain.w - &cached.w).amax() < 1e-9);
+            assert!(kkt_violation(&h, &g, &lo, &hi, &cached.w) < 1e-9);
+            last = cached.w;
+        }
+        assert!(cache.reused > 0, "nothing reused: {} factored", cache.factored);
     }
 }

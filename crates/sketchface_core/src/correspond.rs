@@ -48,6 +48,13 @@ pub trait LandmarkFit: Send + Sync {
         None
     }
 
+    /// Factorisations of [`LinearFit::h`]'s free blocks shared by every
+    /// search against this fit (and, in the pipeline, across runs): the
+    /// exact re-scoring of out-of-box candidates reuses them.
+    fn factor_cache(&self) -> Option<std::sync::Arc<std::sync::Mutex<crate::box_qp::FactorCache>>> {
+        None
+    }
+
     /// Number of landmarks (the chain's length).
     fn landmark_count(&self) -> usize;
     /// The landmarks' positions in `B(w)` after fitting `w` to `targets`

@@ -418,14 +418,14 @@ impl Model<'_> {
     /// The exact eq. 2 energy of a candidate whose weights leave the box:
     /// the bounded F1 as a box QP (`H`, `g = H u` with `u` the unbounded
     /// weights), started from the previous exact solution.
-    fn exact(&self, c: Candidate, warm: &mut Option<DVector<f64>>) -> Result<f64> {
+    fn exact(&self, c: Candidate, warm: &mut Option<DVector<f64>>, cache: &mut sketchface_core::box_qp::FactorCache) -> Result<f64> {
         let (p, _) = self.layout.place(c);
         let m = p.len();
         let pv = DVector::from_fn(3 * m, |r, _| p[r / 3][r % 3]);
         let u = &self.lin.g * &pv + &self.lin.g0;
         let g = &self.lin.h * &u;
         let start = warm.clone().unwrap_or_else(|| u.clone());
-        let s = sketchface_core::box_qp::solve_box_qp(&self.lin.h, &g, &self.lin.lower, &self.lin.upper, &start)
+        let s = sketchface_core::box_qp::solve_box_qp_cached(&self.lin.h, &g, &self.lin.lower, &self.lin.upper, &start, Some(cache))
             .ok_or_else(|| Error::invalid("correspond.fast", "the bounded fit did not converge", "report this bug"))?;
         let f = &self.lin.d * &s.w + &self.lin.b0;
         let fitted: Vec<Vec3> = (0..m).map(|k| Vec3::new(f[3 * k], f[3 * k + 1], f[3 * k + 2])).collect();
@@ -476,6 +476,13 @@ pub fn fast_search(
     let q = DMatrix::from_fn(u.nrows(), cols.len(), |r, c| u[(r, cols[c])]);
     let model = Model { lin, q, layout: &layout, beta: settings.beta };
     let warm = std::cell::RefCell::new(None::<DVector<f64>>);
+    let shared = problem.fit.factor_cache();
+    let mut own = sketchface_core::box_qp::FactorCache::new(512);
+    let mut guard = shared.as_ref().and_then(|m| m.lock().ok());
+    let factors = std::cell::RefCell::new(match guard.as_deref_mut() {
+        Some(f) => f,
+        None => &mut own,
+    });
 
     let mut seen: HashMap<Candidate, Eval> = HashMap::new();
     let eval = |c: Candidate, seen: &mut HashMap<Candidate, Eval>| -> Eval { *seen.entry(c).or_insert_with(|| model.eval(c)) };
@@ -519,7 +526,7 @@ pub fn fast_search(
                 if ev.lb >= best.0 {
                     continue;
                 }
-                let e = model.exact(c, &mut warm.borrow_mut())?;
+                let e = model.exact(c, &mut warm.borrow_mut(), &mut factors.borrow_mut())?;
                 exact.insert(c, e);
                 if e < best.0 {
                     *best = (e, Some(c));

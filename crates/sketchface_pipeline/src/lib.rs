@@ -130,9 +130,20 @@ pub struct JobResult {
 /// Reusable state between runs of the same rig.
 pub struct Session {
     registry: Registry,
+    /// The rig the caches below belong to (held, so its address, which the
+    /// cache keys use, cannot be reused by another rig).
+    rig: Option<Arc<Rig>>,
     surface: Option<(usize, Vec<u32>, Surface)>,
     f2: HashMap<String, Box<dyn PreparedDeform>>,
+    /// Factorisations of the joint F1 Hessian's free blocks, for the
+    /// correspondence search's exact re-scoring, per rig, landmark set and
+    /// F1 parameters.
+    factors: Option<(String, Arc<std::sync::Mutex<sketchface_core::box_qp::FactorCache>>)>,
 }
+
+/// Free-set factorisations kept per session, per generation (each ~n^2
+/// doubles, n shapes: for ICT's 53, 2 x 2048 of them are ~90 MB).
+const FACTOR_CACHE_CAPACITY: usize = 2048;
 
 fn ms(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
@@ -141,7 +152,7 @@ fn ms(t: Instant) -> f64 {
 impl Session {
     /// A session resolving strategies and deformers in `registry`.
     pub fn new(registry: Registry) -> Self {
-        Self { registry, surface: None, f2: HashMap::new() }
+        Self { registry, rig: None, surface: None, f2: HashMap::new(), factors: None }
     }
 
     fn check(job: &Job) -> Result<()> {
@@ -181,6 +192,13 @@ impl Session {
         let t_total = Instant::now();
         Self::check(job)?;
         let rig = &job.rig;
+        if !self.rig.as_ref().is_some_and(|r| Arc::ptr_eq(r, rig)) {
+            // Another rig: nothing cached applies.
+            self.surface = None;
+            self.f2.clear();
+            self.factors = None;
+            self.rig = Some(rig.clone());
+        }
         let p0 = &rig.neutral.positions;
         progress.event(ProgressEvent::Start { task: "sketch job".into(), total: 5 });
         let mut timings = Timings::default();
@@ -230,13 +248,22 @@ impl Session {
         let options = DmbOptions::from_params(rig, &job.f1_params)?;
         let joint = Dmb::new(rig, &all, options.clone())?;
         let lin = joint.linear_fit(None);
+        let f1_key = format!("{key}|{all:?}|{}", serde_json::to_string(&job.f1_params).unwrap_or_default());
+        let factors = match &self.factors {
+            Some((k, f)) if *k == f1_key => f.clone(),
+            _ => {
+                let f = Arc::new(std::sync::Mutex::new(sketchface_core::box_qp::FactorCache::new(FACTOR_CACHE_CAPACITY)));
+                self.factors = Some((f1_key, f.clone()));
+                f
+            }
+        };
         let strategy = self.registry.correspondence(&job.strategy)?;
         let mut targets: Vec<Vec3> = all.iter().map(|&v| p0[v as usize]).collect();
         let mut found: Vec<Option<Correspondence>> = vec![None; job.regions.len()];
         for _pass in 0..2 {
             for (k, r) in job.regions.iter().enumerate() {
                 let n = r.chain.vertices.len();
-                let fit = RegionFit::new(&joint, &lin, offsets[k], n, &targets);
+                let fit = RegionFit::new(&joint, &lin, offsets[k], n, &targets, factors.clone());
                 let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| p0[v as usize]).collect();
                 let problem = CorrespondenceProblem {
                     region: &r.name,

@@ -1,6 +1,9 @@
 //! F1 for one region with the other regions' targets held (section 3.4).
 
+use std::sync::{Arc, Mutex};
+
 use nalgebra::DVector;
+use sketchface_core::box_qp::FactorCache;
 use sketchface_core::{LandmarkFit, LinearFit, Result, Vec3};
 use sketchface_deform_dmb::Dmb;
 
@@ -13,13 +16,15 @@ pub struct RegionFit<'a> {
     all: Vec<Vec3>,
     /// The last bounded solution: the next nearby candidate starts from it.
     last: std::sync::Mutex<Option<Vec<f64>>>,
+    factors: Arc<Mutex<FactorCache>>,
 }
 
 impl<'a> RegionFit<'a> {
     /// Region landmarks `offset..offset + count` of the joint set; `all`
     /// holds every landmark's current target.
-    pub fn new(joint: &'a Dmb, lin: &'a LinearFit, offset: usize, count: usize, all: &[Vec3]) -> Self {
-        Self { joint, lin, offset, count, all: all.to_vec(), last: std::sync::Mutex::new(None) }
+    /// `factors` caches factorisations of the joint Hessian's free blocks.
+    pub fn new(joint: &'a Dmb, lin: &'a LinearFit, offset: usize, count: usize, all: &[Vec3], factors: Arc<Mutex<FactorCache>>) -> Self {
+        Self { joint, lin, offset, count, all: all.to_vec(), last: std::sync::Mutex::new(None), factors }
     }
 }
 
@@ -37,6 +42,10 @@ impl LandmarkFit for RegionFit<'_> {
             *l = Some(w.clone());
         }
         Ok(self.joint.landmark_positions(&w)[self.offset..self.offset + self.count].to_vec())
+    }
+
+    fn factor_cache(&self) -> Option<Arc<Mutex<FactorCache>>> {
+        Some(self.factors.clone())
     }
 
     fn linear(&self) -> Option<LinearFit> {
