@@ -1,40 +1,22 @@
 //! `sketchface run` and `sketchface eval`: Rhai job scripts end to end.
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result};
-use sketchface_core::{Rig, RigReadOptions};
+use sketchface_live::Rigs;
 use sketchface_pipeline::{Job, JobResult, Session};
-
-/// Rigs loaded so far, by path and neutral.
-#[derive(Default)]
-pub struct Rigs(HashMap<(String, Option<String>), Arc<Rig>>);
-
-impl Rigs {
-    pub fn get(&mut self, path: &str, neutral: Option<&str>) -> sketchface_core::Result<Arc<Rig>> {
-        let key = (path.to_owned(), neutral.map(str::to_owned));
-        if let Some(r) = self.0.get(&key) {
-            return Ok(Arc::clone(r));
-        }
-        let opts = RigReadOptions { neutral: neutral.map(str::to_owned), ..Default::default() };
-        let bar = crate::progress::Bar::new();
-        let rig = sketchface::load_rig(&sketchface::default_registry(), path, &opts, &bar);
-        bar.finish();
-        let rig = Arc::new(rig?);
-        self.0.insert(key, Arc::clone(&rig));
-        Ok(rig)
-    }
-}
 
 /// Loads and runs one job script.
 pub fn run_job(path: &Path, rigs: &mut Rigs, session: &mut Session) -> Result<(Job, JobResult)> {
     let mut loaded = sketchface_script::load_job(path, Arc::new(AtomicBool::new(false)))?;
     let registry = sketchface::default_registry();
-    let job = sketchface_script::build_job(&mut loaded, &registry, &mut |p, n| rigs.get(p, n))
-        .with_context(|| format!("building the job {}", path.display()))?;
+    let bar = crate::progress::Bar::new();
+    let job = sketchface_script::build_job(&mut loaded, &registry, &mut |p, n| rigs.get(p, n, &bar))
+        .with_context(|| format!("building the job {}", path.display()));
+    bar.finish();
+    let job = job?;
     let bar = crate::progress::Bar::new();
     let result = session.run(&job, &bar);
     bar.finish();
@@ -42,10 +24,7 @@ pub fn run_job(path: &Path, rigs: &mut Rigs, session: &mut Session) -> Result<(J
     Ok((job, result))
 }
 
-fn default_out(job: &Path) -> PathBuf {
-    let stem = job.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "job".into());
-    job.parent().unwrap_or(Path::new(".")).join(format!("{stem}-out"))
-}
+use sketchface_live::default_out_dir as default_out;
 
 /// `sketchface run`.
 pub fn run(job: &Path, out: Option<PathBuf>) -> Result<()> {
@@ -89,5 +68,85 @@ pub fn eval(jobs: &[PathBuf], json: bool) -> Result<()> {
     } else {
         print_table(&rows);
     }
+    Ok(())
+}
+
+/// Output folder of each job: `--out DIR` holds one folder per job (named
+/// after the script's folder and name) when there are several.
+pub fn out_dirs(jobs: &[PathBuf], out: Option<PathBuf>) -> Vec<(PathBuf, PathBuf)> {
+    jobs.iter()
+        .map(|j| {
+            let dir = match &out {
+                None => default_out(j),
+                Some(o) if jobs.len() == 1 => o.clone(),
+                Some(o) => {
+                    let folder = j.parent().and_then(|p| p.file_name()).map(|n| n.to_string_lossy().into_owned());
+                    let stem = j.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "job".into());
+                    o.join(folder.map_or(stem.clone(), |f| format!("{f}-{stem}")))
+                }
+            };
+            (j.clone(), dir)
+        })
+        .collect()
+}
+
+/// `sketchface watch`: runs the jobs, then again whenever their files
+/// change, until interrupted (or, with `runs`, after that many finished or
+/// failed runs in all: for tests and benchmarks).
+pub fn watch(jobs: &[PathBuf], out: Option<PathBuf>, runs: Option<u64>) -> Result<()> {
+    for j in jobs {
+        if !j.is_file() {
+            anyhow::bail!("{}: no such job script\nfix: name an existing JOB.rhai", j.display());
+        }
+    }
+    let dirs = out_dirs(jobs, out);
+    let names: Vec<String> = jobs.iter().map(|j| j.display().to_string()).collect();
+    let (tx, rx) = std::sync::mpsc::channel::<()>();
+    let count = std::sync::atomic::AtomicU64::new(0);
+    let _live = sketchface_live::Live::start(dirs.clone(), sketchface_live::LiveOptions::default(), move |e| {
+        use sketchface_live::LiveEvent;
+        let ended = match e {
+            LiveEvent::Started { job, trigger } => {
+                eprintln!("[{}] running ({trigger})", names[*job]);
+                false
+            }
+            LiveEvent::Stage { .. } => false,
+            LiveEvent::Finished { job, outcome } => {
+                let l = &outcome.latency;
+                let worst = outcome.result.regions.iter().map(|r| r.result.chain_to_stroke_max_px).fold(0.0, f64::max);
+                println!(
+                    "[{}] ok: {:?} in {:.0} ms (reload {:.0}, run {:.0}, write {:.0}); chains within {:.2} px of the strokes; outputs in {}",
+                    names[*job],
+                    outcome.redo,
+                    l.total_ms,
+                    l.reload_ms,
+                    l.run_ms,
+                    l.write_ms,
+                    worst,
+                    outcome.out_dir.as_ref().map_or_else(|| "-".into(), |d| d.display().to_string())
+                );
+                true
+            }
+            LiveEvent::Failed { job, error } => {
+                println!("[{}] FAILED (last good outputs kept): {error}", names[*job]);
+                true
+            }
+            LiveEvent::WatchError { message } => {
+                eprintln!("watch: {message}");
+                false
+            }
+        };
+        use std::io::Write;
+        let _ = std::io::stdout().flush();
+        if ended {
+            let n = count.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+            if runs.is_some_and(|r| n >= r) {
+                let _ = tx.send(());
+            }
+        }
+    })?;
+    eprintln!("watching {} job(s); Ctrl-C stops", jobs.len());
+    // Ends when the run count is reached; otherwise waits for Ctrl-C.
+    let _ = rx.recv();
     Ok(())
 }

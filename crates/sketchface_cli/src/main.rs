@@ -136,6 +136,38 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Watch job scripts: run each, then again whenever its script, an
+    /// import or a stroke file changes (a stroke change reuses the loaded
+    /// rig and the prepared solvers). A broken edit is reported with its
+    /// position and the last good outputs stay. Ctrl-C stops.
+    Watch {
+        /// Job scripts.
+        #[arg(required = true)]
+        jobs: Vec<PathBuf>,
+        /// Output folder (with several jobs: one sub-folder per job).
+        /// Default: each JOB's folder / JOB's name + "-out".
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Stop after this many runs in all (for scripts and tests).
+        #[arg(long, hide = true)]
+        runs: Option<u64>,
+    },
+    /// The monitor: a window with the jobs' states, timings and errors, the
+    /// face (drag to orbit, scroll to zoom; neutral / F1 / final), drawing a
+    /// region's stroke with the mouse, live alpha, beta and strategy, and
+    /// the current metrics. Jobs hot-reload as with `watch`.
+    #[cfg(feature = "monitor")]
+    Monitor {
+        /// Job scripts (default: the built-in demo job in examples/).
+        jobs: Vec<PathBuf>,
+        /// Output folder, as for `watch`.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Save a screenshot of the window to this PNG once every job has
+        /// run, then quit.
+        #[arg(long)]
+        screenshot: Option<PathBuf>,
+    },
     /// Write the Rhai definition stubs of the job-script API (for editors).
     ScriptDefs {
         /// Output file (default: standard output).
@@ -307,6 +339,12 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Run { job, out } => jobs::run(&job, out)?,
         Command::Eval { jobs: list, json } => jobs::eval(&list, json)?,
+        Command::Watch { jobs: list, out, runs } => jobs::watch(&list, out, runs)?,
+        #[cfg(feature = "monitor")]
+        Command::Monitor { jobs: list, out, screenshot } => {
+            let list = if list.is_empty() { vec![sketchface_monitor::default_job()] } else { list };
+            sketchface_monitor::run_native(jobs::out_dirs(&list, out), screenshot)?;
+        }
         Command::ScriptDefs { out } => {
             let d = sketchface_script::definitions();
             match out {

@@ -32,6 +32,7 @@ impl Progress for Bar {
                 self.bar.set_message(task);
             }
             ProgressEvent::Advance { by } => self.bar.inc(by),
+            ProgressEvent::Stage { name } => self.bar.set_message(name),
             ProgressEvent::Finish => self.bar.finish_and_clear(),
         }
     }

@@ -11,6 +11,8 @@ pub enum ProgressEvent {
     Start { task: String, total: u64 },
     /// `by` more units are done (may come from several threads).
     Advance { by: u64 },
+    /// The task's next stage begins (`lift`, `correspond`, `F1`, ...).
+    Stage { name: String },
     /// The task ended.
     Finish,
 }

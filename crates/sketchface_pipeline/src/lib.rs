@@ -204,6 +204,7 @@ impl Session {
         let mut timings = Timings::default();
 
         // Lift.
+        progress.event(ProgressEvent::Stage { name: "lift".into() });
         let t = Instant::now();
         let key = Arc::as_ptr(rig) as usize;
         let subset = job.lifting_surface.clone().unwrap_or_default();
@@ -234,6 +235,7 @@ impl Session {
         }
 
         // Correspond, two passes, the other regions held.
+        progress.event(ProgressEvent::Stage { name: "correspond".into() });
         let t = Instant::now();
         let all: Vec<u32> = job.regions.iter().flat_map(|r| r.chain.vertices.iter().copied()).collect();
         let offsets: Vec<usize> = job
@@ -285,6 +287,7 @@ impl Session {
         progress.event(ProgressEvent::Advance { by: 1 });
 
         // F1, and the targets F2 pins the landmarks to.
+        progress.event(ProgressEvent::Stage { name: "F1".into() });
         let t = Instant::now();
         let (weights, f2_targets) = match job.depth {
             DepthMode::Rays => {
@@ -316,6 +319,7 @@ impl Session {
         progress.event(ProgressEvent::Advance { by: 1 });
 
         // F2, prepared once per constrained set and ROI.
+        progress.event(ProgressEvent::Stage { name: "F2".into() });
         let t = Instant::now();
         let f2_key =
             format!("{key}|{}|{:?}|{:?}|{}", job.deformer, all, job.roi, serde_json::to_string(&job.deformer_params).unwrap_or_default());
@@ -333,6 +337,7 @@ impl Session {
         progress.event(ProgressEvent::Advance { by: 1 });
 
         // Metrics.
+        progress.event(ProgressEvent::Stage { name: "metrics".into() });
         let t = Instant::now();
         let mut regions = Vec::with_capacity(job.regions.len());
         for (k, r) in job.regions.iter().enumerate() {

@@ -282,22 +282,40 @@ pub fn build_job(
     if let Some(n) = spec.samples {
         job.samples = n as usize;
     }
-    // Strokes: per region, or one file for all.
+    let chains = spec.regions.iter().map(|r| landmarks(&r.landmarks, &rig, &r.name, &script)).collect::<Result<Vec<_>>>()?;
+    let strokes = read_region_strokes(loaded, registry)?;
+    for ((r, chain), stroke) in spec.regions.iter().zip(chains).zip(strokes) {
+        job.regions.push(RegionJob { name: r.name.clone(), chain, stroke });
+    }
+    Ok(job)
+}
+
+/// Each region's stroke file, as the script names it (per region, else the
+/// job's `strokes`), joined to the job's folder; `None` when it names none.
+pub fn stroke_files(loaded: &LoadedJob) -> Vec<(String, Option<PathBuf>)> {
+    let dir = loaded.path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    loaded
+        .spec
+        .regions
+        .iter()
+        .map(|r| (r.name.clone(), r.strokes.as_deref().or(loaded.spec.strokes.as_deref()).map(|f| dir.join(f))))
+        .collect()
+}
+
+/// Reads the stroke files of a job script: one stroke per region, in the
+/// script's region order. The files are added to `loaded.files`.
+///
+/// # Errors
+/// A region without a stroke file or without exactly one stroke, a file
+/// outside the job's folder, and the readers' errors (missing, malformed).
+pub fn read_region_strokes(loaded: &mut LoadedJob, registry: &Registry) -> Result<Vec<Stroke>> {
+    let script = loaded.path.clone();
+    let spec = &loaded.spec;
+    let job_dir = script.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_owned();
     let names: Vec<&str> = spec.regions.iter().map(|r| r.name.as_str()).collect();
     let mut cache: Vec<(String, Vec<Stroke>)> = Vec::new();
-    let mut read = |rel: &str, files: &mut Vec<PathBuf>| -> Result<Vec<Stroke>> {
-        if let Some((_, s)) = cache.iter().find(|(k, _)| k == rel) {
-            return Ok(s.clone());
-        }
-        let path = inside(&job_dir, rel, "stroke file", &script)?;
-        let strokes = registry.sketch_source_for(&path)?.read(&path)?;
-        sketchface_core::sketch::check_regions(&path.display().to_string(), &strokes, &names)?;
-        files.push(path);
-        cache.push((rel.to_owned(), strokes.clone()));
-        Ok(strokes)
-    };
+    let mut out = Vec::with_capacity(spec.regions.len());
     for r in &spec.regions {
-        let chain = landmarks(&r.landmarks, &rig, &r.name, &script)?;
         let file = r.strokes.as_deref().or(spec.strokes.as_deref()).ok_or_else(|| {
             Error::invalid(
                 script.display().to_string(),
@@ -305,7 +323,19 @@ pub fn build_job(
                 "give the region `strokes: \"file.svg\"` or the job a `strokes` file",
             )
         })?;
-        let strokes = read(file, &mut loaded.files)?;
+        let strokes = match cache.iter().find(|(k, _)| k == file) {
+            Some((_, s)) => s.clone(),
+            None => {
+                let path = inside(&job_dir, file, "stroke file", &script)?;
+                let strokes = registry.sketch_source_for(&path)?.read(&path)?;
+                sketchface_core::sketch::check_regions(&path.display().to_string(), &strokes, &names)?;
+                if !loaded.files.contains(&path) {
+                    loaded.files.push(path);
+                }
+                cache.push((file.to_owned(), strokes.clone()));
+                strokes
+            }
+        };
         let mut mine: Vec<Stroke> = strokes.into_iter().filter(|s| s.region == r.name).collect();
         if mine.len() != 1 {
             return Err(Error::invalid(
@@ -314,7 +344,7 @@ pub fn build_job(
                 "draw exactly one stroke per region, with the region's name as its id or data-region",
             ));
         }
-        job.regions.push(RegionJob { name: r.name.clone(), chain, stroke: mine.remove(0) });
+        out.push(mine.remove(0));
     }
-    Ok(job)
+    Ok(out)
 }

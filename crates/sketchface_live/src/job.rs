@@ -1,0 +1,253 @@
+//! One live job: what to redo when some of its files change.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+use serde::Serialize;
+use sketchface_core::{Error, ParamValue, Progress, Registry, Result, Stroke};
+use sketchface_pipeline::{Job, JobResult, Session};
+use sketchface_script::LoadedJob;
+
+use crate::Rigs;
+
+/// Parameters the monitor changes live, over the script's values.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Overrides {
+    /// F1's weight regularisation.
+    pub alpha: Option<f64>,
+    /// The correspondence energy's bend weight.
+    pub beta: Option<f64>,
+    /// A correspondence strategy id (`correspond.fast`, ...).
+    pub strategy: Option<String>,
+}
+
+impl Overrides {
+    /// Whether nothing is overridden.
+    pub fn is_empty(&self) -> bool {
+        *self == Self::default()
+    }
+
+    fn apply(&self, job: &mut Job, registry: &Registry) -> Result<()> {
+        if let Some(s) = &self.strategy {
+            registry.correspondence(s)?;
+            job.strategy = s.clone();
+        }
+        if let Some(a) = self.alpha {
+            if !(a.is_finite() && a >= 0.0) {
+                return Err(Error::invalid("live parameters", format!("alpha = {a}"), "use a number >= 0"));
+            }
+            job.f1_params = job.f1_params.clone().with("alpha", ParamValue::Number(a));
+        }
+        if let Some(b) = self.beta {
+            if !(b.is_finite() && b >= 0.0) {
+                return Err(Error::invalid("live parameters", format!("beta = {b}"), "use a number >= 0"));
+            }
+            job.strategy_params = job.strategy_params.clone().with("beta", ParamValue::Number(b));
+        }
+        Ok(())
+    }
+}
+
+/// What a run had to redo.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Redo {
+    /// Evaluated the script again and rebuilt the job (the rig comes from
+    /// the cache unless the script names another).
+    Script,
+    /// Read the stroke files again; the rest of the job was reused.
+    Strokes,
+    /// Ran the same job again (parameters changed).
+    Run,
+}
+
+/// Wall times of one update, in milliseconds.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Latency {
+    /// Script and/or stroke files.
+    pub reload_ms: f64,
+    /// The pipeline.
+    pub run_ms: f64,
+    /// Writing the outputs.
+    pub write_ms: f64,
+    pub total_ms: f64,
+}
+
+/// A successful update.
+#[derive(Clone)]
+pub struct Outcome {
+    /// The job as run (overrides applied).
+    pub job: Job,
+    pub result: JobResult,
+    pub redo: Redo,
+    /// Which files (or what) caused it.
+    pub trigger: String,
+    pub latency: Latency,
+    /// Where the outputs went (`None` when outputs are not written).
+    pub out_dir: Option<PathBuf>,
+}
+
+/// A job script kept loaded between runs.
+pub struct LiveJob {
+    pub path: PathBuf,
+    pub out_dir: PathBuf,
+    write_outputs: bool,
+    registry: Registry,
+    session: Session,
+    loaded: Option<LoadedJob>,
+    /// The job as the script and stroke files describe it (no overrides).
+    job: Option<Job>,
+    overrides: Overrides,
+    /// Files whose change means re-evaluating the script (itself, imports).
+    script_files: Vec<PathBuf>,
+    /// Stroke files (they may not exist yet).
+    stroke_files: Vec<PathBuf>,
+}
+
+/// `path` with its folder made canonical (the file itself need not exist),
+/// so it compares equal to the paths the file watcher reports.
+pub fn canonical(path: &Path) -> PathBuf {
+    if let Ok(p) = path.canonicalize() {
+        return p;
+    }
+    match (path.parent(), path.file_name()) {
+        (Some(dir), Some(name)) => {
+            let dir = if dir.as_os_str().is_empty() { Path::new(".") } else { dir };
+            dir.canonicalize().map(|d| d.join(name)).unwrap_or_else(|_| path.to_owned())
+        }
+        _ => path.to_owned(),
+    }
+}
+
+/// The default output folder of a job: `<stem>-out` beside the script.
+pub fn default_out_dir(job: &Path) -> PathBuf {
+    let stem = job.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "job".into());
+    job.parent().unwrap_or(Path::new(".")).join(format!("{stem}-out"))
+}
+
+impl LiveJob {
+    /// A job not loaded yet; the first [`LiveJob::update`] loads it.
+    pub fn new(path: &Path, out_dir: PathBuf, write_outputs: bool) -> Self {
+        Self {
+            path: path.to_owned(),
+            out_dir,
+            write_outputs,
+            registry: sketchface::default_registry(),
+            session: Session::new(sketchface::default_registry()),
+            loaded: None,
+            job: None,
+            overrides: Overrides::default(),
+            script_files: vec![canonical(path)],
+            stroke_files: Vec::new(),
+        }
+    }
+
+    /// Every file whose change should re-run the job.
+    pub fn dependencies(&self) -> Vec<PathBuf> {
+        self.script_files.iter().chain(&self.stroke_files).cloned().collect()
+    }
+
+    /// Whether `changed` (a path as the watcher reports it) matters here.
+    pub fn depends_on(&self, changed: &Path) -> bool {
+        self.script_files.iter().chain(&self.stroke_files).any(|p| p == changed)
+    }
+
+    /// The overrides in force.
+    pub fn overrides(&self) -> &Overrides {
+        &self.overrides
+    }
+
+    /// Sets the live parameters (the next update applies them).
+    pub fn set_overrides(&mut self, overrides: Overrides) {
+        self.overrides = overrides;
+    }
+
+    /// Each region's stroke file, as the script names it.
+    pub fn region_stroke_files(&self) -> Vec<(String, Option<PathBuf>)> {
+        self.loaded.as_ref().map(sketchface_script::stroke_files).unwrap_or_default()
+    }
+
+    /// The job as last built (no overrides).
+    pub fn job(&self) -> Option<&Job> {
+        self.job.as_ref()
+    }
+
+    /// Forgets everything prepared (after a panic inside a run).
+    pub fn reset(&mut self) {
+        self.session = Session::new(sketchface::default_registry());
+        self.loaded = None;
+        self.job = None;
+    }
+
+    /// Brings the job up to date after `changed` files changed (empty:
+    /// parameters changed or a first run) and runs it; writes the outputs
+    /// when configured. On error the previous outputs stay as they are.
+    ///
+    /// # Errors
+    /// The script's, the stroke readers', the pipeline's and the writers'
+    /// errors.
+    pub fn update(&mut self, changed: &[PathBuf], rigs: &mut Rigs, progress: &dyn Progress) -> Result<Outcome> {
+        let t0 = Instant::now();
+        let touches = |list: &[PathBuf]| changed.iter().any(|c| list.contains(c));
+        let redo = if self.job.is_none() || touches(&self.script_files) {
+            Redo::Script
+        } else if touches(&self.stroke_files) {
+            Redo::Strokes
+        } else {
+            Redo::Run
+        };
+        match redo {
+            Redo::Script => self.reload_script(rigs, progress)?,
+            Redo::Strokes => self.reload_strokes()?,
+            Redo::Run => {}
+        }
+        let reload_ms = ms(t0);
+        let mut job = self.job.clone().ok_or_else(|| Error::invalid(self.path.display().to_string(), "no job", "report this bug"))?;
+        self.overrides.apply(&mut job, &self.registry)?;
+        let t = Instant::now();
+        let result = self.session.run(&job, progress)?;
+        let run_ms = ms(t);
+        let t = Instant::now();
+        let out_dir = if self.write_outputs {
+            progress.event(sketchface_core::ProgressEvent::Stage { name: "outputs".into() });
+            sketchface_pipeline::write_outputs(&job, &result, &self.out_dir)?;
+            Some(self.out_dir.clone())
+        } else {
+            None
+        };
+        let write_ms = ms(t);
+        let trigger = if changed.is_empty() { "parameters".to_owned() } else { crate::names(changed) };
+        Ok(Outcome { job, result, redo, trigger, latency: Latency { reload_ms, run_ms, write_ms, total_ms: ms(t0) }, out_dir })
+    }
+
+    fn reload_script(&mut self, rigs: &mut Rigs, progress: &dyn Progress) -> Result<()> {
+        progress.event(sketchface_core::ProgressEvent::Stage { name: "script".into() });
+        let mut loaded = sketchface_script::load_job(&self.path, Arc::new(AtomicBool::new(false)))?;
+        // From here on the new script's files are the ones to watch, even
+        // if building the job fails (a missing stroke file appears later).
+        self.script_files = loaded.files.iter().map(|p| canonical(p)).collect();
+        self.stroke_files = sketchface_script::stroke_files(&loaded).into_iter().filter_map(|(_, f)| f).map(|f| canonical(&f)).collect();
+        self.stroke_files.dedup();
+        let job = sketchface_script::build_job(&mut loaded, &self.registry, &mut |p, n| rigs.get(p, n, progress))?;
+        self.loaded = Some(loaded);
+        self.job = Some(job);
+        Ok(())
+    }
+
+    fn reload_strokes(&mut self) -> Result<()> {
+        let (Some(loaded), Some(job)) = (self.loaded.as_mut(), self.job.as_mut()) else {
+            return Err(Error::invalid(self.path.display().to_string(), "the job is not loaded", "report this bug"));
+        };
+        let strokes: Vec<Stroke> = sketchface_script::read_region_strokes(loaded, &self.registry)?;
+        for (region, stroke) in job.regions.iter_mut().zip(strokes) {
+            region.stroke = stroke;
+        }
+        Ok(())
+    }
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}

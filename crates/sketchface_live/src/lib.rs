@@ -1,0 +1,445 @@
+//! Live sketch jobs: `sketchface watch` and the monitor.
+//!
+//! A [`Live`] owns one worker thread that keeps every job loaded
+//! ([`LiveJob`]), watches the folders of each job's script, its imports and
+//! its stroke files (`notify`), and re-runs a job when one of its files
+//! changes:
+//!
+//! * editors save in several events (write to a temporary file, rename,
+//!   touch): events are gathered until none came for the debounce time, then
+//!   each job runs once for everything that changed;
+//! * a stroke file change re-reads the strokes only: the rig, the landmark
+//!   chains, the lifting BVH and the prepared F2 factorisation are reused;
+//!   a script change re-evaluates the script (the rig comes from the cache
+//!   when the path is the same);
+//! * a broken edit (syntax error, half-saved SVG) fails that run with the
+//!   error's file and position; the last good outputs stay;
+//! * a panic inside a run is caught and reported; the job starts afresh at
+//!   its next change.
+//!
+//! Whoever starts it (CLI, monitor, tests) hears of it through
+//! [`LiveEvent`]s and reads [`Live::status`].
+
+mod job;
+mod strokes;
+
+use std::collections::{HashMap, HashSet};
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use notify::Watcher;
+use sketchface_core::{Camera, Error, Progress, ProgressEvent, Result, Rig, RigReadOptions, Stroke};
+
+pub use job::{Latency, LiveJob, Outcome, Overrides, Redo, canonical, default_out_dir};
+pub use strokes::save_region_stroke;
+
+/// Rigs loaded so far, by path and neutral, shared by every job.
+pub struct Rigs {
+    rigs: HashMap<(String, Option<String>), Arc<Rig>>,
+    registry: sketchface_core::Registry,
+}
+
+impl Default for Rigs {
+    fn default() -> Self {
+        Self { rigs: HashMap::new(), registry: sketchface::default_registry() }
+    }
+}
+
+impl Rigs {
+    /// The rig at `path` (or `builtin`), loaded on first use.
+    ///
+    /// # Errors
+    /// The rig readers' errors.
+    pub fn get(&mut self, path: &str, neutral: Option<&str>, progress: &dyn Progress) -> Result<Arc<Rig>> {
+        let key = (path.to_owned(), neutral.map(str::to_owned));
+        if let Some(r) = self.rigs.get(&key) {
+            return Ok(Arc::clone(r));
+        }
+        let opts = RigReadOptions { neutral: neutral.map(str::to_owned), ..Default::default() };
+        let rig = Arc::new(sketchface::load_rig(&self.registry, path, &opts, progress)?);
+        self.rigs.insert(key, Arc::clone(&rig));
+        Ok(rig)
+    }
+}
+
+/// Where a job is.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Not run yet.
+    Waiting,
+    /// Running (see [`JobStatus::stage`]).
+    Running,
+    /// The last run succeeded.
+    Ready,
+    /// The last run failed (see [`JobStatus::error`]); the outputs are the
+    /// last good ones.
+    Failed,
+}
+
+/// A job as the outside sees it.
+#[derive(Clone)]
+pub struct JobStatus {
+    pub path: PathBuf,
+    pub out_dir: PathBuf,
+    pub phase: Phase,
+    /// The stage running now (`script`, `lift`, `correspond`, `F1`, `F2`,
+    /// `metrics`, `outputs`).
+    pub stage: Option<String>,
+    /// The last run's error (file, line and column when a script is at
+    /// fault); cleared by a good run.
+    pub error: Option<String>,
+    /// Successful and failed runs so far.
+    pub runs: u64,
+    pub failures: u64,
+    /// The last good run.
+    pub last: Option<Arc<Outcome>>,
+    pub overrides: Overrides,
+    /// Each region's stroke file.
+    pub stroke_files: Vec<(String, Option<PathBuf>)>,
+}
+
+/// What happened, as it happens.
+#[derive(Clone)]
+pub enum LiveEvent {
+    /// A job starts a run.
+    Started { job: usize, trigger: String },
+    /// A stage of a run begins.
+    Stage { job: usize, name: String },
+    /// A run succeeded (outputs written).
+    Finished { job: usize, outcome: Arc<Outcome> },
+    /// A run failed; the message names the file and position.
+    Failed { job: usize, error: String },
+    /// The watcher could not watch a folder, or reported an error.
+    WatchError { message: String },
+}
+
+/// How [`Live`] works.
+#[derive(Clone, Debug)]
+pub struct LiveOptions {
+    /// Quiet time after the last file event before the jobs run.
+    pub debounce: Duration,
+    /// Longest wait while events keep coming.
+    pub max_wait: Duration,
+    /// Write each job's outputs after a good run.
+    pub write_outputs: bool,
+}
+
+impl Default for LiveOptions {
+    fn default() -> Self {
+        Self { debounce: Duration::from_millis(25), max_wait: Duration::from_millis(500), write_outputs: true }
+    }
+}
+
+enum Command {
+    Fs(notify::Result<notify::Event>),
+    Overrides(usize, Overrides),
+    Rerun(usize),
+    Stop,
+}
+
+type Sink = Arc<dyn Fn(&LiveEvent) + Send + Sync>;
+
+/// Jobs kept up to date by a worker thread. Dropping it stops the thread.
+pub struct Live {
+    tx: Sender<Command>,
+    status: Arc<Mutex<Vec<JobStatus>>>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Live {
+    /// Starts watching and running `jobs` (script, output folder): each
+    /// runs once at the start, then whenever its files change. `sink` hears
+    /// every [`LiveEvent`] (on the worker thread).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] when no job is given or the file watcher cannot
+    /// start; a job script that does not load is not an error here (it is
+    /// reported as that job's failure, and watched for a fix).
+    pub fn start(jobs: Vec<(PathBuf, PathBuf)>, options: LiveOptions, sink: impl Fn(&LiveEvent) + Send + Sync + 'static) -> Result<Self> {
+        if jobs.is_empty() {
+            return Err(Error::invalid("watch", "no job scripts", "name one or more JOB.rhai files"));
+        }
+        let (tx, rx) = mpsc::channel();
+        let fs_tx = tx.clone();
+        let watcher = notify::recommended_watcher(move |event| {
+            let _ = fs_tx.send(Command::Fs(event));
+        })
+        .map_err(|e| Error::invalid("watch", format!("cannot start the file watcher: {e}"), "check the system's inotify limits"))?;
+        let status: Vec<JobStatus> = jobs
+            .iter()
+            .map(|(path, out_dir)| JobStatus {
+                path: path.clone(),
+                out_dir: out_dir.clone(),
+                phase: Phase::Waiting,
+                stage: None,
+                error: None,
+                runs: 0,
+                failures: 0,
+                last: None,
+                overrides: Overrides::default(),
+                stroke_files: Vec::new(),
+            })
+            .collect();
+        let status = Arc::new(Mutex::new(status));
+        let live_jobs: Vec<LiveJob> = jobs.iter().map(|(p, o)| LiveJob::new(p, o.clone(), options.write_outputs)).collect();
+        let worker = Worker {
+            jobs: live_jobs,
+            rigs: Rigs::default(),
+            status: Arc::clone(&status),
+            sink: Arc::new(sink),
+            watcher,
+            watched: HashSet::new(),
+            options,
+        };
+        let thread = std::thread::Builder::new()
+            .name("sketchface-live".into())
+            .spawn(move || worker.run(rx))
+            .map_err(|e| Error::invalid("watch", format!("cannot start the worker thread: {e}"), "check the system's limits"))?;
+        Ok(Self { tx, status, thread: Some(thread) })
+    }
+
+    /// Every job's status now.
+    pub fn status(&self) -> Vec<JobStatus> {
+        self.status.lock().map(|s| s.clone()).unwrap_or_default()
+    }
+
+    /// Changes a job's live parameters; the job runs again.
+    pub fn set_overrides(&self, job: usize, overrides: Overrides) {
+        let _ = self.tx.send(Command::Overrides(job, overrides));
+    }
+
+    /// Runs a job again.
+    pub fn rerun(&self, job: usize) {
+        let _ = self.tx.send(Command::Rerun(job));
+    }
+
+    /// Writes a region's stroke (pixels of the job's camera) into the file
+    /// it reads strokes from; the watcher then re-runs the job.
+    ///
+    /// # Errors
+    /// When the job has not loaded yet, the region has no stroke file, or
+    /// the file cannot be written.
+    pub fn save_stroke(&self, job: usize, stroke: Stroke) -> Result<PathBuf> {
+        let status = self.status();
+        let s = status.get(job).ok_or_else(|| Error::invalid("monitor", format!("no job {job}"), "report this bug"))?;
+        let last = s.last.as_ref().ok_or_else(|| {
+            Error::invalid(s.path.display().to_string(), "the job has not run yet", "fix the job first: its strokes' file is not known")
+        })?;
+        let current: Vec<Stroke> = last.job.regions.iter().map(|r| r.stroke.clone()).collect();
+        save_region_stroke(&s.stroke_files, &current, &last.job.camera, stroke)
+    }
+
+    /// The camera of a job's last good run.
+    pub fn camera(&self, job: usize) -> Option<Camera> {
+        self.status().get(job).and_then(|s| s.last.as_ref().map(|o| o.job.camera.clone()))
+    }
+}
+
+impl Drop for Live {
+    fn drop(&mut self) {
+        let _ = self.tx.send(Command::Stop);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+struct Worker {
+    jobs: Vec<LiveJob>,
+    rigs: Rigs,
+    status: Arc<Mutex<Vec<JobStatus>>>,
+    sink: Sink,
+    watcher: notify::RecommendedWatcher,
+    watched: HashSet<PathBuf>,
+    options: LiveOptions,
+}
+
+/// Progress of one job's run: stages go to its status and the sink.
+struct StageProgress {
+    job: usize,
+    status: Arc<Mutex<Vec<JobStatus>>>,
+    sink: Sink,
+}
+
+impl Progress for StageProgress {
+    fn event(&self, event: ProgressEvent) {
+        if let ProgressEvent::Stage { name } = event {
+            if let Ok(mut s) = self.status.lock()
+                && let Some(s) = s.get_mut(self.job)
+            {
+                s.stage = Some(name.clone());
+            }
+            (self.sink)(&LiveEvent::Stage { job: self.job, name });
+        }
+    }
+}
+
+fn relevant(kind: &notify::EventKind) -> bool {
+    use notify::EventKind;
+    use notify::event::{AccessKind, AccessMode};
+    match kind {
+        EventKind::Create(_) | EventKind::Modify(_) | EventKind::Remove(_) => true,
+        EventKind::Access(AccessKind::Close(AccessMode::Write)) => true,
+        EventKind::Access(_) | EventKind::Other => false,
+        EventKind::Any => true,
+    }
+}
+
+impl Worker {
+    fn run(mut self, rx: Receiver<Command>) {
+        for i in 0..self.jobs.len() {
+            self.run_job(i, &[], "start");
+        }
+        self.watch_folders();
+        loop {
+            let Ok(first) = rx.recv() else { return };
+            let mut changed: HashSet<PathBuf> = HashSet::new();
+            let mut reruns: HashSet<usize> = HashSet::new();
+            if !self.absorb(first, &mut changed, &mut reruns) {
+                return;
+            }
+            // Debounce: wait for quiet.
+            let deadline = Instant::now() + self.options.max_wait;
+            loop {
+                let now = Instant::now();
+                if now >= deadline {
+                    break;
+                }
+                match rx.recv_timeout(self.options.debounce.min(deadline - now)) {
+                    Ok(c) => {
+                        if !self.absorb(c, &mut changed, &mut reruns) {
+                            return;
+                        }
+                    }
+                    Err(RecvTimeoutError::Timeout) => break,
+                    Err(RecvTimeoutError::Disconnected) => return,
+                }
+            }
+            let mut changed: Vec<PathBuf> = changed.into_iter().collect();
+            changed.sort();
+            for i in 0..self.jobs.len() {
+                let mine: Vec<PathBuf> = changed.iter().filter(|p| self.jobs[i].depends_on(p)).cloned().collect();
+                if !mine.is_empty() || reruns.contains(&i) {
+                    let trigger = if mine.is_empty() { "parameters".to_owned() } else { names(&mine) };
+                    self.run_job(i, &mine, &trigger);
+                }
+            }
+            self.watch_folders();
+        }
+    }
+
+    /// Takes one command in; `false` to stop.
+    fn absorb(&mut self, c: Command, changed: &mut HashSet<PathBuf>, reruns: &mut HashSet<usize>) -> bool {
+        match c {
+            Command::Fs(Ok(event)) => {
+                if relevant(&event.kind) {
+                    changed.extend(event.paths);
+                }
+            }
+            Command::Fs(Err(e)) => (self.sink)(&LiveEvent::WatchError { message: e.to_string() }),
+            Command::Overrides(i, o) => {
+                if let Some(j) = self.jobs.get_mut(i) {
+                    j.set_overrides(o.clone());
+                    self.set_status(i, |s| s.overrides = o);
+                    reruns.insert(i);
+                }
+            }
+            Command::Rerun(i) => {
+                reruns.insert(i);
+            }
+            Command::Stop => return false,
+        }
+        true
+    }
+
+    fn set_status(&self, i: usize, f: impl FnOnce(&mut JobStatus)) {
+        if let Ok(mut s) = self.status.lock()
+            && let Some(s) = s.get_mut(i)
+        {
+            f(s);
+        }
+    }
+
+    fn run_job(&mut self, i: usize, changed: &[PathBuf], trigger: &str) {
+        self.set_status(i, |s| {
+            s.phase = Phase::Running;
+            s.stage = None;
+        });
+        (self.sink)(&LiveEvent::Started { job: i, trigger: trigger.to_owned() });
+        let progress = StageProgress { job: i, status: Arc::clone(&self.status), sink: Arc::clone(&self.sink) };
+        let (job, rigs) = (&mut self.jobs[i], &mut self.rigs);
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job.update(changed, rigs, &progress)));
+        let result = match result {
+            Ok(r) => r.map_err(|e| e.to_string()),
+            Err(panic) => {
+                job.reset();
+                let what = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| (*s).to_owned())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "unknown".into());
+                Err(format!("internal error (a panic: {what}); the job will be loaded afresh at its next change. Please report this bug"))
+            }
+        };
+        let files = job.region_stroke_files();
+        match result {
+            Ok(outcome) => {
+                let outcome = Arc::new(outcome);
+                self.set_status(i, |s| {
+                    s.phase = Phase::Ready;
+                    s.stage = None;
+                    s.error = None;
+                    s.runs += 1;
+                    s.last = Some(Arc::clone(&outcome));
+                    s.stroke_files = files;
+                });
+                (self.sink)(&LiveEvent::Finished { job: i, outcome });
+            }
+            Err(error) => {
+                self.set_status(i, |s| {
+                    s.phase = Phase::Failed;
+                    s.stage = None;
+                    s.error = Some(error.clone());
+                    s.failures += 1;
+                    if !files.is_empty() {
+                        s.stroke_files = files;
+                    }
+                });
+                (self.sink)(&LiveEvent::Failed { job: i, error });
+            }
+        }
+    }
+
+    /// Watches (non-recursively) the folder of every file any job depends
+    /// on: editors replace files by renaming, which a watch on the file
+    /// itself would lose.
+    fn watch_folders(&mut self) {
+        let folders: HashSet<PathBuf> =
+            self.jobs.iter().flat_map(|j| j.dependencies()).filter_map(|p| p.parent().map(Path::to_owned)).collect();
+        for f in folders {
+            if self.watched.contains(&f) {
+                continue;
+            }
+            match self.watcher.watch(&f, notify::RecursiveMode::NonRecursive) {
+                Ok(()) => {
+                    self.watched.insert(f);
+                }
+                Err(e) => (self.sink)(&LiveEvent::WatchError { message: format!("cannot watch {}: {e}", f.display()) }),
+            }
+        }
+    }
+}
+
+fn names(paths: &[PathBuf]) -> String {
+    paths
+        .iter()
+        .map(|p| p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned()))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,201 @@
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use sketchface_core::progress::NoProgress;
+
+use super::*;
+
+/// A copy of examples/builtin-surprise in a temporary folder.
+fn example(dir: &Path) -> (PathBuf, PathBuf) {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/builtin-surprise");
+    std::fs::create_dir_all(dir).unwrap();
+    for f in ["job.rhai", "strokes.svg"] {
+        std::fs::copy(src.join(f), dir.join(f)).unwrap();
+    }
+    (dir.join("job.rhai"), dir.join("strokes.svg"))
+}
+
+/// Moves the mouth stroke's points up by `dy` pixels.
+fn shift_mouth(svg: &str, dy: f64) -> String {
+    let mut out = String::new();
+    for line in svg.lines() {
+        if line.contains("id=\"mouth\"") {
+            let (head, rest) = line.split_once("points=\"").unwrap();
+            let (points, tail) = rest.split_once('"').unwrap();
+            let moved: Vec<String> = points
+                .split_whitespace()
+                .map(|p| {
+                    let (x, y) = p.split_once(',').unwrap();
+                    format!("{x},{:.2}", y.parse::<f64>().unwrap() + dy)
+                })
+                .collect();
+            out += &format!("{head}points=\"{}\"{tail}\n", moved.join(" "));
+        } else {
+            out += line;
+            out += "\n";
+        }
+    }
+    out
+}
+
+/// Saves like editors that write a temporary file and rename it over.
+fn save_by_rename(path: &Path, text: &str) {
+    let tmp = path.with_extension("svg.swp");
+    std::fs::write(&tmp, text).unwrap();
+    std::fs::rename(&tmp, path).unwrap();
+}
+
+#[test]
+fn stroke_changes_reuse_the_job_and_broken_edits_keep_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let (script, strokes) = example(dir.path());
+    let out = dir.path().join("out");
+    let mut job = LiveJob::new(&script, out.clone(), true);
+    let mut rigs = Rigs::default();
+    assert!(job.depends_on(&canonical(&script)));
+
+    let first = job.update(&[], &mut rigs, &NoProgress).unwrap();
+    assert_eq!(first.redo, Redo::Script);
+    assert!(!first.result.f2_cached);
+    assert!(job.depends_on(&canonical(&strokes)), "{:?}", job.dependencies());
+    let report = std::fs::read(out.join("report.json")).unwrap();
+
+    // A stroke edit: strokes only, F2 from the cache, the mouth moves.
+    let svg = std::fs::read_to_string(&strokes).unwrap();
+    std::fs::write(&strokes, shift_mouth(&svg, -12.0)).unwrap();
+    let second = job.update(&[canonical(&strokes)], &mut rigs, &NoProgress).unwrap();
+    assert_eq!(second.redo, Redo::Strokes);
+    assert!(second.result.f2_cached);
+    assert!(std::sync::Arc::ptr_eq(&first.job.rig, &second.job.rig));
+    let mouth = |o: &Outcome| o.job.regions.iter().position(|r| r.name == "mouth").unwrap();
+    let k = mouth(&second);
+    let before = first.result.regions[k].targets.iter().map(|p| p.y).sum::<f64>();
+    let after = second.result.regions[k].targets.iter().map(|p| p.y).sum::<f64>();
+    assert!(after > before, "the mouth targets did not move up: {before} -> {after}");
+    let report2 = std::fs::read(out.join("report.json")).unwrap();
+    assert_ne!(report, report2);
+
+    // A half-saved SVG: an error naming the file; the outputs stay.
+    std::fs::write(&strokes, &svg[..svg.len() / 2]).unwrap();
+    let e = job.update(&[canonical(&strokes)], &mut rigs, &NoProgress).err().unwrap().to_string();
+    assert!(e.contains("strokes.svg"), "{e}");
+    assert_eq!(std::fs::read(out.join("report.json")).unwrap(), report2);
+
+    // A syntax error in the script: its line and column.
+    let text = std::fs::read_to_string(&script).unwrap();
+    std::fs::write(&script, text.replace("regions: [", "regions: (")).unwrap();
+    let e = job.update(&[canonical(&script)], &mut rigs, &NoProgress).err().unwrap().to_string();
+    // Rhai notices the missing `)` at the end of the next line's map.
+    let line = text.lines().position(|l| l.contains("regions: [")).unwrap() + 2;
+    assert!(e.contains(&format!("job.rhai:{line}:52")), "{e}");
+    assert_eq!(std::fs::read(out.join("report.json")).unwrap(), report2);
+
+    // Both fixed: the job runs again, reloading the script.
+    std::fs::write(&script, &text).unwrap();
+    std::fs::write(&strokes, &svg).unwrap();
+    let third = job.update(&[canonical(&script), canonical(&strokes)], &mut rigs, &NoProgress).unwrap();
+    assert_eq!(third.redo, Redo::Script);
+    assert!(third.result.f2_cached, "the session keeps F2 across a script reload with the same rig");
+    let k = mouth(&third);
+    assert_eq!(third.result.regions[k].targets, first.result.regions[k].targets);
+}
+
+#[test]
+fn overrides_change_the_run_and_bad_values_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (script, _) = example(dir.path());
+    let mut job = LiveJob::new(&script, dir.path().join("out"), false);
+    let mut rigs = Rigs::default();
+    let base = job.update(&[], &mut rigs, &NoProgress).unwrap();
+    assert!(base.out_dir.is_none());
+    job.set_overrides(Overrides { alpha: Some(10.0), ..Default::default() });
+    let stiff = job.update(&[], &mut rigs, &NoProgress).unwrap();
+    assert_eq!(stiff.redo, Redo::Run);
+    let norm = |w: &[f64]| w.iter().map(|x| x * x).sum::<f64>();
+    assert!(norm(&stiff.result.weights) < norm(&base.result.weights), "a larger alpha must shrink the weights");
+    job.set_overrides(Overrides { strategy: Some("correspond.nope".into()), ..Default::default() });
+    let e = job.update(&[], &mut rigs, &NoProgress).err().unwrap().to_string();
+    assert!(e.contains("correspond.nope"), "{e}");
+    job.set_overrides(Overrides { beta: Some(-1.0), ..Default::default() });
+    assert!(job.update(&[], &mut rigs, &NoProgress).is_err());
+}
+
+fn wait_for(rx: &mpsc::Receiver<LiveEvent>, what: &str, mut done: impl FnMut(&LiveEvent) -> bool) -> LiveEvent {
+    let end = Instant::now() + Duration::from_secs(60);
+    loop {
+        let left = end.saturating_duration_since(Instant::now());
+        match rx.recv_timeout(left) {
+            Ok(e) if done(&e) => return e,
+            Ok(_) => {}
+            Err(_) => panic!("timed out waiting for {what}"),
+        }
+    }
+}
+
+#[test]
+fn the_watcher_reruns_each_job_once_per_save_and_survives_broken_edits() {
+    let dir = tempfile::tempdir().unwrap();
+    let (script_a, strokes_a) = example(&dir.path().join("a"));
+    let (script_b, _) = example(&dir.path().join("b"));
+    let (tx, rx) = mpsc::channel();
+    let live = Live::start(
+        vec![(script_a.clone(), dir.path().join("a/out")), (script_b.clone(), dir.path().join("b/out"))],
+        LiveOptions::default(),
+        move |e| {
+            let _ = tx.send(e.clone());
+        },
+    )
+    .unwrap();
+    for _ in 0..2 {
+        wait_for(&rx, "the first runs", |e| matches!(e, LiveEvent::Finished { .. }));
+    }
+    let status = live.status();
+    assert!(status.iter().all(|s| s.phase == Phase::Ready && s.runs == 1), "{:?}", status.iter().map(|s| &s.error).collect::<Vec<_>>());
+
+    // A save by write + rename (several events): one strokes-only run of
+    // job a; job b does not run.
+    let svg = std::fs::read_to_string(&strokes_a).unwrap();
+    save_by_rename(&strokes_a, &shift_mouth(&svg, -10.0));
+    let e = wait_for(&rx, "the stroke run", |e| matches!(e, LiveEvent::Finished { .. } | LiveEvent::Failed { .. }));
+    let LiveEvent::Finished { job, outcome } = e else { panic!("the run failed") };
+    assert_eq!(job, 0);
+    assert_eq!(outcome.redo, Redo::Strokes);
+    assert!(outcome.trigger.contains("strokes.svg"), "{}", outcome.trigger);
+    std::thread::sleep(Duration::from_millis(300));
+    let status = live.status();
+    assert_eq!((status[0].runs, status[1].runs), (2, 1));
+    assert!(rx.try_iter().all(|e| !matches!(e, LiveEvent::Started { .. })), "a second run started for one save");
+
+    // A broken script: reported with its position; the outputs stay.
+    let report = std::fs::read(dir.path().join("a/out/report.json")).unwrap();
+    let text = std::fs::read_to_string(&script_a).unwrap();
+    std::fs::write(&script_a, text.replace("regions: [", "regions: (")).unwrap();
+    let e = wait_for(&rx, "the failure", |e| matches!(e, LiveEvent::Failed { .. }));
+    let LiveEvent::Failed { error, .. } = e else { unreachable!() };
+    let line = text.lines().position(|l| l.contains("regions: [")).unwrap() + 2;
+    assert!(error.contains(&format!("job.rhai:{line}:52")), "{error}");
+    assert_eq!(live.status()[0].phase, Phase::Failed);
+    assert_eq!(std::fs::read(dir.path().join("a/out/report.json")).unwrap(), report);
+
+    // Fixed: it runs again.
+    std::fs::write(&script_a, &text).unwrap();
+    wait_for(&rx, "the fixed run", |e| matches!(e, LiveEvent::Finished { job: 0, .. }));
+    assert_eq!(live.status()[0].error, None);
+
+    // A stroke drawn in the monitor goes to the region's file and runs.
+    let mut stroke = live.status()[0].last.as_ref().unwrap().job.regions[0].stroke.clone();
+    for p in &mut stroke.points {
+        p.y -= 5.0;
+    }
+    let region = stroke.region.clone();
+    let file = live.save_stroke(0, stroke.clone()).unwrap();
+    assert_eq!(canonical(&file), canonical(&strokes_a));
+    let e = wait_for(&rx, "the drawn stroke's run", |e| matches!(e, LiveEvent::Finished { job: 0, .. }));
+    let LiveEvent::Finished { outcome, .. } = e else { unreachable!() };
+    let got = &outcome.job.regions.iter().find(|r| r.name == region).unwrap().stroke;
+    assert_eq!(got.points.len(), stroke.points.len());
+    assert!(got.points.iter().zip(&stroke.points).all(|(a, b)| (a - b).norm() < 0.01));
+    // The other regions' strokes were kept in the file.
+    assert_eq!(outcome.job.regions.len(), 5);
+}

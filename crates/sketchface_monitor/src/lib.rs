@@ -1,0 +1,400 @@
+//! The sketchface monitor (egui): every live job with its state, stage,
+//! timings and last error; a viewport with the face (software-shaded,
+//! orbit and zoom; neutral / F1 only / final), the strokes and landmarks;
+//! drawing a region's stroke with the mouse (saved to the region's stroke
+//! file, which the watch loop picks up); alpha, beta and the strategy
+//! changed live; the metrics of the current result.
+//!
+//! [`Monitor`] is plain egui (`Monitor::ui`), so tests drive it headless
+//! with egui_kittest; [`run_native`] opens it in a window with eframe.
+
+mod native;
+mod view;
+
+use std::path::PathBuf;
+use std::sync::{Arc, OnceLock};
+use std::time::{Duration, Instant};
+
+use egui::{Color32, Pos2, Stroke as Pen};
+use sketchface_core::{Result, Stroke, Vec2};
+use sketchface_live::{JobStatus, Live, LiveOptions, Overrides, Phase};
+
+pub use native::run_native;
+pub use view::{Orbit, Shown};
+
+/// The job the monitor opens when none is named: the built-in demo job.
+pub fn default_job() -> PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/builtin-surprise/job.rhai")
+}
+
+/// What a drag in the viewport does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Tool {
+    /// Drag turns the view, scroll zooms.
+    Orbit,
+    /// Drag draws the selected region's stroke (in the job's camera).
+    Draw,
+}
+
+struct Cached {
+    key: (usize, u64, Shown, [u64; 3], [u32; 2]),
+    texture: egui::TextureHandle,
+    camera: sketchface_core::Camera,
+    render_ms: f64,
+}
+
+/// The monitor's state.
+pub struct Monitor {
+    live: Live,
+    repaint: Arc<OnceLock<egui::Context>>,
+    /// The job shown.
+    pub selected: usize,
+    pub shown: Shown,
+    pub orbit: Orbit,
+    pub tool: Tool,
+    /// Region the mouse draws for.
+    pub region: Option<String>,
+    drawing: Vec<Vec2>,
+    cached: Option<Cached>,
+    /// Last message (saved strokes, errors of saving).
+    pub message: Option<String>,
+    /// Live parameters being edited, per job.
+    edits: Vec<Overrides>,
+    strategies: Vec<String>,
+    /// Frame times (ms) of the last frames, for the status line.
+    frame_ms: Vec<f64>,
+    viewport_rect: Option<egui::Rect>,
+}
+
+impl Monitor {
+    /// Starts the jobs (script, output folder) and their watcher.
+    ///
+    /// # Errors
+    /// When no job is given or the watcher cannot start.
+    pub fn start(jobs: Vec<(PathBuf, PathBuf)>, options: LiveOptions) -> Result<Self> {
+        let repaint: Arc<OnceLock<egui::Context>> = Arc::new(OnceLock::new());
+        let r = Arc::clone(&repaint);
+        let n = jobs.len();
+        let live = Live::start(jobs, options, move |_| {
+            if let Some(ctx) = r.get() {
+                ctx.request_repaint();
+            }
+        })?;
+        let strategies = sketchface::default_registry().correspondence_ids();
+        Ok(Self {
+            live,
+            repaint,
+            selected: 0,
+            shown: Shown::Final,
+            orbit: Orbit::default(),
+            tool: Tool::Orbit,
+            region: None,
+            drawing: Vec::new(),
+            cached: None,
+            message: None,
+            edits: vec![Overrides::default(); n],
+            strategies,
+            frame_ms: Vec::new(),
+            viewport_rect: None,
+        })
+    }
+
+    /// The jobs now.
+    pub fn status(&self) -> Vec<JobStatus> {
+        self.live.status()
+    }
+
+    /// Mean time (ms) the last frames took to build, and the last viewport
+    /// render's time.
+    pub fn frame_times(&self) -> (f64, f64) {
+        let mean = if self.frame_ms.is_empty() { 0.0 } else { self.frame_ms.iter().sum::<f64>() / self.frame_ms.len() as f64 };
+        (mean, self.cached.as_ref().map_or(0.0, |c| c.render_ms))
+    }
+
+    /// Where the face was drawn in the last frame (screen points).
+    pub fn viewport_rect(&self) -> Option<egui::Rect> {
+        self.viewport_rect
+    }
+
+    /// Draws the monitor into `ui` (the whole window).
+    pub fn ui(&mut self, ui: &mut egui::Ui) {
+        let t0 = Instant::now();
+        let _ = self.repaint.set(ui.ctx().clone());
+        let status = self.live.status();
+        if status.iter().any(|s| matches!(s.phase, Phase::Running | Phase::Waiting)) {
+            ui.ctx().request_repaint_after(Duration::from_millis(50));
+        }
+        self.selected = self.selected.min(status.len().saturating_sub(1));
+        egui::Panel::top("toolbar").show(ui, |ui| self.toolbar(ui));
+        egui::Panel::left("jobs").default_size(300.0).show(ui, |ui| self.jobs_panel(ui, &status));
+        egui::Panel::right("parameters").default_size(300.0).show(ui, |ui| self.side_panel(ui, &status));
+        egui::CentralPanel::default().show(ui, |ui| self.viewport(ui, &status));
+        self.frame_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        if self.frame_ms.len() > 60 {
+            self.frame_ms.remove(0);
+        }
+    }
+
+    fn toolbar(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            ui.strong("sketchface monitor");
+            ui.separator();
+            for s in Shown::ALL {
+                ui.selectable_value(&mut self.shown, s, s.label());
+            }
+            ui.separator();
+            ui.selectable_value(&mut self.tool, Tool::Orbit, "Orbit");
+            if ui.selectable_value(&mut self.tool, Tool::Draw, "Draw").clicked() {
+                // Strokes are drawn in the job's own camera.
+                self.orbit = Orbit::default();
+            }
+            if ui.button("Reset view").clicked() {
+                self.orbit = Orbit::default();
+            }
+            let (frame, render) = self.frame_times();
+            ui.label(format!("frame {frame:.1} ms, last render {render:.1} ms"));
+        });
+    }
+
+    fn jobs_panel(&mut self, ui: &mut egui::Ui, status: &[JobStatus]) {
+        ui.heading("Jobs");
+        for (i, s) in status.iter().enumerate() {
+            ui.separator();
+            let name = s.path.display().to_string();
+            if ui.selectable_label(self.selected == i, &name).clicked() && self.selected != i {
+                self.selected = i;
+                self.cached = None;
+                self.region = None;
+            }
+            let state = match (&s.phase, &s.stage) {
+                (Phase::Waiting, _) => "waiting".to_owned(),
+                (Phase::Running, Some(stage)) => format!("running: {stage}"),
+                (Phase::Running, None) => "running".to_owned(),
+                (Phase::Ready, _) => "ready".to_owned(),
+                (Phase::Failed, _) => "FAILED".to_owned(),
+            };
+            let color = match s.phase {
+                Phase::Failed => Color32::from_rgb(235, 90, 80),
+                Phase::Ready => Color32::from_rgb(120, 200, 120),
+                _ => Color32::from_rgb(230, 190, 90),
+            };
+            ui.colored_label(color, format!("state: {state}"));
+            ui.label(format!("runs: {} ok, {} failed", s.runs, s.failures));
+            if let Some(o) = &s.last {
+                let l = &o.latency;
+                let t = &o.result.timings;
+                ui.label(format!("last: {} ({:?}) {:.0} ms", o.trigger, o.redo, l.total_ms));
+                ui.label(format!(
+                    "reload {:.0} · run {:.0} · write {:.0} ms\nlift {:.1} · correspond {:.1} · F1 {:.1} · F2 {:.1}+{:.1} ms",
+                    l.reload_ms, l.run_ms, l.write_ms, t.lift_ms, t.correspond_ms, t.f1_ms, t.f2_prepare_ms, t.f2_solve_ms
+                ));
+            }
+            if let Some(e) = &s.error {
+                ui.colored_label(Color32::from_rgb(235, 90, 80), format!("error: {e}"));
+                if s.last.is_some() {
+                    ui.label("(showing the last good result)");
+                }
+            }
+        }
+    }
+
+    fn side_panel(&mut self, ui: &mut egui::Ui, status: &[JobStatus]) {
+        let Some(s) = status.get(self.selected) else { return };
+        ui.heading("Parameters");
+        let edit = &mut self.edits[self.selected];
+        let script_alpha = s.last.as_ref().and_then(|o| o.job.f1_params.number("", "alpha", 0.1).ok()).unwrap_or(0.1);
+        let script_beta = s.last.as_ref().and_then(|o| o.job.strategy_params.number("", "beta", 0.01).ok()).unwrap_or(0.01);
+        let mut alpha = edit.alpha.unwrap_or(script_alpha);
+        let mut beta = edit.beta.unwrap_or(script_beta);
+        let mut changed = false;
+        changed |= ui.add(egui::Slider::new(&mut alpha, 0.001..=10.0).logarithmic(true).text("alpha")).changed();
+        changed |= ui.add(egui::Slider::new(&mut beta, 0.0..=1.0).text("beta")).changed();
+        let current = edit.strategy.clone().or_else(|| s.last.as_ref().map(|o| o.job.strategy.clone())).unwrap_or_default();
+        let mut strategy = current.clone();
+        egui::ComboBox::from_label("strategy").selected_text(&strategy).show_ui(ui, |ui| {
+            for id in &self.strategies {
+                ui.selectable_value(&mut strategy, id.clone(), id);
+            }
+        });
+        if strategy != current {
+            edit.strategy = Some(strategy);
+            changed = true;
+        }
+        if changed {
+            edit.alpha = Some(alpha);
+            edit.beta = Some(beta);
+            self.live.set_overrides(self.selected, edit.clone());
+        }
+        if ui.button("Back to the script's values").clicked() {
+            *edit = Overrides::default();
+            self.live.set_overrides(self.selected, Overrides::default());
+        }
+
+        ui.separator();
+        ui.heading("Draw a stroke");
+        let regions: Vec<String> = s.stroke_files.iter().map(|(r, _)| r.clone()).collect();
+        if self.region.as_ref().is_none_or(|r| !regions.contains(r)) {
+            self.region = regions.first().cloned();
+        }
+        let mut region = self.region.clone().unwrap_or_default();
+        egui::ComboBox::from_label("region").selected_text(&region).show_ui(ui, |ui| {
+            for r in &regions {
+                ui.selectable_value(&mut region, r.clone(), r);
+            }
+        });
+        self.region = Some(region);
+        if let Some(m) = &self.message {
+            ui.label(m);
+        }
+
+        ui.separator();
+        ui.heading("Metrics");
+        if let Some(o) = &s.last {
+            egui::Grid::new("metrics").striped(true).show(ui, |ui| {
+                ui.strong("region");
+                ui.strong("F1 px²");
+                ui.strong("final px²");
+                ui.strong("max px");
+                ui.end_row();
+                for r in &o.result.regions {
+                    ui.label(&r.name);
+                    ui.label(format!("{:.1}", r.f1.landmark_sq_px));
+                    ui.label(format!("{:.4}", r.result.landmark_sq_px));
+                    ui.label(format!("{:.2}", r.result.chain_to_stroke_max_px));
+                    ui.end_row();
+                }
+            });
+            let d = &o.result.distortion;
+            ui.label(format!(
+                "edge length change vs F1: mean {:.2}%, max {:.1}%; {} of {} triangles flipped",
+                100.0 * d.mean_relative_edge_change,
+                100.0 * d.max_relative_edge_change,
+                d.flipped_triangles,
+                d.triangles
+            ));
+        } else {
+            ui.label("no result yet");
+        }
+    }
+
+    fn viewport(&mut self, ui: &mut egui::Ui, status: &[JobStatus]) {
+        let Some(s) = status.get(self.selected) else { return };
+        let Some(o) = s.last.clone() else {
+            ui.centered_and_justified(|ui| {
+                ui.label(if s.error.is_some() { "the job has not run yet: see its error" } else { "running…" })
+            });
+            return;
+        };
+        let job = &o.job;
+        let avail = ui.available_size();
+        let aspect = job.camera.width as f32 / job.camera.height.max(1) as f32;
+        let size =
+            if avail.x / avail.y.max(1.0) > aspect { egui::vec2(avail.y * aspect, avail.y) } else { egui::vec2(avail.x, avail.x / aspect) };
+        if size.x < 8.0 || size.y < 8.0 {
+            return;
+        }
+        // Render at the displayed size in physical pixels (at most 1024).
+        let ppp = ui.ctx().pixels_per_point();
+        let w = ((size.x * ppp).round() as u32).clamp(8, 1024);
+        let h = ((w as f32 / aspect).round() as u32).max(8);
+        let key =
+            (self.selected, s.runs, self.shown, [self.orbit.yaw.to_bits(), self.orbit.pitch.to_bits(), self.orbit.zoom.to_bits()], [w, h]);
+        if self.cached.as_ref().is_none_or(|c| c.key != key) {
+            let t = Instant::now();
+            let positions = match self.shown {
+                Shown::Neutral => &job.rig.neutral.positions,
+                Shown::F1 => &o.result.f1_positions,
+                Shown::Final => &o.result.positions,
+            };
+            let colors = sketchface_render::rig_colors(&job.rig, &sketchface_render::Style::default());
+            let frame = view::render(&job.camera, &self.orbit, positions, job.rig.neutral.topology.triangles(), colors.as_deref(), w, h);
+            let texture = ui.ctx().load_texture("face", frame.image, egui::TextureOptions::LINEAR);
+            self.cached = Some(Cached { key, texture, camera: frame.camera, render_ms: t.elapsed().as_secs_f64() * 1e3 });
+        }
+        let Some(c) = &self.cached else { return };
+        let sense = egui::Sense::click_and_drag();
+        let response = ui.add(egui::Image::new((c.texture.id(), size)).sense(sense)).on_hover_text("the face: drag to orbit or draw");
+        let rect = response.rect;
+        self.viewport_rect = Some(rect);
+        let camera = c.camera.clone();
+        let painter = ui.painter_at(rect);
+
+        // Strokes: the artist's 2D strokes in the job's view; their lifted
+        // points (the correspondence targets) when orbiting.
+        let orange = Pen::new(2.0, Color32::from_rgb(255, 140, 30));
+        for (k, r) in job.regions.iter().enumerate() {
+            let pts: Vec<Pos2> = if self.orbit.is_home() {
+                r.stroke.points.iter().map(|p| view::pixel_to_screen(&job.camera, rect, p)).collect()
+            } else {
+                o.result.regions[k].targets.iter().map(|p| view::to_screen(&camera, rect, p)).collect()
+            };
+            let mut pts = pts;
+            if r.stroke.closed && !pts.is_empty() {
+                pts.push(pts[0]);
+            }
+            painter.add(egui::Shape::line(pts, orange));
+        }
+        // Landmarks of the mesh shown.
+        let positions = match self.shown {
+            Shown::Neutral => &job.rig.neutral.positions,
+            Shown::F1 => &o.result.f1_positions,
+            Shown::Final => &o.result.positions,
+        };
+        for r in &job.regions {
+            for &v in &r.chain.vertices {
+                painter.circle_filled(view::to_screen(&camera, rect, &positions[v as usize]), 2.0, Color32::from_rgb(60, 220, 230));
+            }
+        }
+
+        match self.tool {
+            Tool::Orbit => {
+                if response.dragged() {
+                    let d = response.drag_delta();
+                    self.orbit.drag(d.x as f64, d.y as f64);
+                }
+                if response.hovered() {
+                    let scroll = ui.input(|i| i.smooth_scroll_delta.y + (i.zoom_delta() - 1.0) * 200.0);
+                    if scroll != 0.0 {
+                        self.orbit.scroll(scroll as f64);
+                    }
+                }
+            }
+            Tool::Draw => {
+                if response.drag_started() {
+                    self.drawing.clear();
+                }
+                if (response.dragged() || response.drag_started())
+                    && let Some(p) = response.interact_pointer_pos()
+                {
+                    let px = view::screen_to_pixel(&job.camera, rect, p);
+                    if self.drawing.last().is_none_or(|q| (q - px).norm() > 0.5) {
+                        self.drawing.push(px);
+                    }
+                }
+                if !self.drawing.is_empty() {
+                    let pts: Vec<Pos2> = self.drawing.iter().map(|p| view::pixel_to_screen(&job.camera, rect, p)).collect();
+                    painter.add(egui::Shape::line(pts, Pen::new(3.0, Color32::from_rgb(255, 220, 60))));
+                }
+                if response.drag_stopped() {
+                    self.finish_stroke(s);
+                }
+            }
+        }
+    }
+
+    /// Saves the stroke just drawn to its region's file.
+    fn finish_stroke(&mut self, s: &JobStatus) {
+        let points = std::mem::take(&mut self.drawing);
+        let Some(region) = self.region.clone() else { return };
+        let closed = s
+            .last
+            .as_ref()
+            .and_then(|o| o.job.regions.iter().find(|r| r.name == region))
+            .is_some_and(|r| r.stroke.closed || r.chain.closed);
+        let stroke = Stroke { region: region.clone(), points, closed };
+        self.message = Some(match self.live.save_stroke(self.selected, stroke) {
+            Ok(file) => format!("saved `{region}` to {}", file.display()),
+            Err(e) => format!("not saved: {e}"),
+        });
+    }
+}

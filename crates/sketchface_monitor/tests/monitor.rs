@@ -1,0 +1,130 @@
+//! The monitor driven headless with egui_kittest.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use sketchface_live::{LiveOptions, Phase};
+use sketchface_monitor::{Monitor, Tool};
+
+fn example(dir: &Path) -> PathBuf {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/builtin-surprise");
+    std::fs::create_dir_all(dir).unwrap();
+    for f in ["job.rhai", "strokes.svg"] {
+        std::fs::copy(src.join(f), dir.join(f)).unwrap();
+    }
+    dir.join("job.rhai")
+}
+
+fn harness(monitor: Monitor) -> Harness<'static, Monitor> {
+    Harness::builder().with_size([1400.0, 900.0]).build_ui_state(|ui, m: &mut Monitor| m.ui(ui), monitor)
+}
+
+/// Steps the UI until `done` holds (the jobs run on their own thread).
+fn step_until(h: &mut Harness<'_, Monitor>, what: &str, done: impl Fn(&Monitor) -> bool) {
+    let end = Instant::now() + Duration::from_secs(60);
+    while !done(h.state()) {
+        assert!(Instant::now() < end, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(20));
+        h.step();
+    }
+    h.step();
+    h.step();
+}
+
+#[test]
+fn jobs_states_and_errors_appear() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = example(&dir.path().join("good"));
+    let bad = example(&dir.path().join("bad"));
+    let text = std::fs::read_to_string(&bad).unwrap();
+    std::fs::write(&bad, text.replace("regions: [", "regions: (")).unwrap();
+    let jobs = vec![(good.clone(), dir.path().join("good/out")), (bad.clone(), dir.path().join("bad/out"))];
+    let monitor = Monitor::start(jobs, LiveOptions::default()).unwrap();
+    let mut h = harness(monitor);
+    step_until(&mut h, "both jobs", |m| m.status().iter().all(|s| matches!(s.phase, Phase::Ready | Phase::Failed)));
+
+    assert_eq!(h.get_all_by_label("state: ready").count(), 1);
+    assert_eq!(h.get_all_by_label("state: FAILED").count(), 1);
+    // The error names the script, line and column.
+    let line = text.lines().position(|l| l.contains("regions: [")).unwrap() + 2;
+    let at = format!("job.rhai:{line}:52");
+    assert_eq!(h.get_all_by_label_contains("error: ").count(), 1);
+    h.get_by_label_contains(&at);
+    // The good job's timings and metrics are shown.
+    h.get_by_label_contains("correspond");
+    h.get_by_label("mouth");
+    h.get_by_label_contains("triangles flipped");
+
+    // Fixing the script clears the error.
+    std::fs::write(&bad, &text).unwrap();
+    step_until(&mut h, "the fixed job", |m| m.status()[1].phase == Phase::Ready);
+    assert_eq!(h.get_all_by_label("state: ready").count(), 2);
+    assert!(h.query_by_label_contains("error: ").is_none());
+}
+
+#[test]
+fn a_drawn_stroke_writes_the_regions_file_and_the_result_updates() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = example(&dir.path().join("job"));
+    let svg = dir.path().join("job/strokes.svg");
+    let before_svg = std::fs::read_to_string(&svg).unwrap();
+    let monitor = Monitor::start(vec![(script, dir.path().join("job/out"))], LiveOptions::default()).unwrap();
+    let mut h = harness(monitor);
+    step_until(&mut h, "the first run", |m| m.status()[0].phase == Phase::Ready && m.viewport_rect().is_some());
+    let first = h.state().status()[0].last.clone().unwrap();
+    let mouth = first.job.regions.iter().position(|r| r.name == "mouth").unwrap();
+
+    h.get_by_label("Draw").click();
+    h.step();
+    assert_eq!(h.state().tool, Tool::Draw);
+    // Draw for the mouth: pick it in the region list.
+    h.state_mut().region = Some("mouth".into());
+    h.step();
+
+    // Trace the mouth's stroke 8 pixels higher with the mouse.
+    let rect = h.state().viewport_rect().unwrap();
+    let cam = &first.job.camera;
+    let s = rect.width() / cam.width as f32;
+    let old = &first.job.regions[mouth].stroke;
+    let screen: Vec<egui::Pos2> =
+        old.points.iter().step_by(2).map(|p| egui::pos2(rect.min.x + p.x as f32 * s, rect.min.y + (p.y as f32 - 8.0) * s)).collect();
+    h.hover_at(screen[0]);
+    h.step();
+    h.drag_at(screen[0]);
+    h.step();
+    for p in &screen[1..] {
+        h.hover_at(*p);
+        h.step();
+    }
+    h.drop_at(*screen.last().unwrap());
+    h.step();
+    h.get_by_label_contains("saved `mouth`");
+
+    // The file changed (the other regions kept) and the watch loop re-ran.
+    let after_svg = std::fs::read_to_string(&svg).unwrap();
+    assert_ne!(after_svg, before_svg);
+    for r in ["mouth", "eye_l", "eye_r", "brow_l", "brow_r"] {
+        assert!(after_svg.contains(&format!("id=\"{r}\"")), "{r} lost from the file");
+    }
+    step_until(&mut h, "the run after drawing", |m| m.status()[0].runs >= 2);
+    let second = h.state().status()[0].last.clone().unwrap();
+    assert_eq!(second.redo, sketchface_live::Redo::Strokes);
+    let new = &second.job.regions[mouth].stroke;
+    assert!(new.points.len() >= screen.len() - 1);
+    let mean_y = |pts: &[sketchface_core::Vec2]| pts.iter().map(|p| p.y).sum::<f64>() / pts.len() as f64;
+    let dy = mean_y(&old.points) - mean_y(&new.points);
+    assert!((dy - 8.0).abs() < 1.5, "the drawn stroke is {dy} px higher, not 8");
+    // And the result follows it: the mouth's landmarks lie on the drawn
+    // stroke (the method's hard constraint) and so moved up on screen.
+    let r = &second.result.regions[mouth];
+    assert!(r.result.landmark_sq_px < 1e-3, "landmarks off their stroke points: {} px²", r.result.landmark_sq_px);
+    assert!(r.result.stroke_to_chain_max_px < 2.0, "the stroke is {} px from the chain", r.result.stroke_to_chain_max_px);
+    let y_of = |o: &sketchface_live::Outcome| {
+        let r = &o.job.regions[mouth];
+        r.chain.vertices.iter().map(|&v| cam.project(&o.result.positions[v as usize]).0.y).sum::<f64>() / r.chain.vertices.len() as f64
+    };
+    let moved = y_of(&first) - y_of(&second);
+    assert!(moved > 0.5 * dy, "landmarks moved {moved} px, the stroke {dy} px");
+}
