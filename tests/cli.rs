@@ -260,3 +260,46 @@ fn run_writes_outputs_and_a_failed_run_keeps_them() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v[0]["regions"].as_array().unwrap().len(), 5);
 }
+
+#[test]
+fn watch_reruns_on_saves_and_reports_broken_edits() {
+    use std::io::BufRead;
+    let dir = tempfile::tempdir().unwrap();
+    let job = dir.path().join("job.rhai");
+    let strokes = dir.path().join("strokes.svg");
+    std::fs::copy(support::root().join("examples/builtin-surprise/job.rhai"), &job).unwrap();
+    std::fs::copy(support::root().join("examples/builtin-surprise/strokes.svg"), &strokes).unwrap();
+    let out = dir.path().join("out");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_sketchface"))
+        .args(["watch", job.to_str().unwrap(), "--out", out.to_str().unwrap(), "--runs", "3"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let reader = std::io::BufReader::new(child.stdout.take().unwrap());
+    std::thread::spawn(move || {
+        for line in reader.lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let next = || rx.recv_timeout(std::time::Duration::from_secs(120)).expect("watch printed nothing");
+    let first = next();
+    assert!(first.contains("ok: Script"), "{first}");
+    let report = std::fs::read(out.join("report.json")).unwrap();
+    // Save by writing a temporary file and renaming it over (as editors do).
+    let svg = std::fs::read_to_string(&strokes).unwrap();
+    let edited = svg.replacen("points=\"", "points=\"1.0,1.0 ", 0).replace("id=\"mouth\"", "id=\"mouth\" data-edited=\"1\"");
+    std::fs::write(dir.path().join("strokes.svg.tmp"), &edited).unwrap();
+    std::fs::rename(dir.path().join("strokes.svg.tmp"), &strokes).unwrap();
+    let second = next();
+    assert!(second.contains("ok: Strokes"), "{second}");
+    // A half-saved file: reported, outputs kept.
+    let report2 = std::fs::read(out.join("report.json")).unwrap();
+    std::fs::write(&strokes, &svg[..svg.len() / 3]).unwrap();
+    let third = next();
+    assert!(third.contains("FAILED") && third.contains("strokes.svg"), "{third}");
+    assert_eq!(std::fs::read(out.join("report.json")).unwrap(), report2);
+    assert!(!report.is_empty());
+    assert!(child.wait().unwrap().success());
+}

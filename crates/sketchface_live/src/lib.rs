@@ -290,10 +290,10 @@ fn relevant(kind: &notify::EventKind) -> bool {
 
 impl Worker {
     fn run(mut self, rx: Receiver<Command>) {
+        self.watch_folders();
         for i in 0..self.jobs.len() {
             self.run_job(i, &[], "start");
         }
-        self.watch_folders();
         loop {
             let Ok(first) = rx.recv() else { return };
             let mut changed: HashSet<PathBuf> = HashSet::new();
@@ -327,7 +327,6 @@ impl Worker {
                     self.run_job(i, &mine, &trigger);
                 }
             }
-            self.watch_folders();
         }
     }
 
@@ -385,8 +384,12 @@ impl Worker {
             }
         };
         let files = job.region_stroke_files();
+        // Watch the (maybe new) files before anyone hears of the run, so a
+        // save right after it is never missed.
+        self.watch_folders();
         match result {
-            Ok(outcome) => {
+            Ok(mut outcome) => {
+                outcome.trigger = trigger.to_owned();
                 let outcome = Arc::new(outcome);
                 self.set_status(i, |s| {
                     s.phase = Phase::Ready;

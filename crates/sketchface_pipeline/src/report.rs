@@ -30,7 +30,12 @@ fn panel(job: &Job, positions: &[Vec3]) -> RgbImage {
 
 /// The three panels side by side.
 pub fn render(job: &Job, result: &JobResult) -> RgbImage {
-    let panels = [panel(job, &job.rig.neutral.positions), panel(job, &result.f1_positions), panel(job, &result.positions)];
+    // The three renders are independent: one thread each.
+    let meshes = [&job.rig.neutral.positions, &result.f1_positions, &result.positions];
+    let panels: Vec<RgbImage> = std::thread::scope(|s| {
+        let handles: Vec<_> = meshes.iter().map(|m| s.spawn(|| panel(job, m))).collect();
+        handles.into_iter().map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))).collect()
+    });
     let w = panels[0].width();
     let mut out = RgbImage::new(3 * w + 8, PANEL);
     for (k, p) in panels.iter().enumerate() {

@@ -57,12 +57,14 @@ pub fn render(camera: &Camera, positions: &[Vec3], triangles: &[[u32; 3]], color
     cam.height = h;
     let normals = vertex_normals(positions, triangles);
     let projected: Vec<(Vec2, f64)> = positions.iter().map(|p| cam.project(p)).collect();
-    let mut depth = vec![f64::INFINITY; (w * h) as usize];
-    let mut color = vec![[0f32; 3]; (w * h) as usize];
-    let mut covered = vec![false; (w * h) as usize];
-    let light = (Vec3::new(-0.35, 0.45, 1.0)).normalize();
-    let fwd = cam.forward();
-    for t in triangles {
+    // Pass 1: visibility only (depth, triangle, barycentrics), so hidden
+    // fragments (the back of the head, teeth, eyeballs behind the skin)
+    // cost no shading. Pass 2 shades each covered sample once.
+    let n = (w * h) as usize;
+    let mut depth = vec![f64::INFINITY; n];
+    let mut hit = vec![u32::MAX; n];
+    let mut bary = vec![[0f32; 2]; n];
+    for (ti, t) in triangles.iter().enumerate() {
         let [a, b, c] = t.map(|i| i as usize);
         let (pa, da) = projected[a];
         let (pb, db) = projected[b];
@@ -78,9 +80,33 @@ pub fn render(camera: &Camera, positions: &[Vec3], triangles: &[[u32; 3]], color
         let x1 = pa.x.max(pb.x).max(pc.x).ceil().min(w as f64 - 1.0) as i64;
         let y0 = pa.y.min(pb.y).min(pc.y).floor().max(0.0) as i64;
         let y1 = pa.y.max(pb.y).max(pc.y).ceil().min(h as f64 - 1.0) as i64;
+        // The barycentric weights are affine in the pixel centre; per row,
+        // only the span where all three can be >= 0 is visited (a pixel
+        // of margin each side; the exact test below decides).
+        let weight = |q: Vec2| ((pb - q).perp(&(pc - q)) / area, (pc - q).perp(&(pa - q)) / area);
+        let (a0, b0) = weight(Vec2::zeros());
+        let (ax, bx) = weight(Vec2::x());
+        let (ay, by) = weight(Vec2::y());
+        let (ax, ay, bx, by) = (ax - a0, ay - a0, bx - b0, by - b0);
         for y in y0..=y1 {
-            for x in x0..=x1 {
-                let p = Vec2::new(x as f64 + 0.5, y as f64 + 0.5);
+            let yc = y as f64 + 0.5;
+            // w(x) = s x + t for the three weights at this row.
+            let rows = [(ax, ay * yc + a0), (bx, by * yc + b0), (-ax - bx, 1.0 - (ay + by) * yc - a0 - b0)];
+            let (mut lo, mut hi) = (x0 as f64, x1 as f64);
+            for (sl, t) in rows {
+                if sl > 0.0 {
+                    lo = lo.max((-t / sl - 0.5).floor() - 1.0);
+                } else if sl < 0.0 {
+                    hi = hi.min((-t / sl - 0.5).ceil() + 1.0);
+                } else if t < 0.0 {
+                    hi = lo - 1.0;
+                }
+            }
+            if !(lo <= hi) {
+                continue;
+            }
+            for x in (lo as i64).max(x0)..=(hi as i64).min(x1) {
+                let p = Vec2::new(x as f64 + 0.5, yc);
                 let wa = (pb - p).perp(&(pc - p)) / area;
                 let wb = (pc - p).perp(&(pa - p)) / area;
                 let wc = 1.0 - wa - wb;
@@ -94,26 +120,46 @@ pub fn render(camera: &Camera, positions: &[Vec3], triangles: &[[u32; 3]], color
                     continue;
                 }
                 depth[k] = d;
-                covered[k] = true;
-                let n = (normals[a] * wa + normals[b] * wb + normals[c] * wc).normalize();
-                let facing = -n.dot(&fwd);
-                let base = if facing < 0.0 {
-                    style.inside
-                } else {
-                    colors.map_or(style.color, |cs| {
-                        let (ca, cb, cc) = (cs[a], cs[b], cs[c]);
-                        [0, 1, 2].map(|i| (ca[i] as f64 * wa + cb[i] as f64 * wb + cc[i] as f64 * wc) as f32)
-                    })
-                };
-                let nn = if facing < 0.0 { -n } else { n };
-                let diffuse = nn.dot(&light).max(0.0);
-                let half = (light - fwd).normalize();
-                let spec = nn.dot(&half).max(0.0).powi(40) * 0.18;
-                let shade = 0.22 + 0.78 * diffuse;
-                color[k] = base.map(|c| ((c as f64 * shade + spec).clamp(0.0, 1.0).powf(1.0 / 1.15)) as f32);
+                hit[k] = ti as u32;
+                bary[k] = [wa as f32, wb as f32];
             }
         }
     }
+    let light = (Vec3::new(-0.35, 0.45, 1.0)).normalize();
+    let fwd = cam.forward();
+    let half = (light - fwd).normalize();
+    let background = style.background.map(|b| b as f32 / 255.0);
+    // The display curve x^(1/1.15), tabulated (a power per channel and
+    // sample was a sixth of the time).
+    const CURVE: usize = 1024;
+    let curve: Vec<f32> = (0..=CURVE).map(|i| ((i as f64 / CURVE as f64).powf(1.0 / 1.15)) as f32).collect();
+    let display = |x: f64| -> f32 {
+        let t = x.clamp(0.0, 1.0) * CURVE as f64;
+        let i = (t as usize).min(CURVE - 1);
+        let f = (t - i as f64) as f32;
+        curve[i] + (curve[i + 1] - curve[i]) * f
+    };
+    let shade = |k: usize| -> [f32; 3] {
+        let Some(t) = triangles.get(hit[k] as usize) else { return background };
+        let [a, b, c] = t.map(|i| i as usize);
+        let (wa, wb) = (bary[k][0] as f64, bary[k][1] as f64);
+        let wc = 1.0 - wa - wb;
+        let n = (normals[a] * wa + normals[b] * wb + normals[c] * wc).normalize();
+        let facing = -n.dot(&fwd);
+        let base = if facing < 0.0 {
+            style.inside
+        } else {
+            colors.map_or(style.color, |cs| {
+                let (ca, cb, cc) = (cs[a], cs[b], cs[c]);
+                [0, 1, 2].map(|i| (ca[i] as f64 * wa + cb[i] as f64 * wb + cc[i] as f64 * wc) as f32)
+            })
+        };
+        let nn = if facing < 0.0 { -n } else { n };
+        let diffuse = nn.dot(&light).max(0.0);
+        let spec = nn.dot(&half).max(0.0).powi(40) * 0.18;
+        let shade = 0.22 + 0.78 * diffuse;
+        base.map(|c| display(c as f64 * shade + spec))
+    };
     let mut img = RgbImage::from_pixel(camera.width, camera.height, Rgb(style.background));
     for y in 0..camera.height {
         for x in 0..camera.width {
@@ -121,7 +167,7 @@ pub fn render(camera: &Camera, positions: &[Vec3], triangles: &[[u32; 3]], color
             for sy in 0..ss {
                 for sx in 0..ss {
                     let k = ((y * ss + sy) * w + x * ss + sx) as usize;
-                    let c = if covered[k] { color[k] } else { style.background.map(|b| b as f32 / 255.0) };
+                    let c = shade(k);
                     for i in 0..3 {
                         acc[i] += c[i];
                     }
