@@ -27,23 +27,47 @@ fn main() {
     for _ in 0..5 {
         h.step();
     }
-    let time = |h: &mut Harness<'_, Monitor>, n: usize, orbit: bool| {
-        let mut v = Vec::new();
-        for _ in 0..n {
-            if orbit {
-                h.state_mut().orbit.yaw += 0.02;
-            }
-            let t = Instant::now();
-            h.step();
-            v.push(t.elapsed().as_secs_f64() * 1e3);
-        }
+    let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         (v[v.len() / 2], v[v.len() - 1])
     };
-    let (idle, idle_max) = time(&mut h, 60, false);
-    let (orbit, orbit_max) = time(&mut h, 30, true);
-    let (_, render) = h.state().frame_times();
+    let step = |h: &mut Harness<'_, Monitor>| {
+        let t = Instant::now();
+        h.step();
+        t.elapsed().as_secs_f64() * 1e3
+    };
+    let idle: Vec<f64> = (0..60).map(|_| step(&mut h)).collect();
+    // A full-resolution re-render each frame (the view turned by a step
+    // each frame without dragging: as after a release, or a scroll zoom).
+    let mut full = Vec::new();
+    let mut full_render = Vec::new();
+    for _ in 0..20 {
+        h.state_mut().orbit.yaw += 0.02;
+        full.push(step(&mut h));
+        full_render.push(h.state().frame_times().1);
+    }
+    // Dragging the view with the mouse (half-resolution renders).
+    let rect = h.state().viewport_rect().expect("the viewport is shown");
+    let mut p = rect.center();
+    h.hover_at(p);
+    h.step();
+    h.drag_at(p);
+    h.step();
+    let mut drag = Vec::new();
+    let mut drag_render = Vec::new();
+    for _ in 0..30 {
+        p.x += 4.0;
+        h.hover_at(p);
+        drag.push(step(&mut h));
+        drag_render.push(h.state().frame_times().1);
+    }
+    h.drop_at(p);
+    h.step();
+    let ((idle, idle_max), (full, full_max), (drag, drag_max)) = (median(idle), median(full), median(drag));
+    let (full_render, drag_render) = (median(full_render).0, median(drag_render).0);
     println!(
-        "ICT face, 1400x860 window: idle frame median {idle:.2} ms (max {idle_max:.2}); orbiting frame (viewport re-rendered) median {orbit:.1} ms (max {orbit_max:.1}), of which the software render {render:.1} ms"
+        "ICT face, 1400x860 window: idle frame median {idle:.2} ms (max {idle_max:.2}); \
+         frame with a full-resolution re-render median {full:.1} ms (max {full_max:.1}; software render {full_render:.1} ms); \
+         frame while dragging the view median {drag:.1} ms (max {drag_max:.1}; half-resolution render {drag_render:.1} ms)"
     );
 }

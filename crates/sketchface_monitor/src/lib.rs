@@ -64,6 +64,8 @@ pub struct Monitor {
     /// Frame times (ms) of the last frames, for the status line.
     frame_ms: Vec<f64>,
     viewport_rect: Option<egui::Rect>,
+    /// The view is being dragged: render at half resolution meanwhile.
+    orbiting: bool,
 }
 
 impl Monitor {
@@ -96,6 +98,7 @@ impl Monitor {
             strategies,
             frame_ms: Vec::new(),
             viewport_rect: None,
+            orbiting: false,
         })
     }
 
@@ -293,9 +296,11 @@ impl Monitor {
         if size.x < 8.0 || size.y < 8.0 {
             return;
         }
-        // Render at the displayed size in physical pixels (at most 1024).
+        // Render at the displayed size in physical pixels (at most 1024),
+        // at half that while the view is dragged around.
         let ppp = ui.ctx().pixels_per_point();
-        let w = ((size.x * ppp).round() as u32).clamp(8, 1024);
+        let scale = if self.orbiting { 0.5 } else { 1.0 };
+        let w = ((size.x * ppp * scale).round() as u32).clamp(8, 1024);
         let h = ((w as f32 / aspect).round() as u32).max(8);
         let key =
             (self.selected, s.runs, self.shown, [self.orbit.yaw.to_bits(), self.orbit.pitch.to_bits(), self.orbit.zoom.to_bits()], [w, h]);
@@ -351,6 +356,12 @@ impl Monitor {
                 if response.dragged() {
                     let d = response.drag_delta();
                     self.orbit.drag(d.x as f64, d.y as f64);
+                }
+                let was = self.orbiting;
+                self.orbiting = response.dragged();
+                if was && !self.orbiting {
+                    // Released: the full-resolution render comes next frame.
+                    ui.ctx().request_repaint();
                 }
                 if response.hovered() {
                     let scroll = ui.input(|i| i.smooth_scroll_delta.y + (i.zoom_delta() - 1.0) * 200.0);
