@@ -387,6 +387,25 @@ struct Report<'a> {
 /// # Errors
 /// [`Error::Io`] when the folder or a file cannot be written.
 pub fn write_outputs(job: &Job, result: &JobResult, dir: &Path) -> Result<()> {
+    // The report's renders take longest: they run beside the encoding of
+    // the other outputs.
+    let (png, rest) = std::thread::scope(|s| {
+        let png = s.spawn(|| sketchface_render::png_bytes(&report::render(job, result)));
+        let rest = encode_outputs(job, result);
+        (png.join().unwrap_or_else(|p| std::panic::resume_unwind(p)), rest)
+    });
+    let (png, [obj, glb, weights, report]) = (png?, rest?);
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, "cannot create the output folder", e))?;
+    for (file, bytes) in
+        [("result.obj", &obj), ("result.glb", &glb), ("weights.json", &weights), ("report.json", &report), ("report.png", &png)]
+    {
+        sketchface_core::atomic::write_bytes_atomic(&dir.join(file), bytes)?;
+    }
+    Ok(())
+}
+
+/// result.obj, result.glb, weights.json and report.json, in memory.
+fn encode_outputs(job: &Job, result: &JobResult) -> Result<[Vec<u8>; 4]> {
     let rig = &job.rig;
     let obj = sketchface_io_obj::obj_bytes("result", &result.positions, &rig.neutral.topology)?;
     let mut with_result = (**rig).clone();
@@ -423,14 +442,7 @@ pub fn write_outputs(job: &Job, result: &JobResult, dir: &Path) -> Result<()> {
     };
     let value = serde_json::to_value(&report).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))?;
     let report = json(&value)?;
-    let png = sketchface_render::png_bytes(&report::render(job, result))?;
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, "cannot create the output folder", e))?;
-    for (file, bytes) in
-        [("result.obj", &obj), ("result.glb", &glb), ("weights.json", &weights), ("report.json", &report), ("report.png", &png)]
-    {
-        sketchface_core::atomic::write_bytes_atomic(&dir.join(file), bytes)?;
-    }
-    Ok(())
+    Ok([obj, glb, weights, report])
 }
 
 #[cfg(test)]

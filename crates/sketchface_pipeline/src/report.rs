@@ -8,14 +8,42 @@ use crate::{Job, JobResult};
 
 const PANEL: u32 = 512;
 
-fn panel(job: &Job, positions: &[Vec3]) -> RgbImage {
+/// The last neutral render (it only depends on the rig and the camera, and
+/// a watched job writes its report again after every stroke).
+struct NeutralCache {
+    rig: std::sync::Weak<sketchface_core::Rig>,
+    camera: sketchface_core::Camera,
+    image: RgbImage,
+}
+
+static NEUTRAL: std::sync::Mutex<Option<NeutralCache>> = std::sync::Mutex::new(None);
+
+fn panel(job: &Job, positions: &[Vec3], neutral: bool) -> RgbImage {
     let mut cam = job.camera.clone();
     let scale = PANEL as f64 / cam.height.max(1) as f64;
     cam.width = ((cam.width as f64) * scale).round().max(1.0) as u32;
     cam.height = PANEL;
-    let style = sketchface_render::Style::default();
-    let colors = sketchface_render::rig_colors(&job.rig, &style);
-    let mut img = sketchface_render::render(&cam, positions, job.rig.neutral.topology.triangles(), colors.as_deref(), &style);
+    let cached = neutral
+        .then(|| {
+            NEUTRAL.lock().ok().and_then(|c| {
+                c.as_ref()
+                    .filter(|c| c.camera == cam && c.rig.upgrade().is_some_and(|r| std::sync::Arc::ptr_eq(&r, &job.rig)))
+                    .map(|c| c.image.clone())
+            })
+        })
+        .flatten();
+    let mut img = match cached {
+        Some(img) => img,
+        None => {
+            let style = sketchface_render::Style::default();
+            let colors = sketchface_render::rig_colors(&job.rig, &style);
+            let img = sketchface_render::render(&cam, positions, job.rig.neutral.topology.triangles(), colors.as_deref(), &style);
+            if neutral && let Ok(mut c) = NEUTRAL.lock() {
+                *c = Some(NeutralCache { rig: std::sync::Arc::downgrade(&job.rig), camera: cam.clone(), image: img.clone() });
+            }
+            img
+        }
+    };
     for r in &job.regions {
         let stroke: Vec<Vec2> = r.stroke.points.iter().map(|p| p * scale).collect();
         sketchface_render::draw_polyline(&mut img, &stroke, r.stroke.closed, 2.5, [255, 140, 30]);
@@ -33,7 +61,7 @@ pub fn render(job: &Job, result: &JobResult) -> RgbImage {
     // The three renders are independent: one thread each.
     let meshes = [&job.rig.neutral.positions, &result.f1_positions, &result.positions];
     let panels: Vec<RgbImage> = std::thread::scope(|s| {
-        let handles: Vec<_> = meshes.iter().map(|m| s.spawn(|| panel(job, m))).collect();
+        let handles: Vec<_> = meshes.iter().enumerate().map(|(k, m)| s.spawn(move || panel(job, m, k == 0))).collect();
         handles.into_iter().map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))).collect()
     });
     let w = panels[0].width();
