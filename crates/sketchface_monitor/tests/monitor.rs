@@ -128,3 +128,31 @@ fn a_drawn_stroke_writes_the_regions_file_and_the_result_updates() {
     let moved = y_of(&first) - y_of(&second);
     assert!(moved > 0.5 * dy, "landmarks moved {moved} px, the stroke {dy} px");
 }
+
+#[test]
+fn alpha_changed_in_the_panel_reruns_the_job_with_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = example(&dir.path().join("job"));
+    let monitor = Monitor::start(vec![(script, dir.path().join("job/out"))], LiveOptions::default()).unwrap();
+    let mut h = harness(monitor);
+    step_until(&mut h, "the first run", |m| m.status()[0].phase == Phase::Ready);
+    let first = h.state().status()[0].last.clone().unwrap();
+    h.get_by_role_and_label(egui::accesskit::Role::Slider, "alpha").set_value_accesskit(5.0);
+    h.step();
+    step_until(&mut h, "the run with the new alpha", |m| m.status()[0].runs >= 2 && m.status()[0].phase == Phase::Ready);
+    let s = &h.state().status()[0];
+    let second = s.last.clone().unwrap();
+    assert_eq!(second.redo, sketchface_live::Redo::Run);
+    assert_eq!(s.overrides.alpha, Some(5.0));
+    assert_eq!(second.job.f1_params.number("", "alpha", 0.0).unwrap(), 5.0);
+    let norm = |w: &[f64]| w.iter().map(|x| x * x).sum::<f64>();
+    assert!(norm(&second.result.weights) < norm(&first.result.weights), "a stiffer F1 must shrink the weights");
+    // The final mesh still meets the strokes.
+    assert!(second.result.regions.iter().all(|r| r.result.landmark_sq_px < 1e-3));
+    // Back to the script's values.
+    h.get_by_label("Back to the script's values").click();
+    h.step();
+    step_until(&mut h, "the run with the script's alpha", |m| m.status()[0].runs >= 3 && m.status()[0].phase == Phase::Ready);
+    let third = h.state().status()[0].last.clone().unwrap();
+    assert_eq!(third.result.weights, first.result.weights);
+}
