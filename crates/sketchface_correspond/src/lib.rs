@@ -474,7 +474,7 @@ pub fn fast_search(
     let tol = 1e-10 * svd.singular_values.max().max(1e-300);
     let cols: Vec<usize> = (0..svd.singular_values.len()).filter(|&i| svd.singular_values[i] > tol).collect();
     let q = DMatrix::from_fn(u.nrows(), cols.len(), |r, c| u[(r, cols[c])]);
-    let model = Model { lin, q, layout: &layout, beta: settings.beta };
+    let model = Model { lin, q, layout, beta: settings.beta };
     let warm = std::cell::RefCell::new(None::<DVector<f64>>);
     let shared = problem.fit.factor_cache();
     let mut own = sketchface_core::box_qp::FactorCache::new(512);
@@ -536,8 +536,7 @@ pub fn fast_search(
         };
     settle(&seen, &mut exact, &mut best)?;
     // 3. Descent over neighbouring samples at full resolution.
-    loop {
-        let Some(c) = best.1 else { break };
+    while let Some(c) = best.1 {
         let before = best.0;
         for d in layout.neighbourhood(c, 1) {
             eval(d, &mut seen);

@@ -10,9 +10,19 @@ use std::collections::BinaryHeap;
 
 use sketchface_core::{Error, Result, Topology, Vec3};
 
-#[derive(PartialEq, PartialOrd)]
+/// A distance ordered by `total_cmp` (equality and order agree, NaN included).
 struct Dist(f64);
+impl PartialEq for Dist {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o).is_eq()
+    }
+}
 impl Eq for Dist {}
+impl PartialOrd for Dist {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
 impl Ord for Dist {
     fn cmp(&self, o: &Self) -> std::cmp::Ordering {
         self.0.total_cmp(&o.0)

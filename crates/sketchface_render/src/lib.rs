@@ -102,7 +102,7 @@ pub fn render(camera: &Camera, positions: &[Vec3], triangles: &[[u32; 3]], color
                     hi = lo - 1.0;
                 }
             }
-            if !(lo <= hi) {
+            if lo.is_nan() || hi.is_nan() || lo > hi {
                 continue;
             }
             for x in (lo as i64).max(x0)..=(hi as i64).min(x1) {
@@ -185,8 +185,8 @@ fn blend(img: &mut RgbImage, x: i64, y: i64, color: [u8; 3], alpha: f64) {
         return;
     }
     let p = img.get_pixel_mut(x as u32, y as u32);
-    for i in 0..3 {
-        p.0[i] = (p.0[i] as f64 * (1.0 - alpha) + color[i] as f64 * alpha).round() as u8;
+    for (c, &target) in p.0.iter_mut().zip(&color) {
+        *c = (*c as f64 * (1.0 - alpha) + target as f64 * alpha).round() as u8;
     }
 }
 

@@ -78,8 +78,7 @@ pub fn read_obj(path: &Path) -> Result<ObjMesh> {
     buf.extend_from_slice(&body);
     drop(body);
 
-    let options =
-        tobj::LoadOptions { single_index: false, triangulate: false, ignore_points: false, ignore_lines: false, ..Default::default() };
+    let options = tobj::LoadOptions { single_index: false, triangulate: false, ignore_points: false, ignore_lines: false };
     let (models, _) =
         tobj::load_obj_buf(&mut &buf[..], &options, |_| Ok(Default::default())).map_err(|e| locate(path, &bytes, vertex_count, e))?;
     drop(buf);
