@@ -199,3 +199,40 @@ fn the_watcher_reruns_each_job_once_per_save_and_survives_broken_edits() {
     // The other regions' strokes were kept in the file.
     assert_eq!(outcome.job.regions.len(), 5);
 }
+
+#[test]
+fn imports_are_watched_and_a_deleted_stroke_file_is_reported_until_it_returns() {
+    let dir = tempfile::tempdir().unwrap();
+    let (script, strokes) = example(dir.path());
+    // The job imports a module of its own folder for its beta.
+    let local = dir.path().join("local.rhai");
+    std::fs::write(&local, "fn beta() { 0.01 }\n").unwrap();
+    let text = std::fs::read_to_string(&script).unwrap();
+    let text = format!("import \"local\" as local;\n{}", text.replace("beta: 0.01", "beta: local::beta()"));
+    std::fs::write(&script, &text).unwrap();
+    let (tx, rx) = mpsc::channel();
+    let live = Live::start(vec![(script.clone(), dir.path().join("out"))], LiveOptions::default(), move |e| {
+        let _ = tx.send(e.clone());
+    })
+    .unwrap();
+    let done = |e: &LiveEvent| matches!(e, LiveEvent::Finished { .. } | LiveEvent::Failed { .. });
+    let LiveEvent::Finished { outcome, .. } = wait_for(&rx, "the first run", done) else { panic!("the first run failed") };
+    assert_eq!(outcome.job.strategy_params.number("", "beta", 0.0).unwrap(), 0.01);
+
+    // Editing the imported module re-evaluates the script.
+    std::fs::write(&local, "fn beta() { 0.02 }\n").unwrap();
+    let LiveEvent::Finished { outcome, .. } = wait_for(&rx, "the import's run", done) else { panic!("the run failed") };
+    assert_eq!(outcome.redo, Redo::Script);
+    assert!(outcome.trigger.contains("local.rhai"), "{}", outcome.trigger);
+    assert_eq!(outcome.job.strategy_params.number("", "beta", 0.0).unwrap(), 0.02);
+
+    // The stroke file goes away: the failure names it.
+    let svg = std::fs::read_to_string(&strokes).unwrap();
+    std::fs::remove_file(&strokes).unwrap();
+    let LiveEvent::Failed { error, .. } = wait_for(&rx, "the missing file's failure", done) else { panic!("ran without strokes") };
+    assert!(error.contains("strokes.svg"), "{error}");
+    // It comes back: the job runs again.
+    std::fs::write(&strokes, &svg).unwrap();
+    let e = wait_for(&rx, "the run after the file returned", done);
+    assert!(matches!(e, LiveEvent::Finished { .. }), "still failing: {:?}", live.status()[0].error);
+}
