@@ -396,12 +396,16 @@ pub fn write_outputs(job: &Job, result: &JobResult, dir: &Path) -> Result<()> {
     });
     let (png, [obj, glb, weights, report]) = (png?, rest?);
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, "cannot create the output folder", e))?;
-    for (file, bytes) in
-        [("result.obj", &obj), ("result.glb", &glb), ("weights.json", &weights), ("report.json", &report), ("report.png", &png)]
-    {
-        sketchface_core::atomic::write_bytes_atomic(&dir.join(file), bytes)?;
-    }
-    Ok(())
+    // Each file is written to a temporary, synced and renamed; the syncs
+    // wait on the disk, so the five go at once.
+    let files = [("result.obj", &obj), ("result.glb", &glb), ("weights.json", &weights), ("report.json", &report), ("report.png", &png)];
+    std::thread::scope(|s| {
+        let writes: Vec<_> = files
+            .iter()
+            .map(|(file, bytes)| s.spawn(move || sketchface_core::atomic::write_bytes_atomic(&dir.join(file), bytes)))
+            .collect();
+        writes.into_iter().try_for_each(|w| w.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+    })
 }
 
 /// result.obj, result.glb, weights.json and report.json, in memory.
