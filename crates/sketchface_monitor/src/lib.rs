@@ -372,7 +372,12 @@ impl Monitor {
             }
             Tool::Draw => {
                 if response.drag_started() {
+                    // The drag is recognised once the pointer has moved a
+                    // little: the stroke starts where the button went down.
                     self.drawing.clear();
+                    if let Some(origin) = ui.input(|i| i.pointer.press_origin()) {
+                        self.drawing.push(view::screen_to_pixel(&job.camera, rect, origin));
+                    }
                 }
                 if (response.dragged() || response.drag_started())
                     && let Some(p) = response.interact_pointer_pos()

@@ -113,9 +113,12 @@ fn a_drawn_stroke_writes_the_regions_file_and_the_result_updates() {
     assert_eq!(second.redo, sketchface_live::Redo::Strokes);
     let new = &second.job.regions[mouth].stroke;
     assert!(new.points.len() >= screen.len() - 1);
+    // It starts where the button went down.
+    let start = sketchface_core::Vec2::new(((screen[0].x - rect.min.x) / s) as f64, ((screen[0].y - rect.min.y) / s) as f64);
+    assert!((new.points[0] - start).norm() < 0.5, "starts at {:?}, pressed at {start:?}", new.points[0]);
     let mean_y = |pts: &[sketchface_core::Vec2]| pts.iter().map(|p| p.y).sum::<f64>() / pts.len() as f64;
     let dy = mean_y(&old.points) - mean_y(&new.points);
-    assert!((dy - 8.0).abs() < 1.5, "the drawn stroke is {dy} px higher, not 8");
+    assert!((dy - 8.0).abs() < 0.5, "the drawn stroke is {dy} px higher, not 8");
     // And the result follows it: the mouth's landmarks lie on the drawn
     // stroke (the method's hard constraint) and so moved up on screen.
     let r = &second.result.regions[mouth];
