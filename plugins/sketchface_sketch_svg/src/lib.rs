@@ -97,6 +97,16 @@ fn flatten(path: &usvg::tiny_skia_path::Path, t: &Map) -> Vec<(Vec<Vec2>, bool)>
 /// named elements that had none (so usvg keeps them findable).
 fn region_attributes(text: &str, path: &Path) -> Result<(String, HashMap<String, String>)> {
     let doc = usvg::roxmltree::Document::parse(text).map_err(|e| {
+        if matches!(e, usvg::roxmltree::Error::UnexpectedEndOfStream | usvg::roxmltree::Error::UnclosedRootNode) {
+            // No position in the error: the file stops at its last line.
+            let last = text.lines().count().max(1);
+            return Error::parse(
+                path,
+                Some(last),
+                "not a well-formed SVG: the file ends before its elements are closed (saved half-way?)",
+                "save the drawing again (the watcher runs the job when the file is complete)",
+            );
+        }
         let pos = e.pos();
         Error::parse(path, Some(pos.row as usize), format!("not a well-formed SVG: {e}"), "save the drawing again as plain or Inkscape SVG")
     })?;
@@ -234,6 +244,10 @@ mod tests {
     fn bad_svgs_are_explained() {
         let e = read("<svg xmlns=\"http://www.w3.org/2000/svg\">\n<path d=\"M 0 0 L 1 1\"").unwrap_err().to_string();
         assert!(e.contains("s.svg:") && e.contains("not a well-formed SVG"), "{e}");
+        // A file cut short names its last line.
+        let cut = "<svg xmlns=\"http://www.w3.org/2000/svg\">\n<polyline id=\"mouth\"\n points=\"1,2 3,4\"/>\n<g>\n";
+        let e = read(cut).unwrap_err().to_string();
+        assert!(e.contains("s.svg:4") && e.contains("ends before"), "{e}");
         let e = read(r#"<svg xmlns="http://www.w3.org/2000/svg" width="10" height="10"><rect width="10" height="10"/></svg>"#)
             .unwrap_err()
             .to_string();
