@@ -311,11 +311,8 @@ mod tests {
         // Deterministic pseudo-random SPD problems of size 3; the exact answer
         // is the best of all 27 active-set patterns that satisfy the KKT
         // conditions.
-        let mut seed = 12345u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut values = crate::testing::pseudo_random(4000, -1.0, 1.0, 12345).into_iter();
+        let mut rnd = || values.next().unwrap_or(0.0);
         for _ in 0..200 {
             let a = DMatrix::from_fn(5, 3, |_, _| rnd());
             let h = a.transpose() * &a + DMatrix::identity(3, 3) * 0.05;
@@ -344,11 +341,8 @@ mod tests {
 
     #[test]
     fn cached_factors_give_the_same_solutions() {
-        let mut seed = 777u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut values = crate::testing::pseudo_random(2000, -1.0, 1.0, 777).into_iter();
+        let mut rnd = || values.next().unwrap_or(0.0);
         let n = 12;
         let a = DMatrix::from_fn(20, n, |_, _| rnd());
         let h = a.transpose() * &a + DMatrix::identity(n, n) * 0.01;

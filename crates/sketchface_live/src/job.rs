@@ -154,11 +154,6 @@ impl LiveJob {
         self.script_files.iter().chain(&self.stroke_files).any(|p| p == changed)
     }
 
-    /// The overrides in force.
-    pub fn overrides(&self) -> &Overrides {
-        &self.overrides
-    }
-
     /// Sets the live parameters (the next update applies them).
     pub fn set_overrides(&mut self, overrides: Overrides) {
         self.overrides = overrides;
@@ -167,11 +162,6 @@ impl LiveJob {
     /// Each region's stroke file, as the script names it.
     pub fn region_stroke_files(&self) -> Vec<(String, Option<PathBuf>)> {
         self.loaded.as_ref().map(sketchface_script::stroke_files).unwrap_or_default()
-    }
-
-    /// The job as last built (no overrides).
-    pub fn job(&self) -> Option<&Job> {
-        self.job.as_ref()
     }
 
     /// Forgets everything prepared (after a panic inside a run).

@@ -31,7 +31,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use notify::Watcher;
-use sketchface_core::{Camera, Error, Progress, ProgressEvent, Result, Rig, RigReadOptions, Stroke};
+use sketchface_core::{Error, Progress, ProgressEvent, Result, Rig, RigReadOptions, Stroke};
 
 pub use job::{Latency, LiveJob, Outcome, Overrides, Redo, canonical, default_out_dir};
 pub use strokes::save_region_stroke;
@@ -230,11 +230,6 @@ impl Live {
         })?;
         let current: Vec<Stroke> = last.job.regions.iter().map(|r| r.stroke.clone()).collect();
         save_region_stroke(&s.stroke_files, &current, &last.job.camera, stroke)
-    }
-
-    /// The camera of a job's last good run.
-    pub fn camera(&self, job: usize) -> Option<Camera> {
-        self.status().get(job).and_then(|s| s.last.as_ref().map(|o| o.job.camera.clone()))
     }
 }
 

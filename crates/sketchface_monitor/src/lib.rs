@@ -62,7 +62,7 @@ pub struct Monitor {
     edits: Vec<Overrides>,
     strategies: Vec<String>,
     /// Frame times (ms) of the last frames, for the status line.
-    frame_ms: Vec<f64>,
+    frame_ms: std::collections::VecDeque<f64>,
     viewport_rect: Option<egui::Rect>,
     /// The view is being dragged: render at half resolution meanwhile.
     orbiting: bool,
@@ -96,7 +96,7 @@ impl Monitor {
             message: None,
             edits: vec![Overrides::default(); n],
             strategies,
-            frame_ms: Vec::new(),
+            frame_ms: std::collections::VecDeque::new(),
             viewport_rect: None,
             orbiting: false,
         })
@@ -132,9 +132,9 @@ impl Monitor {
         egui::Panel::left("jobs").default_size(300.0).show(ui, |ui| self.jobs_panel(ui, &status));
         egui::Panel::right("parameters").default_size(300.0).show(ui, |ui| self.side_panel(ui, &status));
         egui::CentralPanel::default().show(ui, |ui| self.viewport(ui, &status));
-        self.frame_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        self.frame_ms.push_back(t0.elapsed().as_secs_f64() * 1e3);
         if self.frame_ms.len() > 60 {
-            self.frame_ms.remove(0);
+            self.frame_ms.pop_front();
         }
     }
 
@@ -306,11 +306,7 @@ impl Monitor {
             (self.selected, s.runs, self.shown, [self.orbit.yaw.to_bits(), self.orbit.pitch.to_bits(), self.orbit.zoom.to_bits()], [w, h]);
         if self.cached.as_ref().is_none_or(|c| c.key != key) {
             let t = Instant::now();
-            let positions = match self.shown {
-                Shown::Neutral => &job.rig.neutral.positions,
-                Shown::F1 => &o.result.f1_positions,
-                Shown::Final => &o.result.positions,
-            };
+            let positions = self.shown.positions(&o);
             let colors = sketchface_render::rig_colors(&job.rig, &sketchface_render::Style::default());
             let frame = view::render(&job.camera, &self.orbit, positions, job.rig.neutral.topology.triangles(), colors.as_deref(), w, h);
             let texture = ui.ctx().load_texture("face", frame.image, egui::TextureOptions::LINEAR);
@@ -340,11 +336,7 @@ impl Monitor {
             painter.add(egui::Shape::line(pts, orange));
         }
         // Landmarks of the mesh shown.
-        let positions = match self.shown {
-            Shown::Neutral => &job.rig.neutral.positions,
-            Shown::F1 => &o.result.f1_positions,
-            Shown::Final => &o.result.positions,
-        };
+        let positions = self.shown.positions(&o);
         for r in &job.regions {
             for &v in &r.chain.vertices {
                 painter.circle_filled(view::to_screen(&camera, rect, &positions[v as usize]), 2.0, Color32::from_rgb(60, 220, 230));

@@ -14,6 +14,15 @@ pub enum Shown {
 impl Shown {
     pub const ALL: [Shown; 3] = [Shown::Neutral, Shown::F1, Shown::Final];
 
+    /// The vertex positions of this mesh in a run's outcome.
+    pub fn positions(self, o: &sketchface_live::Outcome) -> &[Vec3] {
+        match self {
+            Shown::Neutral => &o.job.rig.neutral.positions,
+            Shown::F1 => &o.result.f1_positions,
+            Shown::Final => &o.result.positions,
+        }
+    }
+
     pub fn label(self) -> &'static str {
         match self {
             Shown::Neutral => "Neutral",

@@ -39,7 +39,11 @@ fn main() {
             _ => {}
         }
     }
-    let (mut lo, mut hi) = (positions[0], positions[0]);
+    let Some(&first) = positions.first() else {
+        eprintln!("{path}: no vertices");
+        return;
+    };
+    let (mut lo, mut hi) = (first, first);
     for p in &positions {
         lo = lo.inf(p);
         hi = hi.sup(p);
