@@ -79,6 +79,10 @@ pub struct CorrespondenceProblem<'a> {
     pub fit: &'a dyn LandmarkFit,
     /// Strategy parameters (`beta`, `spacing`, ...).
     pub params: &'a Params,
+    /// The rig's length scale ([`crate::Rig::length_scale`]): eq. 2 weighs
+    /// the bend term by `beta * length_scale^2`, so `beta` is a plain
+    /// number and the choice does not depend on the rig's units.
+    pub length_scale: f64,
 }
 
 /// A strategy's answer.
@@ -88,7 +92,8 @@ pub struct Correspondence {
     pub targets: Vec<Vec3>,
     /// Where on the stroke each target lies, as a fractional sample index.
     pub stroke_positions: Vec<f64>,
-    /// The eq. 2 energy of the choice.
+    /// The eq. 2 energy of the choice, in the rig's squared length units
+    /// (divide by `length_scale^2` for a unit-free number).
     pub energy: f64,
     /// How many candidates were scored (for reports and benchmarks).
     pub candidates: usize,

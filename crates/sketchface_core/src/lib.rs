@@ -26,6 +26,7 @@ pub mod registry;
 pub mod rig;
 pub mod sketch;
 pub mod testing;
+pub mod units;
 
 pub use camera::{Camera, Projection, Ray};
 pub use correspond::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, LandmarkFit, LiftedStroke, LinearFit};
@@ -38,6 +39,7 @@ pub use progress::{Progress, ProgressEvent};
 pub use registry::{Plugin, Registry};
 pub use rig::{LandmarkSet, Rig, Shape, ShapeStats};
 pub use sketch::{SketchSource, Stroke};
+pub use units::{LengthUnit, UnitSource};
 
 /// 3D vector of `f64`, the precision every solver works in.
 pub type Vec3 = nalgebra::Vector3<f64>;

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::Vec3;
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
+use crate::units::{LengthUnit, UnitSource};
 
 /// The default sparsity threshold of shapes built from full meshes: the
 /// `f32` precision of the mesh's largest coordinate
@@ -195,6 +196,13 @@ pub struct Rig {
     pub landmarks: BTreeMap<String, LandmarkSet>,
     /// Named vertex groups (regions of interest, lifting surfaces, rigid parts).
     pub groups: BTreeMap<String, Vec<u32>>,
+    /// The unit the coordinates are in (for IO and display only: the method
+    /// uses [`Rig::length_scale`]).
+    pub unit: LengthUnit,
+    /// Where [`Rig::unit`] came from.
+    pub unit_source: UnitSource,
+    /// [`crate::units::length_scale`], measured when the rig was built.
+    length_scale: f64,
 }
 
 impl Rig {
@@ -242,7 +250,57 @@ impl Rig {
                 ));
             }
         }
-        Ok(Self { name, neutral, shapes, landmarks, groups })
+        let length_scale = crate::units::length_scale(&neutral, &shapes);
+        let unit = LengthUnit::guess(crate::units::face_size(&neutral, &shapes));
+        Ok(Self { name, neutral, shapes, landmarks, groups, unit, unit_source: UnitSource::Guessed, length_scale })
+    }
+
+    /// The same rig with its unit stated (builder style).
+    pub fn with_unit(mut self, unit: LengthUnit, source: UnitSource) -> Self {
+        self.unit = unit;
+        self.unit_source = source;
+        self
+    }
+
+    /// The rig's length scale ([`crate::units::length_scale`]: 1 on
+    /// ICT-FaceKit in centimetres), which every length-bearing parameter
+    /// of the method is relative to. Measured when the rig was built.
+    pub fn length_scale(&self) -> f64 {
+        self.length_scale
+    }
+
+    /// The face's size in the rig's unit ([`crate::units::face_size`]: the
+    /// bounding-box diagonal of what the shapes move).
+    pub fn face_size(&self) -> f64 {
+        crate::units::face_size(&self.neutral, &self.shapes)
+    }
+
+    /// The rig scaled by `factor` about the origin, then moved by
+    /// `translation`: positions `factor * p + translation`, deltas `factor *
+    /// d` (in `f32`, as stored). Landmarks, groups and the unit are kept;
+    /// the length scale is measured again.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a factor that is not finite and positive.
+    pub fn transformed(&self, factor: f64, translation: Vec3) -> Result<Self> {
+        if !(factor.is_finite() && factor > 0.0) || !translation.iter().all(|c| c.is_finite()) {
+            return Err(Error::invalid(format!("rig `{}`", self.name), format!("scale factor {factor}"), "scale by a finite positive factor"));
+        }
+        let positions = self.neutral.positions.iter().map(|p| p * factor + translation).collect();
+        let neutral = Mesh::new(&self.name, positions, self.neutral.topology.clone())?;
+        let shapes = self
+            .shapes
+            .iter()
+            .map(|s| Shape {
+                name: s.name.clone(),
+                indices: s.indices.clone(),
+                deltas: s.deltas.iter().map(|d| d.map(|c| (c as f64 * factor) as f32)).collect(),
+            })
+            .collect();
+        let mut rig = Self::new(self.name.clone(), neutral, shapes, self.landmarks.clone(), self.groups.clone())?;
+        rig.unit = self.unit;
+        rig.unit_source = self.unit_source;
+        Ok(rig)
     }
 
     /// Number of vertices.

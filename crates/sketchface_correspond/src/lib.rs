@@ -13,9 +13,11 @@
 //! `theta_k,i = unit(k_{i-1} - k_i) . unit(k_{i+1} - k_i)`,
 //!
 //! with `P` the candidate's targets and `F = F1(P)` the fitted landmarks.
-//! `beta` has units of length squared; its default, 0.01 (cm^2 on the
-//! centimetre rigs here), weighs a bend difference of 0.1 like a 0.03 cm
-//! position error per landmark. Measured on strokes made from known
+//! `beta` is relative to the rig's length scale `s`
+//! (`CorrespondenceProblem::length_scale`, 1 on ICT in centimetres): the
+//! bend term is weighed by `beta s^2`, so a rig in metres makes the same
+//! choice as its copy in centimetres. The default, 0.01, weighs a bend
+//! difference of 0.1 like a 0.03 s position error per landmark. Measured on strokes made from known
 //! expressions (BENCHMARKS.md), larger values only moved the corners away
 //! from the truth on clean strokes; the bend term is kept for rough,
 //! hand-drawn ones, where the paper found it places the corners.
@@ -42,9 +44,25 @@ pub struct Settings {
 }
 
 impl Settings {
-    /// Reads `beta` (0.01) and `spacing` (`proportional` | `even`, default
-    /// proportional: measured to halve the correspondence error, see
-    /// BENCHMARKS.md), rejecting other names in `known_extra`'s absence.
+    /// Reads `beta` (0.01, relative to the rig's length scale) and `spacing`
+    /// (`proportional` | `even`, default proportional: measured to halve the
+    /// correspondence error, see BENCHMARKS.md), rejecting other names in
+    /// `known_extra`'s absence. The `beta` kept is `beta * length_scale^2`,
+    /// in the rig's squared units, as [`energy`] uses it.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for unknown parameters or values.
+    pub fn from_problem(owner: &str, problem: &CorrespondenceProblem<'_>, known_extra: &[&str]) -> Result<Self> {
+        let s = problem.length_scale;
+        if !(s.is_finite() && s > 0.0) {
+            return Err(Error::invalid(owner, format!("length scale {s}"), "the rig's length scale must be finite and positive"));
+        }
+        let mut settings = Self::from_params(owner, problem.params, known_extra)?;
+        settings.beta *= s * s;
+        Ok(settings)
+    }
+
+    /// As [`Settings::from_problem`] with `beta` as given (length scale 1).
     ///
     /// # Errors
     /// [`Error::Invalid`] for unknown parameters or values.

@@ -33,8 +33,9 @@ impl Ord for Dist {
 /// to the first when `closed`), without repeating a vertex.
 ///
 /// # Errors
-/// [`Error::Invalid`] for fewer than 2 picks, an out-of-range pick, picks
-/// that cannot be joined inside `allowed`, or a walk that crosses itself.
+/// [`Error::Invalid`] for fewer than 2 picks, an out-of-range or repeated
+/// pick, picks that cannot be joined inside `allowed`, or a walk that
+/// crosses itself.
 pub fn walk_chain(topology: &Topology, positions: &[Vec3], picks: &[u32], closed: bool, allowed: Option<&[u32]>) -> Result<Vec<u32>> {
     let n = topology.vertex_count();
     let ctx = "landmark chain";
@@ -47,6 +48,15 @@ pub fn walk_chain(topology: &Topology, positions: &[Vec3], picks: &[u32], closed
             format!("picked vertex {v} is out of range: the mesh has {n} vertices"),
             "use 0-based vertex indices of this rig",
         ));
+    }
+    for (k, &v) in picks.iter().enumerate() {
+        if let Some(first) = picks[..k].iter().position(|&u| u == v) {
+            return Err(Error::invalid(
+                ctx,
+                format!("pick {k} repeats vertex {v} (pick {first})"),
+                format!("pick each vertex once; remove pick {k}"),
+            ));
+        }
     }
     let ok: Vec<bool> = match allowed {
         Some(a) => {
@@ -150,5 +160,7 @@ mod tests {
         assert!(walk_chain(&t, &p, &[0, 99], false, None).is_err());
         let e = walk_chain(&t, &p, &[id(0, 0), id(0, 4)], false, Some(&[0, 1, 4])).unwrap_err().to_string();
         assert!(e.contains("no path"), "{e}");
+        let e = walk_chain(&t, &p, &[id(0, 0), id(0, 2), id(0, 2), id(0, 4)], false, None).unwrap_err().to_string();
+        assert!(e.contains("pick 2 repeats vertex 2"), "{e}");
     }
 }

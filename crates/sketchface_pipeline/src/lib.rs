@@ -11,6 +11,7 @@
 pub mod demo;
 mod region_fit;
 pub mod report;
+pub mod testing;
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -81,11 +82,32 @@ impl Job {
     }
 }
 
+impl Job {
+    /// The same job on the rig scaled by `factor` about the origin and
+    /// moved by `translation` ([`Rig::transformed`]), with the camera moved
+    /// alike, so every stroke pixel sees the same point of the face. The
+    /// method is unit-free: the result is this job's, scaled and moved.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for a factor that is not finite and positive.
+    pub fn transformed(&self, factor: f64, translation: Vec3) -> Result<Self> {
+        let rig = Arc::new(self.rig.transformed(factor, translation)?);
+        let mut camera = self.camera.clone();
+        camera.eye = camera.eye * factor + translation;
+        camera.target = camera.target * factor + translation;
+        if let sketchface_core::Projection::Orthographic { height } = &mut camera.projection {
+            *height *= factor;
+        }
+        Ok(Self { rig, camera, ..self.clone() })
+    }
+}
+
 /// What a region came to.
 #[derive(Clone, Debug, Serialize)]
 pub struct RegionResult {
     pub name: String,
-    /// Eq. 2 energy of the chosen correspondence.
+    /// Eq. 2 energy of the chosen correspondence, over the rig's length
+    /// scale squared (unit-free; on ICT in centimetres, cm^2).
     pub correspondence_energy: f64,
     /// Candidates the strategy scored.
     pub candidates: usize,
@@ -274,6 +296,7 @@ impl Session {
                     stroke: &lifted[k],
                     fit: &fit,
                     params: &job.strategy_params,
+                    length_scale: rig.length_scale(),
                 };
                 let c = strategy.correspond(&problem)?;
                 targets[offsets[k]..offsets[k] + n].copy_from_slice(&c.targets);
@@ -349,7 +372,7 @@ impl Session {
             };
             regions.push(RegionResult {
                 name: r.name.clone(),
-                correspondence_energy: c.energy,
+                correspondence_energy: c.energy / rig.length_scale().powi(2),
                 candidates: c.candidates,
                 f1: metric(&f1_positions),
                 result: metric(&positions),

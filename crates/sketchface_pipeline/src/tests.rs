@@ -77,3 +77,17 @@ fn bad_jobs_are_explained() {
     empty.regions.clear();
     assert!(session.run(&empty, &NoProgress).err().unwrap().to_string().contains("no regions"));
 }
+
+#[test]
+fn the_builtin_job_gives_the_same_result_at_any_scale_and_place() {
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let job = demo::demo_job(Arc::clone(&rig), sketchface_rig_builtin::builtin_camera());
+    let base = Session::new(registry()).run(&job, &NoProgress).unwrap();
+    let size = rig.face_size();
+    for (factor, shift) in [(0.01, Vec3::new(0.3, -1.2, 0.5)), (1.0, Vec3::new(7.0, 3.0, -2.0)), (100.0, Vec3::new(-40.0, 900.0, 25.0))] {
+        let moved = job.transformed(factor, shift).unwrap();
+        assert!((moved.rig.length_scale() / rig.length_scale() - factor).abs() < 1e-6 * factor);
+        let r = Session::new(registry()).run(&moved, &NoProgress).unwrap();
+        testing::assert_same_up_to_scale(&base, &r, factor, shift, size);
+    }
+}

@@ -49,20 +49,83 @@ pub enum LandmarkSpec {
         set: String,
     },
     Chain {
-        picks: Vec<u32>,
+        picks: Vec<RawIndex>,
         closed: bool,
         #[serde(default)]
-        corners: Vec<u32>,
+        corners: Vec<RawIndex>,
         #[serde(default)]
         within: Option<VertexSpec>,
     },
     Vertices {
-        vertices: Vec<u32>,
+        vertices: Vec<RawIndex>,
         #[serde(default)]
         closed: bool,
         #[serde(default)]
-        corners: Vec<u32>,
+        corners: Vec<RawIndex>,
     },
+}
+
+/// A vertex index as a script wrote it: anything is accepted here, so a
+/// bad entry (negative, fractional, text) is reported by region and
+/// position instead of as an unmatched variant.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(untagged)]
+pub enum RawIndex {
+    Int(i64),
+    Float(f64),
+    Text(String),
+    Other(serde::de::IgnoredAny),
+}
+
+impl RawIndex {
+    fn describe(&self) -> String {
+        match self {
+            Self::Int(i) => i.to_string(),
+            Self::Float(x) => x.to_string(),
+            Self::Text(t) => format!("\"{t}\""),
+            Self::Other(_) => "a non-number".into(),
+        }
+    }
+}
+
+/// Checks a list of vertex indices of region `region` (`what`: picks,
+/// vertices, corners): integers in `0..n`, each once when `distinct`.
+fn indices(raw: &[RawIndex], n: usize, region: &str, what: &str, distinct: bool, script: &Path) -> Result<Vec<u32>> {
+    let ctx = || script.display().to_string();
+    let mut out: Vec<u32> = Vec::with_capacity(raw.len());
+    for (k, r) in raw.iter().enumerate() {
+        let v = match r {
+            RawIndex::Int(i) => Some(*i),
+            RawIndex::Float(x) if x.fract() == 0.0 && x.is_finite() => Some(*x as i64),
+            _ => None,
+        };
+        let Some(v) = v else {
+            return Err(Error::invalid(
+                ctx(),
+                format!("region `{region}`: {what} entry {k} is {}, not a vertex index", r.describe()),
+                "vertex indices are whole numbers from 0 (look them up with `sketchface info` or the monitor's picking)",
+            ));
+        };
+        if v < 0 || v as usize >= n {
+            return Err(Error::invalid(
+                ctx(),
+                format!("region `{region}`: {what} entry {k} is vertex {v}, outside the rig's 0..{n}"),
+                format!("use 0-based vertex indices below {n}"),
+            ));
+        }
+        let v = v as u32;
+        if distinct {
+            if let Some(first) = out.iter().position(|&u| u == v) {
+                return Err(Error::invalid(
+                    ctx(),
+                    format!("region `{region}`: {what} entry {k} repeats vertex {v} (entry {first})"),
+                    format!("list each vertex once; remove entry {k}"),
+                ));
+            }
+        }
+        out.push(v);
+    }
+    Ok(out)
 }
 
 /// One region of a job script.
@@ -159,17 +222,25 @@ fn landmarks(spec: &LandmarkSpec, rig: &Rig, region: &str, script: &Path) -> Res
             )
         })?,
         LandmarkSpec::Vertices { vertices, closed, corners } => {
-            LandmarkSet { vertices: vertices.clone(), closed: *closed, corners: corners.clone() }
+            let n = rig.vertex_count();
+            LandmarkSet {
+                vertices: indices(vertices, n, region, "vertices", true, script)?,
+                closed: *closed,
+                corners: indices(corners, n, region, "corners", true, script)?,
+            }
         }
         LandmarkSpec::Chain { picks, closed, corners, within } => {
+            let n = rig.vertex_count();
+            let picks = indices(picks, n, region, "picks", true, script)?;
+            let corners = indices(corners, n, region, "corners", true, script)?;
             let allowed = within.as_ref().map(|w| vertices(w, rig, script, "chain `within`")).transpose()?;
             let chain =
-                sketchface_geometry::chain::walk_chain(&rig.neutral.topology, &rig.neutral.positions, picks, *closed, allowed.as_deref())
+                sketchface_geometry::chain::walk_chain(&rig.neutral.topology, &rig.neutral.positions, &picks, *closed, allowed.as_deref())
                     .map_err(|e| Error::invalid(ctx(), format!("region `{region}`: {e}"), "check the picked vertices"))?;
-            LandmarkSet { vertices: chain, closed: *closed, corners: corners.clone() }
+            LandmarkSet { vertices: chain, closed: *closed, corners }
         }
     };
-    set.validate(region, rig.vertex_count()).map_err(|e| Error::invalid(ctx(), e.to_string(), "fix the region's landmarks"))?;
+    set.validate(region, rig.vertex_count()).map_err(|e| Error::invalid(ctx(), format!("region `{region}`: {e}"), "fix the region's landmarks"))?;
     Ok(set)
 }
 

@@ -103,3 +103,47 @@ fn definitions_list_the_api() {
         assert!(d.contains(&format!("fn {f}(")), "{f} missing from:\n{d}");
     }
 }
+
+#[test]
+fn bad_picks_name_the_region_and_the_pick() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "s.json", STROKES);
+    let registry = sketchface::default_registry();
+    let builtin = Arc::new(sketchface::builtin_rig().unwrap());
+    let brow = &builtin.landmarks["brow_l"].vertices;
+    let (a, b, c, far) = (brow[0], brow[1], brow[3], builtin.landmarks["mouth"].vertices[0]);
+    let mut rigs = |_: &str, _: Option<&str>| -> Result<Arc<sketchface_core::Rig>> { Ok(builtin.clone()) };
+    let job = |landmarks: &str| {
+        format!(
+            r#"let c = {landmarks}; #{{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{{ name: "brow_l", landmarks: c }} ], strokes: "s.json" }}"#
+        )
+    };
+    let cases = [
+        (job(&format!("chain([{a}, {b}, {b}, {c}], false)")), format!("picks entry 2 repeats vertex {b} (entry 1)")),
+        (job(&format!("chain([{a}, -4], false)")), "picks entry 1 is vertex -4, outside the rig's 0..".to_owned()),
+        (job(&format!("chain([{a}, 2.5], false)")), "picks entry 1 is 2.5, not a vertex index".to_owned()),
+        (job(&format!("chain([{a}, \"x\"], false)")), "picks entry 1 is \"x\", not a vertex index".to_owned()),
+        (job(&format!("chain([{a}, 99999999], false)")), "picks entry 1 is vertex 99999999, outside".to_owned()),
+        (job(&format!("chain([{a}, {b}], true)")), "a closed chain needs at least 3".to_owned()),
+        (
+            format!(
+                r#"let c = chain([{a}, {far}], false); c.within = #{{ vertices: [{a}, {far}] }}; #{{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{{ name: "brow_l", landmarks: c }} ], strokes: "s.json" }}"#
+            ),
+            format!("no path along mesh edges from vertex {a} to {far}"),
+        ),
+        (
+            job(&format!("#{{ vertices: [{a}, {b}, {a}], closed: false }}")),
+            format!("vertices entry 2 repeats vertex {a} (entry 0)"),
+        ),
+        (job(&format!("#{{ vertices: [{a}, {b}, {c}], closed: false, corners: [-1] }}")), "corners entry 0 is vertex -1".to_owned()),
+    ];
+    for (k, (text, want)) in cases.iter().enumerate() {
+        let p = write(dir.path(), &format!("pick{k}.rhai"), text);
+        let e = match load(&p).and_then(|mut l| build_job(&mut l, &registry, &mut rigs).map(|_| ())) {
+            Ok(()) => panic!("case {k} was accepted: {text}"),
+            Err(e) => e.to_string(),
+        };
+        assert!(e.contains(want), "case {k}: {e}");
+        assert!(e.contains("region `brow_l`"), "case {k} does not name the region: {e}");
+    }
+}

@@ -136,7 +136,7 @@ impl CorrespondenceStrategy for Dp {
     }
 
     fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> Result<Correspondence> {
-        let settings = Settings::from_params(self.id(), problem.params, &["stride", "seeds", "window", "rounds"])?;
+        let settings = Settings::from_problem(self.id(), problem, &["stride", "seeds", "window", "rounds"])?;
         let layout = Layout::new(problem, settings.spacing)?;
         let (stride, seeds) = search_params(self.id(), problem, &layout)?;
         let window = problem.params.number(self.id(), "window", 8.0)?.clamp(1.0, 64.0) as usize;

@@ -29,7 +29,7 @@ impl CorrespondenceStrategy for Exhaustive {
     }
 
     fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> Result<Correspondence> {
-        let settings = Settings::from_params(self.id(), problem.params, &[])?;
+        let settings = Settings::from_problem(self.id(), problem, &[])?;
         let layout = Layout::new(problem, settings.spacing)?;
         let candidates = layout.candidates(1);
         let mut best: Option<(f64, Vec<sketchface_core::Vec3>, Vec<f64>)> = None;

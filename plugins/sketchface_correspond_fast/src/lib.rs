@@ -47,7 +47,7 @@ impl CorrespondenceStrategy for Fast {
     }
 
     fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> Result<Correspondence> {
-        let settings = Settings::from_params(self.id(), problem.params, &["stride", "seeds"])?;
+        let settings = Settings::from_problem(self.id(), problem, &["stride", "seeds"])?;
         let layout = Layout::new(problem, settings.spacing)?;
         let (stride, seeds) = search_params(self.id(), problem, &layout)?;
         let (c, energy, scored) = fast_search(problem, &layout, &settings, stride, seeds)?;

@@ -2,8 +2,11 @@
 //! the weights that bring a rig's landmark vertices near 3D targets while
 //! staying close to a starting pose.
 //!
-//! `min_w ||B_M(w) - P||^2 + alpha ||w - w0||^2`, with `B_M(w) = b0 + D w`
+//! `min_w ||B_M(w) - P||^2 + alpha s^2 ||w - w0||^2`, with `B_M(w) = b0 + D w`
 //! the blend at the landmarks (3 rows each) and, by default, `0 <= w <= 1`.
+//! `s` is the rig's length scale (`Rig::length_scale`, 1 on ICT in
+//! centimetres), so `alpha` is a plain number: a rig and its copy in other
+//! units get the same weights. Below, `alpha` stands for `alpha s^2`.
 //! Unbounded, `(D^T D + alpha I) w = D^T (P - b0) + alpha w0`; bounded, the
 //! same quadratic over the box, solved exactly by [`crate::box_qp`].
 //! `D^T D + alpha I` and its Cholesky factor are computed once per landmark
@@ -18,7 +21,8 @@ use crate::box_qp::{Bound, solve_box_qp};
 /// F1's settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DmbOptions {
-    /// Weight of `||w - w0||^2` (the paper's alpha; default 0.1).
+    /// Weight of `||w - w0||^2` relative to the rig's length scale squared
+    /// (the paper's alpha; default 0.1).
     pub alpha: f64,
     /// Per-shape `(lower, upper)` bounds; `None` solves unbounded.
     pub bounds: Option<(Vec<f64>, Vec<f64>)>,
@@ -96,6 +100,9 @@ pub struct Dmb {
     h: DMatrix<f64>,
     chol: Cholesky<f64, Dyn>,
     options: DmbOptions,
+    /// `alpha * scale^2`, the rig's length scale squared making alpha a
+    /// plain number (see `sketchface_core::units`).
+    alpha_len: f64,
 }
 
 /// F1's answer.
@@ -158,7 +165,8 @@ impl Dmb {
             }
         }
         let b0 = DVector::from_fn(3 * m, |r, _| rig.neutral.positions[landmarks[r / 3] as usize][r % 3]);
-        let h = &dt * dt.transpose() + DMatrix::identity(n, n) * options.alpha;
+        let alpha_len = options.alpha * rig.length_scale().powi(2);
+        let h = &dt * dt.transpose() + DMatrix::identity(n, n) * alpha_len;
         let chol = Cholesky::new(h.clone()).ok_or_else(|| {
             Error::invalid(
                 OWNER,
@@ -166,7 +174,7 @@ impl Dmb {
                 "use alpha > 0 (the paper uses 0.1), or more landmarks",
             )
         })?;
-        Ok(Self { landmarks: landmarks.to_vec(), dt, b0, h, chol, options })
+        Ok(Self { landmarks: landmarks.to_vec(), dt, b0, h, chol, options, alpha_len })
     }
 
     /// F1 with each landmark held to a camera ray instead of a point: the
@@ -197,7 +205,7 @@ impl Dmb {
                 d.b0[3 * k + c] = b[c];
             }
         }
-        d.h = &d.dt * d.dt.transpose() + DMatrix::identity(n, n) * d.options.alpha;
+        d.h = &d.dt * d.dt.transpose() + DMatrix::identity(n, n) * d.alpha_len;
         d.chol = Cholesky::new(d.h.clone())
             .ok_or_else(|| Error::invalid("deform.dmb", "the ray-constrained weights are undetermined", "use alpha > 0"))?;
         Ok(d)
@@ -257,7 +265,7 @@ impl Dmb {
             None => DVector::zeros(n),
         };
         let p = DVector::from_fn(3 * targets.len(), |r, _| targets[r / 3][r % 3]);
-        let g = &self.dt * (p - &self.b0) + &w0 * self.options.alpha;
+        let g = &self.dt * (p - &self.b0) + &w0 * self.alpha_len;
         let free = self.chol.solve(&g);
         let Some((lower, upper)) = &self.options.bounds else {
             return Ok(DmbSolution { weights: free.as_slice().to_vec(), active: vec![Bound::Free; n], steps: 0 });
@@ -287,7 +295,7 @@ impl Dmb {
         let n = self.dt.nrows();
         let w0 = w0.map_or_else(|| DVector::zeros(n), DVector::from_column_slice);
         let g = self.chol.solve(&self.dt);
-        let g0 = self.chol.solve(&(w0 * self.options.alpha - &self.dt * &self.b0));
+        let g0 = self.chol.solve(&(w0 * self.alpha_len - &self.dt * &self.b0));
         let (lower, upper) = match &self.options.bounds {
             Some((lo, hi)) => (lo.clone(), hi.clone()),
             None => (vec![f64::NEG_INFINITY; n], vec![f64::INFINITY; n]),
@@ -299,7 +307,7 @@ impl Dmb {
     /// optimality checks.
     pub fn quadratic(&self, targets: &[Vec3], w0: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
         let p = DVector::from_fn(3 * targets.len(), |r, _| targets[r / 3][r % 3]);
-        let g = &self.dt * (p - &self.b0) + DVector::from_column_slice(w0) * self.options.alpha;
+        let g = &self.dt * (p - &self.b0) + DVector::from_column_slice(w0) * self.alpha_len;
         (self.h.clone(), g)
     }
 }

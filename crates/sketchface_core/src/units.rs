@@ -1,0 +1,176 @@
+//! Lengths: the unit a rig is authored in, and the rig's own length scale.
+//!
+//! Two different things, kept apart on purpose:
+//!
+//! * the **unit** (`mm`, `cm`, `m`) says what one coordinate means. It is
+//!   used only at the edges: `info` prints it, glTF output is written in
+//!   metres (the glTF convention), OBJ output stays in the rig's unit. The
+//!   method never reads it.
+//! * the **length scale** is measured on the rig itself (see
+//!   [`length_scale`]: the reach of a typical shape), and every length-bearing parameter of the method
+//!   (F1's `alpha`, the correspondence's `beta`) is relative to it, so a rig
+//!   and a copy of it scaled by any factor and moved anywhere give the same
+//!   weights, the same correspondence and the same result up to that factor.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::{Mesh, Vec3};
+
+/// The unit a rig's coordinates are in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum LengthUnit {
+    #[serde(rename = "mm")]
+    Millimetre,
+    #[serde(rename = "cm")]
+    Centimetre,
+    #[serde(rename = "m")]
+    Metre,
+}
+
+impl LengthUnit {
+    /// Metres in one unit.
+    pub fn metres(self) -> f64 {
+        match self {
+            Self::Millimetre => 1e-3,
+            Self::Centimetre => 1e-2,
+            Self::Metre => 1.0,
+        }
+    }
+
+    /// `mm`, `cm` or `m`.
+    pub fn symbol(self) -> &'static str {
+        match self {
+            Self::Millimetre => "mm",
+            Self::Centimetre => "cm",
+            Self::Metre => "m",
+        }
+    }
+
+    /// Parses `mm`, `cm` or `m` (also `millimetre(s)`, `centimeter(s)`, ...).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] for anything else.
+    pub fn parse(text: &str) -> Result<Self> {
+        match text.trim().to_ascii_lowercase().as_str() {
+            "mm" | "millimetre" | "millimetres" | "millimeter" | "millimeters" => Ok(Self::Millimetre),
+            "cm" | "centimetre" | "centimetres" | "centimeter" | "centimeters" => Ok(Self::Centimetre),
+            "m" | "metre" | "metres" | "meter" | "meters" => Ok(Self::Metre),
+            other => Err(Error::invalid("unit", format!("unknown length unit `{other}`"), "use mm, cm or m")),
+        }
+    }
+
+    /// The unit a face of this size (the animated part's bounding-box
+    /// diagonal, see [`face_size`]) is most likely authored in: human and
+    /// stylised faces are 10 to 60 cm across, so a size below 3 reads as
+    /// metres, below 100 as centimetres, above as millimetres.
+    pub fn guess(face_size: f64) -> Self {
+        if face_size < 3.0 {
+            Self::Metre
+        } else if face_size < 100.0 {
+            Self::Centimetre
+        } else {
+            Self::Millimetre
+        }
+    }
+}
+
+impl std::fmt::Display for LengthUnit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.symbol())
+    }
+}
+
+/// Where a rig's unit came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UnitSource {
+    /// Said by the user (`rig.json`'s `unit`, `--unit`, a script).
+    Declared,
+    /// Fixed by the file format (glTF is metres).
+    Format,
+    /// Guessed from the face's size ([`LengthUnit::guess`]); say it in
+    /// `rig.json` to be sure.
+    Guessed,
+}
+
+/// The vertices a rig's shapes move: each shape's vertices that move by
+/// more than 1 % of that shape's largest displacement (so exporters'
+/// round-off spread over the whole head does not count). Empty without
+/// shapes.
+pub fn animated_vertices(vertex_count: usize, shapes: &[crate::Shape]) -> Vec<bool> {
+    let mut moved = vec![false; vertex_count];
+    for s in shapes {
+        let max = s.stats().max_displacement;
+        for (i, d) in s.iter() {
+            if d.norm() > 0.01 * max {
+                if let Some(m) = moved.get_mut(i) {
+                    *m = true;
+                }
+            }
+        }
+    }
+    moved
+}
+
+/// The face's size: the bounding-box diagonal of the animated vertices
+/// ([`animated_vertices`]), or of the whole neutral when no shape moves
+/// anything. In the rig's own units; 0 for an empty mesh.
+pub fn face_size(neutral: &Mesh, shapes: &[crate::Shape]) -> f64 {
+    let moved = animated_vertices(neutral.vertex_count(), shapes);
+    let any = moved.iter().any(|&m| m);
+    let mut lo = Vec3::repeat(f64::INFINITY);
+    let mut hi = Vec3::repeat(f64::NEG_INFINITY);
+    for (p, &m) in neutral.positions.iter().zip(&moved) {
+        if m || !any {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+    }
+    if lo.x > hi.x { 0.0 } else { (hi - lo).norm() }
+}
+
+/// ICT-FaceKit's shape reach ([`shape_reach`]) in centimetres, which
+/// [`length_scale`] divides by: the method's length-bearing parameters
+/// (the paper's `alpha = 0.1`, `beta = 0.01`) were tuned on ICT in
+/// centimetres, and this keeps their meaning there (scale 1 within 1e-9).
+pub const REFERENCE_SHAPE_REACH: f64 = 0.773510354;
+
+/// The reach of a typical shape: the median, over the shapes that move
+/// anything, of each shape's largest vertex displacement (the mean of the
+/// two middle ones for an even count). It does not depend on the mesh's
+/// resolution, on where the rig sits, or on a few extreme shapes (a head
+/// turn, a pupil dilation); it is what F1 balances its weights against.
+/// `None` when no shape moves anything.
+pub fn shape_reach(shapes: &[crate::Shape]) -> Option<f64> {
+    let mut m: Vec<f64> = shapes.iter().map(|s| s.stats().max_displacement).filter(|&d| d > 0.0 && d.is_finite()).collect();
+    if m.is_empty() {
+        return None;
+    }
+    m.sort_by(f64::total_cmp);
+    let k = m.len() / 2;
+    Some(if m.len() % 2 == 1 { m[k] } else { 0.5 * (m[k - 1] + m[k]) })
+}
+
+/// ICT-FaceKit's neutral bounding-box diagonal in centimetres: the
+/// fallback reference for a rig whose shapes move nothing.
+const REFERENCE_DIAGONAL: f64 = 47.520;
+
+/// The rig's length scale: [`shape_reach`] / [`REFERENCE_SHAPE_REACH`]:
+/// 1 on ICT-FaceKit in centimetres, 0.01 on the same face in metres,
+/// 0.916 on the built-in head. Every length-bearing parameter is relative
+/// to it: F1 weighs `alpha * scale^2 * ||w - w0||^2` against the squared
+/// landmark distances, and eq. 2 adds `beta * scale^2` times the bend
+/// differences, so `alpha` and `beta` are plain numbers. A rig whose shapes
+/// move nothing is measured by its neutral's bounding-box diagonal in
+/// ICT's proportion; an empty one has scale 1.
+pub fn length_scale(neutral: &Mesh, shapes: &[crate::Shape]) -> f64 {
+    let s = match shape_reach(shapes) {
+        Some(r) => r / REFERENCE_SHAPE_REACH,
+        None => {
+            let (lo, hi) = neutral.bounds();
+            (hi - lo).norm() / REFERENCE_DIAGONAL
+        }
+    };
+    if s.is_finite() && s > 0.0 { s } else { 1.0 }
+}
