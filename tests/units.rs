@@ -35,3 +35,129 @@ fn ict_gives_the_same_result_at_any_scale_and_place() {
         sketchface_pipeline::testing::assert_same_up_to_scale(&base, &r, factor, shift, size);
     }
 }
+
+fn extent(rig: &sketchface::core::Rig) -> Vec3 {
+    let (lo, hi) = rig.neutral.bounds();
+    hi - lo
+}
+
+fn read(path: &std::path::Path, unit: Option<LengthUnit>) -> sketchface::core::Rig {
+    let opts = RigReadOptions { unit, ..Default::default() };
+    sketchface::load_rig(&sketchface::default_registry(), path.to_str().unwrap(), &opts, &NoProgress).unwrap()
+}
+
+use sketchface::core::{LengthUnit, UnitSource};
+
+#[test]
+fn glb_is_written_in_metres_and_read_back_in_the_rigs_own_unit() {
+    let rig = sketchface::builtin_rig().unwrap();
+    assert_eq!((rig.unit, rig.unit_source), (LengthUnit::Centimetre, UnitSource::Declared));
+    let dir = tempfile::tempdir().unwrap();
+    let glb = dir.path().join("head.glb");
+    sketchface::save_rig(&sketchface::default_registry(), &rig, &glb, &NoProgress).unwrap();
+    // As a glTF reader sees it: metres.
+    let metres = read(&glb, Some(LengthUnit::Metre));
+    let tol = 4.0 * f32::EPSILON as f64;
+    for (p, q) in rig.neutral.positions.iter().zip(&metres.neutral.positions) {
+        assert!((p * 0.01 - q).norm() <= tol * p.norm() * 0.01 + 1e-9, "{p} cm became {q} m");
+    }
+    let (a, b) = (&rig.shapes[0], &metres.shapes[0]);
+    assert_eq!(a.indices(), b.indices());
+    for (d, e) in a.deltas().iter().zip(b.deltas()) {
+        for c in 0..3 {
+            assert!(((d[c] as f64) * 0.01 - e[c] as f64).abs() <= tol * (d[c] as f64).abs() * 0.01 + 1e-12);
+        }
+    }
+    // As sketchface reads its own file: back in centimetres, within f32.
+    let back = read(&glb, None);
+    assert_eq!((back.unit, back.unit_source), (LengthUnit::Centimetre, UnitSource::Declared));
+    for (p, q) in rig.neutral.positions.iter().zip(&back.neutral.positions) {
+        assert!((p - q).norm() <= tol * p.norm() + 1e-9, "{p} vs {q}");
+    }
+    assert!((back.length_scale() - rig.length_scale()).abs() < 1e-6);
+    assert!((metres.length_scale() - 0.01 * rig.length_scale()).abs() < 1e-8);
+}
+
+#[test]
+fn obj_folders_take_their_unit_from_the_flag_then_rig_json_then_a_guess() {
+    let rig = sketchface::builtin_rig().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let folder = dir.path().join("head");
+    sketchface::save_rig(&sketchface::default_registry(), &rig, &folder, &NoProgress).unwrap();
+    let sidecar: serde_json::Value = serde_json::from_slice(&std::fs::read(folder.join("rig.json")).unwrap()).unwrap();
+    assert_eq!(sidecar["unit"], "cm", "a written folder records its unit");
+    assert_eq!(read(&folder, None).unit_source, UnitSource::Declared);
+    // No rig.json: guessed from the face's size, for each of the three units.
+    std::fs::remove_file(folder.join("rig.json")).unwrap();
+    let guessed = read(&folder, None);
+    assert_eq!((guessed.unit, guessed.unit_source), (LengthUnit::Centimetre, UnitSource::Guessed));
+    for (factor, unit) in [(0.01, LengthUnit::Metre), (10.0, LengthUnit::Millimetre)] {
+        let other = dir.path().join(format!("head-{unit}"));
+        let scaled = rig.transformed(factor, Vec3::zeros()).unwrap().with_unit(unit, UnitSource::Guessed);
+        sketchface::save_rig(&sketchface::default_registry(), &scaled, &other, &NoProgress).unwrap();
+        let sidecar: serde_json::Value = serde_json::from_slice(&std::fs::read(other.join("rig.json")).unwrap()).unwrap();
+        assert!(sidecar.get("unit").is_none(), "a guessed unit is not written down as if stated");
+        assert_eq!(read(&other, None).unit, unit, "guess for a {factor}x head");
+    }
+    // rig.json says metres (wrongly here); --unit wins over it.
+    std::fs::write(folder.join("rig.json"), r#"{"unit": "m"}"#).unwrap();
+    assert_eq!(read(&folder, None).unit, LengthUnit::Metre);
+    assert_eq!(read(&folder, Some(LengthUnit::Millimetre)).unit, LengthUnit::Millimetre);
+    // The CLI shows the unit, its source and the face's size.
+    let out = support::sketchface(&["info", folder.to_str().unwrap(), "--unit", "cm", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["unit"], "cm");
+    assert_eq!(info["unit_source"], "declared");
+    assert!((info["face_size"].as_f64().unwrap() - rig.face_size()).abs() < 1e-6);
+    std::fs::write(folder.join("rig.json"), r#"{"unit": "inch"}"#).unwrap();
+    let out = support::sketchface(&["info", folder.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("rig.json") && err.contains("unit"), "{err}");
+    let out = support::sketchface(&["info", "builtin", "--unit", "feet"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("use mm, cm or m"));
+}
+
+#[test]
+fn result_glb_is_metres_and_result_obj_the_rigs_unit() {
+    let rig = Arc::new(sketchface::builtin_rig().unwrap());
+    let job = sketchface_pipeline::demo::demo_job(rig.clone(), sketchface::builtin_camera());
+    let r = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    sketchface_pipeline::write_outputs(&job, &r, dir.path()).unwrap();
+    let glb = read(&dir.path().join("result.glb"), Some(LengthUnit::Metre));
+    let k = glb.shape_index("sketch").expect("the result as morph target `sketch`");
+    let posed = glb.shape_positions(k);
+    let obj = sketchface_io_obj::read_obj(&dir.path().join("result.obj")).unwrap().mesh;
+    let tol = 1e-5 * rig.face_size();
+    for ((p, q), o) in r.positions.iter().zip(&posed).zip(&obj.positions) {
+        assert!((p * 0.01 - q).norm() <= tol * 0.01, "result {p} cm, glb {q} m");
+        assert!((p - o).norm() <= tol, "result {p} cm, obj {o}");
+    }
+}
+
+#[test]
+fn blender_opens_written_glbs_at_their_real_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rigs = vec![sketchface::builtin_rig().unwrap()];
+    if let Some(ict) = support::ict_dir() {
+        let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
+        rigs.push(sketchface::load_rig(&sketchface::default_registry(), ict.to_str().unwrap(), &opts, &NoProgress).unwrap());
+    }
+    for rig in rigs {
+        let glb = dir.path().join(format!("{}.glb", rig.name));
+        sketchface::save_rig(&sketchface::default_registry(), &rig, &glb, &NoProgress).unwrap();
+        let Some(meshes) = support::blender_import(&glb) else { return };
+        assert_eq!(meshes.len(), 1, "{meshes:?}");
+        let m = &meshes[0];
+        assert_eq!(m.vertices, rig.vertex_count(), "{}", rig.name);
+        assert_eq!(m.shape_keys.len(), rig.shapes.len() + 1, "Basis + every shape");
+        assert!(rig.shapes.iter().all(|s| m.shape_keys.contains(&s.name)));
+        // Blender is Z-up: our y (up) is its z, our z (towards the viewer) its -y.
+        let e = extent(&rig) * rig.unit.metres();
+        let got = Vec3::new(m.max[0] - m.min[0], m.max[2] - m.min[2], m.max[1] - m.min[1]);
+        assert!((got - e).norm() < 1e-4 * e.norm(), "{}: Blender sees {got} m, the rig is {e} m", rig.name);
+        eprintln!("{}: Blender sees a {:.1} cm tall head", rig.name, got.y * 100.0);
+        assert!((0.15..0.45).contains(&got.y), "a head, not {} m", got.y);
+    }
+}

@@ -80,3 +80,31 @@ pub fn validate_gltf(path: &Path) -> Validation {
         messages: v["messages"].as_array().map(|m| m.iter().map(|s| s.to_string()).collect()).unwrap_or_default(),
     }
 }
+
+/// One mesh object as Blender's glTF importer made it.
+#[derive(Debug, serde::Deserialize)]
+pub struct BlenderMesh {
+    pub name: String,
+    pub vertices: usize,
+    pub shape_keys: Vec<String>,
+    /// World-space bounds in Blender's frame (Z up), in metres.
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+/// Imports `path` with Blender's own glTF importer (the `bpy` module, `pip
+/// install bpy`). `None`, said loudly, where bpy is not installed.
+pub fn blender_import(path: &Path) -> Option<Vec<BlenderMesh>> {
+    let probe = Command::new("python3").args(["-c", "import bpy"]).output();
+    if !probe.as_ref().is_ok_and(|o| o.status.success()) {
+        eprintln!("SKIPPED: Blender's glTF importer is not installed (`pip install bpy` for Python 3.11); {} was not checked in Blender", path.display());
+        return None;
+    }
+    let script = root().join("tests/support/blender_dims.py");
+    let out = Command::new("python3").arg(&script).arg(path).output().expect("run python3");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().find_map(|l| l.strip_prefix("SKETCHFACE_JSON ")).unwrap_or_else(|| {
+        panic!("Blender did not import {}:\n{text}\n{}", path.display(), String::from_utf8_lossy(&out.stderr))
+    });
+    Some(serde_json::from_str(line).expect("Blender's summary"))
+}

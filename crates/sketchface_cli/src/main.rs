@@ -15,7 +15,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use serde::Serialize;
-use sketchface::core::{Camera, Rig, RigReadOptions};
+use sketchface::core::{Camera, LengthUnit, Rig, RigReadOptions, UnitSource};
 
 #[derive(Parser)]
 #[command(name = "sketchface", version, about = "Sketch-based facial expressions for blendshape rigs", long_about = None)]
@@ -34,6 +34,11 @@ enum Command {
         /// File name of the neutral in an OBJ folder (default neutral.obj).
         #[arg(long)]
         neutral: Option<String>,
+        /// The rig's unit (mm, cm or m). OBJ has none: the default is
+        /// rig.json's `unit`, else a guess from the face's size (shown by
+        /// `info`). glTF is metres; a unit given here converts it.
+        #[arg(long, value_parser = parse_unit)]
+        unit: Option<LengthUnit>,
         /// Print JSON for scripts instead of text.
         #[arg(long)]
         json: bool,
@@ -48,6 +53,11 @@ enum Command {
         /// File name of the neutral in an OBJ folder (default neutral.obj).
         #[arg(long)]
         neutral: Option<String>,
+        /// The rig's unit (mm, cm or m). OBJ has none: the default is
+        /// rig.json's `unit`, else a guess from the face's size (shown by
+        /// `info`). glTF is metres; a unit given here converts it.
+        #[arg(long, value_parser = parse_unit)]
+        unit: Option<LengthUnit>,
     },
     /// Render a rig (neutral or a pose) to PNG: the picture an artist draws
     /// strokes over. Pixels follow the camera convention (origin top-left).
@@ -70,6 +80,11 @@ enum Command {
         /// File name of the neutral in an OBJ folder (default neutral.obj).
         #[arg(long)]
         neutral: Option<String>,
+        /// The rig's unit (mm, cm or m). OBJ has none: the default is
+        /// rig.json's `unit`, else a guess from the face's size (shown by
+        /// `info`). glTF is metres; a unit given here converts it.
+        #[arg(long, value_parser = parse_unit)]
+        unit: Option<LengthUnit>,
     },
     /// Run one deformer alone: move the constrained vertices to targets and
     /// write DIR/result.obj (and, for F1, DIR/weights.json).
@@ -106,6 +121,11 @@ enum Command {
         /// File name of the neutral in an OBJ folder (default neutral.obj).
         #[arg(long)]
         neutral: Option<String>,
+        /// The rig's unit (mm, cm or m). OBJ has none: the default is
+        /// rig.json's `unit`, else a guess from the face's size (shown by
+        /// `info`). glTF is metres; a unit given here converts it.
+        #[arg(long, value_parser = parse_unit)]
+        unit: Option<LengthUnit>,
     },
     /// Run the demo: a multi-region sketch job (mouth, eyes, brows) on the
     /// built-in rig, written to ./sketchface-demo/ (result.obj, result.glb,
@@ -185,9 +205,13 @@ enum CameraChoice {
     Front,
 }
 
-fn load(rig: &str, neutral: Option<String>) -> Result<Rig> {
+fn parse_unit(text: &str) -> std::result::Result<LengthUnit, String> {
+    LengthUnit::parse(text).map_err(|e| e.to_string())
+}
+
+fn load(rig: &str, neutral: Option<String>, unit: Option<LengthUnit>) -> Result<Rig> {
     let registry = sketchface::default_registry();
-    let options = RigReadOptions { neutral, ..Default::default() };
+    let options = RigReadOptions { neutral, unit, ..Default::default() };
     let bar = progress::Bar::new();
     let rig_value = sketchface::load_rig(&registry, rig, &options, &bar).with_context(|| format!("loading rig `{rig}`"));
     bar.finish();
@@ -207,6 +231,13 @@ struct Info {
     vertices: usize,
     faces: usize,
     triangles: usize,
+    /// The unit coordinates are in, and where that came from.
+    unit: LengthUnit,
+    unit_source: UnitSource,
+    /// Bounding-box diagonal of what the shapes move, in `unit`.
+    face_size: f64,
+    /// The rig's length scale (1 on ICT in cm): alpha and beta are relative to it.
+    length_scale: f64,
     shapes: Vec<sketchface::core::ShapeStats>,
     landmarks: std::collections::BTreeMap<String, LandmarkInfo>,
     groups: std::collections::BTreeMap<String, usize>,
@@ -219,6 +250,10 @@ fn info(rig: &Rig) -> Info {
         vertices: rig.vertex_count(),
         faces: rig.neutral.topology.face_count(),
         triangles: rig.neutral.topology.triangles().len(),
+        unit: rig.unit,
+        unit_source: rig.unit_source,
+        face_size: rig.face_size(),
+        length_scale: rig.length_scale(),
         shapes: rig.shape_stats(),
         landmarks: rig
             .landmarks
@@ -230,51 +265,68 @@ fn info(rig: &Rig) -> Info {
     }
 }
 
-fn print_info(i: &Info) {
-    println!("rig        {}", i.name);
-    println!("vertices   {}", i.vertices);
-    println!("faces      {} ({} triangles)", i.faces, i.triangles);
-    println!("memory     {:.1} MB", i.memory_bytes as f64 / 1e6);
-    println!("shapes     {}", i.shapes.len());
+/// Prints `info`'s text; a closed pipe (`| head`) ends it quietly.
+fn print_info(i: &Info) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut o = std::io::stdout().lock();
+    writeln!(o, "rig        {}", i.name)?;
+    writeln!(o, "vertices   {}", i.vertices)?;
+    writeln!(o, "faces      {} ({} triangles)", i.faces, i.triangles)?;
+    let source = match i.unit_source {
+        UnitSource::Declared => "stated",
+        UnitSource::Format => "glTF is metres",
+        UnitSource::Guessed => "guessed from the face's size; state it in rig.json (\"unit\": \"cm\") or with --unit",
+    };
+    writeln!(o, "unit       {} ({source})", i.unit)?;
+    writeln!(o, "face size  {:.4} {} ({:.1} cm across what the shapes move)", i.face_size, i.unit, i.face_size * i.unit.metres() * 100.0)?;
+    writeln!(o, "scale      {:.6} (alpha and beta are relative to it; 1 on ICT-FaceKit in cm)", i.length_scale)?;
+    writeln!(o, "memory     {:.1} MB", i.memory_bytes as f64 / 1e6)?;
+    writeln!(o, "shapes     {}", i.shapes.len())?;
     let w = i.shapes.iter().map(|s| s.name.len()).max().unwrap_or(4).max(5);
-    println!("  {:w$}  {:>8}  {:>10}", "shape", "moved", "max disp.");
+    writeln!(o, "  {:w$}  {:>8}  {:>10}", "shape", "moved", format!("max ({})", i.unit))?;
     for s in &i.shapes {
-        println!("  {:w$}  {:>8}  {:>10.4}", s.name, s.moved_vertices, s.max_displacement);
+        writeln!(o, "  {:w$}  {:>8}  {:>10.4}", s.name, s.moved_vertices, s.max_displacement)?;
     }
-    println!("landmark sets {}", i.landmarks.len());
+    writeln!(o, "landmark sets {}", i.landmarks.len())?;
     for (k, l) in &i.landmarks {
         let corners = if l.corners.is_empty() { String::new() } else { format!(", corners {:?}", l.corners) };
-        println!("  {k}: {} vertices, {}{corners}", l.vertices, if l.closed { "closed" } else { "open" });
+        writeln!(o, "  {k}: {} vertices, {}{corners}", l.vertices, if l.closed { "closed" } else { "open" })?;
     }
-    println!("vertex groups {}", i.groups.len());
+    writeln!(o, "vertex groups {}", i.groups.len())?;
     for (k, n) in &i.groups {
-        println!("  {k}: {n} vertices");
+        writeln!(o, "  {k}: {n} vertices")?;
     }
+    Ok(())
 }
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Info { rig, neutral, json } => {
-            let rig = load(&rig, neutral)?;
+        Command::Info { rig, neutral, unit, json } => {
+            let rig = load(&rig, neutral, unit)?;
             let i = info(&rig);
             if json {
                 println!("{}", serde_json::to_string_pretty(&i)?);
             } else {
-                print_info(&i);
+                if let Err(e) = print_info(&i) {
+                    if e.kind() != std::io::ErrorKind::BrokenPipe {
+                        return Err(e.into());
+                    }
+                }
             }
         }
-        Command::Convert { rig, out, neutral } => {
-            let r = load(&rig, neutral)?;
+        Command::Convert { rig, out, neutral, unit } => {
+            let r = load(&rig, neutral, unit)?;
             let registry = sketchface::default_registry();
             let bar = progress::Bar::new();
             let saved = sketchface::save_rig(&registry, &r, &out, &bar);
             bar.finish();
             saved.with_context(|| format!("writing `{}`", out.display()))?;
-            eprintln!("wrote {} ({} vertices, {} shapes)", out.display(), r.vertex_count(), r.shapes.len());
+            let unit = if sketchface::core::io::extension(&out).is_some_and(|e| e == "glb") { "metres (glTF)".to_owned() } else { r.unit.to_string() };
+            eprintln!("wrote {} ({} vertices, {} shapes, in {unit})", out.display(), r.vertex_count(), r.shapes.len());
         }
-        Command::Render { rig, out, weights, camera, landmarks, neutral } => {
+        Command::Render { rig, out, weights, camera, landmarks, neutral, unit } => {
             let is_builtin = rig == sketchface::BUILTIN;
-            let r = load(&rig, neutral)?;
+            let r = load(&rig, neutral, unit)?;
             let w = match &weights {
                 Some(path) => weights::read(path, &r)?,
                 None => vec![0.0; r.shapes.len()],
@@ -300,8 +352,8 @@ fn run(cli: Cli) -> Result<()> {
             sketchface_render::save_png(&img, &out).with_context(|| format!("writing `{}`", out.display()))?;
             eprintln!("wrote {} ({} x {} px)", out.display(), cam.width, cam.height);
         }
-        Command::Deform { rig, targets, deformer, roi, weights, params, out, neutral } => {
-            let r = load(&rig, neutral)?;
+        Command::Deform { rig, targets, deformer, roi, weights, params, out, neutral, unit } => {
+            let r = load(&rig, neutral, unit)?;
             deform::run(r, &targets, &deformer, roi.as_deref(), weights.as_deref(), &params, &out)?;
         }
         Command::Demo { out } => {

@@ -25,6 +25,10 @@ pub struct RigReadOptions {
     /// file within `f32` precision while exporters' rounding noise (ICT has
     /// deltas of 1e-13) is not stored.
     pub delta_epsilon: Option<f64>,
+    /// The unit the rig is in, when the user says so (`--unit`). For OBJ,
+    /// which has no unit, it wins over `rig.json`'s `unit` and the guess;
+    /// a glTF file (metres) is converted to it.
+    pub unit: Option<crate::LengthUnit>,
 }
 
 /// Reads and writes rigs (and single meshes) in one file format.

@@ -38,6 +38,15 @@ impl LengthUnit {
         }
     }
 
+    /// Units in one metre (exact: 1000, 100, 1).
+    pub fn per_metre(self) -> f64 {
+        match self {
+            Self::Millimetre => 1e3,
+            Self::Centimetre => 1e2,
+            Self::Metre => 1.0,
+        }
+    }
+
     /// `mm`, `cm` or `m`.
     pub fn symbol(self) -> &'static str {
         match self {

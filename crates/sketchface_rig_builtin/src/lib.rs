@@ -56,7 +56,8 @@ pub fn builtin_rig() -> Result<Rig> {
     groups.insert("skin".to_owned(), head.skin_vertices());
     groups.insert("face".to_owned(), head.face_vertices());
     groups.insert("mouth_bag".to_owned(), head.bag_vertices());
-    Rig::new(BUILTIN, neutral, shapes, landmarks, groups)
+    // Modelled in centimetres: a 22 cm tall head.
+    Ok(Rig::new(BUILTIN, neutral, shapes, landmarks, groups)?.with_unit(sketchface_core::LengthUnit::Centimetre, sketchface_core::UnitSource::Declared))
 }
 
 /// A camera that frames the built-in head from the front: perspective,

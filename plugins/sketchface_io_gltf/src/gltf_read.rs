@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 
-use sketchface_core::{Error, LandmarkSet, Mesh, Result, Rig, RigReadOptions, Shape, Topology, Vec3};
+use sketchface_core::{Error, LandmarkSet, LengthUnit, Mesh, Result, Rig, RigReadOptions, Shape, Topology, UnitSource, Vec3};
 
 type Mat4 = [[f32; 4]; 4];
 
@@ -45,6 +45,10 @@ struct SketchfaceExtras {
     landmarks: BTreeMap<String, LandmarkSet>,
     #[serde(default)]
     groups: BTreeMap<String, Vec<u32>>,
+    /// The unit the rig was in when sketchface wrote it (the file itself
+    /// is metres).
+    #[serde(default)]
+    unit: Option<LengthUnit>,
 }
 
 fn gltf_error(path: &Path, e: gltf::Error) -> Error {
@@ -66,7 +70,7 @@ fn gltf_error(path: &Path, e: gltf::Error) -> Error {
 /// [`Error::Io`] if unreadable; [`Error::Parse`] for malformed or truncated
 /// files and missing buffers; [`Error::NoMorphTargets`] when no mesh has
 /// morph targets; [`Error::NonFinite`] for NaN or infinite positions.
-pub fn read_gltf(path: &Path, _options: &RigReadOptions) -> Result<Rig> {
+pub fn read_gltf(path: &Path, options: &RigReadOptions) -> Result<Rig> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, "cannot read", e))?;
     if bytes.is_empty() {
         return Err(Error::parse(path, None, "the file is empty", "export the rig as glTF 2.0"));
@@ -196,6 +200,26 @@ pub fn read_gltf(path: &Path, _options: &RigReadOptions) -> Result<Rig> {
             value: format!("{:?}", [positions[v].x, positions[v].y, positions[v].z]),
         });
     }
+    // glTF is metres; the rig is read in the unit asked for, else the one
+    // sketchface recorded when it wrote the file, else metres.
+    let (unit, source) = match (options.unit, sidecar.unit) {
+        (Some(u), _) => (u, UnitSource::Declared),
+        (None, Some(u)) => (u, UnitSource::Declared),
+        (None, None) => (LengthUnit::Metre, UnitSource::Format),
+    };
+    let from_m = unit.per_metre();
+    if unit != LengthUnit::Metre {
+        // Rounded to f32, the file's precision: a rig written from f32
+        // centimetres comes back within one f32 step of what it was.
+        for p in &mut positions {
+            *p = (*p * from_m).map(|c| c as f32 as f64);
+        }
+        for (_, entries) in &mut shapes {
+            for (_, d) in entries.iter_mut() {
+                *d = d.map(|c| (c as f64 * from_m) as f32);
+            }
+        }
+    }
     let ctx = path.display().to_string();
     let topology = Arc::new(Topology::from_triangles(&ctx, positions.len(), &triangles)?);
     let mesh = Mesh::new(&ctx, positions, topology)?;
@@ -210,4 +234,5 @@ pub fn read_gltf(path: &Path, _options: &RigReadOptions) -> Result<Rig> {
     let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     Rig::new(name, mesh, shapes, sidecar.landmarks, sidecar.groups)
         .map_err(|e| Error::parse(path, None, e.to_string(), "the sketchface extras do not match this mesh"))
+        .map(|r| r.with_unit(unit, source))
 }

@@ -93,7 +93,12 @@ pub fn glb_bytes(rig: &Rig) -> Result<Vec<u8>> {
     root.asset.generator = Some(format!("sketchface {}", env!("CARGO_PKG_VERSION")));
     let mut bin = Bin { data: Vec::new(), views: Vec::new() };
 
-    let positions: Vec<[f32; 3]> = rig.neutral.positions.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
+    // glTF is metres: positions and deltas are converted from the rig's
+    // unit (in f64, then rounded once to f32); the unit goes in the extras
+    // so sketchface reads the rig back in its own unit.
+    let to_m = rig.unit.metres();
+    let m = |c: f64| (c * to_m) as f32;
+    let positions: Vec<[f32; 3]> = rig.neutral.positions.iter().map(|p| [m(p.x), m(p.y), m(p.z)]).collect();
     let view = bin.view(&f32_bytes(positions.iter().flatten().copied()), Some(json::buffer::Target::ArrayBuffer));
     let pos_acc = root.push(accessor(Some(view), positions.len(), C::F32, T::Vec3, Some(min_max(positions.iter().copied()))));
 
@@ -105,14 +110,15 @@ pub fn glb_bytes(rig: &Rig) -> Result<Vec<u8>> {
     let mut targets = Vec::with_capacity(rig.shapes.len());
     for shape in &rig.shapes {
         let k = shape.indices().len();
+        let deltas: Vec<[f32; 3]> = shape.deltas().iter().map(|d| d.map(|c| if to_m == 1.0 { c } else { m(c as f64) })).collect();
         let mut acc = accessor(None, n, C::F32, T::Vec3, None);
         // Entries not listed in a sparse accessor are zero; min/max cover them.
-        let bounds = min_max(shape.deltas().iter().copied().chain((k < n).then_some([0.0; 3])));
+        let bounds = min_max(deltas.iter().copied().chain((k < n).then_some([0.0; 3])));
         acc.min = Some(bounds.0);
         acc.max = Some(bounds.1);
         if k > 0 {
             let iv = bin.view(&u32_bytes(shape.indices().iter().copied()), None);
-            let vv = bin.view(&f32_bytes(shape.deltas().iter().flatten().copied()), None);
+            let vv = bin.view(&f32_bytes(deltas.iter().flatten().copied()), None);
             acc.sparse = Some(json::accessor::sparse::Sparse {
                 count: USize64::from(k),
                 indices: json::accessor::sparse::Indices {
@@ -140,7 +146,7 @@ pub fn glb_bytes(rig: &Rig) -> Result<Vec<u8>> {
 
     let extras = serde_json::json!({
         "targetNames": rig.shapes.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(),
-        "sketchface": { "landmarks": &rig.landmarks, "groups": &rig.groups },
+        "sketchface": { "landmarks": &rig.landmarks, "groups": &rig.groups, "unit": rig.unit },
     });
     let extras = serde_json::value::to_raw_value(&extras).map_err(|e| Error::invalid(ctx(), e.to_string(), "report this bug"))?;
     let mut attributes = BTreeMap::new();

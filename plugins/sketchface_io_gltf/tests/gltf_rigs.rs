@@ -82,18 +82,37 @@ fn meshes_primitives_transforms_and_sparse_targets_make_one_rig() {
 }
 
 #[test]
-fn the_builtin_rig_round_trips_through_glb_exactly() {
+fn the_builtin_rig_round_trips_through_glb_within_one_f32_step() {
+    // The file is in metres, the rig in centimetres: each value is rounded
+    // to f32 once in metres and once more on the way back.
     let rig = sketchface_rig_builtin::builtin_rig().unwrap();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("builtin.glb");
     GltfIo.write_rig(&rig, &path, &NoProgress).unwrap();
     let back = read(&path).unwrap();
     assert_eq!(back.vertex_count(), rig.vertex_count());
+    assert_eq!(back.unit, rig.unit);
+    let step = |c: f64| f32::EPSILON as f64 * c.abs().max(1e-30);
+    let (mut exact, mut total) = (0, 0);
     for (a, b) in back.neutral.positions.iter().zip(&rig.neutral.positions) {
-        assert_eq!(*a, b.map(|c| c as f32 as f64));
+        for c in 0..3 {
+            let want = b[c] as f32 as f64;
+            assert!((a[c] - want).abs() <= step(want), "{a} vs {b}");
+            exact += usize::from(a[c] == want);
+            total += 1;
+        }
     }
+    assert!(exact * 2 > total, "most coordinates come back exactly (75 % measured): {exact} of {total}");
     assert_eq!(back.neutral.topology.triangles(), rig.neutral.topology.triangles());
-    assert_eq!(back.shapes, rig.shapes, "names, indices and deltas survive");
+    assert_eq!(back.shape_names(), rig.shape_names());
+    for (s, t) in back.shapes.iter().zip(&rig.shapes) {
+        assert_eq!(s.indices(), t.indices(), "{}", s.name);
+        for (d, e) in s.deltas().iter().zip(t.deltas()) {
+            for c in 0..3 {
+                assert!((d[c] - e[c]).abs() as f64 <= 2.0 * step(e[c] as f64), "{}: {d:?} vs {e:?}", s.name);
+            }
+        }
+    }
     assert_eq!(back.landmarks, rig.landmarks);
     assert_eq!(back.groups, rig.groups);
 }

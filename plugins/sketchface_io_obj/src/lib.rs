@@ -9,6 +9,14 @@
 //! (`{"landmarks": {name: {vertices, closed, corners}}, "groups": {name: [..]}}`).
 //! A single `.obj` file reads as a rig with no shapes.
 //!
+//! OBJ has no unit. A rig folder's unit is `--unit` (the reader's
+//! [`RigReadOptions::unit`]), else `rig.json`'s `"unit": "mm" | "cm" | "m"`,
+//! else guessed from the face's size ([`sketchface_core::LengthUnit::guess`]:
+//! a face is 10-60 cm across, so the guess is right for any human or
+//! stylised head whatever the exporter did) and reported as a guess. The
+//! unit only matters for output (glTF is written in metres); the method is
+//! unit-free. A folder written by [`ObjIo`] records its unit in `rig.json`.
+//!
 //! Vertex order is the rig's identity (landmarks are vertex indices), and
 //! tobj re-indexes each object's vertices in order of first use. So the file
 //! is handed to tobj with one leading element that lists every vertex in
@@ -27,7 +35,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sketchface_core::io::extension;
 use sketchface_core::progress::Progress;
-use sketchface_core::{Error, IoMode, LandmarkSet, Mesh, MeshIo, ProgressEvent, Registry, Result, Rig, RigReadOptions, Shape};
+use sketchface_core::{
+    Error, IoMode, LandmarkSet, LengthUnit, Mesh, MeshIo, ProgressEvent, Registry, Result, Rig, RigReadOptions, Shape, UnitSource,
+};
 
 pub use obj_read::{ObjMesh, read_obj};
 pub use obj_write::{obj_bytes, write_obj};
@@ -55,6 +65,9 @@ struct Sidecar {
     /// Shape order (file listings are alphabetical).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     shapes: Vec<String>,
+    /// `mm`, `cm` or `m`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    unit: Option<LengthUnit>,
 }
 
 impl MeshIo for ObjIo {
@@ -86,7 +99,11 @@ impl MeshIo for ObjIo {
         } else {
             let obj = read_obj(path)?;
             let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            Rig::new(name, obj.mesh, Vec::new(), BTreeMap::new(), BTreeMap::new())
+            let rig = Rig::new(name, obj.mesh, Vec::new(), BTreeMap::new(), BTreeMap::new())?;
+            Ok(match options.unit {
+                Some(u) => rig.with_unit(u, UnitSource::Declared),
+                None => rig,
+            })
         }
     }
 
@@ -109,7 +126,8 @@ impl MeshIo for ObjIo {
         })?;
         let sidecar = path.join(SIDECAR);
         let sorted = rig.shapes.windows(2).all(|w| w[0].name <= w[1].name);
-        if rig.landmarks.is_empty() && rig.groups.is_empty() && sorted {
+        let unit = (rig.unit_source != UnitSource::Guessed).then_some(rig.unit);
+        if rig.landmarks.is_empty() && rig.groups.is_empty() && sorted && unit.is_none() {
             if sidecar.exists() {
                 std::fs::remove_file(&sidecar).map_err(|e| Error::io(&sidecar, "cannot remove the stale sidecar", e))?;
             }
@@ -118,6 +136,7 @@ impl MeshIo for ObjIo {
                 landmarks: rig.landmarks.clone(),
                 groups: rig.groups.clone(),
                 shapes: if sorted { Vec::new() } else { rig.shape_names().into_iter().map(str::to_owned).collect() },
+                unit,
             })
             .map_err(|e| Error::invalid(sidecar.display().to_string(), e.to_string(), "report this bug"))?;
             sketchface_core::atomic::write_bytes_atomic(&sidecar, &json)?;
@@ -193,7 +212,7 @@ fn read_folder(dir: &Path, options: &RigReadOptions, progress: &dyn Progress) ->
                 &sidecar_path,
                 Some(e.line()),
                 e.to_string(),
-                "the sidecar is {\"landmarks\": {name: {\"vertices\": [..], \"closed\": bool, \"corners\": [..]}}, \"groups\": {name: [..]}}",
+                "the sidecar is {\"unit\": \"mm\" | \"cm\" | \"m\", \"landmarks\": {name: {\"vertices\": [..], \"closed\": bool, \"corners\": [..]}}, \"groups\": {name: [..]}}",
             )
         })?
     } else {
@@ -208,10 +227,14 @@ fn read_folder(dir: &Path, options: &RigReadOptions, progress: &dyn Progress) ->
         .ok()
         .and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()))
         .unwrap_or_else(|| dir.display().to_string());
-    Rig::new(name, neutral.mesh, shapes, sidecar.landmarks, sidecar.groups).map_err(|e| match e {
+    let rig = Rig::new(name, neutral.mesh, shapes, sidecar.landmarks, sidecar.groups).map_err(|e| match e {
         Error::Invalid { context, message, fix } => {
             Error::Invalid { context: format!("{}: {context}", sidecar_path.display()), message, fix }
         }
         other => other,
+    })?;
+    Ok(match options.unit.or(sidecar.unit) {
+        Some(u) => rig.with_unit(u, UnitSource::Declared),
+        None => rig,
     })
 }
