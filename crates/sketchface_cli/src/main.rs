@@ -196,6 +196,36 @@ enum Command {
     },
     /// List the registered plugins and their ids.
     Plugins,
+    /// Rigs: `rig init` writes a rig script for a rig sketchface has never seen.
+    Rig {
+        #[command(subcommand)]
+        command: RigCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum RigCommand {
+    /// Write a rig script (the functions of scripts/rigs/ict.rhai: rig,
+    /// camera, skin, roi, mouth, eye_l, eye_r, brow_l, brow_r) for a rig:
+    /// the skin and chains are found from its holes (open eyes and mouth),
+    /// what its shapes move (blink, jaw, smile, brow shapes), and geometry.
+    /// Run it from the job's folder: the rig path is written as given.
+    Init {
+        /// Rig: OBJ folder, .obj, .gltf or .glb.
+        rig: String,
+        /// File name of the neutral in an OBJ folder (default neutral.obj).
+        #[arg(long)]
+        neutral: Option<String>,
+        /// The rig's unit (mm, cm or m), as for `info`.
+        #[arg(long, value_parser = parse_unit)]
+        unit: Option<LengthUnit>,
+        /// Where to write the script (default: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Render the found chains over the face to this PNG.
+        #[arg(long)]
+        preview: Option<PathBuf>,
+    },
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -402,6 +432,32 @@ fn run(cli: Cli) -> Result<()> {
             match out {
                 Some(p) => sketchface_core::atomic::write_bytes_atomic(&p, d.as_bytes())?,
                 None => print!("{d}"),
+            }
+        }
+        Command::Rig { command: RigCommand::Init { rig, neutral, unit, out, preview } } => {
+            let r = load(&rig, neutral.clone(), unit)?;
+            let t = std::time::Instant::now();
+            let init = sketchface_rig_init::init_rig(&r).with_context(|| format!("finding the chains of `{rig}`"))?;
+            let found_ms = t.elapsed().as_secs_f64() * 1e3;
+            let text = sketchface_rig_init::script(&init, &r, &rig, neutral.as_deref());
+            match &out {
+                Some(path) => sketchface::core::atomic::write_bytes_atomic(path, text.as_bytes())
+                    .with_context(|| format!("writing `{}`", path.display()))?,
+                None => print!("{text}"),
+            }
+            if let Some(png) = &preview {
+                let img = sketchface_rig_init::preview(&init, &r);
+                sketchface_render::save_png(&img, png).with_context(|| format!("writing `{}`", png.display()))?;
+            }
+            eprintln!("skin: {} of {} vertices; found in {found_ms:.0} ms:", init.skin.len(), r.vertex_count());
+            for (c, w) in init.chains.iter().zip(&init.walked) {
+                eprintln!("  {:7} {:3} vertices  {}", c.region, w.len(), c.how);
+            }
+            for n in &init.notes {
+                eprintln!("  note: {n}");
+            }
+            if let Some(path) = &out {
+                eprintln!("wrote {}", path.display());
             }
         }
         Command::Plugins => {

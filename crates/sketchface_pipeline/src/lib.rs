@@ -458,6 +458,7 @@ fn encode_outputs(job: &Job, result: &JobResult) -> Result<[Vec<u8>; 4]> {
         "f1_params": job.f1_params, "deformer": job.deformer, "deformer_params": job.deformer_params,
         "depth": format!("{:?}", job.depth).to_lowercase(), "samples": job.samples,
         "camera": job.camera,
+        "unit": rig.unit, "length_scale": rig.length_scale(),
     });
     let report = Report {
         regions: &result.regions,

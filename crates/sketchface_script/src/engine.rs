@@ -88,6 +88,7 @@ fn register_api(engine: &mut Engine, data_dir: Option<PathBuf>) {
         .register_fn("group", |name: &str| map(&[("group", name.into())]))
         .register_fn("range", |a: i64, b: i64| map(&[("range", Dynamic::from_array(vec![a.into(), b.into()]))]))
         .register_fn("vertices", |v: Array| map(&[("vertices", ints(&v))]))
+        .register_fn("spans", |v: Array| map(&[("spans", ints(&v))]))
         .register_fn("landmarks", |name: &str| map(&[("set", name.into())]))
         .register_fn("chain", |picks: Array, closed: bool| map(&[("picks", ints(&picks)), ("closed", closed.into())]))
         .register_fn("loop_with_corners", |picks: Array, corners: Array| {

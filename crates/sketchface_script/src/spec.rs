@@ -38,6 +38,8 @@ pub enum VertexSpec {
     Group { group: String },
     Range { range: [u32; 2] },
     List { vertices: Vec<u32> },
+    /// Runs `[a, b]` (end exclusive): a large set written compactly.
+    Spans { spans: Vec<[u32; 2]> },
 }
 
 /// A landmark chain: a set of the rig, explicit vertices, or picks walked
@@ -208,6 +210,20 @@ fn vertices(spec: &VertexSpec, rig: &Rig, script: &Path, what: &str) -> Result<V
             Ok((*a..*b).collect())
         }
         VertexSpec::List { vertices } => Ok(vertices.clone()),
+        VertexSpec::Spans { spans } => {
+            let mut out = Vec::new();
+            for (k, [a, b]) in spans.iter().enumerate() {
+                if a >= b || *b as usize > rig.vertex_count() {
+                    return Err(Error::invalid(
+                        ctx(),
+                        format!("{what}: span {k} is {a}..{b}, empty or beyond the rig's {} vertices", rig.vertex_count()),
+                        "write spans as [a, b] with a < b <= the vertex count",
+                    ));
+                }
+                out.extend(*a..*b);
+            }
+            Ok(out)
+        }
     }
 }
 

@@ -1,0 +1,222 @@
+//! Onboarding a rig sketchface has never seen (`sketchface rig init`): the
+//! skin strokes lift onto, the region F2 deforms, a camera framing the
+//! face, and the five landmark chains (`mouth`, `eye_l`, `eye_r`, `brow_l`,
+//! `brow_r`), written as a rig script with the same functions as
+//! `scripts/rigs/ict.rhai`.
+//!
+//! * **Skin**: the connected part the shapes move most (eyeballs, teeth,
+//!   tongue, lashes are parts of their own), less what a camera in front
+//!   cannot see of it (a mouth bag, inner surfaces): [`surface`].
+//! * **Chains**, in the order of trust ([`chains`]): the boundary loops of
+//!   holes in the skin where eyes and mouth are open; else what the shapes
+//!   do (the vertices `eyeBlink`, `jawOpen`, `mouthSmile`, `browInnerUp`,
+//!   `browOuterUp` shapes move most, names matched as ARKit, ICT, Blender
+//!   and FACS spell them: [`names`]); geometry as the last resort. The
+//!   face is taken to look toward +z with y up (OBJ and glTF heads as
+//!   exported); `l` and `r` are the character's own sides (+x is its left).
+//! * **Camera**: a front view framing the chains with the face around them.
+
+pub mod chains;
+pub mod names;
+pub mod surface;
+
+use sketchface_core::{Camera, Error, Projection, Result, Rig, Vec3};
+
+pub use chains::FoundChain;
+
+/// What `rig init` found.
+#[derive(Clone, Debug)]
+pub struct RigInit {
+    /// Strokes lift onto these vertices; F2 deforms them (sorted).
+    pub skin: Vec<u32>,
+    /// The five chains, walked along mesh edges on the skin.
+    pub chains: Vec<FoundChain>,
+    /// The chains' vertices after the walk (same order as `chains`).
+    pub walked: Vec<Vec<u32>>,
+    pub camera: Camera,
+    /// What could not be found, and other things worth checking.
+    pub notes: Vec<String>,
+}
+
+/// Finds skin, chains and camera.
+///
+/// # Errors
+/// [`Error::Invalid`] when the rig has no faces, or no chain at all could
+/// be found (nothing moves and there are no holes).
+pub fn init_rig(rig: &Rig) -> Result<RigInit> {
+    let n = rig.vertex_count();
+    if rig.neutral.topology.triangles().is_empty() {
+        return Err(Error::invalid(format!("rig `{}`", rig.name), "the mesh has no faces", "give a face mesh with its faces"));
+    }
+    let labels = surface::components(rig);
+    let motion = surface::motion(rig);
+    let part = surface::skin_part(&labels, &motion);
+    let in_part: Vec<bool> = labels.iter().map(|&l| l == part).collect();
+    let p = &rig.neutral.positions;
+    let part_points: Vec<Vec3> = (0..n).filter(|&v| in_part[v]).map(|v| p[v]).collect();
+    let moving: Vec<Vec3> = (0..n).filter(|&v| in_part[v] && motion[v] > 1e-3).map(|v| p[v]).collect();
+    let framing = surface::front_camera(if moving.is_empty() { &part_points } else { &moving }, 0.1);
+    let skin_mask = surface::visible(rig, &in_part, &framing);
+    // Holes of the mesh itself first (eye and mouth openings of a face
+    // whose eyeballs and mouth are parts of their own), then those of what
+    // the camera sees (lips of a face closed by a mouth bag); each loop
+    // seen at least in part.
+    let mut loops = surface::boundary_loops(rig, &in_part);
+    loops.retain(|l| l.iter().any(|&v| skin_mask[v as usize]));
+    let mut tiers = vec![0u8; loops.len()];
+    let seen = surface::boundary_loops(rig, &skin_mask);
+    tiers.extend(std::iter::repeat_n(1u8, seen.len()));
+    loops.extend(seen);
+    let face_pts = if moving.is_empty() { &part_points } else { &moving };
+    let (lo, hi) = sketchface_core::mesh::bounds(face_pts);
+    let mut xs: Vec<f64> = face_pts.iter().map(|q| q.x).collect();
+    xs.sort_by(f64::total_cmp);
+    let frame = chains::Frame { centre_x: xs.get(xs.len() / 2).copied().unwrap_or(0.5 * (lo.x + hi.x)), size: (hi - lo).norm() };
+    let scene = chains::Scene { rig, skin: &skin_mask, loops: &loops, tiers: &tiers, frame, cues: chains::cues(rig) };
+    let skin: Vec<u32> = (0..n as u32).filter(|&v| skin_mask[v as usize]).collect();
+
+    let mut notes = Vec::new();
+    let mut found: Vec<FoundChain> = Vec::new();
+    let mouth = chains::mouth(&scene);
+    let eye_l = chains::eye(&scene, names::Side::Left);
+    let eye_r = chains::eye(&scene, names::Side::Right);
+    let brow_l = chains::brow(&scene, names::Side::Left, eye_l.as_ref());
+    let brow_r = chains::brow(&scene, names::Side::Right, eye_r.as_ref());
+    for (name, c) in [("mouth", mouth), ("eye_l", eye_l), ("eye_r", eye_r), ("brow_l", brow_l), ("brow_r", brow_r)] {
+        match c {
+            Some(c) => found.push(c),
+            None => notes.push(format!("{name}: not found (no hole, no shape that moves it); pick it in the monitor")),
+        }
+    }
+    // Walk each chain on the skin; a thinned hole loop that does not walk
+    // back onto itself is written with every vertex instead.
+    let mut walked = Vec::new();
+    let mut kept = Vec::new();
+    for mut c in found {
+        let walk = |picks: &[u32]| sketchface_geometry::chain::walk_chain(&rig.neutral.topology, p, picks, c.closed, Some(&skin));
+        match walk(&c.picks) {
+            Ok(w) => {
+                walked.push(w);
+                kept.push(c);
+            }
+            Err(e) => {
+                let dense = loops.iter().find(|l| c.picks.iter().all(|v| l.contains(v))).cloned();
+                match dense.map(|d| (walk(&d), d)) {
+                    Some((Ok(w), d)) => {
+                        c.picks = d;
+                        walked.push(w);
+                        kept.push(c);
+                    }
+                    _ => notes.push(format!("{}: found ({}) but its picks do not walk on the skin: {e}", c.region, c.how)),
+                }
+            }
+        }
+    }
+    if kept.is_empty() {
+        return Err(Error::invalid(
+            format!("rig `{}`", rig.name),
+            "no landmark chain could be found: the skin has no eye or mouth opening and no shape is named like a blink, jaw, smile or brow shape",
+            "write the chains by hand (scripts/README.md) or pick them in the monitor",
+        ));
+    }
+    let all: Vec<Vec3> = walked.iter().flatten().map(|&v| p[v as usize]).collect();
+    let mut camera = surface::front_camera(&all, 0.6);
+    camera.projection = Projection::Perspective { fov_y_degrees: 25.0 };
+    Ok(RigInit { skin, chains: kept, walked, camera, notes })
+}
+
+/// Runs `[a, b)` covering a sorted vertex list.
+pub fn spans(sorted: &[u32]) -> Vec<[u32; 2]> {
+    let mut out: Vec<[u32; 2]> = Vec::new();
+    for &v in sorted {
+        match out.last_mut() {
+            Some(last) if last[1] == v => last[1] = v + 1,
+            _ => out.push([v, v + 1]),
+        }
+    }
+    out
+}
+
+fn list(v: &[u32]) -> String {
+    v.iter().map(u32::to_string).collect::<Vec<_>>().join(", ")
+}
+
+fn num(x: f64) -> String {
+    let s = format!("{x:.6}");
+    if s.contains('.') { s } else { format!("{s}.0") }
+}
+
+/// The rig script: `rig`, `camera`, `skin`, `roi`, and one function per
+/// found chain, each chain as picks with a comment saying how it was found.
+/// `rig_path` and `neutral` are written as given.
+pub fn script(init: &RigInit, rig: &Rig, rig_path: &str, neutral: Option<&str>) -> String {
+    let mut s = String::new();
+    let esc = |t: &str| t.replace('\\', "\\\\").replace('"', "\\\"");
+    s += &format!(
+        "// Rig script written by `sketchface rig init` for {rig_path}\n// ({} vertices, {} shapes, unit {}). Check the chains with\n// `sketchface rig init ... --preview chains.png` or `sketchface render --landmarks`;\n// fix one by editing its picks (vertex ids: the monitor shows them on hover).\n// l and r are the character's own left (+x) and right; the face looks toward +z.\n\n",
+        rig.vertex_count(),
+        rig.shapes.len(),
+        rig.unit
+    );
+    match neutral {
+        Some(nm) => s += &format!("fn rig() {{ rig(\"{}\", \"{}\") }}\n", esc(rig_path), esc(nm)),
+        None => s += &format!("fn rig() {{ rig(\"{}\") }}\n", esc(rig_path)),
+    }
+    let c = &init.camera;
+    let fov = match c.projection {
+        Projection::Perspective { fov_y_degrees } => fov_y_degrees,
+        Projection::Orthographic { .. } => 25.0,
+    };
+    s += &format!(
+        "// A front view framing the chains.\nfn camera() {{ #{{ eye: [{}, {}, {}], target: [{}, {}, {}], up: [0.0, 1.0, 0.0], fov: {}, width: {}, height: {} }} }}\n",
+        num(c.eye.x),
+        num(c.eye.y),
+        num(c.eye.z),
+        num(c.target.x),
+        num(c.target.y),
+        num(c.target.z),
+        num(fov),
+        c.width,
+        c.height
+    );
+    let sp: Vec<String> = spans(&init.skin).iter().map(|[a, b]| format!("[{a}, {b}]")).collect();
+    s += &format!(
+        "// The skin: the part the shapes move most, as a camera in front sees it\n// ({} vertices; no eyeballs, teeth, tongue, lashes or inner surfaces).\nfn skin() {{ spans([{}]) }}\nfn roi() {{ skin() }}\nfn on_skin(c) {{ c.within = skin(); c }}\n\n",
+        init.skin.len(),
+        sp.join(", ")
+    );
+    for name in ["mouth", "eye_l", "eye_r", "brow_l", "brow_r"] {
+        match init.chains.iter().find(|c| c.region == name) {
+            Some(c) => {
+                s += &format!("// {name}: {}.\n", c.how);
+                let body = if !c.corners.is_empty() {
+                    format!("loop_with_corners([{}], [{}])", list(&c.picks), list(&c.corners))
+                } else {
+                    format!("chain([{}], {})", list(&c.picks), c.closed)
+                };
+                s += &format!("fn {name}() {{ on_skin({body}) }}\n");
+            }
+            None => s += &format!("// {name}: not found; write it as `fn {name}() {{ on_skin(chain([..picks..], closed)) }}`.\n"),
+        }
+    }
+    for n in &init.notes {
+        s += &format!("// note: {n}\n");
+    }
+    s
+}
+
+/// The neutral face from the found camera with the chains in cyan and the
+/// mouth corners in orange, for a check by eye.
+pub fn preview(init: &RigInit, rig: &Rig) -> image::RgbImage {
+    let style = sketchface_render::Style::default();
+    let p = &rig.neutral.positions;
+    let mut img = sketchface_render::render(&init.camera, p, rig.neutral.topology.triangles(), None, &style);
+    for (c, w) in init.chains.iter().zip(&init.walked) {
+        let pts: Vec<_> = w.iter().map(|&v| init.camera.project(&p[v as usize]).0).collect();
+        sketchface_render::draw_polyline(&mut img, &pts, c.closed, 2.0, [40, 200, 255]);
+        for &k in &c.corners {
+            sketchface_render::draw_disc(&mut img, init.camera.project(&p[k as usize]).0, 5.0, [255, 140, 0]);
+        }
+    }
+    img
+}

@@ -1,0 +1,120 @@
+//! Shape names as rigs spell them: ARKit (`eyeBlinkLeft`), ICT
+//! (`eyeBlink_L`), Blender (`eyeBlink.L`), lower-case (`eyeblink_l`) and
+//! FACS action units (`AU45_L`), any case.
+
+/// Which side a shape's name says, if any (the character's own side).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Side {
+    Left,
+    Right,
+}
+
+/// What a shape does, as far as finding chains goes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Action {
+    Blink,
+    JawOpen,
+    Smile,
+    BrowInnerUp,
+    BrowOuterUp,
+    BrowDown,
+}
+
+/// Splits a name into its lower-case alphanumeric stem and the side it
+/// names: suffixes `_L`, `.L`, `-l`, ` l`, `Left`, `_left`, a camel-case
+/// final `L`/`R` (`eyeBlinkL`), and prefixes `L_`, `left_`, `Left`.
+pub fn split_side(name: &str) -> (String, Option<Side>) {
+    let alnum: String = name.chars().filter(|c| c.is_ascii_alphanumeric()).collect();
+    let lower = alnum.to_ascii_lowercase();
+    for (word, side) in [("left", Side::Left), ("right", Side::Right)] {
+        if let Some(stem) = lower.strip_suffix(word).filter(|s| !s.is_empty()) {
+            return (stem.to_owned(), Some(side));
+        }
+        if let Some(stem) = lower.strip_prefix(word).filter(|s| !s.is_empty()) {
+            return (stem.to_owned(), Some(side));
+        }
+    }
+    let chars: Vec<char> = name.chars().collect();
+    let n = chars.len();
+    let side_of = |c: char| match c.to_ascii_lowercase() {
+        'l' => Some(Side::Left),
+        'r' => Some(Side::Right),
+        _ => None,
+    };
+    if n >= 3 {
+        // `_L`, `.l`, `-R`, ` r` at the end.
+        if matches!(chars[n - 2], '_' | '.' | '-' | ' ') {
+            if let Some(s) = side_of(chars[n - 1]) {
+                return (lower[..lower.len() - 1].to_owned(), Some(s));
+            }
+        }
+        // `L_`, `r.` at the start.
+        if matches!(chars[1], '_' | '.' | '-' | ' ') {
+            if let Some(s) = side_of(chars[0]) {
+                return (lower[1..].to_owned(), Some(s));
+            }
+        }
+        // camelCase `eyeBlinkL`.
+        if chars[n - 1].is_ascii_uppercase() && chars[n - 2].is_ascii_lowercase() {
+            if let Some(s) = side_of(chars[n - 1]) {
+                return (lower[..lower.len() - 1].to_owned(), Some(s));
+            }
+        }
+    }
+    (lower, None)
+}
+
+/// What a shape's stem says it does.
+pub fn action(stem: &str) -> Option<Action> {
+    let has = |words: &[&str]| words.iter().any(|w| stem.contains(w));
+    let is = |words: &[&str]| words.contains(&stem);
+    if has(&["blink", "eyeclose", "eyesclose", "closeeye", "lidclose"]) || is(&["au45", "au43"]) {
+        Some(Action::Blink)
+    } else if has(&["jawopen", "mouthopen", "jawdrop", "openjaw"]) || is(&["au26", "au27"]) {
+        Some(Action::JawOpen)
+    } else if has(&["smile", "lipcornerpull", "mouthcornerup"]) || is(&["au12", "au13"]) {
+        Some(Action::Smile)
+    } else if has(&["browinnerup", "innerbrowraise", "browinnerraise", "innerbrowup"]) || is(&["au1", "au01"]) {
+        Some(Action::BrowInnerUp)
+    } else if has(&["browouterup", "outerbrowraise", "browouterraise", "outerbrowup"]) || is(&["au2", "au02"]) {
+        Some(Action::BrowOuterUp)
+    } else if has(&["browdown", "browlower", "browsdown", "frownbrow"]) || is(&["au4", "au04"]) {
+        Some(Action::BrowDown)
+    } else {
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_as_rigs_spell_them() {
+        for (name, stem, side) in [
+            ("eyeBlinkLeft", "eyeblink", Some(Side::Left)),
+            ("eyeBlink_L", "eyeblink", Some(Side::Left)),
+            ("eyeBlink.R", "eyeblink", Some(Side::Right)),
+            ("eyeblink_l", "eyeblink", Some(Side::Left)),
+            ("EyeBlinkR", "eyeblink", Some(Side::Right)),
+            ("L_eyeBlink", "eyeblink", Some(Side::Left)),
+            ("AU45_L", "au45", Some(Side::Left)),
+            ("jawOpen", "jawopen", None),
+            ("browInnerUp", "browinnerup", None),
+            ("mouthSmile_R", "mouthsmile", Some(Side::Right)),
+            ("cheekRaiser_left", "cheekraiser", Some(Side::Left)),
+        ] {
+            assert_eq!(split_side(name), (stem.to_owned(), side), "{name}");
+        }
+        assert_eq!(action("eyeblink"), Some(Action::Blink));
+        assert_eq!(action("au45"), Some(Action::Blink));
+        assert_eq!(action("jawopen"), Some(Action::JawOpen));
+        assert_eq!(action("mouthsmile"), Some(Action::Smile));
+        assert_eq!(action("lipcornerpuller"), Some(Action::Smile));
+        assert_eq!(action("browinnerup"), Some(Action::BrowInnerUp));
+        assert_eq!(action("browouterup"), Some(Action::BrowOuterUp));
+        assert_eq!(action("browdown"), Some(Action::BrowDown));
+        assert_eq!(action("jawforward"), None);
+        assert_eq!(action("eyelookup"), None);
+    }
+}
