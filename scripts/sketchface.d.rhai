@@ -20,6 +20,8 @@ fn rig(_: string) -> ?;
 
 fn rig(_: string, _: string) -> ?;
 
+fn spans(_: array) -> ?;
+
 fn strokes(_: string) -> ?;
 
 fn vertices(_: array) -> ?;

@@ -12,6 +12,9 @@
 //! Plugins register under stable string ids in a [`Registry`]; see
 //! [`registry`] for the explicit registration model.
 
+/// The small dense linear algebra of every crate (re-exported for tests and plugins).
+pub use nalgebra;
+
 pub mod atomic;
 pub mod box_qp;
 pub mod camera;

@@ -403,9 +403,11 @@ pub fn brow(scene: &Scene<'_>, side: Side, eye: Option<&FoundChain>) -> Option<F
     let sign = Frame::sign(side);
     let inner = scene.peak(Action::BrowInnerUp, side);
     let outer = scene.peak(Action::BrowOuterUp, side);
-    let down = scene.peak(Action::BrowDown, side);
+    let down = scene.peak(Action::BrowUp, side).or_else(|| scene.peak(Action::BrowDown, side));
     let from_shapes = match (inner, outer, down) {
-        (Some(i), Some(o), _) if i.0 != o.0 => Some((i.0, o.0, format!("from the vertices `{}` and `{}` move most", i.2, o.2))),
+        (Some(i), Some(o), _) if i.0 != o.0 => {
+            Some((i.0, o.0, format!("from the vertices `{}` and `{}` move most", i.2, o.2)))
+        }
         (a, b, Some(d)) => {
             // One brow shape: the ends of what it moves by half its most or more.
             let (v, dd, name) = a.or(b).unwrap_or(d);

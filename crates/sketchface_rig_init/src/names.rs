@@ -17,6 +17,8 @@ pub enum Action {
     Smile,
     BrowInnerUp,
     BrowOuterUp,
+    /// A whole brow up (`browUp_L`, `browRaise_L`).
+    BrowUp,
     BrowDown,
 }
 
@@ -78,6 +80,8 @@ pub fn action(stem: &str) -> Option<Action> {
         Some(Action::BrowInnerUp)
     } else if has(&["browouterup", "outerbrowraise", "browouterraise", "outerbrowup"]) || is(&["au2", "au02"]) {
         Some(Action::BrowOuterUp)
+    } else if has(&["browup", "browsup", "browraise", "browsraise"]) {
+        Some(Action::BrowUp)
     } else if has(&["browdown", "browlower", "browsdown", "frownbrow"]) || is(&["au4", "au04"]) {
         Some(Action::BrowDown)
     } else {
@@ -114,6 +118,7 @@ mod tests {
         assert_eq!(action("browinnerup"), Some(Action::BrowInnerUp));
         assert_eq!(action("browouterup"), Some(Action::BrowOuterUp));
         assert_eq!(action("browdown"), Some(Action::BrowDown));
+        assert_eq!(action("browup"), Some(Action::BrowUp));
         assert_eq!(action("jawforward"), None);
         assert_eq!(action("eyelookup"), None);
     }
