@@ -22,6 +22,10 @@ fn every_example_runs_and_meets_its_strokes() {
     let registry = sketchface::default_registry();
     let mut session = sketchface_pipeline::Session::new(sketchface::default_registry());
     for path in jobs {
+        if path.parent().is_some_and(|d| d.ends_with("own-rig")) {
+            // Its rig is made by the commands in its README: tests/rig_init.rs runs them.
+            continue;
+        }
         let mut loaded = sketchface_script::load_job(&path, Arc::new(AtomicBool::new(false))).unwrap();
         if loaded.spec.rig.data && !ict_present {
             continue;

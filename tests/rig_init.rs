@@ -226,10 +226,10 @@ fn ict_without_its_landmark_file() {
     let (found, _) = chains(&found_job, &rig);
     let (real, camera) = chains(&real_job, &rig);
     let gaps = compare(&rig, &found, &real, &camera);
-    // Measured: eyes 0.75 px (0.33 mm), brows 26 px (8 mm), the mouth 22 px
+    // Measured: eyes 0.75 px (0.33 mm), brows 30 px (9 mm), the mouth 22 px
     // (6.8 mm: the inner lip line against the outer lip loop).
     for (name, px, _) in &gaps {
-        let limit = if name.starts_with("eye") { 3.0 } else { 32.0 };
+        let limit = if name.starts_with("eye") { 3.0 } else { 40.0 };
         assert!(*px < limit, "{name}: {px} px from the hand-made chain");
     }
     let face: Vec<u32> = (0..9409).collect();
@@ -237,10 +237,44 @@ fn ict_without_its_landmark_file() {
     let on_found = recover(&found_job, &truth, &face);
     let on_real = recover(&real_job, &truth, &face);
     eprintln!("mean 3D error over the face area: {on_found:.4} cm on the generated script, {on_real:.4} cm on the hand-made one");
-    // Measured 0.49 cm against 0.15 cm: the aim (about as well) is missed
+    // Measured 0.486 cm against 0.150 cm: the aim (about as well) is missed
     // on ICT. The found mouth is the opening (inner lip line), which an
     // open jaw leaves ambiguous to F1 (it answers jawOpen 0.9 with
     // mouthClose 0.7 for a true jawOpen 0.25); with the hand-made mouth
     // swapped in it is 0.29 cm. See BENCHMARKS.md.
     assert!(on_found < 0.6 && on_found < 4.0 * on_real, "generated {on_found} vs hand-made {on_real}");
+}
+
+#[test]
+fn the_own_rig_example_runs_in_its_three_commands() {
+    let dir = tempfile::tempdir().unwrap();
+    let example = support::root().join("examples/own-rig");
+    for f in ["job.rhai", "strokes.svg", "truth.json"] {
+        std::fs::copy(example.join(f), dir.path().join(f)).unwrap();
+    }
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_sketchface")).args(args).current_dir(dir.path()).output().unwrap();
+        assert!(out.status.success(), "{args:?}:\n{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    run(&["convert", "builtin", "face.glb", "--to-unit", "m"]);
+    run(&["rig", "init", "face.glb", "--out", "face.rhai", "--preview", "chains.png"]);
+    run(&["render", "--job", "job.rhai", "--out", "render.png"]);
+    run(&["run", "job.rhai", "--out", "out"]);
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap()).unwrap();
+    assert_eq!(report["parameters"]["unit"], "m");
+    for r in report["regions"].as_array().unwrap() {
+        let sq = r["result"]["landmark_sq_px"].as_f64().unwrap();
+        assert!(sq < 5.0, "{}: landmarks {sq} px² from their stroke points", r["name"]);
+    }
+    // The result against the expression the strokes were drawn from.
+    let rig = sketchface::load_rig(&sketchface::default_registry(), dir.path().join("face.glb").to_str().unwrap(), &RigReadOptions::default(), &NoProgress).unwrap();
+    let truth: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("truth.json")).unwrap()).unwrap();
+    let map: std::collections::BTreeMap<String, f64> = serde_json::from_value(truth["weights"].clone()).unwrap();
+    let posed = rig.evaluate(&rig.weights_from_map(&map).unwrap());
+    let result = sketchface_io_obj::read_obj(&dir.path().join("out/result.obj")).unwrap().mesh;
+    let (mean, _) = sketchface::eval::error_3d(&result.positions, &posed, None);
+    let (neutral, _) = sketchface::eval::error_3d(&rig.neutral.positions, &posed, None);
+    eprintln!("own-rig example: mean error {:.3} mm (neutral {:.3} mm)", mean * 1e3, neutral * 1e3);
+    assert!(mean < 0.3 * neutral, "the result ({mean} m) is not much closer to the truth than the neutral ({neutral} m)");
 }

@@ -48,8 +48,13 @@ enum Command {
     Convert {
         /// Rig: OBJ folder, .obj, .gltf, .glb, or `builtin`.
         rig: String,
-        /// Output: a .glb file, or a folder (no extension) of OBJ files.
+        /// Output: a .glb file (always metres), or a folder (no extension)
+        /// of OBJ files (in the rig's unit, recorded in rig.json).
         out: PathBuf,
+        /// Rescale the rig into this unit first (e.g. `m` to hand an OBJ
+        /// folder in cm to a tool that expects metres).
+        #[arg(long, value_parser = parse_unit)]
+        to_unit: Option<LengthUnit>,
         /// File name of the neutral in an OBJ folder (default neutral.obj).
         #[arg(long)]
         neutral: Option<String>,
@@ -62,8 +67,13 @@ enum Command {
     /// Render a rig (neutral or a pose) to PNG: the picture an artist draws
     /// strokes over. Pixels follow the camera convention (origin top-left).
     Render {
-        /// Rig: OBJ folder, .obj, .gltf, .glb, or `builtin`.
-        rig: String,
+        /// Rig: OBJ folder, .obj, .gltf, .glb, or `builtin` (or --job).
+        #[arg(required_unless_present = "job")]
+        rig: Option<String>,
+        /// Render a job's rig from the job's camera (its chains with
+        /// --landmarks): the picture to draw the job's strokes over.
+        #[arg(long, conflicts_with = "rig")]
+        job: Option<PathBuf>,
         /// Output PNG.
         #[arg(long, default_value = "render.png")]
         out: PathBuf,
@@ -344,8 +354,11 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         }
-        Command::Convert { rig, out, neutral, unit } => {
-            let r = load(&rig, neutral, unit)?;
+        Command::Convert { rig, out, to_unit, neutral, unit } => {
+            let mut r = load(&rig, neutral, unit)?;
+            if let Some(to) = to_unit {
+                r = r.transformed(r.unit.metres() / to.metres(), sketchface::core::Vec3::zeros())?.with_unit(to, UnitSource::Declared);
+            }
             let registry = sketchface::default_registry();
             let bar = progress::Bar::new();
             let saved = sketchface::save_rig(&registry, &r, &out, &bar);
@@ -354,17 +367,38 @@ fn run(cli: Cli) -> Result<()> {
             let unit = if sketchface::core::io::extension(&out).is_some_and(|e| e == "glb") { "metres (glTF)".to_owned() } else { r.unit.to_string() };
             eprintln!("wrote {} ({} vertices, {} shapes, in {unit})", out.display(), r.vertex_count(), r.shapes.len());
         }
-        Command::Render { rig, out, weights, camera, landmarks, neutral, unit } => {
-            let is_builtin = rig == sketchface::BUILTIN;
-            let r = load(&rig, neutral, unit)?;
+        Command::Render { rig, job, out, weights, camera, landmarks, neutral, unit } => {
+            let from_job = match &job {
+                Some(path) => {
+                    let loaded = sketchface_script::load_job(path, std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false)))
+                        .with_context(|| format!("loading `{}`", path.display()))?;
+                    let rig_path = sketchface_script::job_rig_path(&loaded)?;
+                    Some((loaded, rig_path))
+                }
+                None => None,
+            };
+            let rig = match &from_job {
+                Some((loaded, rig_path)) => {
+                    let n = neutral.clone().or_else(|| loaded.spec.rig.neutral.clone());
+                    (rig_path.clone(), n)
+                }
+                None => (rig.unwrap_or_default(), neutral),
+            };
+            let is_builtin = rig.0 == sketchface::BUILTIN;
+            let r = load(&rig.0, rig.1, unit)?;
             let w = match &weights {
                 Some(path) => weights::read(path, &r)?,
                 None => vec![0.0; r.shapes.len()],
             };
             let positions = r.evaluate(&w);
-            let cam = match camera {
-                CameraChoice::Ict => Camera::ict_framing(),
-                CameraChoice::Auto if is_builtin => sketchface::builtin_camera(),
+            let job_view = match &from_job {
+                Some((loaded, _)) => Some((sketchface_script::job_camera(loaded, &r)?, sketchface_script::region_chains(loaded, &r)?)),
+                None => None,
+            };
+            let cam = match (&job_view, camera) {
+                (Some((c, _)), _) => c.clone(),
+                (None, CameraChoice::Ict) => Camera::ict_framing(),
+                (None, CameraChoice::Auto) if is_builtin => sketchface::builtin_camera(),
                 _ => {
                     let (lo, hi) = r.neutral.bounds();
                     Camera::front_framing(lo, hi, 1024, 1024)
@@ -374,7 +408,11 @@ fn run(cli: Cli) -> Result<()> {
             let colors = sketchface_render::rig_colors(&r, &style);
             let mut img = sketchface_render::render(&cam, &positions, r.neutral.topology.triangles(), colors.as_deref(), &style);
             if landmarks {
-                for set in r.landmarks.values() {
+                let sets: Vec<&sketchface::core::LandmarkSet> = match &job_view {
+                    Some((_, chains)) => chains.iter().map(|(_, s)| s).collect(),
+                    None => r.landmarks.values().collect(),
+                };
+                for set in sets {
                     let pts: Vec<_> = set.vertices.iter().map(|&v| cam.project(&positions[v as usize]).0).collect();
                     sketchface_render::draw_polyline(&mut img, &pts, set.closed, 2.0, [40, 200, 255]);
                 }

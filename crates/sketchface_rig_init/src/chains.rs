@@ -439,11 +439,6 @@ pub fn brow(scene: &Scene<'_>, side: Side, eye: Option<&FoundChain>) -> Option<F
             (a, b, "no brow shape: a line above the eye at half the eye's width".to_owned())
         }
     };
-    // A middle pick keeps the walk on the brow rather than the shortest way.
-    let mid_target = 0.5 * (scene.pos(a) + scene.pos(b));
-    let mid = scene.nearest_front(Vec3::new(mid_target.x, mid_target.y, mid_target.z)).filter(|m| *m != a && *m != b);
-    let mut picks = vec![a];
-    picks.extend(mid);
-    picks.push(b);
+    let picks = vec![a, b];
     Some(FoundChain { region, picks, closed: false, corners: Vec::new(), how: format!("the brow {how}") })
 }

@@ -34,7 +34,7 @@ use std::sync::atomic::AtomicBool;
 use sketchface_core::{Error, Result};
 
 pub use engine::{MAX_ARRAY, MAX_OPERATIONS, definitions};
-pub use spec::{JobSpec, build_job, job_camera, read_region_strokes, region_chains, stroke_files};
+pub use spec::{JobSpec, build_job, job_camera, job_rig_path, read_region_strokes, region_chains, stroke_files};
 
 /// A job script after evaluation.
 #[derive(Clone, Debug)]

@@ -307,6 +307,21 @@ pub fn job_camera(loaded: &LoadedJob, rig: &Rig) -> Result<Camera> {
     camera(&loaded.spec.camera, rig, &loaded.path)
 }
 
+/// Where a job's rig is: `builtin`, the host's data folder, or the path
+/// inside the job's folder the script names, resolved.
+///
+/// # Errors
+/// [`Error::Io`] when it does not exist; [`Error::Invalid`] when it is
+/// outside the job's folder.
+pub fn job_rig_path(loaded: &LoadedJob) -> Result<String> {
+    let spec = &loaded.spec;
+    if spec.rig.path == "builtin" || spec.rig.data {
+        return Ok(spec.rig.path.clone());
+    }
+    let job_dir = loaded.path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_owned();
+    Ok(inside(&job_dir, &spec.rig.path, "rig", &loaded.path)?.display().to_string())
+}
+
 /// Turns an evaluated job script into a pipeline job: loads the rig through
 /// `load_rig(path, neutral)` (the caller caches), resolves landmark chains
 /// and reads the stroke files (recorded in `loaded.files`).
@@ -322,12 +337,7 @@ pub fn build_job(
 ) -> Result<Job> {
     let script = loaded.path.clone();
     let spec = loaded.spec.clone();
-    let job_dir = script.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_owned();
-    let rig_path = if spec.rig.path == "builtin" || spec.rig.data {
-        spec.rig.path.clone()
-    } else {
-        inside(&job_dir, &spec.rig.path, "rig", &script)?.display().to_string()
-    };
+    let rig_path = job_rig_path(loaded)?;
     let rig = load_rig(&rig_path, spec.rig.neutral.as_deref())?;
     let camera = camera(&spec.camera, &rig, &script)?;
     let mut job = Job::new(Arc::clone(&rig), camera);
