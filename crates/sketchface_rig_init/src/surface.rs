@@ -3,6 +3,7 @@
 //! in what it sees (open eyes, an open mouth).
 
 use sketchface_core::{Camera, Projection, Rig, Vec3};
+use rayon::prelude::*;
 use sketchface_lift::Surface;
 
 /// Connected parts: one label per vertex (vertices joined by faces share
@@ -82,21 +83,29 @@ pub fn visible(rig: &Rig, part: &[bool], front: &Camera) -> Vec<bool> {
         let r = nalgebra::Rotation3::from_euler_angles(f64::to_radians(pitch), f64::to_radians(yaw), 0.0);
         eyes.push(target + r * arm);
     }
-    let mut seen = vec![false; n];
-    for &v in &verts {
+    // A vertex facing away from a view is not seen from it (no ray cast).
+    let normals = rig.neutral.vertex_normals();
+    // (Clearly away: a silhouette vertex still counts. A mesh wound inside
+    // out is checked again without this shortcut.)
+    let seen_from = |v: u32, use_normals: bool| -> bool {
         let q = p[v as usize];
-        for eye in &eyes {
+        eyes.iter().any(|eye| {
             let d = q - eye;
             let dist = d.norm();
-            if dist == 0.0 {
-                continue;
+            if dist == 0.0 || (use_normals && normals[v as usize].dot(&d) > 0.3 * dist) {
+                return false;
             }
             let ray = sketchface_core::Ray { origin: *eye, direction: d / dist };
-            if surface.cast(&ray).is_none_or(|h| h.distance >= dist - tol) {
-                seen[v as usize] = true;
-                break;
-            }
-        }
+            surface.cast(&ray).is_none_or(|h| h.distance >= dist - tol)
+        })
+    };
+    let mut flags: Vec<bool> = verts.par_iter().map(|&v| seen_from(v, true)).collect();
+    if 10 * flags.iter().filter(|&&f| f).count() < verts.len() {
+        flags = verts.par_iter().map(|&v| seen_from(v, false)).collect();
+    }
+    let mut seen = vec![false; n];
+    for (&v, f) in verts.iter().zip(flags) {
+        seen[v as usize] = f;
     }
     // Hidden islands too small to be a mouth bag are counted as seen.
     let (off, nb) = rig.neutral.topology.vertex_neighbors();
