@@ -159,6 +159,11 @@ impl LiveJob {
         self.overrides = overrides;
     }
 
+    /// The job script, then the scripts it imports.
+    pub fn script_files(&self) -> Vec<PathBuf> {
+        self.script_files.clone()
+    }
+
     /// Each region's stroke file, as the script names it.
     pub fn region_stroke_files(&self) -> Vec<(String, Option<PathBuf>)> {
         self.loaded.as_ref().map(sketchface_script::stroke_files).unwrap_or_default()

@@ -21,6 +21,7 @@
 //! [`LiveEvent`]s and reads [`Live::status`].
 
 mod job;
+mod picks;
 mod strokes;
 
 use std::collections::{HashMap, HashSet};
@@ -34,6 +35,7 @@ use notify::Watcher;
 use sketchface_core::{Error, Progress, ProgressEvent, Result, Rig, RigReadOptions, Stroke};
 
 pub use job::{Latency, LiveJob, Outcome, Overrides, Redo, canonical, default_out_dir};
+pub use picks::save_region_picks;
 pub use strokes::save_region_stroke;
 
 /// Rigs loaded so far, by path and neutral, shared by every job.
@@ -99,6 +101,8 @@ pub struct JobStatus {
     pub overrides: Overrides,
     /// Each region's stroke file.
     pub stroke_files: Vec<(String, Option<PathBuf>)>,
+    /// The job script, then the scripts it imports.
+    pub script_files: Vec<PathBuf>,
 }
 
 /// What happened, as it happens.
@@ -181,6 +185,7 @@ impl Live {
                 last: None,
                 overrides: Overrides::default(),
                 stroke_files: Vec::new(),
+                script_files: Vec::new(),
             })
             .collect();
         let status = Arc::new(Mutex::new(status));
@@ -230,6 +235,23 @@ impl Live {
         })?;
         let current: Vec<Stroke> = last.job.regions.iter().map(|r| r.stroke.clone()).collect();
         save_region_stroke(&s.stroke_files, &current, &last.job.camera, stroke)
+    }
+
+    /// Writes `picks` as region `region`'s chain into the script that
+    /// defines it ([`save_region_picks`]), keeping the chain's closedness
+    /// and those of its corners that are picked.
+    ///
+    /// # Errors
+    /// As [`save_region_picks`]; when the job has not run yet.
+    pub fn save_picks(&self, job: usize, region: &str, picks: &[u32]) -> Result<PathBuf> {
+        let status = self.status();
+        let s = status.get(job).ok_or_else(|| Error::invalid("monitor", format!("no job {job}"), "report this bug"))?;
+        let last = s.last.as_ref().ok_or_else(|| {
+            Error::invalid(s.path.display().to_string(), "the job has not run yet", "fix the job first: its scripts are not known")
+        })?;
+        let chain = last.job.regions.iter().find(|r| r.name == region).map(|r| r.chain.clone());
+        let (closed, corners) = chain.map_or((false, Vec::new()), |c| (c.closed, c.corners));
+        save_region_picks(&s.script_files, region, picks, closed, &corners)
     }
 }
 
@@ -379,6 +401,7 @@ impl Worker {
             }
         };
         let files = job.region_stroke_files();
+        let scripts = job.script_files();
         // Watch the (maybe new) files before anyone hears of the run, so a
         // save right after it is never missed.
         self.watch_folders();
@@ -393,6 +416,7 @@ impl Worker {
                     s.runs += 1;
                     s.last = Some(Arc::clone(&outcome));
                     s.stroke_files = files;
+                    s.script_files = scripts;
                 });
                 (self.sink)(&LiveEvent::Finished { job: i, outcome });
             }

@@ -34,6 +34,8 @@ pub enum Tool {
     Orbit,
     /// Drag draws the selected region's stroke (in the job's camera).
     Draw,
+    /// Hover shows a vertex's id; a click adds it to the region's picks.
+    Pick,
 }
 
 struct Cached {
@@ -66,6 +68,10 @@ pub struct Monitor {
     viewport_rect: Option<egui::Rect>,
     /// The view is being dragged: render at half resolution meanwhile.
     orbiting: bool,
+    /// The vertex under the pointer (Pick tool).
+    pub hovered: Option<u32>,
+    /// Vertices picked per region, in order (Pick tool), until saved.
+    pub picks: std::collections::BTreeMap<String, Vec<u32>>,
 }
 
 impl Monitor {
@@ -99,6 +105,8 @@ impl Monitor {
             frame_ms: std::collections::VecDeque::new(),
             viewport_rect: None,
             orbiting: false,
+            hovered: None,
+            picks: std::collections::BTreeMap::new(),
         })
     }
 
@@ -151,6 +159,7 @@ impl Monitor {
                 // Strokes are drawn in the job's own camera.
                 self.orbit = Orbit::default();
             }
+            ui.selectable_value(&mut self.tool, Tool::Pick, "Pick");
             if ui.button("Reset view").clicked() {
                 self.orbit = Orbit::default();
             }
@@ -245,7 +254,35 @@ impl Monitor {
                 ui.selectable_value(&mut region, r.clone(), r);
             }
         });
-        self.region = Some(region);
+        self.region = Some(region.clone());
+
+        ui.separator();
+        ui.heading("Pick a chain");
+        ui.label(match self.hovered {
+            Some(v) => format!("hover: vertex {v}"),
+            None => "hover: (Pick, then point at the face)".to_owned(),
+        });
+        let picked = self.picks.get(&region).cloned().unwrap_or_default();
+        ui.label(format!("`{region}` picks: {}", if picked.is_empty() { "none".to_owned() } else { format!("{picked:?}") }));
+        ui.horizontal(|ui| {
+            if ui.button("Undo pick").clicked() {
+                if let Some(p) = self.picks.get_mut(&region) {
+                    p.pop();
+                }
+            }
+            if ui.button("Clear picks").clicked() {
+                self.picks.remove(&region);
+            }
+        });
+        if ui.button("Save picks into the rig script").clicked() {
+            self.message = Some(match self.live.save_picks(self.selected, &region, &picked) {
+                Ok(file) => {
+                    self.picks.remove(&region);
+                    format!("saved `{region}`'s picks to {}", file.display())
+                }
+                Err(e) => format!("picks not saved: {e}"),
+            });
+        }
         if let Some(m) = &self.message {
             ui.label(m);
         }
@@ -343,7 +380,32 @@ impl Monitor {
             }
         }
 
+        // Picks of the selected region, numbered in order.
+        if let Some(picked) = self.region.as_ref().and_then(|r| self.picks.get(r)) {
+            for (k, &v) in picked.iter().enumerate() {
+                let at = view::to_screen(&camera, rect, &positions[v as usize]);
+                painter.circle_filled(at, 4.0, Color32::from_rgb(255, 220, 60));
+                painter.text(at + egui::vec2(5.0, -5.0), egui::Align2::LEFT_BOTTOM, k.to_string(), egui::FontId::monospace(11.0), Color32::WHITE);
+            }
+        }
+
         match self.tool {
+            Tool::Pick => {
+                self.hovered = response.hover_pos().and_then(|at| view::vertex_at(&camera, rect, positions, job.lifting_surface.as_deref(), at, 10.0));
+                if let Some(v) = self.hovered {
+                    let at = view::to_screen(&camera, rect, &positions[v as usize]);
+                    painter.circle_stroke(at, 6.0, Pen::new(2.0, Color32::WHITE));
+                    painter.text(at + egui::vec2(8.0, 8.0), egui::Align2::LEFT_TOP, format!("vertex {v}"), egui::FontId::monospace(12.0), Color32::WHITE);
+                    if response.clicked() {
+                        if let Some(region) = self.region.clone() {
+                            let list = self.picks.entry(region).or_default();
+                            if !list.contains(&v) {
+                                list.push(v);
+                            }
+                        }
+                    }
+                }
+            }
             Tool::Orbit => {
                 if response.dragged() {
                     let d = response.drag_delta();

@@ -124,6 +124,31 @@ pub fn screen_to_pixel(camera: &Camera, rect: egui::Rect, pos: egui::Pos2) -> Ve
     Vec2::new((pos.x - rect.min.x) as f64 * s, (pos.y - rect.min.y) as f64 * s)
 }
 
+/// The vertex under the screen position `at`: among the vertices (of
+/// `subset`, or all) projected within `radius` points of it, those nearest
+/// the camera (within 2 % of the face's depth range of the front-most), and
+/// of these the nearest to `at`. `None` when no vertex is that close.
+pub fn vertex_at(camera: &Camera, rect: egui::Rect, positions: &[Vec3], subset: Option<&[u32]>, at: egui::Pos2, radius: f32) -> Option<u32> {
+    let forward = camera.forward();
+    let mut near: Vec<(u32, f32, f64)> = Vec::new();
+    let mut consider = |v: u32| {
+        let p = &positions[v as usize];
+        let s = to_screen(camera, rect, p);
+        let d = s.distance(at);
+        if d <= radius {
+            near.push((v, d, (p - camera.eye).dot(&forward)));
+        }
+    };
+    match subset {
+        Some(vs) => vs.iter().copied().filter(|&v| (v as usize) < positions.len()).for_each(&mut consider),
+        None => (0..positions.len() as u32).for_each(&mut consider),
+    }
+    let front = near.iter().map(|n| n.2).fold(f64::INFINITY, f64::min);
+    let (lo, hi) = sketchface_core::mesh::bounds(positions);
+    let slack = 0.02 * (hi - lo).norm();
+    near.into_iter().filter(|n| n.2 <= front + slack).min_by(|a, b| a.1.total_cmp(&b.1)).map(|n| n.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -159,3 +159,60 @@ fn alpha_changed_in_the_panel_reruns_the_job_with_it() {
     let third = h.state().status()[0].last.clone().unwrap();
     assert_eq!(third.result.weights, first.result.weights);
 }
+
+#[test]
+fn picked_vertices_are_saved_into_the_rig_script_and_the_chain_follows() {
+    let dir = tempfile::tempdir().unwrap();
+    let job_dir = dir.path().join("job");
+    let script = example(&job_dir);
+    // The job imports a rig script of its own (not the shipped one).
+    let text = std::fs::read_to_string(&script).unwrap();
+    std::fs::write(&script, text.replace("import \"rigs/builtin\" as rig;", "import \"rig\" as rig;")).unwrap();
+    let rig_script = job_dir.join("rig.rhai");
+    let shipped = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/rigs/builtin.rhai")).unwrap();
+    std::fs::write(&rig_script, format!("{shipped}\nfn on_skin(c) {{ c.within = group(\"skin\"); c }}\n")).unwrap();
+    let monitor = Monitor::start(vec![(script, job_dir.join("out"))], LiveOptions::default()).unwrap();
+    let mut h = harness(monitor);
+    step_until(&mut h, "the first run", |m| m.status()[0].phase == Phase::Ready && m.viewport_rect().is_some());
+    let first = h.state().status()[0].last.clone().unwrap();
+    let brow = first.job.regions.iter().position(|r| r.name == "brow_l").unwrap();
+    let chain = first.job.regions[brow].chain.vertices.clone();
+    let wanted = [chain[0], chain[chain.len() / 2], chain[chain.len() - 1]];
+
+    h.get_by_label("Pick").click();
+    h.step();
+    assert_eq!(h.state().tool, Tool::Pick);
+    h.state_mut().region = Some("brow_l".into());
+    h.step();
+    let rect = h.state().viewport_rect().unwrap();
+    let cam = &first.job.camera;
+    let s = rect.width() / cam.width as f32;
+    for &v in &wanted {
+        let px = cam.project(&first.result.positions[v as usize]).0;
+        let at = egui::pos2(rect.min.x + px.x as f32 * s, rect.min.y + px.y as f32 * s);
+        h.hover_at(at);
+        h.step();
+        assert_eq!(h.state().hovered, Some(v), "hovering vertex {v}");
+        h.step();
+        h.get_by_label_contains(&format!("hover: vertex {v}"));
+        h.drag_at(at);
+        h.step();
+        h.drop_at(at);
+        h.step();
+    }
+    assert_eq!(h.state().picks["brow_l"], wanted.to_vec());
+    h.get_by_label("Save picks into the rig script").click();
+    h.step();
+    h.get_by_label_contains("saved `brow_l`'s picks");
+    let saved = std::fs::read_to_string(&rig_script).unwrap();
+    let line = format!("fn brow_l() {{ on_skin(chain([{}, {}, {}], false)) }}", wanted[0], wanted[1], wanted[2]);
+    assert!(saved.contains(&line), "{saved}");
+    assert!(saved.contains("fn brow_r() { landmarks(\"brow_r\") }"), "the other regions are kept");
+    // The watcher re-evaluates the script: the chain now runs through the picks.
+    step_until(&mut h, "the run after saving", |m| m.status()[0].runs >= 2);
+    let second = h.state().status()[0].last.clone().unwrap();
+    assert_eq!(second.redo, sketchface_live::Redo::Script);
+    let new = &second.job.regions[brow].chain.vertices;
+    assert_eq!((new[0], *new.last().unwrap()), (wanted[0], wanted[2]));
+    assert!(new.contains(&wanted[1]));
+}
