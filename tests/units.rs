@@ -161,3 +161,91 @@ fn blender_opens_written_glbs_at_their_real_size() {
         assert!((0.15..0.45).contains(&got.y), "a head, not {} m", got.y);
     }
 }
+
+/// The built-in head as an exporter that splits every shared corner would
+/// write it (hard edges everywhere): each face gets its own copies of the
+/// vertices an earlier face used; the original vertices keep their ids
+/// (landmarks and groups stay valid), the copies come after them.
+fn split_every_corner(rig: &sketchface::core::Rig) -> sketchface::core::Rig {
+    use sketchface::core::{Mesh, Shape, Topology};
+    let t = &rig.neutral.topology;
+    let mut positions = rig.neutral.positions.clone();
+    let mut origin: Vec<u32> = (0..positions.len() as u32).collect();
+    let mut used = vec![false; positions.len()];
+    let mut tris = Vec::new();
+    for tri in t.triangles() {
+        let mut out = [0u32; 3];
+        for (k, &v) in tri.iter().enumerate() {
+            out[k] = if used[v as usize] {
+                positions.push(positions[v as usize]);
+                origin.push(v);
+                (positions.len() - 1) as u32
+            } else {
+                used[v as usize] = true;
+                v
+            };
+        }
+        tris.push(out);
+    }
+    let topology = Arc::new(Topology::from_triangles("split", positions.len(), &tris).unwrap());
+    let neutral = Mesh::new("split", positions, topology).unwrap();
+    let shapes = rig
+        .shapes
+        .iter()
+        .map(|s| {
+            let mut entries: Vec<(u32, [f32; 3])> =
+                origin.iter().enumerate().filter_map(|(i, &o)| s.indices().binary_search(&o).ok().map(|k| (i as u32, s.deltas()[k]))).collect();
+            entries.sort_by_key(|e| e.0);
+            let (i, d) = entries.into_iter().unzip();
+            Shape::from_sparse(s.name.clone(), i, d).unwrap()
+        })
+        .collect();
+    sketchface::core::Rig::new("split", neutral, shapes, rig.landmarks.clone(), rig.groups.clone()).unwrap().with_unit(rig.unit, rig.unit_source)
+}
+
+#[test]
+fn a_rig_split_at_every_corner_is_welded_for_the_method_and_keeps_its_vertices() {
+    let dir = tempfile::tempdir().unwrap();
+    let builtin = sketchface::builtin_rig().unwrap();
+    // Both through glb (triangles), so the surfaces compare like for like.
+    let whole_glb = dir.path().join("whole.glb");
+    let split_glb = dir.path().join("split.glb");
+    sketchface::save_rig(&sketchface::default_registry(), &builtin, &whole_glb, &NoProgress).unwrap();
+    let split = split_every_corner(&read(&whole_glb, None));
+    sketchface::save_rig(&sketchface::default_registry(), &split, &split_glb, &NoProgress).unwrap();
+    let whole = Arc::new(read(&whole_glb, None));
+    let split = Arc::new(read(&split_glb, None));
+    let n = whole.vertex_count();
+    assert!(split.vertex_count() > 2 * n, "{} vertices", split.vertex_count());
+    assert_eq!(split.weld().map(|w| w.copies), Some(split.vertex_count() - n));
+    assert!(whole.weld().is_none());
+    let run = |rig: &Arc<sketchface::core::Rig>| {
+        let job = sketchface_pipeline::demo::demo_job(rig.clone(), sketchface::builtin_camera());
+        sketchface_pipeline::Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap()
+    };
+    let a = run(&whole);
+    let b = run(&split);
+    let size = whole.face_size();
+    let d = (0..n).map(|v| (a.positions[v] - b.positions[v]).norm()).fold(0.0, f64::max) / size;
+    assert!(d < 1e-6, "the split rig's result differs by {d} of the face");
+    let w = split.weld().unwrap();
+    for (v, &r) in w.rep.iter().enumerate() {
+        assert_eq!(b.positions[v], b.positions[r as usize], "copy {v} of {r} came apart");
+    }
+    for (ra, rb) in a.regions.iter().zip(&b.regions) {
+        assert!(rb.result.landmark_sq_px < 1e-3, "{}: {:?}", rb.name, rb.result);
+        assert!((ra.f1.landmark_sq_px - rb.f1.landmark_sq_px).abs() < 1e-6 * ra.f1.landmark_sq_px.max(1.0));
+    }
+    // Outputs keep the file's vertices and order.
+    let out = dir.path().join("out");
+    let job = sketchface_pipeline::demo::demo_job(split.clone(), sketchface::builtin_camera());
+    sketchface_pipeline::write_outputs(&job, &b, &out).unwrap();
+    let obj = sketchface_io_obj::read_obj(&out.join("result.obj")).unwrap().mesh;
+    assert_eq!(obj.vertex_count(), split.vertex_count());
+    // rig init on the split file finds the same chains as on the whole one.
+    let pick = |rig: &sketchface::core::Rig| sketchface_rig_init::init_rig(rig).unwrap();
+    let (ia, ib) = (pick(&whole), pick(&split));
+    for (ca, cb) in ia.walked.iter().zip(&ib.walked) {
+        assert_eq!(ca, cb, "rig init walks the same chain on the split rig");
+    }
+}

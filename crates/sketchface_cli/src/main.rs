@@ -278,6 +278,9 @@ struct Info {
     face_size: f64,
     /// The rig's length scale (1 on ICT in cm): alpha and beta are relative to it.
     length_scale: f64,
+    /// Vertices that are coincident copies of another (split at UV seams or
+    /// hard edges by an exporter), welded for the method.
+    split_copies: usize,
     shapes: Vec<sketchface::core::ShapeStats>,
     landmarks: std::collections::BTreeMap<String, LandmarkInfo>,
     groups: std::collections::BTreeMap<String, usize>,
@@ -294,6 +297,7 @@ fn info(rig: &Rig) -> Info {
         unit_source: rig.unit_source,
         face_size: rig.face_size(),
         length_scale: rig.length_scale(),
+        split_copies: rig.weld().map_or(0, |w| w.copies),
         shapes: rig.shape_stats(),
         landmarks: rig
             .landmarks
@@ -320,6 +324,9 @@ fn print_info(i: &Info) -> std::io::Result<()> {
     writeln!(o, "unit       {} ({source})", i.unit)?;
     writeln!(o, "face size  {:.4} {} ({:.1} cm across what the shapes move)", i.face_size, i.unit, i.face_size * i.unit.metres() * 100.0)?;
     writeln!(o, "scale      {:.6} (alpha and beta are relative to it; 1 on ICT-FaceKit in cm)", i.length_scale)?;
+    if i.split_copies > 0 {
+        writeln!(o, "copies     {} vertices are split copies of others (seams, hard edges): welded for the method", i.split_copies)?;
+    }
     writeln!(o, "memory     {:.1} MB", i.memory_bytes as f64 / 1e6)?;
     writeln!(o, "shapes     {}", i.shapes.len())?;
     let w = i.shapes.iter().map(|s| s.name.len()).max().unwrap_or(4).max(5);

@@ -25,6 +25,25 @@ pub struct DeformSetup<'a> {
     pub params: &'a Params,
 }
 
+impl DeformSetup<'_> {
+    /// The region of interest on the surface the method works on
+    /// ([`Rig::method_topology`]): where the rig has split copies, their
+    /// representatives only (all of them when no ROI is given), so the
+    /// copies follow their representative instead of floating free.
+    pub fn method_roi(&self) -> Option<Vec<u32>> {
+        match (self.rig.weld(), self.roi) {
+            (None, roi) => roi.map(<[u32]>::to_vec),
+            (Some(_), Some(roi)) => Some(self.rig.representatives(roi)),
+            (Some(w), None) => Some((0..w.rep.len() as u32).filter(|&v| w.rep[v as usize] == v).collect()),
+        }
+    }
+
+    /// The constrained vertices as representatives of their copies.
+    pub fn method_constrained(&self) -> Vec<u32> {
+        self.constrained.iter().map(|&v| self.rig.representative(v)).collect()
+    }
+}
+
 /// A deformer's output.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DeformResult {

@@ -30,6 +30,7 @@ pub mod rig;
 pub mod sketch;
 pub mod testing;
 pub mod units;
+pub mod weld;
 
 pub use camera::{Camera, Projection, Ray};
 pub use correspond::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, LandmarkFit, LiftedStroke, LinearFit};

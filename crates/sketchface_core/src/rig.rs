@@ -11,7 +11,10 @@ use serde::{Deserialize, Serialize};
 use crate::Vec3;
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
+use crate::mesh::Topology;
 use crate::units::{LengthUnit, UnitSource};
+use crate::weld::Weld;
+use std::sync::Arc;
 
 /// The default sparsity threshold of shapes built from full meshes: the
 /// `f32` precision of the mesh's largest coordinate
@@ -203,6 +206,9 @@ pub struct Rig {
     pub unit_source: UnitSource,
     /// [`crate::units::length_scale`], measured when the rig was built.
     length_scale: f64,
+    /// Coincident copies of vertices (UV seams, hard edges), found when the
+    /// rig was built.
+    weld: Option<Arc<Weld>>,
 }
 
 impl Rig {
@@ -252,7 +258,45 @@ impl Rig {
         }
         let length_scale = crate::units::length_scale(&neutral, &shapes);
         let unit = LengthUnit::guess(crate::units::face_size(&neutral, &shapes));
-        Ok(Self { name, neutral, shapes, landmarks, groups, unit, unit_source: UnitSource::Guessed, length_scale })
+        let weld = Weld::find(&neutral, &shapes).map(Arc::new);
+        Ok(Self { name, neutral, shapes, landmarks, groups, unit, unit_source: UnitSource::Guessed, length_scale, weld })
+    }
+
+    /// The copies of vertices the exporter split (see [`crate::weld`]).
+    pub fn weld(&self) -> Option<&Weld> {
+        self.weld.as_deref()
+    }
+
+    /// The surface the method works on: the neutral's faces with split
+    /// copies welded ([`Weld::topology`]), or the neutral's own.
+    pub fn method_topology(&self) -> &Arc<Topology> {
+        self.weld.as_ref().map_or(&self.neutral.topology, |w| &w.topology)
+    }
+
+    /// The representative of a vertex's copies (itself when it has none).
+    pub fn representative(&self, v: u32) -> u32 {
+        self.weld.as_ref().and_then(|w| w.rep.get(v as usize).copied()).unwrap_or(v)
+    }
+
+    /// Vertices in `set` replaced by their representatives, without repeats,
+    /// in order.
+    pub fn representatives(&self, set: &[u32]) -> Vec<u32> {
+        if self.weld.is_none() {
+            return set.to_vec();
+        }
+        let mut seen = std::collections::HashSet::new();
+        set.iter().map(|&v| self.representative(v)).filter(|v| seen.insert(*v)).collect()
+    }
+
+    /// Gives every copy its representative's position (#V positions).
+    pub fn spread_to_copies(&self, positions: &mut [Vec3]) {
+        if let Some(w) = &self.weld {
+            for (v, &r) in w.rep.iter().enumerate() {
+                if r as usize != v && v < positions.len() {
+                    positions[v] = positions[r as usize];
+                }
+            }
+        }
     }
 
     /// The same rig with its unit stated (builder style).

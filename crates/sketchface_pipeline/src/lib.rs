@@ -232,7 +232,10 @@ impl Session {
         let subset = job.lifting_surface.clone().unwrap_or_default();
         let fresh = !matches!(&self.surface, Some((k, s, _)) if *k == key && *s == subset);
         if fresh {
-            let surface = Surface::new(p0, rig.neutral.topology.triangles(), job.lifting_surface.as_deref())?;
+            // On the welded surface, so a surface named by file vertices
+            // keeps the triangles that use their split copies.
+            let lifting = job.lifting_surface.as_ref().map(|s| rig.representatives(s));
+            let surface = Surface::new(p0, rig.method_topology().triangles(), lifting.as_deref())?;
             self.surface = Some((key, subset, surface));
         }
         let surface = &self.surface.as_ref().ok_or_else(|| Error::invalid("job", "no lifting surface", "report this bug"))?.2;
@@ -330,7 +333,8 @@ impl Session {
                 let mut t3 = targets.clone();
                 for _ in 0..2 {
                     let tmp = rig.evaluate(&w);
-                    let s = Surface::new(&tmp, rig.neutral.topology.triangles(), job.lifting_surface.as_deref())?;
+                    let lifting = job.lifting_surface.as_ref().map(|s| rig.representatives(s));
+                    let s = Surface::new(&tmp, rig.method_topology().triangles(), lifting.as_deref())?;
                     t3 = t3.iter().map(|p| s.cast(&job.camera.ray(&job.camera.project(p).0)).map_or(*p, |h| h.point)).collect();
                     w = joint.solve(&t3, None)?.weights;
                 }

@@ -198,7 +198,7 @@ pub fn eye(scene: &Scene<'_>, side: Side) -> Option<FoundChain> {
 /// An eye on a rig without an eye opening, from a blink shape (see [`eye`]).
 fn eye_from_blink(scene: &Scene<'_>, side: Side, name: &str, max: f64) -> Option<FoundChain> {
     let shape = &scene.rig.shapes[scene.cues.iter().find(|c| c.name == name)?.shape];
-    let (off, nb) = scene.rig.neutral.topology.vertex_neighbors();
+    let (off, nb) = scene.rig.method_topology().vertex_neighbors();
     let mag = |v: u32| shape.delta(v as usize).norm();
     let mut ridge: Vec<u32> = shape
         .iter()
@@ -226,7 +226,7 @@ fn eye_from_blink(scene: &Scene<'_>, side: Side, name: &str, max: f64) -> Option
     }
     let skin: Vec<u32> = (0..scene.skin.len() as u32).filter(|&v| scene.skin[v as usize]).collect();
     let walk = |picks: &[u32], closed: bool| {
-        sketchface_geometry::chain::walk_chain(&scene.rig.neutral.topology, &scene.rig.neutral.positions, picks, closed, Some(&skin))
+        sketchface_geometry::chain::walk_chain(scene.rig.method_topology(), &scene.rig.neutral.positions, picks, closed, Some(&skin))
     };
     let upper_walk = walk(&upper, false).ok()?;
     let mut lower: Vec<u32> = upper[1..upper.len() - 1]
@@ -339,7 +339,7 @@ pub fn mouth(scene: &Scene<'_>) -> Option<FoundChain> {
         }
         m
     };
-    let (off, nb) = scene.rig.neutral.topology.vertex_neighbors();
+    let (off, nb) = scene.rig.method_topology().vertex_neighbors();
     let mut lower: Vec<u32> = Vec::new();
     let mut upper: Vec<u32> = Vec::new();
     for v in 0..moved.len() as u32 {

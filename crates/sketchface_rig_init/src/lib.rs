@@ -93,7 +93,7 @@ pub fn init_rig(rig: &Rig) -> Result<RigInit> {
     let mut walked = Vec::new();
     let mut kept = Vec::new();
     for mut c in found {
-        let walk = |picks: &[u32]| sketchface_geometry::chain::walk_chain(&rig.neutral.topology, p, picks, c.closed, Some(&skin));
+        let walk = |picks: &[u32]| sketchface_geometry::chain::walk_chain(rig.method_topology(), p, picks, c.closed, Some(&skin));
         match walk(&c.picks) {
             Ok(w) => {
                 walked.push(w);

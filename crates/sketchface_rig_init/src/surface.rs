@@ -18,7 +18,7 @@ pub fn components(rig: &Rig) -> Vec<u32> {
         }
         v
     }
-    for face in rig.neutral.topology.faces() {
+    for face in rig.method_topology().faces() {
         for w in face.windows(2) {
             let (a, b) = (find(&mut parent, w[0]), find(&mut parent, w[1]));
             if a != b {
@@ -108,7 +108,7 @@ pub fn visible(rig: &Rig, part: &[bool], front: &Camera) -> Vec<bool> {
         seen[v as usize] = f;
     }
     // Hidden islands too small to be a mouth bag are counted as seen.
-    let (off, nb) = rig.neutral.topology.vertex_neighbors();
+    let (off, nb) = rig.method_topology().vertex_neighbors();
     let mut done = vec![false; n];
     let small = (verts.len() / 500).max(3);
     for &v in &verts {
@@ -168,7 +168,7 @@ pub fn visible(rig: &Rig, part: &[bool], front: &Camera) -> Vec<bool> {
 /// vertices are all in `inside`: vertex loops in the triangles' winding.
 pub fn boundary_loops(rig: &Rig, inside: &[bool]) -> Vec<Vec<u32>> {
     use std::collections::{HashMap, HashSet};
-    let tris: Vec<&[u32; 3]> = rig.neutral.topology.triangles().iter().filter(|t| t.iter().all(|&v| inside[v as usize])).collect();
+    let tris: Vec<&[u32; 3]> = rig.method_topology().triangles().iter().filter(|t| t.iter().all(|&v| inside[v as usize])).collect();
     let mut directed: HashSet<(u32, u32)> = HashSet::new();
     for t in &tris {
         for k in 0..3 {

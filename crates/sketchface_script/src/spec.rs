@@ -249,13 +249,18 @@ fn landmarks(spec: &LandmarkSpec, rig: &Rig, region: &str, script: &Path) -> Res
             let n = rig.vertex_count();
             let picks = indices(picks, n, region, "picks", true, script)?;
             let corners = indices(corners, n, region, "corners", true, script)?;
-            let allowed = within.as_ref().map(|w| vertices(w, rig, script, "chain `within`")).transpose()?;
+            // Walked on the welded surface (split copies are one vertex).
+            let picks = rig.representatives(&picks);
+            let corners = rig.representatives(&corners);
+            let allowed = within.as_ref().map(|w| vertices(w, rig, script, "chain `within`").map(|a| rig.representatives(&a))).transpose()?;
             let chain =
-                sketchface_geometry::chain::walk_chain(&rig.neutral.topology, &rig.neutral.positions, &picks, *closed, allowed.as_deref())
+                sketchface_geometry::chain::walk_chain(rig.method_topology(), &rig.neutral.positions, &picks, *closed, allowed.as_deref())
                     .map_err(|e| Error::invalid(ctx(), format!("region `{region}`: {e}"), "check the picked vertices"))?;
             LandmarkSet { vertices: chain, closed: *closed, corners }
         }
     };
+    // Chains name representatives of split copies (see `Rig::weld`).
+    let set = LandmarkSet { vertices: rig.representatives(&set.vertices), corners: rig.representatives(&set.corners), ..set };
     set.validate(region, rig.vertex_count()).map_err(|e| Error::invalid(ctx(), format!("region `{region}`: {e}"), "fix the region's landmarks"))?;
     Ok(set)
 }

@@ -225,21 +225,19 @@ impl Deformer for ArapDeformer {
 
     fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>> {
         let options = ArapOptions::from_params(setup.params)?;
-        Ok(Box::new(PreparedArap(Arap::new(
-            &setup.rig.neutral.topology,
-            &setup.rig.neutral.positions,
-            setup.constrained,
-            setup.roi,
-            options,
-        )?)))
+        let roi = setup.method_roi();
+        let arap = Arap::new(setup.rig.method_topology(), &setup.rig.neutral.positions, &setup.method_constrained(), roi.as_deref(), options)?;
+        Ok(Box::new(PreparedArap(arap, std::sync::Arc::clone(setup.rig))))
     }
 }
 
-struct PreparedArap(Arap);
+struct PreparedArap(Arap, std::sync::Arc<sketchface_core::Rig>);
 
 impl PreparedDeform for PreparedArap {
     fn solve(&self, input: &[Vec3], targets: &[Vec3], _start_weights: Option<&[f64]>) -> Result<DeformResult> {
-        Ok(DeformResult { positions: self.0.solve_with_energies(input, targets)?.0, weights: None })
+        let mut positions = self.0.solve_with_energies(input, targets)?.0;
+        self.1.spread_to_copies(&mut positions);
+        Ok(DeformResult { positions, weights: None })
     }
 }
 

@@ -70,16 +70,20 @@ impl Deformer for LseDeformer {
 
     fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>> {
         let options = LseOptions::from_params(setup.params)?;
-        let lse = Lse::new(&setup.rig.neutral.topology, &setup.rig.neutral.positions, setup.constrained, setup.roi, &options)?;
-        Ok(Box::new(PreparedLse(lse)))
+        // On the welded surface: split copies follow their representative.
+        let roi = setup.method_roi();
+        let lse = Lse::new(setup.rig.method_topology(), &setup.rig.neutral.positions, &setup.method_constrained(), roi.as_deref(), &options)?;
+        Ok(Box::new(PreparedLse(lse, std::sync::Arc::clone(setup.rig))))
     }
 }
 
-struct PreparedLse(Lse);
+struct PreparedLse(Lse, std::sync::Arc<sketchface_core::Rig>);
 
 impl PreparedDeform for PreparedLse {
     fn solve(&self, input: &[Vec3], targets: &[Vec3], _start_weights: Option<&[f64]>) -> Result<DeformResult> {
-        Ok(DeformResult { positions: self.0.solve(input, targets)?, weights: None })
+        let mut positions = self.0.solve(input, targets)?;
+        self.1.spread_to_copies(&mut positions);
+        Ok(DeformResult { positions, weights: None })
     }
 }
 
