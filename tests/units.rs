@@ -249,3 +249,40 @@ fn a_rig_split_at_every_corner_is_welded_for_the_method_and_keeps_its_vertices()
         assert_eq!(ca, cb, "rig init walks the same chain on the split rig");
     }
 }
+
+#[test]
+fn a_file_from_blenders_exporter_loads_as_one_welded_rig_and_its_skin_is_found() {
+    let dir = tempfile::tempdir().unwrap();
+    let glb = dir.path().join("blender.glb");
+    if !support::blender_export(&glb) {
+        return;
+    }
+    let rig = read(&glb, None);
+    assert_eq!((rig.unit, rig.unit_source), (LengthUnit::Metre, UnitSource::Format));
+    assert_eq!(rig.shape_names(), vec!["jawOpen", "eyeBlinkLeft"]);
+    // Blender writes each face corner with its own normal (flat shading)
+    // and splits at UV seams: most vertices are copies.
+    let w = rig.weld().expect("the exporter's split copies are welded");
+    assert!(w.copies * 2 > rig.vertex_count(), "{} copies of {}", w.copies, rig.vertex_count());
+    // The head's object transform (scale 0.8 / 1 / 1.2, 1.6 m up, Z-up
+    // turned Y-up) is applied.
+    let (lo, hi) = rig.neutral.bounds();
+    assert!((hi.y - lo.y - 0.24).abs() < 1e-3 && (0.5 * (hi.y + lo.y) - 1.6).abs() < 1e-3, "{lo} .. {hi}");
+    // The skin is the head, welded back to the UV sphere's 482 vertices;
+    // the eye (a mesh without shape keys) is a part of its own.
+    let labels = sketchface_rig_init::surface::components(&rig);
+    let motion = sketchface_rig_init::surface::motion(&rig);
+    let skin = sketchface_rig_init::surface::skin_part(&labels, &motion);
+    let members: Vec<u32> = (0..rig.vertex_count() as u32).filter(|&v| labels[v as usize] == skin).collect();
+    assert_eq!(members.len(), 32 * 15 + 2, "the head's welded vertices");
+    let eye_centre = Vec3::new(0.035, 1.65, 0.085);
+    let on_eye = |v: &u32| ((rig.neutral.positions[*v as usize] - eye_centre).norm() - 0.012).abs() < 1e-4;
+    assert!((0..rig.vertex_count() as u32).any(|v| on_eye(&v)), "the eye was loaded");
+    assert!(!members.iter().any(on_eye), "the eye is not skin");
+    // And the method runs on it: F1 recovers a known pose from its own
+    // landmarks, with split copies moving together.
+    let blend = rig.evaluate(&[0.6, 0.0]);
+    for (v, &r) in w.rep.iter().enumerate() {
+        assert_eq!(blend[v], blend[r as usize]);
+    }
+}

@@ -108,3 +108,18 @@ pub fn blender_import(path: &Path) -> Option<Vec<BlenderMesh>> {
     });
     Some(serde_json::from_str(line).expect("Blender's summary"))
 }
+
+/// Writes `out` with Blender's own glTF exporter from
+/// `tests/support/blender_export.py` (a head with shape keys and an eye
+/// without). `false`, said loudly, where bpy is not installed.
+pub fn blender_export(out: &Path) -> bool {
+    let probe = Command::new("python3").args(["-c", "import bpy"]).output();
+    if !probe.as_ref().is_ok_and(|o| o.status.success()) {
+        eprintln!("SKIPPED: Blender (bpy) is not installed (`pip install bpy` for Python 3.11); no file from Blender's exporter was checked");
+        return false;
+    }
+    let script = root().join("tests/support/blender_export.py");
+    let run = Command::new("python3").arg(&script).arg(out).output().expect("run python3");
+    assert!(run.status.success() && out.is_file(), "Blender's export failed:\n{}", String::from_utf8_lossy(&run.stderr));
+    true
+}
