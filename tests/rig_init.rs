@@ -160,8 +160,8 @@ fn the_builtin_head_as_a_bare_obj_folder_and_as_a_glb_in_metres() {
     let gaps = compare(&builtin, &found, &real, &camera);
     // Measured: eyes 1.0 px (0.3 mm: the lid loops), brows 19.5 px (6.6
     // mm: the brow shapes' peaks lie above the hand-made brow line), the
-    // mouth 18.5 px (4.6 mm: found is the lip line, the opening; hand-made
-    // the outer lip loop).
+    // mouth 12 px (3.5 mm: found is the opening's outline as the camera
+    // sees it; hand-made the outer lip loop).
     for (name, px, _) in &gaps {
         let limit = if name == "mouth" { 25.0 } else if name.starts_with("brow") { 25.0 } else { 3.0 };
         assert!(*px < limit, "{name}: {px} px from the hand-made chain");
@@ -226,8 +226,8 @@ fn ict_without_its_landmark_file() {
     let (found, _) = chains(&found_job, &rig);
     let (real, camera) = chains(&real_job, &rig);
     let gaps = compare(&rig, &found, &real, &camera);
-    // Measured: eyes 0.75 px (0.33 mm), brows 30 px (9 mm), the mouth 22 px
-    // (6.8 mm: the inner lip line against the outer lip loop).
+    // Measured: eyes 0.72 px (0.28 mm), brows 30 px (9 mm), the mouth 19.6
+    // px (5.4 mm: the opening's outline against the outer lip loop).
     for (name, px, _) in &gaps {
         let limit = if name.starts_with("eye") { 3.0 } else { 40.0 };
         assert!(*px < limit, "{name}: {px} px from the hand-made chain");
@@ -237,12 +237,10 @@ fn ict_without_its_landmark_file() {
     let on_found = recover(&found_job, &truth, &face);
     let on_real = recover(&real_job, &truth, &face);
     eprintln!("mean 3D error over the face area: {on_found:.4} cm on the generated script, {on_real:.4} cm on the hand-made one");
-    // Measured 0.486 cm against 0.150 cm: the aim (about as well) is missed
-    // on ICT. The found mouth is the opening (inner lip line), which an
-    // open jaw leaves ambiguous to F1 (it answers jawOpen 0.9 with
-    // mouthClose 0.7 for a true jawOpen 0.25); with the hand-made mouth
-    // swapped in it is 0.29 cm. See BENCHMARKS.md.
-    assert!(on_found < 0.6 && on_found < 4.0 * on_real, "generated {on_found} vs hand-made {on_real}");
+    // Measured 0.288 cm against 0.150 cm: the aim (about as well) is missed
+    // on ICT (it was 0.497 with the mouth at the hole's own boundary, the
+    // inner lip that turns away from the camera). See BENCHMARKS.md.
+    assert!(on_found < 0.35 && on_found < 2.5 * on_real, "generated {on_found} vs hand-made {on_real}");
 }
 
 #[test]

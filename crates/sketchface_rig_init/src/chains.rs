@@ -7,6 +7,10 @@ use sketchface_core::{Rig, Vec3};
 
 use crate::names::{Action, Side};
 
+/// The cosine of the widest angle between a vertex's normal and its view ray
+/// for [`Scene::facing_ring`] to count it as facing the camera.
+const FACING: f64 = 0.17;
+
 /// A chain found for one region.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FoundChain {
@@ -71,6 +75,10 @@ pub struct Scene<'a> {
     pub tiers: &'a [u8],
     pub frame: Frame,
     pub cues: Vec<Cue<'a>>,
+    /// Where the front view looks from, and the vertex normals of the
+    /// welded surface.
+    pub view_from: Vec3,
+    pub normals: Vec<Vec3>,
 }
 
 impl Scene<'_> {
@@ -104,6 +112,51 @@ impl Scene<'_> {
         let pts: Vec<Vec3> = lp.iter().map(|&v| self.pos(v)).collect();
         let (lo, hi) = sketchface_core::mesh::bounds(&pts);
         (hi - lo).norm()
+    }
+
+    /// The ring just outside a hole's loop: per loop vertex, its skin
+    /// neighbour off the loop farthest from the hole's centre (in order).
+    fn outer_ring(&self, lp: &[u32]) -> Vec<u32> {
+        let c = self.loop_centre(lp);
+        let (off, nb) = self.rig.method_topology().vertex_neighbors();
+        let mut ring: Vec<u32> = Vec::new();
+        for &v in lp {
+            let best = nb[off[v as usize] as usize..off[v as usize + 1] as usize]
+                .iter()
+                .copied()
+                .filter(|u| self.skin[*u as usize] && !lp.contains(u))
+                .max_by(|a, b| (self.pos(*a) - c).norm().total_cmp(&(self.pos(*b) - c).norm()));
+            if let Some(u) = best {
+                if ring.last() != Some(&u) && !ring.contains(&u) {
+                    ring.push(u);
+                }
+            }
+        }
+        if ring.len() < 3 { lp.to_vec() } else { ring }
+    }
+
+    /// The first ring outward from a hole's loop that faces the camera (at
+    /// least 80 % of its vertices within 60 degrees of the view ray): where
+    /// the viewer sees the opening's outline, not the inner lip or lid that
+    /// turns away into it (and which F1 cannot place in depth). At most 8
+    /// rings out; the loop itself when it already faces the camera.
+    fn facing_ring(&self, lp: &[u32]) -> Vec<u32> {
+        let facing = |ring: &[u32]| {
+            let ok = ring.iter().filter(|&&v| self.normals[v as usize].dot(&(self.view_from - self.pos(v)).normalize()) > FACING).count();
+            5 * ok >= 4 * ring.len()
+        };
+        let mut ring = lp.to_vec();
+        for _ in 0..8 {
+            if facing(&ring) {
+                break;
+            }
+            let next = self.outer_ring(&ring);
+            if next == ring {
+                break;
+            }
+            ring = next;
+        }
+        ring
     }
 
     fn mean_edge(&self, lp: &[u32]) -> f64 {
@@ -295,7 +348,7 @@ pub fn mouth(scene: &Scene<'_>) -> Option<FoundChain> {
         if smiles.iter().all(Option::is_some) {
             let score = |l: &Vec<u32>| smiles.iter().flatten().map(|(v, _, _)| scene.distance_to_loop(&scene.pos(*v), l)).sum::<f64>();
             loops.iter().min_by(|a, b| score(a).total_cmp(&score(b))).filter(|l| score(l) < scene.loop_diameter(l)).map(|l| {
-                ((*l).clone(), "the boundary loop of the mouth opening (the hole nearest both smile peaks)".to_owned())
+                ((*l).clone(), "the outline of the mouth opening as the camera sees it (the first ring out from the hole nearest both smile peaks that faces the camera)".to_owned())
             })
         } else if let Some((_, _, name)) = jaw {
             let k = scene.cues.iter().find(|c| c.name == name).map(|c| c.shape)?;
@@ -307,14 +360,14 @@ pub fn mouth(scene: &Scene<'_>) -> Option<FoundChain> {
                 .iter()
                 .filter(|l| (scene.loop_centre(l).x - scene.frame.centre_x).abs() < 0.1 * scene.frame.size)
                 .max_by(|a, b| spread(a).total_cmp(&spread(b)))
-                .map(|l| ((*l).clone(), format!("the boundary loop of the mouth opening (the centred hole `{name}` opens)")))
+                .map(|l| ((*l).clone(), format!("the outline of the mouth opening as the camera sees it (around the centred hole `{name}` opens)")))
         } else {
             None
         }
     };
     let hole = pick_hole(&tiers[0]).or_else(|| pick_hole(&tiers[1]));
     if let Some((lp, how)) = hole {
-        let lp = &lp;
+        let lp = &scene.facing_ring(&lp);
         let corners = corners_of(lp);
         let mut picks = thin_loop(lp);
         for c in &corners {
