@@ -163,7 +163,7 @@ fn the_builtin_head_as_a_bare_obj_folder_and_as_a_glb_in_metres() {
     // mouth 12 px (3.5 mm: found is the opening's outline as the camera
     // sees it; hand-made the outer lip loop).
     for (name, px, _) in &gaps {
-        let limit = if name == "mouth" { 25.0 } else if name.starts_with("brow") { 25.0 } else { 3.0 };
+        let limit = if name.starts_with("eye") { 3.0 } else { 25.0 };
         assert!(*px < limit, "{name}: {px} px from the hand-made chain");
     }
     let face = &builtin.groups["face"];

@@ -183,3 +183,43 @@ pub fn length_scale(neutral: &Mesh, shapes: &[crate::Shape]) -> f64 {
     };
     if s.is_finite() && s > 0.0 { s } else { 1.0 }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Shape, Topology};
+    use std::sync::Arc;
+
+    #[test]
+    fn units_parse_and_guess() {
+        assert_eq!(LengthUnit::parse("CM").unwrap(), LengthUnit::Centimetre);
+        assert_eq!(LengthUnit::parse(" metres ").unwrap(), LengthUnit::Metre);
+        assert_eq!(LengthUnit::parse("millimeter").unwrap(), LengthUnit::Millimetre);
+        assert!(LengthUnit::parse("inch").unwrap_err().to_string().contains("use mm, cm or m"));
+        // A 25 cm face in each unit.
+        assert_eq!(LengthUnit::guess(0.25), LengthUnit::Metre);
+        assert_eq!(LengthUnit::guess(25.0), LengthUnit::Centimetre);
+        assert_eq!(LengthUnit::guess(250.0), LengthUnit::Millimetre);
+        assert_eq!(LengthUnit::Centimetre.metres() * LengthUnit::Centimetre.per_metre(), 1.0);
+    }
+
+    #[test]
+    fn the_scale_is_the_median_reach_and_scales_with_the_rig() {
+        let t = Arc::new(Topology::from_triangles("t", 3, &[[0, 1, 2]]).unwrap());
+        let mesh = Mesh::new("t", vec![Vec3::zeros(), Vec3::x() * 10.0, Vec3::y() * 10.0], t).unwrap();
+        let shape = |name: &str, d: f32| Shape::from_sparse(name, vec![1], vec![[0.0, d, 0.0]]).unwrap();
+        // Odd count: the middle one; a huge outlier does not matter.
+        let shapes = vec![shape("a", 0.5), shape("b", 2.0), shape("c", 1000.0)];
+        assert_eq!(shape_reach(&shapes), Some(2.0));
+        assert!((length_scale(&mesh, &shapes) - 2.0 / REFERENCE_SHAPE_REACH).abs() < 1e-12);
+        // Even count: the mean of the two middle ones.
+        assert_eq!(shape_reach(&shapes[..2]), Some(1.25));
+        // No motion: the bounding box in ICT's proportion.
+        let d = (200.0f64).sqrt();
+        assert!((length_scale(&mesh, &[]) - d / REFERENCE_DIAGONAL).abs() < 1e-12);
+        assert_eq!(shape_reach(&[]), None);
+        // Face size: what the shapes move (vertex 1 only here: a point).
+        assert_eq!(face_size(&mesh, &shapes), 0.0);
+        assert!((face_size(&mesh, &[]) - d).abs() < 1e-12);
+    }
+}

@@ -108,3 +108,56 @@ impl Weld {
         Some(Self { rep, topology: Arc::new(topology), copies })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two triangles sharing an edge, written with the edge's two vertices
+    /// split (4 + 2 vertices), plus `extra` unshared vertices.
+    fn split_quad(lip: bool) -> (Mesh, Vec<Shape>) {
+        let p = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0), // copy of 1
+            Vec3::new(0.0, 1.0, 0.0), // copy of 2
+        ];
+        let t = Arc::new(Topology::from_triangles("q", 6, &[[0, 1, 2], [4, 3, 5]]).unwrap());
+        let mesh = Mesh::new("q", p, t).unwrap();
+        // A shape moving 1 and its copy 4 alike, or (a "lip") 4 alone.
+        let s = if lip {
+            Shape::from_sparse("open", vec![4], vec![[0.0, -1.0, 0.0]]).unwrap()
+        } else {
+            Shape::from_sparse("lift", vec![1, 4], vec![[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]).unwrap()
+        };
+        (mesh, vec![s])
+    }
+
+    #[test]
+    fn copies_that_move_alike_are_welded_and_those_that_part_are_not() {
+        let (mesh, shapes) = split_quad(false);
+        let w = Weld::find(&mesh, &shapes).expect("welded");
+        assert_eq!(w.rep, vec![0, 1, 2, 3, 1, 2]);
+        assert_eq!(w.copies, 2);
+        assert_eq!(w.topology.triangles(), &[[0, 1, 2], [1, 3, 2]]);
+        // Coincident but moving apart (a closed mouth's lips): only the
+        // copy that moves alike (2 and 5) is welded.
+        let (mesh, shapes) = split_quad(true);
+        let w = Weld::find(&mesh, &shapes).expect("welded");
+        assert_eq!(w.rep, vec![0, 1, 2, 3, 4, 2]);
+    }
+
+    #[test]
+    fn a_few_shared_places_are_left_as_authored() {
+        // 2 copies among 30 vertices: under a tenth, so not welded.
+        let (mut mesh, shapes) = split_quad(false);
+        let mut p = mesh.positions.clone();
+        p.extend((0..24).map(|k| Vec3::new(5.0 + k as f64, 0.0, 0.0)));
+        let mut tris = vec![[0, 1, 2], [4, 3, 5]];
+        tris.extend((0..8).map(|k| [6 + 3 * k, 7 + 3 * k, 8 + 3 * k]));
+        mesh = Mesh::new("q", p, Arc::new(Topology::from_triangles("q", 30, &tris).unwrap())).unwrap();
+        assert!(Weld::find(&mesh, &shapes).is_none());
+    }
+}
