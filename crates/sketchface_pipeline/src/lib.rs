@@ -59,6 +59,9 @@ pub struct Job {
     pub depth: DepthMode,
     /// Samples each stroke is resampled to.
     pub samples: usize,
+    /// The weights the strokes were drawn from, when known (`truth.json`
+    /// beside a job script): the report then measures the face error.
+    pub truth: Option<Vec<f64>>,
 }
 
 impl Job {
@@ -78,6 +81,7 @@ impl Job {
             deformer_params: Params::new(),
             depth: DepthMode::Rays,
             samples: 120,
+            truth: None,
         }
     }
 }
@@ -402,6 +406,10 @@ struct Report<'a> {
     timings: &'a Timings,
     f2_cached: bool,
     parameters: serde_json::Value,
+    /// Mean 3D distance to the expression the strokes were drawn from
+    /// (`truth.json`), for the neutral, F1 alone and the result.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    face_error: Option<serde_json::Value>,
     report_png: &'static str,
 }
 
@@ -464,13 +472,16 @@ fn encode_outputs(job: &Job, result: &JobResult) -> Result<[Vec<u8>; 4]> {
         "camera": job.camera,
         "unit": rig.unit, "length_scale": rig.length_scale(),
     });
+    let face_error = report::face_errors(job, result)
+        .map(|[n, f, r]| serde_json::json!({ "neutral": n, "f1": f, "result": r, "unit": rig.unit, "over": if job.roi.is_some() { "roi" } else { "all vertices" } }));
     let report = Report {
         regions: &result.regions,
         distortion: &result.distortion,
         timings: &result.timings,
         f2_cached: result.f2_cached,
         parameters,
-        report_png: "neutral | F1 only | final, strokes in orange, landmark chains in cyan",
+        face_error,
+        report_png: "neutral | F1 only | final, strokes in orange, landmark chains in cyan; labelled, with each region's paper's error and the face error against truth.json",
     };
     let value = serde_json::to_value(&report).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))?;
     let report = json(&value)?;

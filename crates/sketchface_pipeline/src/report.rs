@@ -1,5 +1,9 @@
 //! `report.png`: neutral, F1 only and the final result side by side, with
-//! the strokes (orange) and the landmark chains (cyan) drawn over each.
+//! the strokes (orange) and the landmark chains (cyan) drawn over each,
+//! each panel labelled, the F1 and final panels with every region's
+//! paper's error (the sum of squared pixel distances of its landmarks to
+//! their stroke points), and, when the job knows the expression the
+//! strokes were drawn from (`truth.json`), each mesh's face error.
 
 use image::RgbImage;
 use sketchface_core::{Vec2, Vec3};
@@ -56,6 +60,17 @@ fn panel(job: &Job, positions: &[Vec3], neutral: bool) -> RgbImage {
     img
 }
 
+/// Mean 3D distance of the neutral, F1's result and the final mesh to the
+/// expression the strokes were drawn from (over the ROI, else every
+/// vertex), in the rig's unit; `None` without a truth.
+pub fn face_errors(job: &Job, result: &JobResult) -> Option<[f64; 3]> {
+    let truth = job.truth.as_ref().filter(|t| t.len() == job.rig.shapes.len())?;
+    let expected = job.rig.evaluate(truth);
+    let roi = job.roi.as_deref();
+    let e = |p: &[Vec3]| sketchface_eval::error_3d(p, &expected, roi).0;
+    Some([e(&job.rig.neutral.positions), e(&result.f1_positions), e(&result.positions)])
+}
+
 /// The three panels side by side.
 pub fn render(job: &Job, result: &JobResult) -> RgbImage {
     // The three renders are independent: one thread each.
@@ -68,6 +83,25 @@ pub fn render(job: &Job, result: &JobResult) -> RgbImage {
     let mut out = RgbImage::new(3 * w + 8, PANEL);
     for (k, p) in panels.iter().enumerate() {
         image::imageops::replace(&mut out, p, (k as u32 * (w + 4)) as i64, 0);
+    }
+    let errors = face_errors(job, result);
+    let unit = job.rig.unit;
+    for (k, title) in ["neutral", "F1 only (blendshapes)", "final (F1 + F2)"].into_iter().enumerate() {
+        let x = (k as u32 * (w + 4)) as f64 + 6.0;
+        let mut text = title.to_owned();
+        if let Some(e) = errors {
+            text += &format!("\nface error {:.3} {unit}", e[k]);
+        }
+        sketchface_render::draw_text(&mut out, Vec2::new(x, 6.0), &text, 15.0, [255, 255, 255]);
+        if k > 0 {
+            let lines: Vec<String> = result
+                .regions
+                .iter()
+                .map(|r| format!("{:7} {:>10.2} px²", r.name, if k == 1 { r.f1.landmark_sq_px } else { r.result.landmark_sq_px }))
+                .collect();
+            let h = 16.0 * lines.len() as f64 + 8.0;
+            sketchface_render::draw_text(&mut out, Vec2::new(x, PANEL as f64 - h - 4.0), &lines.join("\n"), 13.0, [235, 235, 235]);
+        }
     }
     out
 }

@@ -51,6 +51,20 @@ fn the_demo_lands_every_landmark_on_its_stroke_and_beats_f1_alone() {
     }
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("report.json")).unwrap()).unwrap();
     assert_eq!(report["regions"].as_array().unwrap().len(), 5);
+    assert!(report.get("face_error").is_none(), "no truth, no face error");
+    // With the expression known, the report measures the face against it:
+    // the truth itself has no error, and the neutral the truth's own.
+    let mut known = job.clone();
+    known.truth = Some(r.weights.clone());
+    let e = report::face_errors(&known, &r).unwrap();
+    assert!(e[1] < 1e-12, "F1 against its own weights: {}", e[1]);
+    let truth_pos = rig.evaluate(&r.weights);
+    let neutral_err = sketchface_eval::error_3d(&rig.neutral.positions, &truth_pos, known.roi.as_deref()).0;
+    assert!((e[0] - neutral_err).abs() < 1e-12 && e[0] > 0.0);
+    write_outputs(&known, &r, dir.path()).unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["face_error"]["f1"].as_f64().unwrap(), e[1]);
+    assert_eq!(report["face_error"]["unit"], "cm");
     let obj = sketchface_io_obj::read_obj(&dir.path().join("result.obj")).unwrap().mesh;
     assert_eq!(obj.vertex_count(), rig.vertex_count());
 }

@@ -201,6 +201,48 @@ pub fn draw_disc(img: &mut RgbImage, centre: Vec2, radius: f64, color: [u8; 3]) 
     }
 }
 
+/// Draws `text` with its top-left corner at `at` (pixels), `size` pixels
+/// tall, in `color`, over a dark box so it reads on any background (the
+/// Hack font that egui ships, rasterised with ab_glyph). Lines split at
+/// `\n`.
+pub fn draw_text(img: &mut RgbImage, at: Vec2, text: &str, size: f32, color: [u8; 3]) {
+    use ab_glyph::{Font, FontRef, ScaleFont};
+    let Ok(font) = FontRef::try_from_slice(epaint_default_fonts::HACK_REGULAR) else { return };
+    let scaled = font.as_scaled(size);
+    let line_h = scaled.height() + scaled.line_gap();
+    let width = |line: &str| line.chars().map(|c| scaled.h_advance(font.glyph_id(c))).sum::<f32>();
+    let lines: Vec<&str> = text.lines().collect();
+    let box_w = lines.iter().map(|l| width(l)).fold(0.0f32, f32::max) + 6.0;
+    let box_h = line_h * lines.len() as f32 + 4.0;
+    let (x0, y0) = (at.x as f32, at.y as f32);
+    for y in (y0.max(0.0) as u32)..((y0 + box_h).max(0.0) as u32).min(img.height()) {
+        for x in (x0.max(0.0) as u32)..((x0 + box_w).max(0.0) as u32).min(img.width()) {
+            let p = img.get_pixel_mut(x, y);
+            p.0 = p.0.map(|c| (c as f32 * 0.35) as u8);
+        }
+    }
+    for (k, line) in lines.iter().enumerate() {
+        let mut caret = x0 + 3.0;
+        let baseline = y0 + 2.0 + scaled.ascent() + k as f32 * line_h;
+        for c in line.chars() {
+            let id = font.glyph_id(c);
+            let glyph = id.with_scale_and_position(size, ab_glyph::point(caret, baseline));
+            caret += scaled.h_advance(id);
+            let Some(outline) = font.outline_glyph(glyph) else { continue };
+            let b = outline.px_bounds();
+            outline.draw(|gx, gy, cov| {
+                let (x, y) = (b.min.x as i64 + gx as i64, b.min.y as i64 + gy as i64);
+                if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
+                    let p = img.get_pixel_mut(x as u32, y as u32);
+                    for ch in 0..3 {
+                        p.0[ch] = (p.0[ch] as f32 * (1.0 - cov) + color[ch] as f32 * cov) as u8;
+                    }
+                }
+            });
+        }
+    }
+}
+
 /// Draws a polyline of the given width (antialiased).
 pub fn draw_polyline(img: &mut RgbImage, points: &[Vec2], closed: bool, width: f64, color: [u8; 3]) {
     let n = points.len();
@@ -254,6 +296,18 @@ pub fn save_png(img: &RgbImage, path: &Path) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn text_is_drawn_inside_its_box() {
+        let mut img = RgbImage::from_pixel(200, 60, Rgb([0, 0, 0]));
+        draw_text(&mut img, Vec2::new(10.0, 10.0), "mouth 1.0 px²\nface", 14.0, [255, 255, 255]);
+        let lit: Vec<(u32, u32)> = img.enumerate_pixels().filter(|(_, _, p)| p.0[0] > 128).map(|(x, y, _)| (x, y)).collect();
+        assert!(lit.len() > 80, "{} pixels lit", lit.len());
+        assert!(lit.iter().all(|&(x, y)| x >= 10 && y >= 10 && y < 10 + 2 * 18 + 4), "ink outside the text's box");
+        // Two lines: ink in both.
+        assert!(lit.iter().any(|&(_, y)| y < 26) && lit.iter().any(|&(_, y)| y > 28));
+    }
+
     use super::*;
     use sketchface_core::Projection;
 

@@ -389,7 +389,31 @@ pub fn build_job(
     for ((r, chain), stroke) in spec.regions.iter().zip(chains).zip(strokes) {
         job.regions.push(RegionJob { name: r.name.clone(), chain, stroke });
     }
+    job.truth = read_truth(&script, &rig)?;
     Ok(job)
+}
+
+/// The weights of `truth.json` beside a job script (`{"weights": {shape:
+/// value}}`, what the stroke generator writes), if there is one.
+///
+/// # Errors
+/// [`Error::Parse`] / [`Error::Invalid`] naming the file for bad JSON or
+/// unknown shapes.
+fn read_truth(script: &Path, rig: &Rig) -> Result<Option<Vec<f64>>> {
+    let path = script.parent().unwrap_or(Path::new(".")).join("truth.json");
+    if !path.is_file() {
+        return Ok(None);
+    }
+    #[derive(Deserialize)]
+    struct Truth {
+        weights: std::collections::BTreeMap<String, f64>,
+    }
+    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, "cannot read", e))?;
+    let t: Truth = serde_json::from_slice(&bytes)
+        .map_err(|e| Error::parse(&path, Some(e.line()), e.to_string(), "truth.json is {\"weights\": {\"<shape>\": value, ...}}"))?;
+    rig.weights_from_map(&t.weights)
+        .map(Some)
+        .map_err(|e| Error::invalid(path.display().to_string(), e.to_string(), "name the rig's shapes in truth.json"))
 }
 
 /// Each region's stroke file, as the script names it (per region, else the
