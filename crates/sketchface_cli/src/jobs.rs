@@ -50,23 +50,38 @@ fn print_table(rows: &[(String, JobResult)]) {
     }
 }
 
-/// `sketchface eval`.
+/// `sketchface eval`: the paper's comparison per region, then per job the
+/// face error (mean 3D distance over the ROI to the expression of a
+/// `truth.json` beside the job) of the neutral, F1 alone and the result, and
+/// the triangles F2 folds relative to F1.
 pub fn eval(jobs: &[PathBuf], json: bool) -> Result<()> {
     let mut rigs = Rigs::default();
     let mut session = Session::new(sketchface::default_registry());
     let mut rows = Vec::new();
+    let mut faces = Vec::new();
     for j in jobs {
-        let (_, r) = run_job(j, &mut rigs, &mut session)?;
+        let (job, r) = run_job(j, &mut rigs, &mut session)?;
+        faces.push((sketchface_pipeline::report::face_errors(&job, &r), job.rig.unit));
         rows.push((j.display().to_string(), r));
     }
     if json {
         let v: Vec<serde_json::Value> = rows
             .iter()
-            .map(|(name, r)| serde_json::json!({ "job": name, "regions": r.regions, "distortion": r.distortion, "timings": r.timings }))
+            .zip(&faces)
+            .map(|((name, r), (f, unit))| {
+                let face = f.map(|[n, f1, res]| serde_json::json!({ "neutral": n, "f1": f1, "result": res, "unit": unit }));
+                serde_json::json!({ "job": name, "regions": r.regions, "distortion": r.distortion, "timings": r.timings, "face_error": face })
+            })
             .collect();
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print_table(&rows);
+        println!();
+        println!("{:<40} {:>10} {:>10} {:>10} {:>5} {:>14}", "job", "neutral", "F1", "result", "unit", "folds F2 vs F1");
+        for ((name, r), (f, unit)) in rows.iter().zip(&faces) {
+            let cell = |k: usize| f.map_or("-".to_owned(), |e| format!("{:.4}", e[k]));
+            println!("{:<40} {:>10} {:>10} {:>10} {:>5} {:>14}", name, cell(0), cell(1), cell(2), unit, r.distortion.flipped_triangles);
+        }
     }
     Ok(())
 }
