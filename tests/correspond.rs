@@ -229,3 +229,27 @@ fn ict_outer_lip_fast_matches_exhaustive_and_is_much_faster() {
     let spacing = mean_spacing(&case.set, &rig.neutral.positions);
     assert!(mean_error(&ex.targets, &case.truth) < spacing);
 }
+
+#[test]
+fn refine_never_raises_the_energy_and_lands_nearer_the_truth() {
+    let rig = sketchface::builtin_rig().unwrap();
+    let params = Params::new();
+    let (mut total_fast, mut total_refine) = (0.0, 0.0);
+    for case in builtin_cases(&rig) {
+        let fast = run(&rig, &case, "correspond.fast", &params);
+        let refine = run(&rig, &case, "correspond.refine", &params);
+        assert!(refine.energy <= fast.energy, "{}: refine {} above fast {}", case.name, refine.energy, fast.energy);
+        // The energy it reports is the energy of what it returns.
+        let fit = Dmb::new(&rig, &case.set.vertices, DmbOptions::default_for(&rig)).unwrap();
+        let fitted = sketchface::core::LandmarkFit::fit(&fit, &refine.targets).unwrap();
+        let beta = 0.01 * rig.length_scale().powi(2);
+        let e = sketchface::correspond::energy(&refine.targets, &fitted, case.set.closed, beta);
+        assert!((e - refine.energy).abs() <= 1e-9 * e.max(1e-12), "{}: reported {} vs {e}", case.name, refine.energy);
+        // Monotone along the stroke: every target is a point of the stroke.
+        assert_eq!(refine.targets.len(), case.set.vertices.len());
+        total_fast += mean_error(&fast.targets, &case.truth);
+        total_refine += mean_error(&refine.targets, &case.truth);
+    }
+    eprintln!("built-in: total mean target error, fast {total_fast:.4}, refine {total_refine:.4}");
+    assert!(total_refine < total_fast, "refine should land nearer the truth: {total_refine} vs {total_fast}");
+}

@@ -31,6 +31,7 @@ pub use sketchface_rig_builtin::{BUILTIN, builtin_camera, builtin_rig};
 /// | `correspond.exhaustive` | `sketchface_correspond_exhaustive` |
 /// | `correspond.fast` | `sketchface_correspond_fast` |
 /// | `correspond.dp` | `sketchface_correspond_dp` |
+/// | `correspond.refine` | `sketchface_correspond_refine` |
 pub struct DefaultPlugins;
 
 impl Plugin for DefaultPlugins {
@@ -45,6 +46,7 @@ impl Plugin for DefaultPlugins {
         registry.add_plugin(sketchface_correspond_exhaustive::plugin);
         registry.add_plugin(sketchface_correspond_fast::plugin);
         registry.add_plugin(sketchface_correspond_dp::plugin);
+        registry.add_plugin(sketchface_correspond_refine::plugin);
     }
 }
 
