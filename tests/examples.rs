@@ -76,3 +76,85 @@ fn every_example_runs_and_meets_its_strokes() {
         }
     }
 }
+
+/// Runs `job` (a copy of an example with its strokes replaced by `strokes`,
+/// as stroke JSON) and returns the final chains in pixels, and the notes.
+fn run_with_strokes(example: &str, strokes: &[(&str, Vec<sketchface::core::Vec2>, bool)]) -> (Vec<Vec<sketchface::core::Vec2>>, Vec<Vec<String>>) {
+    let src = support::root().join("examples").join(example);
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(src.join("job.rhai")).unwrap().replace("strokes: \"strokes.svg\"", "strokes: \"s.json\"");
+    std::fs::write(dir.path().join("job.rhai"), text).unwrap();
+    let list: Vec<serde_json::Value> = strokes
+        .iter()
+        .map(|(r, p, c)| serde_json::json!({ "region": r, "closed": c, "points": p.iter().map(|q| [q.x, q.y]).collect::<Vec<_>>() }))
+        .collect();
+    std::fs::write(dir.path().join("s.json"), serde_json::to_vec(&serde_json::json!({ "strokes": list })).unwrap()).unwrap();
+    let mut loaded = sketchface_script::load_job(&dir.path().join("job.rhai"), Arc::new(AtomicBool::new(false))).unwrap();
+    let registry = sketchface::default_registry();
+    let mut rigs = |p: &str, n: Option<&str>| {
+        let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
+        sketchface::load_rig(&registry, p, &opts, &NoProgress).map(Arc::new)
+    };
+    let job = sketchface_script::build_job(&mut loaded, &registry, &mut rigs).unwrap();
+    let r = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap();
+    let px = job.regions.iter().map(|g| g.chain.vertices.iter().map(|&v| job.camera.project(&r.positions[v as usize]).0).collect()).collect();
+    (px, r.regions.iter().map(|g| g.stroke_notes.clone()).collect())
+}
+
+#[test]
+fn strokes_as_hands_draw_them_give_the_clean_result() {
+    use sketchface::core::Vec2;
+    if support::ict_dir().is_none() {
+        return;
+    }
+    // The clean strokes of the ICT surprised job (all five regions).
+    let src = support::root().join("examples/ict-surprised");
+    let mut loaded = sketchface_script::load_job(&src.join("job.rhai"), Arc::new(AtomicBool::new(false))).unwrap();
+    let strokes = sketchface_script::read_region_strokes(&mut loaded, &sketchface::default_registry()).unwrap();
+    let clean: Vec<(&str, Vec<Vec2>, bool)> =
+        strokes.iter().map(|(s, _)| (["mouth", "eye_l", "eye_r", "brow_l", "brow_r"].into_iter().find(|r| *r == s.region).unwrap(), s.points.clone(), s.closed)).collect();
+    let (base, _) = run_with_strokes("ict-surprised", &clean);
+    let mean_gap = |a: &[Vec2], b: &[Vec2]| a.iter().zip(b).map(|(p, q)| (p - q).norm()).sum::<f64>() / a.len() as f64;
+    let mouth = clean[0].1.clone();
+    let n = mouth.len();
+    let with_mouth = |pieces: Vec<(Vec<Vec2>, bool)>| -> Vec<(&str, Vec<Vec2>, bool)> {
+        let mut v: Vec<(&str, Vec<Vec2>, bool)> = pieces.into_iter().map(|(p, c)| ("mouth", p, c)).collect();
+        v.extend(clean[1..].iter().cloned());
+        v
+    };
+    // The mouth as two strokes: the upper lip, then the lower lip drawn
+    // from the other corner.
+    let mut lower: Vec<Vec2> = mouth[n / 2..].to_vec();
+    lower.push(mouth[0]);
+    lower.reverse();
+    let two = with_mouth(vec![(mouth[..=n / 2].to_vec(), false), (lower, false)]);
+    // 15 % past its start, open.
+    let mut over = mouth.clone();
+    over.extend_from_slice(&mouth[..(n * 15) / 100]);
+    // The last 10 % missing, open.
+    let short = mouth[..n - n / 10].to_vec();
+    // A brow with a hook where the pen lifted.
+    let mut hooked = clean.clone();
+    let b = &mut hooked[3].1;
+    let (end, dir) = (b[b.len() - 1], (b[b.len() - 1] - b[b.len() - 4]).normalize());
+    for k in 1..=4 {
+        b.push(end - dir * (3.0 * k as f64) + Vec2::new(0.0, 2.0 * k as f64));
+    }
+    let cases: Vec<(&str, Vec<(&str, Vec<Vec2>, bool)>, &str, usize)> = vec![
+        ("two strokes", two, "joined 2 strokes", 0),
+        ("overshoot", with_mouth(vec![(over, false)]), "trimmed an overshoot", 0),
+        ("last 10 % missing", with_mouth(vec![(short, false)]), "closed a gap", 0),
+        ("hooked brow", hooked, "ignored a hook", 3),
+    ];
+    for (what, strokes, note, region) in cases {
+        let (px, notes) = run_with_strokes("ict-surprised", &strokes);
+        assert!(notes[region].iter().any(|n| n.contains(note)), "{what}: notes {:?}", notes[region]);
+        for (k, (a, b)) in base.iter().zip(&px).enumerate() {
+            // On the parts drawn: a missing stretch is closed by a chord.
+            let gap = mean_gap(a, b);
+            let limit = if what == "last 10 % missing" && k == 0 { 2.5 } else { 1.0 };
+            eprintln!("{what}: region {k} within {gap:.3} px of the clean result");
+            assert!(gap < limit, "{what}: region {k} is {gap} px from the clean result");
+        }
+    }
+}

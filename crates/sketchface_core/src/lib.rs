@@ -29,6 +29,7 @@ pub mod registry;
 pub mod rig;
 pub mod sketch;
 pub mod testing;
+pub mod tidy;
 pub mod units;
 pub mod weld;
 

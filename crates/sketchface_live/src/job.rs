@@ -6,7 +6,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use serde::Serialize;
-use sketchface_core::{Error, ParamValue, Progress, Registry, Result, Stroke};
+use sketchface_core::{Error, ParamValue, Progress, Registry, Result};
 use sketchface_pipeline::{Job, JobResult, Session};
 use sketchface_script::LoadedJob;
 
@@ -235,9 +235,10 @@ impl LiveJob {
         let (Some(loaded), Some(job)) = (self.loaded.as_mut(), self.job.as_mut()) else {
             return Err(Error::invalid(self.path.display().to_string(), "the job is not loaded", "report this bug"));
         };
-        let strokes: Vec<Stroke> = sketchface_script::read_region_strokes(loaded, &self.registry)?;
-        for (region, stroke) in job.regions.iter_mut().zip(strokes) {
+        let strokes = sketchface_script::read_region_strokes(loaded, &self.registry)?;
+        for (region, (stroke, notes)) in job.regions.iter_mut().zip(strokes) {
             region.stroke = stroke;
+            region.notes = notes;
         }
         Ok(())
     }

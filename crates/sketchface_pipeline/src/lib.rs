@@ -35,6 +35,8 @@ pub struct RegionJob {
     pub name: String,
     pub chain: LandmarkSet,
     pub stroke: Stroke,
+    /// What was done to the strokes as read (several joined into this one).
+    pub notes: Vec<String>,
 }
 
 /// Everything one run needs.
@@ -118,6 +120,9 @@ pub struct RegionResult {
     /// Metrics of F1 alone and of the final result, in pixels.
     pub f1: RegionMetrics,
     pub result: RegionMetrics,
+    /// What was done to the stroke as drawn (strokes joined, a hook
+    /// ignored, an overshoot trimmed, a gap closed).
+    pub stroke_notes: Vec<String>,
     /// Stroke samples that hit the lifting surface.
     pub stroke_hits: usize,
     pub stroke_samples: usize,
@@ -244,16 +249,17 @@ impl Session {
         }
         let surface = &self.surface.as_ref().ok_or_else(|| Error::invalid("job", "no lifting surface", "report this bug"))?.2;
         let mut lifted = Vec::with_capacity(job.regions.len());
+        // Strokes as hands draw them: hooks dropped; for closed chains an
+        // overshoot trimmed or a small gap closed (each decision reported).
+        let mut drawn: Vec<(Stroke, Vec<String>)> = Vec::with_capacity(job.regions.len());
         for r in &job.regions {
             let current: Vec<Vec3> = r.chain.vertices.iter().map(|&v| p0[v as usize]).collect();
             sketchface_lift::check_visible(&r.name, &job.camera, &current)?;
-            let closed = r.stroke.closed
-                || (r.chain.closed && {
-                    let n = r.stroke.points.len();
-                    (r.stroke.points[0] - r.stroke.points[n - 1]).norm()
-                        < 0.1 * sketchface_core::sketch::polyline_length(&r.stroke.points, false)
-                });
-            let pixels = sketchface_core::sketch::resample(&r.stroke.points, closed, job.samples);
+            let (stroke, mut notes) = sketchface_core::tidy::tidy_for_chain(&r.stroke, r.chain.closed);
+            notes.splice(0..0, r.notes.iter().cloned());
+            let closed = stroke.closed;
+            let pixels = sketchface_core::sketch::resample(&stroke.points, closed, job.samples);
+            drawn.push((stroke, notes));
             let plane = sketchface_lift::fallback_plane(&job.camera, &current);
             lifted.push(sketchface_lift::lift(&r.name, surface, &job.camera, &pixels, closed, Some(plane))?);
         }
@@ -376,7 +382,8 @@ impl Session {
             let assigned: Vec<_> = c.targets.iter().map(|p| job.camera.project(p).0).collect();
             let at = |pos: &[Vec3]| -> Vec<Vec3> { r.chain.vertices.iter().map(|&v| pos[v as usize]).collect() };
             let metric = |pos: &[Vec3]| {
-                sketchface_eval::region_metrics(&job.camera, &at(pos), r.chain.closed, &assigned, &r.stroke.points, r.stroke.closed)
+                let s = &drawn[k].0;
+                sketchface_eval::region_metrics(&job.camera, &at(pos), r.chain.closed, &assigned, &s.points, s.closed)
             };
             regions.push(RegionResult {
                 name: r.name.clone(),
@@ -384,6 +391,7 @@ impl Session {
                 candidates: c.candidates,
                 f1: metric(&f1_positions),
                 result: metric(&positions),
+                stroke_notes: drawn[k].1.clone(),
                 stroke_hits: lifted[k].hit.iter().filter(|&&h| h).count(),
                 stroke_samples: lifted[k].hit.len(),
                 targets: c.targets,

@@ -386,8 +386,8 @@ pub fn build_job(
     }
     let chains = spec.regions.iter().map(|r| landmarks(&r.landmarks, &rig, &r.name, &script)).collect::<Result<Vec<_>>>()?;
     let strokes = read_region_strokes(loaded, registry)?;
-    for ((r, chain), stroke) in spec.regions.iter().zip(chains).zip(strokes) {
-        job.regions.push(RegionJob { name: r.name.clone(), chain, stroke });
+    for ((r, chain), (stroke, notes)) in spec.regions.iter().zip(chains).zip(strokes) {
+        job.regions.push(RegionJob { name: r.name.clone(), chain, stroke, notes });
     }
     job.truth = read_truth(&script, &rig)?;
     Ok(job)
@@ -429,12 +429,13 @@ pub fn stroke_files(loaded: &LoadedJob) -> Vec<(String, Option<PathBuf>)> {
 }
 
 /// Reads the stroke files of a job script: one stroke per region, in the
-/// script's region order. The files are added to `loaded.files`.
+/// script's region order (a region drawn in several strokes gets them
+/// joined, with a note saying so). The files are added to `loaded.files`.
 ///
 /// # Errors
-/// A region without a stroke file or without exactly one stroke, a file
+/// A region without a stroke file or without a stroke, a file
 /// outside the job's folder, and the readers' errors (missing, malformed).
-pub fn read_region_strokes(loaded: &mut LoadedJob, registry: &Registry) -> Result<Vec<Stroke>> {
+pub fn read_region_strokes(loaded: &mut LoadedJob, registry: &Registry) -> Result<Vec<(Stroke, Vec<String>)>> {
     let script = loaded.path.clone();
     let spec = &loaded.spec;
     let job_dir = script.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_owned();
@@ -462,15 +463,18 @@ pub fn read_region_strokes(loaded: &mut LoadedJob, registry: &Registry) -> Resul
                 strokes
             }
         };
-        let mut mine: Vec<Stroke> = strokes.into_iter().filter(|s| s.region == r.name).collect();
-        if mine.len() != 1 {
+        // Several strokes of a region (an upper and a lower lip) are joined
+        // in drawing order.
+        let mine: Vec<Stroke> = strokes.into_iter().filter(|s| s.region == r.name).collect();
+        let (joined, notes) = sketchface_core::tidy::join_strokes(mine);
+        let Some(stroke) = joined else {
             return Err(Error::invalid(
                 format!("{} ({file})", script.display()),
-                format!("region `{}` has {} strokes", r.name, mine.len()),
-                "draw exactly one stroke per region, with the region's name as its id or data-region",
+                format!("region `{}` has no stroke", r.name),
+                "draw the region's stroke, with the region's name as its id or data-region",
             ));
-        }
-        out.push(mine.remove(0));
+        };
+        out.push((stroke, notes));
     }
     Ok(out)
 }
