@@ -169,6 +169,9 @@ pub struct JobSpec {
     pub deformer: Option<String>,
     #[serde(default)]
     pub laplacian: Option<String>,
+    /// F2's rotation-refinement passes (`deform.lse`'s `refine`, default 0).
+    #[serde(default)]
+    pub refine: Option<u32>,
     #[serde(default)]
     pub depth: Option<String>,
     #[serde(default)]
@@ -374,6 +377,9 @@ pub fn build_job(
         f1 = f1.with("bounded", ParamValue::Bool(b));
     }
     job.f1_params = f1;
+    if let Some(n) = spec.refine {
+        job.deformer_params = job.deformer_params.with("refine", ParamValue::Number(n as f64));
+    }
     if let Some(l) = &spec.laplacian {
         job.deformer_params = job.deformer_params.with("laplacian", ParamValue::Text(l.clone()));
     }
