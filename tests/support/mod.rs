@@ -81,6 +81,11 @@ pub fn validate_gltf(path: &Path) -> Validation {
     }
 }
 
+/// Whether Blender's Python module (bpy) can be imported here.
+fn bpy_installed() -> bool {
+    Command::new("python3").args(["-c", "import bpy"]).output().is_ok_and(|o| o.status.success())
+}
+
 /// One mesh object as Blender's glTF importer made it.
 #[derive(Debug, serde::Deserialize)]
 pub struct BlenderMesh {
@@ -95,8 +100,7 @@ pub struct BlenderMesh {
 /// Imports `path` with Blender's own glTF importer (the `bpy` module, `pip
 /// install bpy`). `None`, said loudly, where bpy is not installed.
 pub fn blender_import(path: &Path) -> Option<Vec<BlenderMesh>> {
-    let probe = Command::new("python3").args(["-c", "import bpy"]).output();
-    if !probe.as_ref().is_ok_and(|o| o.status.success()) {
+    if !bpy_installed() {
         eprintln!("SKIPPED: Blender's glTF importer is not installed (`pip install bpy` for Python 3.11); {} was not checked in Blender", path.display());
         return None;
     }
@@ -113,8 +117,7 @@ pub fn blender_import(path: &Path) -> Option<Vec<BlenderMesh>> {
 /// `tests/support/blender_export.py` (a head with shape keys and an eye
 /// without). `false`, said loudly, where bpy is not installed.
 pub fn blender_export(out: &Path) -> bool {
-    let probe = Command::new("python3").args(["-c", "import bpy"]).output();
-    if !probe.as_ref().is_ok_and(|o| o.status.success()) {
+    if !bpy_installed() {
         eprintln!("SKIPPED: Blender (bpy) is not installed (`pip install bpy` for Python 3.11); no file from Blender's exporter was checked");
         return false;
     }

@@ -9,6 +9,16 @@ use crate::Vec2;
 /// the one whose nearer end is closest to the line so far, turned round if
 /// its far end is nearer. One stroke comes back as it is.
 pub fn join_strokes(mut strokes: Vec<Stroke>) -> (Option<Stroke>, Vec<String>) {
+    // A stroke without points has no ends to join: left for the stroke
+    // checks to report (when it is the only one) or dropped.
+    if strokes.len() > 1 && strokes.iter().any(|s| s.points.is_empty()) {
+        let kept: Vec<Stroke> = strokes.iter().filter(|s| !s.points.is_empty()).cloned().collect();
+        if !kept.is_empty() {
+            strokes = kept;
+        } else {
+            strokes.truncate(1);
+        }
+    }
     if strokes.len() <= 1 {
         return (strokes.pop(), Vec::new());
     }
@@ -190,5 +200,10 @@ mod tests {
         assert!(notes[0].contains("joined 2 strokes"), "{notes:?}");
         // In order all the way round: the x of the start (150) then the far side (50) then back.
         assert!((s.points[0].x - 150.0).abs() < 1e-9 && (s.points[30].x - 50.0).abs() < 1e-9 && (s.points[61].x - 150.0).abs() < 1e-9);
+        // Empty strokes among them do not bring it down.
+        let (s, _) = join_strokes(vec![stroke(vec![]), stroke(circle(0.0, 1.0, 5)), stroke(vec![])]);
+        assert_eq!(s.unwrap().points.len(), 6);
+        let (s, _) = join_strokes(vec![stroke(vec![]), stroke(vec![])]);
+        assert!(s.unwrap().points.is_empty());
     }
 }
