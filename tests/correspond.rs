@@ -136,14 +136,30 @@ fn strokes_that_do_not_fit_the_chain_are_rejected() {
     let closed = synthetic_stroke(stroke_from(&rig.landmarks["eye_l"], &rig.neutral.positions, 40, 0, false), true);
     let p = Params::new();
     let e = s
-        .correspond(&CorrespondenceProblem { region: "brow_l", chain: &set, chain_positions: &cp, stroke: &closed, fit: &fit, params: &p, length_scale: rig.length_scale() })
+        .correspond(&CorrespondenceProblem {
+            region: "brow_l",
+            chain: &set,
+            chain_positions: &cp,
+            stroke: &closed,
+            fit: &fit,
+            params: &p,
+            length_scale: rig.length_scale(),
+        })
         .unwrap_err()
         .to_string();
     assert!(e.contains("region `brow_l`") && e.contains("stroke is closed"), "{e}");
     let bad = Params::new().with("beta", ParamValue::Number(-1.0));
     let open = synthetic_stroke(cp.clone(), false);
     let e = s
-        .correspond(&CorrespondenceProblem { region: "brow_l", chain: &set, chain_positions: &cp, stroke: &open, fit: &fit, params: &bad, length_scale: rig.length_scale() })
+        .correspond(&CorrespondenceProblem {
+            region: "brow_l",
+            chain: &set,
+            chain_positions: &cp,
+            stroke: &open,
+            fit: &fit,
+            params: &bad,
+            length_scale: rig.length_scale(),
+        })
         .unwrap_err()
         .to_string();
     assert!(e.contains("beta is -1"), "{e}");

@@ -79,7 +79,10 @@ fn every_example_runs_and_meets_its_strokes() {
 
 /// Runs `job` (a copy of an example with its strokes replaced by `strokes`,
 /// as stroke JSON) and returns the final chains in pixels, and the notes.
-fn run_with_strokes(example: &str, strokes: &[(&str, Vec<sketchface::core::Vec2>, bool)]) -> (Vec<Vec<sketchface::core::Vec2>>, Vec<Vec<String>>) {
+fn run_with_strokes(
+    example: &str,
+    strokes: &[(&str, Vec<sketchface::core::Vec2>, bool)],
+) -> (Vec<Vec<sketchface::core::Vec2>>, Vec<Vec<String>>) {
     let src = support::root().join("examples").join(example);
     let dir = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(src.join("job.rhai")).unwrap().replace("strokes: \"strokes.svg\"", "strokes: \"s.json\"");
@@ -97,7 +100,8 @@ fn run_with_strokes(example: &str, strokes: &[(&str, Vec<sketchface::core::Vec2>
     };
     let job = sketchface_script::build_job(&mut loaded, &registry, &mut rigs).unwrap();
     let r = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap();
-    let px = job.regions.iter().map(|g| g.chain.vertices.iter().map(|&v| job.camera.project(&r.positions[v as usize]).0).collect()).collect();
+    let px =
+        job.regions.iter().map(|g| g.chain.vertices.iter().map(|&v| job.camera.project(&r.positions[v as usize]).0).collect()).collect();
     (px, r.regions.iter().map(|g| g.stroke_notes.clone()).collect())
 }
 
@@ -111,8 +115,12 @@ fn strokes_as_hands_draw_them_give_the_clean_result() {
     let src = support::root().join("examples/ict-surprised");
     let mut loaded = sketchface_script::load_job(&src.join("job.rhai"), Arc::new(AtomicBool::new(false))).unwrap();
     let strokes = sketchface_script::read_region_strokes(&mut loaded, &sketchface::default_registry()).unwrap();
-    let clean: Vec<(&str, Vec<Vec2>, bool)> =
-        strokes.iter().map(|(s, _)| (["mouth", "eye_l", "eye_r", "brow_l", "brow_r"].into_iter().find(|r| *r == s.region).unwrap(), s.points.clone(), s.closed)).collect();
+    let clean: Vec<(&str, Vec<Vec2>, bool)> = strokes
+        .iter()
+        .map(|(s, _)| {
+            (["mouth", "eye_l", "eye_r", "brow_l", "brow_r"].into_iter().find(|r| *r == s.region).unwrap(), s.points.clone(), s.closed)
+        })
+        .collect();
     let (base, _) = run_with_strokes("ict-surprised", &clean);
     let mean_gap = |a: &[Vec2], b: &[Vec2]| a.iter().zip(b).map(|(p, q)| (p - q).norm()).sum::<f64>() / a.len() as f64;
     let mouth = clean[0].1.clone();

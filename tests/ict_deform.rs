@@ -57,7 +57,11 @@ fn f1_recovers_a_known_ict_expression_from_its_landmarks() {
     let posed = rig.evaluate(&truth);
     let targets: Vec<Vec3> = landmarks.iter().map(|&v| posed[v as usize]).collect();
     let registry = sketchface::default_registry();
-    let params = Params::new().with("alpha", sketchface::core::ParamValue::Number(0.1));
+    // The paper's prior: a dense expression is not what the animator prior
+    // expects (see the sparse test below).
+    let params = Params::new()
+        .with("alpha", sketchface::core::ParamValue::Number(0.1))
+        .with("prior", sketchface::core::ParamValue::Text("plain".into()));
     let prepared = registry
         .deformer("deform.dmb")
         .unwrap()

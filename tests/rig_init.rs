@@ -65,7 +65,11 @@ fn point_segment_3d(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
 
 /// Mean distance from the points of `a` to the polyline `b`, both ways
 /// averaged: in the units of the points.
-fn mean_distance<const D: usize>(a: &[sketchface::core::nalgebra::SVector<f64, D>], b: &[sketchface::core::nalgebra::SVector<f64, D>], closed: bool) -> f64 {
+fn mean_distance<const D: usize>(
+    a: &[sketchface::core::nalgebra::SVector<f64, D>],
+    b: &[sketchface::core::nalgebra::SVector<f64, D>],
+    closed: bool,
+) -> f64 {
     let one = |a: &[sketchface::core::nalgebra::SVector<f64, D>], b: &[sketchface::core::nalgebra::SVector<f64, D>]| {
         let n = b.len();
         let segs = if closed { n } else { n - 1 };
@@ -103,7 +107,11 @@ fn compare(rig: &Rig, found: &[(String, LandmarkSet)], real: &[(String, Landmark
             let r2: Vec<Vec2> = r3.iter().map(|q| camera.project(q).0).collect();
             let closed = r.closed && f.closed;
             let (px, d) = (mean_distance(&f2, &r2, closed), mean_distance(&f3, &r3, closed) * mm);
-            eprintln!("{name:7} found {:3} vertices, hand-made {:3}: mean {px:6.2} px, {d:6.2} mm apart", f.vertices.len(), r.vertices.len());
+            eprintln!(
+                "{name:7} found {:3} vertices, hand-made {:3}: mean {px:6.2} px, {d:6.2} mm apart",
+                f.vertices.len(),
+                r.vertices.len()
+            );
             ((*name).to_owned(), px, d)
         })
         .collect()
@@ -115,7 +123,8 @@ fn recover(job: &Path, weights: &[(&str, f64)], measure: &[u32]) -> f64 {
     let mut loaded = load(job);
     let mut r = rigs();
     let path = &loaded.spec.rig.path;
-    let path = if path == "builtin" || loaded.spec.rig.data { path.clone() } else { job.parent().unwrap().join(path).display().to_string() };
+    let path =
+        if path == "builtin" || loaded.spec.rig.data { path.clone() } else { job.parent().unwrap().join(path).display().to_string() };
     let rig = r(&path, loaded.spec.rig.neutral.as_deref()).unwrap();
     let map: std::collections::BTreeMap<String, f64> = weights.iter().map(|(k, v)| ((*k).to_owned(), *v)).collect();
     let posed = rig.evaluate(&rig.weights_from_map(&map).unwrap());
@@ -174,7 +183,10 @@ fn the_builtin_head_as_a_bare_obj_folder_and_as_a_glb_in_metres() {
     assert!(on_found <= 1.5 * on_real + 0.01, "generated {on_found} vs hand-made {on_real}");
 
     // The same head in metres as a glb: the same vertices are found.
-    let metres = bare.transformed(0.01, Vec3::new(0.0, 1.6, 0.0)).unwrap().with_unit(sketchface::core::LengthUnit::Metre, sketchface::core::UnitSource::Declared);
+    let metres = bare
+        .transformed(0.01, Vec3::new(0.0, 1.6, 0.0))
+        .unwrap()
+        .with_unit(sketchface::core::LengthUnit::Metre, sketchface::core::UnitSource::Declared);
     sketchface::save_rig(&sketchface::default_registry(), &metres, &dir.path().join("head.glb"), &NoProgress).unwrap();
     let sub = dir.path().join("glb");
     std::fs::create_dir(&sub).unwrap();
@@ -184,12 +196,26 @@ fn the_builtin_head_as_a_bare_obj_folder_and_as_a_glb_in_metres() {
     // glTF carries triangles, so walks may take other diagonals than on the
     // quads: the chains are compared by place, in pixels, not by vertex.
     let glb_job = write_job(&sub, "found", "rig_found");
-    let glb_rig = sketchface::load_rig(&sketchface::default_registry(), sub.join("head.glb").to_str().unwrap(), &RigReadOptions::default(), &NoProgress).unwrap();
+    let glb_rig = sketchface::load_rig(
+        &sketchface::default_registry(),
+        sub.join("head.glb").to_str().unwrap(),
+        &RigReadOptions::default(),
+        &NoProgress,
+    )
+    .unwrap();
     let (glb_found, glb_camera) = chains(&glb_job, &glb_rig);
     let (found_here, found_camera) = chains(&found_job, &builtin);
     let f_cm: Vec<(String, LandmarkSet)> = found_here.clone();
     for name in REGIONS {
-        let a: Vec<Vec2> = f_cm.iter().find(|(n, _)| n == name).unwrap().1.vertices.iter().map(|&v| found_camera.project(&builtin.neutral.positions[v as usize]).0).collect();
+        let a: Vec<Vec2> = f_cm
+            .iter()
+            .find(|(n, _)| n == name)
+            .unwrap()
+            .1
+            .vertices
+            .iter()
+            .map(|&v| found_camera.project(&builtin.neutral.positions[v as usize]).0)
+            .collect();
         let set = &glb_found.iter().find(|(n, _)| n == name).unwrap().1;
         let b: Vec<Vec2> = set.vertices.iter().map(|&v| glb_camera.project(&glb_rig.neutral.positions[v as usize]).0).collect();
         let d = mean_distance(&a, &b, set.closed);
@@ -233,7 +259,14 @@ fn ict_without_its_landmark_file() {
         assert!(*px < limit, "{name}: {px} px from the hand-made chain");
     }
     let face: Vec<u32> = (0..9409).collect();
-    let truth = [("mouthSmile_L", 0.6), ("mouthSmile_R", 0.6), ("jawOpen", 0.25), ("eyeBlink_R", 0.5), ("browInnerUp_L", 0.7), ("browInnerUp_R", 0.7)];
+    let truth = [
+        ("mouthSmile_L", 0.6),
+        ("mouthSmile_R", 0.6),
+        ("jawOpen", 0.25),
+        ("eyeBlink_R", 0.5),
+        ("browInnerUp_L", 0.7),
+        ("browInnerUp_R", 0.7),
+    ];
     let on_found = recover(&found_job, &truth, &face);
     let on_real = recover(&real_job, &truth, &face);
     eprintln!("mean 3D error over the face area: {on_found:.4} cm on the generated script, {on_real:.4} cm on the hand-made one");
@@ -266,7 +299,13 @@ fn the_own_rig_example_runs_in_its_three_commands() {
         assert!(sq < 5.0, "{}: landmarks {sq} px² from their stroke points", r["name"]);
     }
     // The result against the expression the strokes were drawn from.
-    let rig = sketchface::load_rig(&sketchface::default_registry(), dir.path().join("face.glb").to_str().unwrap(), &RigReadOptions::default(), &NoProgress).unwrap();
+    let rig = sketchface::load_rig(
+        &sketchface::default_registry(),
+        dir.path().join("face.glb").to_str().unwrap(),
+        &RigReadOptions::default(),
+        &NoProgress,
+    )
+    .unwrap();
     let truth: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("truth.json")).unwrap()).unwrap();
     let map: std::collections::BTreeMap<String, f64> = serde_json::from_value(truth["weights"].clone()).unwrap();
     let posed = rig.evaluate(&rig.weights_from_map(&map).unwrap());

@@ -193,14 +193,19 @@ fn split_every_corner(rig: &sketchface::core::Rig) -> sketchface::core::Rig {
         .shapes
         .iter()
         .map(|s| {
-            let mut entries: Vec<(u32, [f32; 3])> =
-                origin.iter().enumerate().filter_map(|(i, &o)| s.indices().binary_search(&o).ok().map(|k| (i as u32, s.deltas()[k]))).collect();
+            let mut entries: Vec<(u32, [f32; 3])> = origin
+                .iter()
+                .enumerate()
+                .filter_map(|(i, &o)| s.indices().binary_search(&o).ok().map(|k| (i as u32, s.deltas()[k])))
+                .collect();
             entries.sort_by_key(|e| e.0);
             let (i, d) = entries.into_iter().unzip();
             Shape::from_sparse(s.name.clone(), i, d).unwrap()
         })
         .collect();
-    sketchface::core::Rig::new("split", neutral, shapes, rig.landmarks.clone(), rig.groups.clone()).unwrap().with_unit(rig.unit, rig.unit_source)
+    sketchface::core::Rig::new("split", neutral, shapes, rig.landmarks.clone(), rig.groups.clone())
+        .unwrap()
+        .with_unit(rig.unit, rig.unit_source)
 }
 
 #[test]

@@ -101,15 +101,19 @@ pub struct BlenderMesh {
 /// install bpy`). `None`, said loudly, where bpy is not installed.
 pub fn blender_import(path: &Path) -> Option<Vec<BlenderMesh>> {
     if !bpy_installed() {
-        eprintln!("SKIPPED: Blender's glTF importer is not installed (`pip install bpy` for Python 3.11); {} was not checked in Blender", path.display());
+        eprintln!(
+            "SKIPPED: Blender's glTF importer is not installed (`pip install bpy` for Python 3.11); {} was not checked in Blender",
+            path.display()
+        );
         return None;
     }
     let script = root().join("tests/support/blender_dims.py");
     let out = Command::new("python3").arg(&script).arg(path).output().expect("run python3");
     let text = String::from_utf8_lossy(&out.stdout);
-    let line = text.lines().find_map(|l| l.strip_prefix("SKETCHFACE_JSON ")).unwrap_or_else(|| {
-        panic!("Blender did not import {}:\n{text}\n{}", path.display(), String::from_utf8_lossy(&out.stderr))
-    });
+    let line = text
+        .lines()
+        .find_map(|l| l.strip_prefix("SKETCHFACE_JSON "))
+        .unwrap_or_else(|| panic!("Blender did not import {}:\n{text}\n{}", path.display(), String::from_utf8_lossy(&out.stderr)));
     Some(serde_json::from_str(line).expect("Blender's summary"))
 }
 
@@ -118,7 +122,9 @@ pub fn blender_import(path: &Path) -> Option<Vec<BlenderMesh>> {
 /// without). `false`, said loudly, where bpy is not installed.
 pub fn blender_export(out: &Path) -> bool {
     if !bpy_installed() {
-        eprintln!("SKIPPED: Blender (bpy) is not installed (`pip install bpy` for Python 3.11); no file from Blender's exporter was checked");
+        eprintln!(
+            "SKIPPED: Blender (bpy) is not installed (`pip install bpy` for Python 3.11); no file from Blender's exporter was checked"
+        );
         return false;
     }
     let script = root().join("tests/support/blender_export.py");

@@ -39,7 +39,15 @@ fn bench(c: &mut Criterion) {
     let fit = Dmb::new(&rig, &set.vertices, DmbOptions::default_for(&rig)).unwrap();
     let cp: Vec<Vec3> = set.vertices.iter().map(|&v| rig.neutral.positions[v as usize]).collect();
     let params = Params::new();
-    let problem = CorrespondenceProblem { region: "mouth", chain: &set, chain_positions: &cp, stroke: &stroke, fit: &fit, params: &params, length_scale: rig.length_scale() };
+    let problem = CorrespondenceProblem {
+        region: "mouth",
+        chain: &set,
+        chain_positions: &cp,
+        stroke: &stroke,
+        fit: &fit,
+        params: &params,
+        length_scale: rig.length_scale(),
+    };
     let registry = sketchface::default_registry();
     eprintln!("ICT outer lip: {} chain vertices, {} stroke samples", set.vertices.len(), stroke.points.len());
 

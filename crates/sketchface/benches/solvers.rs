@@ -98,7 +98,9 @@ fn bench(c: &mut Criterion) {
     let s = f1.solve(&wild, None).unwrap();
     eprintln!("F1 on an exaggerated pose: {} active-set steps", s.steps);
     g.bench_function("F1 solve, 57 shapes, 100 landmarks, bounds active", |b| b.iter(|| f1.solve(&wild, None).unwrap()));
-    let unbounded = sketchface_deform_dmb::Dmb::new(&rig, &cons, sketchface_deform_dmb::DmbOptions { alpha: 0.1, bounds: None }).unwrap();
+    let unbounded =
+        sketchface_deform_dmb::Dmb::new(&rig, &cons, sketchface_deform_dmb::DmbOptions { alpha: 0.1, bounds: None, sparsity: 0.0 })
+            .unwrap();
     g.bench_function("F1 solve, unbounded", |b| b.iter(|| unbounded.solve(&targets, None).unwrap()));
 
     for (name, roi) in [("face area (9,409)", Some(face.as_slice())), ("whole head (26,719)", None)] {

@@ -371,7 +371,11 @@ fn run(cli: Cli) -> Result<()> {
             let saved = sketchface::save_rig(&registry, &r, &out, &bar);
             bar.finish();
             saved.with_context(|| format!("writing `{}`", out.display()))?;
-            let unit = if sketchface::core::io::extension(&out).is_some_and(|e| e == "glb") { "metres (glTF)".to_owned() } else { r.unit.to_string() };
+            let unit = if sketchface::core::io::extension(&out).is_some_and(|e| e == "glb") {
+                "metres (glTF)".to_owned()
+            } else {
+                r.unit.to_string()
+            };
             eprintln!("wrote {} ({} vertices, {} shapes, in {unit})", out.display(), r.vertex_count(), r.shapes.len());
         }
         Command::Render { rig, job, out, weights, camera, landmarks, neutral, unit } => {

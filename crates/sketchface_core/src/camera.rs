@@ -198,6 +198,78 @@ impl Camera {
     }
 }
 
+/// The image as a plane in the rig's length units: a pixel maps to
+/// `((x - cx) c, (cy - y) c, 0)` with `c` the length one pixel spans at a
+/// reference depth (the face's). The correspondence search runs here when
+/// F1 decides depth (`DepthMode::Rays`): distances and bends are the
+/// drawing's, and no target carries a depth the lifting guessed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScreenPlane {
+    camera: Camera,
+    /// Length per pixel at the reference depth.
+    c: f64,
+    depth: f64,
+}
+
+impl ScreenPlane {
+    /// The plane of `camera` at view depth `depth` (perspective; any
+    /// positive value for orthographic cameras, where it does not matter).
+    pub fn new(camera: &Camera, depth: f64) -> Self {
+        let f = camera.focal();
+        let c = match camera.projection {
+            Projection::Perspective { .. } => depth / f,
+            Projection::Orthographic { .. } => 1.0 / f,
+        };
+        Self { camera: camera.clone(), c, depth }
+    }
+
+    /// Length per pixel at the reference depth.
+    pub fn length_per_pixel(&self) -> f64 {
+        self.c
+    }
+
+    /// A pixel as a point of the plane.
+    pub fn point(&self, pixel: &Vec2) -> Vec3 {
+        let (cx, cy) = (0.5 * self.camera.width as f64, 0.5 * self.camera.height as f64);
+        Vec3::new((pixel.x - cx) * self.c, (cy - pixel.y) * self.c, 0.0)
+    }
+
+    /// The pixel of a point of the plane (inverse of [`ScreenPlane::point`]).
+    pub fn pixel(&self, p: &Vec3) -> Vec2 {
+        let (cx, cy) = (0.5 * self.camera.width as f64, 0.5 * self.camera.height as f64);
+        Vec2::new(cx + p.x / self.c, cy - p.y / self.c)
+    }
+
+    /// Where a world point appears on the plane.
+    pub fn of_world(&self, p: &Vec3) -> Vec3 {
+        self.point(&self.camera.project(p).0)
+    }
+
+    /// The projection linearised at world point `at`: `(A, a)` with
+    /// `A x + a` the plane point of `x` to first order (third row zero).
+    pub fn linearised(&self, at: &Vec3) -> (nalgebra::Matrix3<f64>, Vec3) {
+        let fr = self.camera.frame();
+        let rot = nalgebra::Matrix3::from_rows(&[fr.right.transpose(), fr.up.transpose(), fr.forward.transpose()]);
+        let v = self.camera.to_view(at);
+        let f = self.camera.focal();
+        // d(plane)/d(view): perspective `c f (x/z, y/z)`, orthographic `c f (x, y)`.
+        let k = self.c * f;
+        let dv = match self.camera.projection {
+            Projection::Perspective { .. } => {
+                nalgebra::Matrix3::new(k / v.z, 0.0, -k * v.x / (v.z * v.z), 0.0, k / v.z, -k * v.y / (v.z * v.z), 0.0, 0.0, 0.0)
+            }
+            Projection::Orthographic { .. } => nalgebra::Matrix3::new(k, 0.0, 0.0, 0.0, k, 0.0, 0.0, 0.0, 0.0),
+        };
+        let a = dv * rot;
+        (a, self.of_world(at) - a * at)
+    }
+
+    /// The reference depth.
+    pub fn depth(&self) -> f64 {
+        self.depth
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -227,6 +299,25 @@ mod tests {
             let ray = cam.ray(&px);
             let t = (p - ray.origin).dot(&ray.direction);
             assert!((ray.at(t) - p).norm() < 1e-9, "{proj:?}");
+        }
+    }
+
+    #[test]
+    fn the_screen_plane_is_the_image_scaled_and_its_linearisation_is_exact_to_first_order() {
+        for proj in [Projection::Perspective { fov_y_degrees: 25.0 }, Projection::Orthographic { height: 30.0 }] {
+            let cam = Camera::look_at(Vec3::new(3.0, 4.0, 50.0), Vec3::new(0.0, 1.0, 0.0), Vec3::y(), proj, 800, 600).unwrap();
+            let plane = ScreenPlane::new(&cam, 48.0);
+            let px = Vec2::new(123.5, 456.25);
+            assert!((plane.pixel(&plane.point(&px)) - px).norm() < 1e-9);
+            // One pixel spans `c` on the plane.
+            assert!(((plane.point(&(px + Vec2::x())) - plane.point(&px)).norm() - plane.length_per_pixel()).abs() < 1e-12);
+            let at = Vec3::new(2.5, -3.0, 4.0);
+            let (a, b) = plane.linearised(&at);
+            assert!((a * at + b - plane.of_world(&at)).norm() < 1e-9);
+            let step = Vec3::new(1e-4, -2e-4, 3e-4);
+            let exact = plane.of_world(&(at + step));
+            assert!((a * (at + step) + b - exact).norm() < 1e-7, "{proj:?}");
+            assert_eq!(a.row(2).norm(), 0.0);
         }
     }
 

@@ -328,7 +328,11 @@ impl Rig {
     /// [`Error::Invalid`] for a factor that is not finite and positive.
     pub fn transformed(&self, factor: f64, translation: Vec3) -> Result<Self> {
         if !factor.is_finite() || factor <= 0.0 || !translation.iter().all(|c| c.is_finite()) {
-            return Err(Error::invalid(format!("rig `{}`", self.name), format!("scale factor {factor}"), "scale by a finite positive factor"));
+            return Err(Error::invalid(
+                format!("rig `{}`", self.name),
+                format!("scale factor {factor}"),
+                "scale by a finite positive factor",
+            ));
         }
         let positions = self.neutral.positions.iter().map(|p| p * factor + translation).collect();
         let neutral = Mesh::new(&self.name, positions, self.neutral.topology.clone())?;

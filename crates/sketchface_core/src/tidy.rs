@@ -2,8 +2,8 @@
 //! outline that overshoots its start or stops short of it, a hook where the
 //! pen landed or lifted. Each decision is reported in words.
 
-use crate::sketch::{Stroke, polyline_length};
 use crate::Vec2;
+use crate::sketch::{Stroke, polyline_length};
 
 /// Joins a region's strokes into one, in drawing order: each next stroke is
 /// the one whose nearer end is closest to the line so far, turned round if
@@ -31,9 +31,7 @@ pub fn join_strokes(mut strokes: Vec<Stroke>) -> (Option<Stroke>, Vec<String>) {
         let (k, flip, gap) = strokes
             .iter()
             .enumerate()
-            .flat_map(|(k, s)| {
-                [(k, false, (s.points[0] - end).norm()), (k, true, (s.points[s.points.len() - 1] - end).norm())]
-            })
+            .flat_map(|(k, s)| [(k, false, (s.points[0] - end).norm()), (k, true, (s.points[s.points.len() - 1] - end).norm())])
             .min_by(|a, b| a.2.total_cmp(&b.2))
             .unwrap_or((0, false, 0.0));
         let mut next = strokes.remove(k);
@@ -43,10 +41,7 @@ pub fn join_strokes(mut strokes: Vec<Stroke>) -> (Option<Stroke>, Vec<String>) {
         gaps.push(gap);
         line.points.extend(next.points);
     }
-    let note = format!(
-        "joined {n} strokes end to end (gaps {} px)",
-        gaps.iter().map(|g| format!("{g:.1}")).collect::<Vec<_>>().join(", ")
-    );
+    let note = format!("joined {n} strokes end to end (gaps {} px)", gaps.iter().map(|g| format!("{g:.1}")).collect::<Vec<_>>().join(", "));
     (Some(line), vec![note])
 }
 
@@ -138,10 +133,12 @@ mod tests {
     use super::*;
 
     fn circle(from: f64, to: f64, n: usize) -> Vec<Vec2> {
-        (0..=n).map(|k| {
-            let t = from + (to - from) * k as f64 / n as f64;
-            Vec2::new(100.0 + 50.0 * t.cos(), 100.0 + 30.0 * t.sin())
-        }).collect()
+        (0..=n)
+            .map(|k| {
+                let t = from + (to - from) * k as f64 / n as f64;
+                Vec2::new(100.0 + 50.0 * t.cos(), 100.0 + 30.0 * t.sin())
+            })
+            .collect()
     }
 
     fn stroke(points: Vec<Vec2>) -> Stroke {

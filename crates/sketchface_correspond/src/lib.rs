@@ -397,6 +397,92 @@ pub fn energy(targets: &[Vec3], fitted: &[Vec3], closed: bool, beta: f64) -> f64
     pos + beta * tp.iter().zip(&tf).map(|(a, b)| (a - b).abs()).sum::<f64>()
 }
 
+/// Where each landmark meets the stroke with the least motion: the point
+/// of `stroke` (pixels, the searched samples) nearest the landmark's
+/// projection `seen[i]`, within half-way to its neighbours' assigned
+/// positions `u` (fractional sample indices, chain order, as a strategy
+/// returns them). The windows do not overlap, so the chain keeps the order
+/// and the side of the stroke the search chose; an open chain's end
+/// landmarks may slide to the stroke's ends. Returns the settled stroke
+/// positions and their pixels.
+pub fn settle(
+    stroke: &[sketchface_core::Vec2],
+    stroke_closed: bool,
+    u: &[f64],
+    seen: &[sketchface_core::Vec2],
+) -> (Vec<f64>, Vec<sketchface_core::Vec2>) {
+    use sketchface_core::Vec2;
+    let n = stroke.len();
+    let m = u.len().min(seen.len());
+    if n < 2 || m == 0 {
+        return (u.to_vec(), (0..m).map(|i| seen[i]).collect());
+    }
+    let period = n as f64;
+    // Unwrap a loop's positions into one monotone run.
+    let mut run = u[..m].to_vec();
+    if stroke_closed {
+        for i in 1..m {
+            while run[i] - run[i - 1] > 0.5 * period {
+                run[i] -= period;
+            }
+            while run[i] - run[i - 1] < -0.5 * period {
+                run[i] += period;
+            }
+        }
+    }
+    let rising = m < 2 || run[m - 1] >= run[0];
+    let last = if stroke_closed { period } else { period - 1.0 };
+    let point = |j: isize| -> Vec2 { stroke[j.rem_euclid(n as isize) as usize] };
+    let mut out_u = Vec::with_capacity(m);
+    let mut out_p = Vec::with_capacity(m);
+    for i in 0..m {
+        // The window, in the chain's direction.
+        let before = if i > 0 {
+            0.5 * (run[i - 1] + run[i])
+        } else if stroke_closed && m > 1 {
+            // Half-way to the last landmark, one period back.
+            let prev = run[m - 1] - if rising { period } else { -period };
+            0.5 * (prev + run[0])
+        } else if rising {
+            0.0
+        } else {
+            last
+        };
+        let after = if i + 1 < m {
+            0.5 * (run[i] + run[i + 1])
+        } else if stroke_closed && m > 1 {
+            let next = run[0] + if rising { period } else { -period };
+            0.5 * (run[i] + next)
+        } else if rising {
+            last
+        } else {
+            0.0
+        };
+        let (a, b) = if before <= after { (before, after) } else { (after, before) };
+        let (a, b) = if stroke_closed { (a, b) } else { (a.clamp(0.0, last), b.clamp(0.0, last)) };
+        let q = seen[i];
+        let (mut best, mut best_t, mut best_p) = (f64::INFINITY, run[i], q);
+        let (j0, j1) = (a.floor() as isize, ((b.ceil() as isize) - 1).max(a.floor() as isize));
+        for j in j0..=j1 {
+            // An open stroke's segments are 0..n-1.
+            let j = if stroke_closed { j } else { j.clamp(0, n as isize - 2) };
+            let (p0, p1) = (point(j), point(j + 1));
+            let (lo, hi) = ((a - j as f64).clamp(0.0, 1.0), (b - j as f64).clamp(0.0, 1.0));
+            let d = p1 - p0;
+            let l2 = d.norm_squared();
+            let t = if l2 > 0.0 { ((q - p0).dot(&d) / l2).clamp(lo, hi) } else { lo };
+            let p = p0 + d * t;
+            let e = (p - q).norm_squared();
+            if e < best {
+                (best, best_t, best_p) = (e, j as f64 + t, p);
+            }
+        }
+        out_u.push(if stroke_closed { best_t.rem_euclid(period) } else { best_t });
+        out_p.push(best_p);
+    }
+    (out_u, out_p)
+}
+
 /// The stroke positions in "sample" units, for reports.
 pub fn to_sample_units(layout: &Layout, u: &[f64]) -> Vec<f64> {
     u.iter()

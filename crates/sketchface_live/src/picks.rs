@@ -102,7 +102,10 @@ mod tests {
         let files = vec![job.clone(), rig.clone()];
         assert_eq!(save_region_picks(&files, "brow_l", &[4, 7, 9], false, &[]).unwrap(), rig);
         let text = std::fs::read_to_string(&rig).unwrap();
-        assert!(text.contains("// brow\nfn brow_l() { on_skin(chain([4, 7, 9], false)) }\nfn mouth() { landmarks(\"mouth\") }\n"), "{text}");
+        assert!(
+            text.contains("// brow\nfn brow_l() { on_skin(chain([4, 7, 9], false)) }\nfn mouth() { landmarks(\"mouth\") }\n"),
+            "{text}"
+        );
         save_region_picks(&files, "mouth", &[1, 2, 3, 5], true, &[2, 8]).unwrap();
         let text = std::fs::read_to_string(&rig).unwrap();
         assert!(text.contains("fn mouth() { on_skin(loop_with_corners([1, 2, 3, 5], [2])) }"), "{text}");

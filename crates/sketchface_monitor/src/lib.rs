@@ -385,17 +385,30 @@ impl Monitor {
             for (k, &v) in picked.iter().enumerate() {
                 let at = view::to_screen(&camera, rect, &positions[v as usize]);
                 painter.circle_filled(at, 4.0, Color32::from_rgb(255, 220, 60));
-                painter.text(at + egui::vec2(5.0, -5.0), egui::Align2::LEFT_BOTTOM, k.to_string(), egui::FontId::monospace(11.0), Color32::WHITE);
+                painter.text(
+                    at + egui::vec2(5.0, -5.0),
+                    egui::Align2::LEFT_BOTTOM,
+                    k.to_string(),
+                    egui::FontId::monospace(11.0),
+                    Color32::WHITE,
+                );
             }
         }
 
         match self.tool {
             Tool::Pick => {
-                self.hovered = response.hover_pos().and_then(|at| view::vertex_at(&camera, rect, positions, job.lifting_surface.as_deref(), at, 10.0));
+                self.hovered =
+                    response.hover_pos().and_then(|at| view::vertex_at(&camera, rect, positions, job.lifting_surface.as_deref(), at, 10.0));
                 if let Some(v) = self.hovered {
                     let at = view::to_screen(&camera, rect, &positions[v as usize]);
                     painter.circle_stroke(at, 6.0, Pen::new(2.0, Color32::WHITE));
-                    painter.text(at + egui::vec2(8.0, 8.0), egui::Align2::LEFT_TOP, format!("vertex {v}"), egui::FontId::monospace(12.0), Color32::WHITE);
+                    painter.text(
+                        at + egui::vec2(8.0, 8.0),
+                        egui::Align2::LEFT_TOP,
+                        format!("vertex {v}"),
+                        egui::FontId::monospace(12.0),
+                        Color32::WHITE,
+                    );
                     if response.clicked() {
                         if let Some(region) = self.region.clone() {
                             let list = self.picks.entry(region).or_default();

@@ -128,7 +128,14 @@ pub fn screen_to_pixel(camera: &Camera, rect: egui::Rect, pos: egui::Pos2) -> Ve
 /// `subset`, or all) projected within `radius` points of it, those nearest
 /// the camera (within 2 % of the face's depth range of the front-most), and
 /// of these the nearest to `at`. `None` when no vertex is that close.
-pub fn vertex_at(camera: &Camera, rect: egui::Rect, positions: &[Vec3], subset: Option<&[u32]>, at: egui::Pos2, radius: f32) -> Option<u32> {
+pub fn vertex_at(
+    camera: &Camera,
+    rect: egui::Rect,
+    positions: &[Vec3],
+    subset: Option<&[u32]>,
+    at: egui::Pos2,
+    radius: f32,
+) -> Option<u32> {
     let forward = camera.forward();
     let mut near: Vec<(u32, f32, f64)> = Vec::new();
     let mut consider = |v: u32| {

@@ -20,8 +20,8 @@ use std::time::Instant;
 
 use serde::Serialize;
 use sketchface_core::{
-    Camera, Correspondence, CorrespondenceProblem, DeformSetup, Error, LandmarkSet, Params, PreparedDeform, Progress, ProgressEvent,
-    Registry, Result, Rig, Stroke, Vec3,
+    Camera, Correspondence, CorrespondenceProblem, DeformSetup, Error, LandmarkSet, LiftedStroke, Params, PreparedDeform, Progress,
+    ProgressEvent, Registry, Result, Rig, ScreenPlane, Stroke, Vec2, Vec3,
 };
 use sketchface_deform_dmb::{Dmb, DmbOptions};
 use sketchface_eval::{Distortion, RegionMetrics};
@@ -61,13 +61,18 @@ pub struct Job {
     pub depth: DepthMode,
     /// Samples each stroke is resampled to.
     pub samples: usize,
+    /// With rays: F2 pins each landmark to the stroke point nearest F1's
+    /// landmark (within its share of the stroke, order kept), so F2 moves
+    /// the least that meets the stroke (default true; false pins the
+    /// search's assignment, as the paper).
+    pub settle: bool,
     /// The weights the strokes were drawn from, when known (`truth.json`
     /// beside a job script): the report then measures the face error.
     pub truth: Option<Vec<f64>>,
 }
 
 impl Job {
-    /// A job with the defaults: `correspond.fast`, `deform.lse`, rays, 120
+    /// A job with the defaults: `correspond.refine`, `deform.lse`, rays, 120
     /// samples per stroke, no regions yet.
     pub fn new(rig: Arc<Rig>, camera: Camera) -> Self {
         Self {
@@ -76,13 +81,14 @@ impl Job {
             regions: Vec::new(),
             lifting_surface: None,
             roi: None,
-            strategy: "correspond.fast".into(),
+            strategy: "correspond.refine".into(),
             strategy_params: Params::new(),
             f1_params: Params::new(),
             deformer: "deform.lse".into(),
             deformer_params: Params::new(),
             depth: DepthMode::Rays,
             samples: 120,
+            settle: true,
             truth: None,
         }
     }
@@ -283,9 +289,37 @@ impl Session {
             })
             .collect();
         let options = DmbOptions::from_params(rig, &job.f1_params)?;
-        let joint = Dmb::new(rig, &all, options.clone())?;
+        // With F1 deciding depth (rays), the search runs on the image as a
+        // plane in length units (`ScreenPlane`): stroke points carry no
+        // depth the lifting guessed, and F1 sees each landmark through the
+        // camera's projection linearised at the neutral face. The paper's
+        // modes search the lifted 3D strokes.
+        let screen = (job.depth == DepthMode::Rays).then(|| {
+            let depth = all.iter().map(|&v| job.camera.project(&p0[v as usize]).1).sum::<f64>() / all.len().max(1) as f64;
+            ScreenPlane::new(&job.camera, depth)
+        });
+        let joint = match &screen {
+            Some(plane) => {
+                let maps: Vec<_> = all.iter().map(|&v| plane.linearised(&p0[v as usize])).collect();
+                Dmb::with_maps(rig, &all, &maps, options.clone())?
+            }
+            None => Dmb::new(rig, &all, options.clone())?,
+        };
+        let seen = |p: &Vec3| screen.as_ref().map_or(*p, |plane| plane.of_world(p));
+        let search_strokes: Vec<LiftedStroke> = match &screen {
+            Some(plane) => lifted
+                .iter()
+                .map(|l| LiftedStroke {
+                    pixels: l.pixels.clone(),
+                    points: l.pixels.iter().map(|q| plane.point(q)).collect(),
+                    hit: l.hit.clone(),
+                    closed: l.closed,
+                })
+                .collect(),
+            None => lifted.clone(),
+        };
         let lin = joint.linear_fit(None);
-        let f1_key = format!("{key}|{all:?}|{}", serde_json::to_string(&job.f1_params).unwrap_or_default());
+        let f1_key = format!("{key}|{all:?}|{}|{:?}", serde_json::to_string(&job.f1_params).unwrap_or_default(), screen);
         let factors = match &self.factors {
             Some((k, f)) if *k == f1_key => f.clone(),
             _ => {
@@ -295,18 +329,18 @@ impl Session {
             }
         };
         let strategy = self.registry.correspondence(&job.strategy)?;
-        let mut targets: Vec<Vec3> = all.iter().map(|&v| p0[v as usize]).collect();
+        let mut targets: Vec<Vec3> = all.iter().map(|&v| seen(&p0[v as usize])).collect();
         let mut found: Vec<Option<Correspondence>> = vec![None; job.regions.len()];
         for _pass in 0..2 {
             for (k, r) in job.regions.iter().enumerate() {
                 let n = r.chain.vertices.len();
                 let fit = RegionFit::new(&joint, &lin, offsets[k], n, &targets, factors.clone());
-                let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| p0[v as usize]).collect();
+                let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| seen(&p0[v as usize])).collect();
                 let problem = CorrespondenceProblem {
                     region: &r.name,
                     chain: &r.chain,
                     chain_positions: &positions,
-                    stroke: &lifted[k],
+                    stroke: &search_strokes[k],
                     fit: &fit,
                     params: &job.strategy_params,
                     length_scale: rig.length_scale(),
@@ -319,6 +353,9 @@ impl Session {
                 return Err(Error::Cancelled);
             }
         }
+        // The pixel each landmark was assigned.
+        let mut assigned: Vec<Vec2> =
+            targets.iter().map(|p| screen.as_ref().map_or_else(|| job.camera.project(p).0, |plane| plane.pixel(p))).collect();
         timings.correspond_ms = ms(t);
         progress.event(ProgressEvent::Advance { by: 1 });
 
@@ -327,11 +364,21 @@ impl Session {
         let t = Instant::now();
         let (weights, f2_targets) = match job.depth {
             DepthMode::Rays => {
-                let dirs: Vec<Vec3> = targets.iter().map(|p| job.camera.ray(&job.camera.project(p).0).direction).collect();
-                let origins: Vec<Vec3> = targets.iter().map(|p| job.camera.ray(&job.camera.project(p).0).origin).collect();
+                let dirs: Vec<Vec3> = assigned.iter().map(|q| job.camera.ray(q).direction).collect();
+                let origins: Vec<Vec3> = assigned.iter().map(|q| job.camera.ray(q).origin).collect();
                 let rays = Dmb::with_rays(rig, &all, &origins, &dirs, options)?;
                 let w = rays.solve(&vec![Vec3::zeros(); all.len()], None)?.weights;
                 let tmp = rig.evaluate(&w);
+                if job.settle {
+                    for (k, r) in job.regions.iter().enumerate() {
+                        let Some(c) = &found[k] else { continue };
+                        let seen: Vec<Vec2> = r.chain.vertices.iter().map(|&v| job.camera.project(&tmp[v as usize]).0).collect();
+                        let (_, px) = sketchface_correspond::settle(&lifted[k].pixels, lifted[k].closed, &c.stroke_positions, &seen);
+                        assigned[offsets[k]..offsets[k] + px.len()].copy_from_slice(&px);
+                    }
+                }
+                let dirs: Vec<Vec3> = assigned.iter().map(|q| job.camera.ray(q).direction).collect();
+                let origins: Vec<Vec3> = assigned.iter().map(|q| job.camera.ray(q).origin).collect();
                 // Each landmark goes to the point of its ray nearest to B_tmp.
                 let pinned =
                     all.iter().enumerate().map(|(k, &v)| origins[k] + dirs[k] * (tmp[v as usize] - origins[k]).dot(&dirs[k])).collect();
@@ -379,11 +426,12 @@ impl Session {
         let mut regions = Vec::with_capacity(job.regions.len());
         for (k, r) in job.regions.iter().enumerate() {
             let c = found[k].take().ok_or_else(|| Error::invalid("job", "a region was not solved", "report this bug"))?;
-            let assigned: Vec<_> = c.targets.iter().map(|p| job.camera.project(p).0).collect();
+            let span = offsets[k]..offsets[k] + r.chain.vertices.len();
+            let assigned = &assigned[span.clone()];
             let at = |pos: &[Vec3]| -> Vec<Vec3> { r.chain.vertices.iter().map(|&v| pos[v as usize]).collect() };
             let metric = |pos: &[Vec3]| {
                 let s = &drawn[k].0;
-                sketchface_eval::region_metrics(&job.camera, &at(pos), r.chain.closed, &assigned, &s.points, s.closed)
+                sketchface_eval::region_metrics(&job.camera, &at(pos), r.chain.closed, assigned, &s.points, s.closed)
             };
             regions.push(RegionResult {
                 name: r.name.clone(),
@@ -394,7 +442,8 @@ impl Session {
                 stroke_notes: drawn[k].1.clone(),
                 stroke_hits: lifted[k].hit.iter().filter(|&&h| h).count(),
                 stroke_samples: lifted[k].hit.len(),
-                targets: c.targets,
+                // The 3D points F2 pinned the landmarks to.
+                targets: f2_targets[span].to_vec(),
             });
         }
         let distortion = sketchface_eval::distortion(&rig.neutral.topology, &f1_positions, &positions, job.roi.as_deref());

@@ -28,4 +28,3 @@ pub fn assert_same_up_to_scale(a: &JobResult, b: &JobResult, factor: f64, transl
         assert!(d < 1e-6, "{which} positions differ by {d} of the face at scale {factor}");
     }
 }
-

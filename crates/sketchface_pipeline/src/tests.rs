@@ -8,6 +8,7 @@ fn registry() -> Registry {
     let mut r = Registry::new();
     r.add_plugin(sketchface_correspond_fast::plugin);
     r.add_plugin(sketchface_correspond_exhaustive::plugin);
+    r.add_plugin(sketchface_correspond_refine::plugin);
     r.add_plugin(sketchface_deform_lse::plugin);
     r
 }

@@ -57,7 +57,8 @@ pub fn builtin_rig() -> Result<Rig> {
     groups.insert("face".to_owned(), head.face_vertices());
     groups.insert("mouth_bag".to_owned(), head.bag_vertices());
     // Modelled in centimetres: a 22 cm tall head.
-    Ok(Rig::new(BUILTIN, neutral, shapes, landmarks, groups)?.with_unit(sketchface_core::LengthUnit::Centimetre, sketchface_core::UnitSource::Declared))
+    Ok(Rig::new(BUILTIN, neutral, shapes, landmarks, groups)?
+        .with_unit(sketchface_core::LengthUnit::Centimetre, sketchface_core::UnitSource::Declared))
 }
 
 /// A camera that frames the built-in head from the front: perspective,

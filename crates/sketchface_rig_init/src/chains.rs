@@ -181,20 +181,18 @@ impl Scene<'_> {
     /// those nearest the viewer.
     fn nearest_front(&self, p: Vec3) -> Option<u32> {
         let pts = &self.rig.neutral.positions;
-        (0..pts.len() as u32)
-            .filter(|&v| self.skin[v as usize])
-            .min_by(|&a, &b| {
-                let da = (pts[a as usize].xy() - p.xy()).norm_squared() - 1e-3 * pts[a as usize].z;
-                let db = (pts[b as usize].xy() - p.xy()).norm_squared() - 1e-3 * pts[b as usize].z;
-                da.total_cmp(&db)
-            })
+        (0..pts.len() as u32).filter(|&v| self.skin[v as usize]).min_by(|&a, &b| {
+            let da = (pts[a as usize].xy() - p.xy()).norm_squared() - 1e-3 * pts[a as usize].z;
+            let db = (pts[b as usize].xy() - p.xy()).norm_squared() - 1e-3 * pts[b as usize].z;
+            da.total_cmp(&db)
+        })
     }
 
     fn nearest(&self, p: Vec3) -> Option<u32> {
         let pts = &self.rig.neutral.positions;
-        (0..pts.len() as u32).filter(|&v| self.skin[v as usize]).min_by(|&a, &b| {
-            (pts[a as usize] - p).norm_squared().total_cmp(&(pts[b as usize] - p).norm_squared())
-        })
+        (0..pts.len() as u32)
+            .filter(|&v| self.skin[v as usize])
+            .min_by(|&a, &b| (pts[a as usize] - p).norm_squared().total_cmp(&(pts[b as usize] - p).norm_squared()))
     }
 }
 
@@ -210,9 +208,8 @@ fn thin_loop(lp: &[u32]) -> Vec<u32> {
 pub fn eye(scene: &Scene<'_>, side: Side) -> Option<FoundChain> {
     let region = format!("eye_{}", if side == Side::Left { 'l' } else { 'r' });
     let peak = scene.peak(Action::Blink, side);
-    let on_side = |tier: u8| -> Vec<&Vec<u32>> {
-        scene.feature_loops(tier).filter(|l| scene.frame.side_of(&scene.loop_centre(l)) == side).collect()
-    };
+    let on_side =
+        |tier: u8| -> Vec<&Vec<u32>> { scene.feature_loops(tier).filter(|l| scene.frame.side_of(&scene.loop_centre(l)) == side).collect() };
     if let Some((v, d, name)) = peak {
         let p = scene.pos(v);
         for tier in [0, 1] {
@@ -360,7 +357,12 @@ pub fn mouth(scene: &Scene<'_>) -> Option<FoundChain> {
                 .iter()
                 .filter(|l| (scene.loop_centre(l).x - scene.frame.centre_x).abs() < 0.1 * scene.frame.size)
                 .max_by(|a, b| spread(a).total_cmp(&spread(b)))
-                .map(|l| ((*l).clone(), format!("the outline of the mouth opening as the camera sees it (around the centred hole `{name}` opens)")))
+                .map(|l| {
+                    (
+                        (*l).clone(),
+                        format!("the outline of the mouth opening as the camera sees it (around the centred hole `{name}` opens)"),
+                    )
+                })
         } else {
             None
         }
@@ -458,9 +460,7 @@ pub fn brow(scene: &Scene<'_>, side: Side, eye: Option<&FoundChain>) -> Option<F
     let outer = scene.peak(Action::BrowOuterUp, side);
     let down = scene.peak(Action::BrowUp, side).or_else(|| scene.peak(Action::BrowDown, side));
     let from_shapes = match (inner, outer, down) {
-        (Some(i), Some(o), _) if i.0 != o.0 => {
-            Some((i.0, o.0, format!("from the vertices `{}` and `{}` move most", i.2, o.2)))
-        }
+        (Some(i), Some(o), _) if i.0 != o.0 => Some((i.0, o.0, format!("from the vertices `{}` and `{}` move most", i.2, o.2))),
         (a, b, Some(d)) => {
             // One brow shape: the ends of what it moves by half its most or more.
             let (v, dd, name) = a.or(b).unwrap_or(d);

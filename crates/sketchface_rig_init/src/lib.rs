@@ -73,7 +73,16 @@ pub fn init_rig(rig: &Rig) -> Result<RigInit> {
     xs.sort_by(f64::total_cmp);
     let frame = chains::Frame { centre_x: xs.get(xs.len() / 2).copied().unwrap_or(0.5 * (lo.x + hi.x)), size: (hi - lo).norm() };
     let normals = sketchface_core::mesh::vertex_normals(p, rig.method_topology().triangles());
-    let scene = chains::Scene { rig, skin: &skin_mask, loops: &loops, tiers: &tiers, frame, cues: chains::cues(rig), view_from: framing.eye, normals };
+    let scene = chains::Scene {
+        rig,
+        skin: &skin_mask,
+        loops: &loops,
+        tiers: &tiers,
+        frame,
+        cues: chains::cues(rig),
+        view_from: framing.eye,
+        normals,
+    };
     let skin: Vec<u32> = (0..n as u32).filter(|&v| skin_mask[v as usize]).collect();
 
     let mut notes = Vec::new();

@@ -2,8 +2,8 @@
 //! animate (the skin), what of it a camera in front can see, and the holes
 //! in what it sees (open eyes, an open mouth).
 
-use sketchface_core::{Camera, Projection, Rig, Vec3};
 use rayon::prelude::*;
+use sketchface_core::{Camera, Projection, Rig, Vec3};
 use sketchface_lift::Surface;
 
 /// Connected parts: one label per vertex (vertices joined by faces share

@@ -12,8 +12,20 @@ use sketchface_core::testing::pseudo_random;
 use sketchface_core::{RigReadOptions, Stroke, Vec2};
 
 const MOUTH: [&str; 14] = [
-    "jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthFrown_L", "mouthFrown_R", "mouthPucker", "mouthFunnel", "mouthStretch_L",
-    "mouthStretch_R", "mouthLowerDown_L", "mouthLowerDown_R", "mouthUpperUp_L", "mouthUpperUp_R", "mouthDimple_L",
+    "jawOpen",
+    "mouthSmile_L",
+    "mouthSmile_R",
+    "mouthFrown_L",
+    "mouthFrown_R",
+    "mouthPucker",
+    "mouthFunnel",
+    "mouthStretch_L",
+    "mouthStretch_R",
+    "mouthLowerDown_L",
+    "mouthLowerDown_R",
+    "mouthUpperUp_L",
+    "mouthUpperUp_R",
+    "mouthDimple_L",
 ];
 const EYES: [&str; 6] = ["eyeBlink_L", "eyeBlink_R", "eyeWide_L", "eyeWide_R", "eyeSquint_L", "eyeSquint_R"];
 const BROWS: [&str; 6] = ["browInnerUp_L", "browInnerUp_R", "browOuterUp_L", "browOuterUp_R", "browDown_L", "browDown_R"];
@@ -61,7 +73,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         std::fs::write(&script, job)?;
         let loaded = sketchface_script::load_job(&script, Arc::new(AtomicBool::new(false)))?;
         let opts = RigReadOptions { neutral: loaded.spec.rig.neutral.clone(), ..Default::default() };
-        let rig = sketchface::load_rig(&sketchface::default_registry(), &loaded.spec.rig.path, &opts, &sketchface_core::progress::NoProgress)?;
+        let rig =
+            sketchface::load_rig(&sketchface::default_registry(), &loaded.spec.rig.path, &opts, &sketchface_core::progress::NoProgress)?;
         let posed = rig.evaluate(&rig.weights_from_map(&weights)?);
         let camera = sketchface_script::job_camera(&loaded, &rig)?;
         let strokes: Vec<Stroke> = sketchface_script::region_chains(&loaded, &rig)?

@@ -35,11 +35,19 @@ pub enum CameraSpec {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(untagged)]
 pub enum VertexSpec {
-    Group { group: String },
-    Range { range: [u32; 2] },
-    List { vertices: Vec<u32> },
+    Group {
+        group: String,
+    },
+    Range {
+        range: [u32; 2],
+    },
+    List {
+        vertices: Vec<u32>,
+    },
     /// Runs `[a, b]` (end exclusive): a large set written compactly.
-    Spans { spans: Vec<[u32; 2]> },
+    Spans {
+        spans: Vec<[u32; 2]>,
+    },
 }
 
 /// A landmark chain: a set of the rig, explicit vertices, or picks walked
@@ -163,6 +171,12 @@ pub struct JobSpec {
     pub spacing: Option<String>,
     #[serde(default)]
     pub alpha: Option<f64>,
+    /// F1's prior: `animator` or `plain` (the paper's alpha alone).
+    #[serde(default)]
+    pub prior: Option<String>,
+    /// The animator prior's cost of motion (`deform.dmb`'s `sparsity`).
+    #[serde(default)]
+    pub sparsity: Option<f64>,
     #[serde(default)]
     pub bounded: Option<bool>,
     #[serde(default)]
@@ -176,6 +190,10 @@ pub struct JobSpec {
     pub depth: Option<String>,
     #[serde(default)]
     pub samples: Option<u32>,
+    /// Pin landmarks where they meet the stroke with the least motion
+    /// (default true; see `Job::settle`).
+    #[serde(default)]
+    pub settle: Option<bool>,
 }
 
 fn inside(job_dir: &Path, rel: &str, what: &str, script: &Path) -> Result<PathBuf> {
@@ -255,7 +273,8 @@ fn landmarks(spec: &LandmarkSpec, rig: &Rig, region: &str, script: &Path) -> Res
             // Walked on the welded surface (split copies are one vertex).
             let picks = rig.representatives(&picks);
             let corners = rig.representatives(&corners);
-            let allowed = within.as_ref().map(|w| vertices(w, rig, script, "chain `within`").map(|a| rig.representatives(&a))).transpose()?;
+            let allowed =
+                within.as_ref().map(|w| vertices(w, rig, script, "chain `within`").map(|a| rig.representatives(&a))).transpose()?;
             let chain =
                 sketchface_geometry::chain::walk_chain(rig.method_topology(), &rig.neutral.positions, &picks, *closed, allowed.as_deref())
                     .map_err(|e| Error::invalid(ctx(), format!("region `{region}`: {e}"), "check the picked vertices"))?;
@@ -264,7 +283,8 @@ fn landmarks(spec: &LandmarkSpec, rig: &Rig, region: &str, script: &Path) -> Res
     };
     // Chains name representatives of split copies (see `Rig::weld`).
     let set = LandmarkSet { vertices: rig.representatives(&set.vertices), corners: rig.representatives(&set.corners), ..set };
-    set.validate(region, rig.vertex_count()).map_err(|e| Error::invalid(ctx(), format!("region `{region}`: {e}"), "fix the region's landmarks"))?;
+    set.validate(region, rig.vertex_count())
+        .map_err(|e| Error::invalid(ctx(), format!("region `{region}`: {e}"), "fix the region's landmarks"))?;
     Ok(set)
 }
 
@@ -376,6 +396,12 @@ pub fn build_job(
     if let Some(b) = spec.bounded {
         f1 = f1.with("bounded", ParamValue::Bool(b));
     }
+    if let Some(p) = &spec.prior {
+        f1 = f1.with("prior", ParamValue::Text(p.clone()));
+    }
+    if let Some(x) = spec.sparsity {
+        f1 = f1.with("sparsity", ParamValue::Number(x));
+    }
     job.f1_params = f1;
     if let Some(n) = spec.refine {
         job.deformer_params = job.deformer_params.with("refine", ParamValue::Number(n as f64));
@@ -389,6 +415,9 @@ pub fn build_job(
     }
     if let Some(n) = spec.samples {
         job.samples = n as usize;
+    }
+    if let Some(b) = spec.settle {
+        job.settle = b;
     }
     let chains = spec.regions.iter().map(|r| landmarks(&r.landmarks, &rig, &r.name, &script)).collect::<Result<Vec<_>>>()?;
     let strokes = read_region_strokes(loaded, registry)?;

@@ -131,10 +131,7 @@ fn bad_picks_name_the_region_and_the_pick() {
             ),
             format!("no path along mesh edges from vertex {a} to {far}"),
         ),
-        (
-            job(&format!("#{{ vertices: [{a}, {b}, {a}], closed: false }}")),
-            format!("vertices entry 2 repeats vertex {a} (entry 0)"),
-        ),
+        (job(&format!("#{{ vertices: [{a}, {b}, {a}], closed: false }}")), format!("vertices entry 2 repeats vertex {a} (entry 0)")),
         (job(&format!("#{{ vertices: [{a}, {b}, {c}], closed: false, corners: [-1] }}")), "corners entry 0 is vertex -1".to_owned()),
     ];
     for (k, (text, want)) in cases.iter().enumerate() {

@@ -22,6 +22,9 @@ use std::sync::Arc;
 use sketchface_core::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, Registry, Result, Vec3};
 use sketchface_correspond::{Layout, Settings, energy, fast_search, search_params, to_sample_units};
 
+const HALVINGS: usize = 4;
+const ROUNDS: f64 = 30.0;
+
 /// Registers `correspond.refine`.
 pub fn plugin(registry: &mut Registry) {
     registry.register_correspondence(Arc::new(Refine));
@@ -91,7 +94,7 @@ impl CorrespondenceStrategy for Refine {
         let settings = Settings::from_problem(owner, problem, &["stride", "seeds", "rounds"])?;
         let layout = Layout::new(problem, settings.spacing)?;
         let (stride, seeds) = search_params(owner, problem, &layout)?;
-        let rounds = problem.params.number(owner, "rounds", 8.0)?.clamp(0.0, 100.0) as usize;
+        let rounds = problem.params.number(owner, "rounds", ROUNDS)?.clamp(0.0, 100.0) as usize;
         let (c, mut best_e, mut scored) = fast_search(problem, &layout, &settings, stride, seeds)?;
         let (mut targets, mut u) = layout.place(c);
         let total = layout.total_length();
@@ -115,14 +118,39 @@ impl CorrespondenceStrategy for Refine {
             if wrapped.iter().zip(&u).all(|(a, b)| (a - b).abs() < 1e-12 * total.max(1.0)) {
                 break;
             }
-            let p: Vec<Vec3> = wrapped.iter().map(|&x| layout.point_at(x)).collect();
-            let e = energy(&p, &problem.fit.fit(&p)?, layout.closed(), settings.beta);
-            scored += 1;
-            if e < best_e {
-                best_e = e;
-                targets = p;
-                u = wrapped;
-            } else {
+            // The whole step, else halves of it towards the proposal (a
+            // line search: still kept only when the energy falls).
+            let mut moved = false;
+            for k in 0..HALVINGS {
+                let t = 0.5f64.powi(k as i32);
+                let trial: Vec<f64> = u
+                    .iter()
+                    .zip(&proposal)
+                    .map(|(&a, &b)| {
+                        // Along the stroke from the current position; on a
+                        // loop, the proposal's unwrapped offset.
+                        let delta = if layout.stroke_closed() {
+                            let d = (b - a).rem_euclid(total);
+                            if d > 0.5 * total { d - total } else { d }
+                        } else {
+                            b - a
+                        };
+                        let x = a + t * delta;
+                        if layout.stroke_closed() { x.rem_euclid(total) } else { x }
+                    })
+                    .collect();
+                let p: Vec<Vec3> = trial.iter().map(|&x| layout.point_at(x)).collect();
+                let e = energy(&p, &problem.fit.fit(&p)?, layout.closed(), settings.beta);
+                scored += 1;
+                if e < best_e {
+                    best_e = e;
+                    targets = p;
+                    u = trial;
+                    moved = true;
+                    break;
+                }
+            }
+            if !moved {
                 break;
             }
         }

@@ -226,7 +226,8 @@ impl Deformer for ArapDeformer {
     fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>> {
         let options = ArapOptions::from_params(setup.params)?;
         let roi = setup.method_roi();
-        let arap = Arap::new(setup.rig.method_topology(), &setup.rig.neutral.positions, &setup.method_constrained(), roi.as_deref(), options)?;
+        let arap =
+            Arap::new(setup.rig.method_topology(), &setup.rig.neutral.positions, &setup.method_constrained(), roi.as_deref(), options)?;
         Ok(Box::new(PreparedArap(arap, std::sync::Arc::clone(setup.rig))))
     }
 }

@@ -13,10 +13,15 @@
 //! set; a solve costs one `D^T` product and a back-substitution (plus
 //! active-set steps when bounds bind).
 
-use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Matrix3};
 use sketchface_core::{Error, Params, Result, Rig, Vec3};
 
 use crate::box_qp::{Bound, solve_box_qp};
+
+/// The prior jobs get unless they name one (`plain` or `animator`).
+pub const DEFAULT_PRIOR: &str = "animator";
+/// The animator prior's `sparsity`.
+pub const ANIMATOR_SPARSITY: f64 = 0.2;
 
 /// F1's settings.
 #[derive(Clone, Debug, PartialEq)]
@@ -26,12 +31,16 @@ pub struct DmbOptions {
     pub alpha: f64,
     /// Per-shape `(lower, upper)` bounds; `None` solves unbounded.
     pub bounds: Option<(Vec<f64>, Vec<f64>)>,
+    /// Weight of the animator prior's cost of motion, `sparsity s^2 sum_k
+    /// mu_k |w_k|` with `mu_k` shape k's largest displacement over the
+    /// length scale (0: the paper's plain prior). See [`Dmb::new`].
+    pub sparsity: f64,
 }
 
 impl DmbOptions {
     /// alpha 0.1 and `[0, 1]` bounds for every shape of `rig`.
     pub fn default_for(rig: &Rig) -> Self {
-        Self { alpha: 0.1, bounds: Some((vec![0.0; rig.shapes.len()], vec![1.0; rig.shapes.len()])) }
+        Self { alpha: 0.1, bounds: Some((vec![0.0; rig.shapes.len()], vec![1.0; rig.shapes.len()])), sparsity: 0.0 }
     }
 
     /// Reads `alpha`, `bounded` (default true), `lower` and `upper` (default
@@ -43,13 +52,28 @@ impl DmbOptions {
     /// malformed or empty ranges.
     pub fn from_params(rig: &Rig, params: &Params) -> Result<Self> {
         const OWNER: &str = "deform.dmb";
-        params.check_known(OWNER, &["alpha", "bounded", "lower", "upper", "bounds"])?;
+        params.check_known(OWNER, &["alpha", "bounded", "lower", "upper", "bounds", "prior", "sparsity"])?;
         let alpha = params.number(OWNER, "alpha", 0.1)?;
         if alpha < 0.0 {
             return Err(Error::invalid(OWNER, format!("alpha is {alpha}"), "alpha must be zero or positive (the paper uses 0.1)"));
         }
+        let prior_sparsity = match params.text(OWNER, "prior", DEFAULT_PRIOR)? {
+            "plain" => 0.0,
+            "animator" => ANIMATOR_SPARSITY,
+            other => {
+                return Err(Error::invalid(
+                    OWNER,
+                    format!("unknown prior `{other}`"),
+                    "use `animator` (few shapes, each paying for the motion it makes) or `plain` (the paper's alpha alone)",
+                ));
+            }
+        };
+        let sparsity = params.number(OWNER, "sparsity", prior_sparsity)?;
+        if !(sparsity >= 0.0) || !sparsity.is_finite() {
+            return Err(Error::invalid(OWNER, format!("sparsity is {sparsity}"), "sparsity must be zero (the plain prior) or positive"));
+        }
         if !params.flag(OWNER, "bounded", true)? {
-            return Ok(Self { alpha, bounds: None });
+            return Ok(Self { alpha, bounds: None, sparsity });
         }
         let n = rig.shapes.len();
         let mut lower = vec![params.number(OWNER, "lower", 0.0)?; n];
@@ -84,7 +108,7 @@ impl DmbOptions {
                 ));
             }
         }
-        Ok(Self { alpha, bounds: Some((lower, upper)) })
+        Ok(Self { alpha, bounds: Some((lower, upper)), sparsity })
     }
 }
 
@@ -103,6 +127,10 @@ pub struct Dmb {
     /// `alpha * scale^2`, the rig's length scale squared making alpha a
     /// plain number (see `sketchface_core::units`).
     alpha_len: f64,
+    /// The animator prior's linear cost of each shape's weight
+    /// (`sparsity s^2 mu_k`; zero for the plain prior and for shapes
+    /// allowed below zero).
+    cost: DVector<f64>,
 }
 
 /// F1's answer.
@@ -165,7 +193,9 @@ impl Dmb {
             }
         }
         let b0 = DVector::from_fn(3 * m, |r, _| rig.neutral.positions[landmarks[r / 3] as usize][r % 3]);
-        let alpha_len = options.alpha * rig.length_scale().powi(2);
+        let scale = rig.length_scale();
+        let alpha_len = options.alpha * scale.powi(2);
+        let cost = motion_cost(rig, &options);
         let h = &dt * dt.transpose() + DMatrix::identity(n, n) * alpha_len;
         let chol = Cholesky::new(h.clone()).ok_or_else(|| {
             Error::invalid(
@@ -174,7 +204,7 @@ impl Dmb {
                 "use alpha > 0 (the paper uses 0.1), or more landmarks",
             )
         })?;
-        Ok(Self { landmarks: landmarks.to_vec(), dt, b0, h, chol, options, alpha_len })
+        Ok(Self { landmarks: landmarks.to_vec(), dt, b0, h, chol, options, alpha_len, cost })
     }
 
     /// F1 with each landmark held to a camera ray instead of a point: the
@@ -189,25 +219,50 @@ impl Dmb {
         if origins.len() != landmarks.len() || directions.len() != landmarks.len() {
             return Err(Error::invalid("deform.dmb", "one ray per landmark is needed", "give one origin and direction per landmark"));
         }
+        let maps: Vec<(Matrix3<f64>, Vec3)> = origins
+            .iter()
+            .zip(directions)
+            .map(|(o, dir)| {
+                let u = dir.normalize();
+                let proj = Matrix3::identity() - u * u.transpose();
+                (proj, -(proj * o))
+            })
+            .collect();
+        Self::with_maps(rig, landmarks, &maps, options)
+            .map_err(|_| Error::invalid("deform.dmb", "the ray-constrained weights are undetermined", "use alpha > 0"))
+    }
+
+    /// F1 with each landmark seen through an affine map `A_k x + a_k`: the
+    /// residual of landmark `k` is `A_k B_k(w) + a_k - P_k`. Rays are the
+    /// map onto the plane across the ray; the correspondence search uses
+    /// the camera's projection linearised at the neutral landmark
+    /// (`ScreenPlane::linearised`), targets being stroke points on that
+    /// plane.
+    ///
+    /// # Errors
+    /// As [`Dmb::new`], for a count mismatch, and when the mapped problem
+    /// leaves the weights undetermined.
+    pub fn with_maps(rig: &Rig, landmarks: &[u32], maps: &[(Matrix3<f64>, Vec3)], options: DmbOptions) -> Result<Self> {
+        if maps.len() != landmarks.len() {
+            return Err(Error::invalid("deform.dmb", "one map per landmark is needed", "give one map per landmark"));
+        }
         let mut d = Self::new(rig, landmarks, options)?;
         let n = d.dt.nrows();
-        for (k, (o, dir)) in origins.iter().zip(directions).enumerate() {
-            let u = dir.normalize();
-            let proj = nalgebra::Matrix3::identity() - u * u.transpose();
+        for (k, (a, off)) in maps.iter().enumerate() {
             for s in 0..n {
-                let v = proj * Vec3::new(d.dt[(s, 3 * k)], d.dt[(s, 3 * k + 1)], d.dt[(s, 3 * k + 2)]);
+                let v = a * Vec3::new(d.dt[(s, 3 * k)], d.dt[(s, 3 * k + 1)], d.dt[(s, 3 * k + 2)]);
                 for c in 0..3 {
                     d.dt[(s, 3 * k + c)] = v[c];
                 }
             }
-            let b = proj * (Vec3::new(d.b0[3 * k], d.b0[3 * k + 1], d.b0[3 * k + 2]) - o);
+            let b = a * Vec3::new(d.b0[3 * k], d.b0[3 * k + 1], d.b0[3 * k + 2]) + off;
             for c in 0..3 {
                 d.b0[3 * k + c] = b[c];
             }
         }
         d.h = &d.dt * d.dt.transpose() + DMatrix::identity(n, n) * d.alpha_len;
         d.chol = Cholesky::new(d.h.clone())
-            .ok_or_else(|| Error::invalid("deform.dmb", "the ray-constrained weights are undetermined", "use alpha > 0"))?;
+            .ok_or_else(|| Error::invalid("deform.dmb", "the mapped weights are undetermined", "use alpha > 0"))?;
         Ok(d)
     }
 
@@ -265,7 +320,7 @@ impl Dmb {
             None => DVector::zeros(n),
         };
         let p = DVector::from_fn(3 * targets.len(), |r, _| targets[r / 3][r % 3]);
-        let g = &self.dt * (p - &self.b0) + &w0 * self.alpha_len;
+        let g = &self.dt * (p - &self.b0) + &w0 * self.alpha_len - &self.cost;
         let free = self.chol.solve(&g);
         let Some((lower, upper)) = &self.options.bounds else {
             return Ok(DmbSolution { weights: free.as_slice().to_vec(), active: vec![Bound::Free; n], steps: 0 });
@@ -295,7 +350,7 @@ impl Dmb {
         let n = self.dt.nrows();
         let w0 = w0.map_or_else(|| DVector::zeros(n), DVector::from_column_slice);
         let g = self.chol.solve(&self.dt);
-        let g0 = self.chol.solve(&(w0 * self.alpha_len - &self.dt * &self.b0));
+        let g0 = self.chol.solve(&(w0 * self.alpha_len - &self.dt * &self.b0 - &self.cost));
         let (lower, upper) = match &self.options.bounds {
             Some((lo, hi)) => (lo.clone(), hi.clone()),
             None => (vec![f64::NEG_INFINITY; n], vec![f64::INFINITY; n]),
@@ -307,7 +362,28 @@ impl Dmb {
     /// optimality checks.
     pub fn quadratic(&self, targets: &[Vec3], w0: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
         let p = DVector::from_fn(3 * targets.len(), |r, _| targets[r / 3][r % 3]);
-        let g = &self.dt * (p - &self.b0) + DVector::from_column_slice(w0) * self.alpha_len;
+        let g = &self.dt * (p - &self.b0) + DVector::from_column_slice(w0) * self.alpha_len - &self.cost;
         (self.h.clone(), g)
     }
+}
+
+/// The animator prior's cost per unit of each shape's weight: `sparsity
+/// s^2 mu_k`, `mu_k` the shape's largest displacement over the rig's length
+/// scale `s`. A shape pays for the motion it makes, so a pose made of few
+/// shapes costs less than the same pose spread over many, two shapes that
+/// cancel each other (jaw left with jaw right, look up with look down) pay
+/// twice for motion nobody sees, and a shape whose motion the view cannot
+/// see pays without lowering the data term. Only shapes bounded below at
+/// zero or above pay (for them `|w_k| = w_k`); a shape allowed below zero
+/// keeps the plain prior, which a linear cost cannot express.
+fn motion_cost(rig: &Rig, options: &DmbOptions) -> DVector<f64> {
+    let n = rig.shapes.len();
+    let scale = rig.length_scale();
+    DVector::from_fn(n, |k, _| {
+        let bounded_below = options.bounds.as_ref().is_some_and(|(lo, _)| lo[k] >= 0.0);
+        if options.sparsity == 0.0 || !bounded_below {
+            return 0.0;
+        }
+        options.sparsity * scale * rig.shapes[k].stats().max_displacement
+    })
 }

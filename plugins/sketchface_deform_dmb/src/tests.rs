@@ -29,7 +29,7 @@ fn known_weights_are_recovered() {
     let truth = pseudo_random(rig.shapes.len(), 0.1, 0.9, 7);
     let t = targets(&rig, &lm, &truth);
     for bounds in [None, Some((vec![0.0; truth.len()], vec![1.0; truth.len()]))] {
-        let dmb = Dmb::new(&rig, &lm, DmbOptions { alpha: 1e-10, bounds: bounds.clone() }).unwrap();
+        let dmb = Dmb::new(&rig, &lm, DmbOptions { alpha: 1e-10, bounds: bounds.clone(), sparsity: 0.0 }).unwrap();
         let s = dmb.solve(&t, None).unwrap();
         let err = s.weights.iter().zip(&truth).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         assert!(err < 1e-6, "bounded {}: max weight error {err}", bounds.is_some());
@@ -60,7 +60,7 @@ fn bounds_hold_and_the_kkt_conditions_are_met() {
         let warm = dmb.solve_from(&t, Some(&w0), Some(&other.weights)).unwrap();
         assert!(warm.weights.iter().zip(&s.weights).all(|(a, b)| (a - b).abs() < 1e-9), "warm start changed the answer");
         // Clipping the unbounded answer is worse (not the constrained optimum).
-        let free = Dmb::new(&rig, &lm, DmbOptions { alpha: 0.1, bounds: None }).unwrap().solve(&t, Some(&w0)).unwrap();
+        let free = Dmb::new(&rig, &lm, DmbOptions { alpha: 0.1, bounds: None, sparsity: 0.0 }).unwrap().solve(&t, Some(&w0)).unwrap();
         let clipped = nalgebra::DVector::from_iterator(n, free.weights.iter().map(|w| w.clamp(0.0, 1.0)));
         let f = |w: &nalgebra::DVector<f64>| 0.5 * (w.transpose() * &h * w)[0] - g.dot(w);
         assert!(f(&w) <= f(&clipped) + 1e-12);
@@ -78,7 +78,7 @@ fn larger_alpha_never_moves_further_from_the_start() {
         let mut last = f64::INFINITY;
         for alpha in [1e-4, 1e-3, 1e-2, 0.1, 0.3, 1.0, 3.0, 10.0, 100.0] {
             let bounds = bounded.then(|| (vec![0.0; n], vec![1.0; n]));
-            let s = Dmb::new(&rig, &lm, DmbOptions { alpha, bounds }).unwrap().solve(&t, Some(&w0)).unwrap();
+            let s = Dmb::new(&rig, &lm, DmbOptions { alpha, bounds, sparsity: 0.0 }).unwrap().solve(&t, Some(&w0)).unwrap();
             let d = s.weights.iter().zip(&w0).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
             assert!(d <= last + 1e-9, "bounded {bounded}: alpha {alpha} moved {d} > {last}");
             last = d;
@@ -120,7 +120,7 @@ fn bad_input_is_rejected() {
     assert!(e(Dmb::new(&rig, &[], o.clone())).contains("no landmark"));
     assert!(e(Dmb::new(&rig, &[1, 99_999], o.clone())).contains("landmark vertex 99999 (entry 1) is out of range"));
     assert!(e(Dmb::new(&rig, &[4, 4], o.clone())).contains("constrained twice"));
-    assert!(e(Dmb::new(&rig, &[4], DmbOptions { alpha: 0.0, bounds: None })).contains("undetermined"));
+    assert!(e(Dmb::new(&rig, &[4], DmbOptions { alpha: 0.0, bounds: None, sparsity: 0.0 })).contains("undetermined"));
     let dmb = Dmb::new(&rig, &[4, 5], o).unwrap();
     let nan = Vec3::new(f64::NAN, 0.0, 0.0);
     assert!(dmb.solve(&[Vec3::zeros(), nan], None).unwrap_err().to_string().contains("vertex 5 is not finite"));
@@ -133,7 +133,8 @@ fn the_deformer_returns_the_blended_mesh_and_its_weights() {
     let lm = all_landmarks(&rig);
     let truth = pseudo_random(rig.shapes.len(), 0.2, 0.8, 11);
     let t = targets(&rig, &lm, &truth);
-    let params = Params::new().with("alpha", ParamValue::Number(1e-10));
+    // The paper's prior: exact recovery of a dense pose.
+    let params = Params::new().with("alpha", ParamValue::Number(1e-10)).with("prior", ParamValue::Text("plain".into()));
     let prepared = DmbDeformer.prepare(&DeformSetup { rig: &rig, constrained: &lm, roi: None, params: &params }).unwrap();
     let out = prepared.solve(&rig.neutral.positions, &t, None).unwrap();
     let w = out.weights.unwrap();

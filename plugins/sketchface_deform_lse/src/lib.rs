@@ -19,6 +19,10 @@ pub fn plugin(registry: &mut Registry) {
     registry.register_deformer(Arc::new(LseDeformer));
 }
 
+/// `falloff`'s default, in multiples of the rig's length scale (1 on ICT
+/// in centimetres): see [`LseOptions::falloff`] and BENCHMARKS.md.
+pub const DEFAULT_FALLOFF: f64 = 0.4;
+
 impl LseOptions {
     /// Reads `laplacian`, `transforms` and `regularization`.
     ///
@@ -26,7 +30,7 @@ impl LseOptions {
     /// [`sketchface_core::Error::Invalid`] for unknown parameters or values.
     pub fn from_params(params: &Params) -> Result<Self> {
         const OWNER: &str = "deform.lse";
-        params.check_known(OWNER, &["laplacian", "transforms", "regularization", "refine"])?;
+        params.check_known(OWNER, &["laplacian", "transforms", "regularization", "refine", "falloff"])?;
         let d = Self::default();
         let regularization = params.number(OWNER, "regularization", d.regularization)?;
         if regularization < 0.0 {
@@ -36,7 +40,16 @@ impl LseOptions {
                 "use zero or a small positive number (default 1e-4)",
             ));
         }
+        let falloff = params.number(OWNER, "falloff", DEFAULT_FALLOFF)?;
+        if !(falloff >= 0.0) || !falloff.is_finite() {
+            return Err(sketchface_core::Error::invalid(
+                OWNER,
+                format!("falloff is {falloff}"),
+                format!("use zero (no limit) or a positive multiple of the rig's length scale (default {DEFAULT_FALLOFF})"),
+            ));
+        }
         Ok(Self {
+            falloff,
             laplacian: LaplacianKind::parse(OWNER, params.text(OWNER, "laplacian", "cotangent")?)?,
             transforms: params.flag(OWNER, "transforms", true)?,
             regularization,
@@ -69,10 +82,13 @@ impl Deformer for LseDeformer {
     }
 
     fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>> {
-        let options = LseOptions::from_params(setup.params)?;
+        let mut options = LseOptions::from_params(setup.params)?;
+        // The parameter is unit-free: multiples of the rig's length scale.
+        options.falloff *= setup.rig.length_scale();
         // On the welded surface: split copies follow their representative.
         let roi = setup.method_roi();
-        let lse = Lse::new(setup.rig.method_topology(), &setup.rig.neutral.positions, &setup.method_constrained(), roi.as_deref(), &options)?;
+        let lse =
+            Lse::new(setup.rig.method_topology(), &setup.rig.neutral.positions, &setup.method_constrained(), roi.as_deref(), &options)?;
         Ok(Box::new(PreparedLse(lse, std::sync::Arc::clone(setup.rig))))
     }
 }

@@ -53,11 +53,19 @@ pub struct LseOptions {
     pub transforms: bool,
     /// Regulariser `mu` as a fraction of the mean diagonal.
     pub regularization: f64,
+    /// How far F2's correction reaches, in the mesh's length units (0: no
+    /// limit beyond `regularization`). Each free vertex `i` gets the
+    /// regulariser `mu_i = mean diagonal * (h_i / falloff)^4`, `h_i` its
+    /// mean edge length at rest: a correction then fades over about
+    /// `falloff` whatever the mesh's density (the energy is a squared
+    /// Laplacian, so a screen of strength `mu` fades over `h mu^(-1/4)`).
+    /// The larger of this and `regularization` applies.
+    pub falloff: f64,
 }
 
 impl Default for LseOptions {
     fn default() -> Self {
-        Self { laplacian: LaplacianKind::Cotangent, transforms: true, regularization: 1e-4, refine: 0 }
+        Self { laplacian: LaplacianKind::Cotangent, transforms: true, regularization: 1e-4, refine: 0, falloff: 0.0 }
     }
 }
 
@@ -139,6 +147,23 @@ fn lse_block(ring: &[u32], coef: &[f64], fit: Option<&[f64]>, rest: &[Vec3]) -> 
     RowBlock { ring: ring.to_vec(), k }
 }
 
+/// Per free vertex, `(h_i / falloff)^4` (empty when `falloff` is 0): see
+/// [`LseOptions::falloff`].
+fn falloff_screen(partition: &Partition, lap: &Laplacian, rest: &[Vec3], falloff: f64) -> Vec<f64> {
+    if !(falloff > 0.0) {
+        return Vec::new();
+    }
+    partition
+        .free
+        .iter()
+        .map(|&u| {
+            let (nb, _) = lap.row(u as usize);
+            let h = nb.iter().map(|&j| (rest[j as usize] - rest[u as usize]).norm()).sum::<f64>() / nb.len().max(1) as f64;
+            (h / falloff).powi(4)
+        })
+        .collect()
+}
+
 /// Assembles `K_f^T K_f` (+ `mu` on the diagonal) of row blocks of
 /// dimension `d` and factors it; also returns, per free vertex, the
 /// `d x d` blocks of `K_f^T K_c` against constrained vertices.
@@ -149,6 +174,7 @@ fn assemble(
     d: usize,
     partition: &Partition,
     regularization: f64,
+    screen: &[f64],
 ) -> Result<(SpdSolver, Vec<Vec<(u32, Vec<f64>)>>)> {
     let n = partition.role.len();
     let mut incidence: Vec<Vec<(u32, u32)>> = vec![Vec::new(); n];
@@ -234,9 +260,10 @@ fn assemble(
         }
     }
     let unknowns = d * nf;
-    if unknowns > 0 && regularization > 0.0 {
-        let mu = regularization * diag_sum / unknowns as f64;
+    if unknowns > 0 && (regularization > 0.0 || !screen.is_empty()) {
+        let mean = diag_sum / unknowns as f64;
         for col in 0..unknowns {
+            let mu = mean * regularization.max(screen.get(col / d).copied().unwrap_or(0.0));
             for k in col_ptr[col]..col_ptr[col + 1] {
                 if row_idx[k] == col {
                     val[k] += mu;
@@ -292,11 +319,12 @@ impl Lse {
             if options.transforms { lrows.iter().map(|(ring, _)| similarity_fit(ring, rest)).collect() } else { Vec::new() };
         let blocks: Vec<RowBlock> =
             lrows.iter().enumerate().map(|(b, (ring, coef))| lse_block(ring, coef, fits.get(b).map(Vec::as_slice), rest)).collect();
-        let (solver, cross) = assemble(OWNER, &blocks, 3, &partition, options.regularization)?;
+        let screen = falloff_screen(&partition, &lap, rest, options.falloff);
+        let (solver, cross) = assemble(OWNER, &blocks, 3, &partition, options.regularization, &screen)?;
         drop(blocks);
         let refinement = if options.transforms && options.refine > 0 {
             let scalar: Vec<RowBlock> = lrows.iter().map(|(ring, coef)| RowBlock { ring: ring.clone(), k: coef.clone() }).collect();
-            let (solver, _) = assemble(OWNER, &scalar, 1, &partition, options.regularization)?;
+            let (solver, _) = assemble(OWNER, &scalar, 1, &partition, options.regularization, &screen)?;
             Some(Refinement { solver, rows: lrows, fits })
         } else {
             None

@@ -1,0 +1,219 @@
+//! The truth set as one table, one column group per variant (strategy,
+//! prior, deformer settings): per example, the face error (cm, mean 3D
+//! distance over the ROI to the expression the strokes were drawn from) of
+//! the neutral, F1 alone and the result, the weights' error (Euclidean
+//! distance to the true weight vector), the chains' mean distance to their
+//! strokes (px), the triangles F2 folds relative to F1, and the
+//! correspondence time (ms). An `oracle` column fits F1 to the true 2D
+//! positions of the chain vertices (what a perfect correspondence would
+//! give).
+//!
+//! `cargo run --release -p sketchface --example truth_table -- [VARIANT ..] -- examples/truth-*/job.rhai`
+//!
+//! A variant is `name:key=value,key=value`; keys `strategy` (a
+//! correspondence strategy), `prior`, `sparsity`, `alpha` (F1), `refine`,
+//! `laplacian` and other `deform.lse` keys prefixed `f2.`. Without
+//! variants: `default` (the job as written).
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use sketchface::core::progress::NoProgress;
+use sketchface::core::{ParamValue, RigReadOptions, Vec3};
+use sketchface_deform_dmb::{Dmb, DmbOptions};
+use sketchface_pipeline::{Job, Session};
+
+struct Variant {
+    name: String,
+    settings: Vec<(String, String)>,
+}
+
+fn value(v: &str) -> ParamValue {
+    v.parse::<f64>().map_or_else(|_| ParamValue::Text(v.to_owned()), ParamValue::Number)
+}
+
+fn apply(job: &Job, v: &Variant) -> Job {
+    let mut job = job.clone();
+    for (k, val) in &v.settings {
+        match k.as_str() {
+            "strategy" => job.strategy = val.clone(),
+            "settle" => job.settle = val == "true",
+            "beta" | "rounds" | "stride" | "seeds" => job.strategy_params = job.strategy_params.clone().with(k, value(val)),
+            "prior" | "sparsity" | "alpha" => job.f1_params = job.f1_params.clone().with(k, value(val)),
+            other => {
+                let key = other.strip_prefix("f2.").unwrap_or(other);
+                job.deformer_params = job.deformer_params.clone().with(key, value(val));
+            }
+        }
+    }
+    job
+}
+
+fn weights_error(w: &[f64], truth: &[f64]) -> f64 {
+    w.iter().zip(truth).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt()
+}
+
+/// F1 fitted to the true screen positions of every chain vertex.
+fn oracle(job: &Job, truth: &[f64]) -> Result<(f64, f64), Box<dyn std::error::Error>> {
+    let rig = &job.rig;
+    let posed = rig.evaluate(truth);
+    let all: Vec<u32> = job.regions.iter().flat_map(|r| r.chain.vertices.iter().copied()).collect();
+    let rays: Vec<_> = all.iter().map(|&v| job.camera.ray(&job.camera.project(&posed[v as usize]).0)).collect();
+    let origins: Vec<Vec3> = rays.iter().map(|r| r.origin).collect();
+    let dirs: Vec<Vec3> = rays.iter().map(|r| r.direction).collect();
+    let options = DmbOptions::from_params(rig, &job.f1_params)?;
+    let w = Dmb::with_rays(rig, &all, &origins, &dirs, options)?.solve(&vec![Vec3::zeros(); all.len()], None)?.weights;
+    let face = sketchface::eval::error_3d(&rig.evaluate(&w), &posed, job.roi.as_deref()).0;
+    Ok((face, weights_error(&w, truth)))
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let split = args.iter().position(|a| a == "--").unwrap_or(0);
+    let mut variants: Vec<Variant> = args[..split]
+        .iter()
+        .map(|a| {
+            let (name, rest) = a.split_once(':').unwrap_or((a, ""));
+            let settings = rest
+                .split(',')
+                .filter(|s| !s.is_empty())
+                .map(|s| {
+                    let (k, v) = s.split_once('=').unwrap_or((s, ""));
+                    (k.to_owned(), v.to_owned())
+                })
+                .collect();
+            Variant { name: name.to_owned(), settings }
+        })
+        .collect();
+    if variants.is_empty() {
+        variants.push(Variant { name: "default".into(), settings: Vec::new() });
+    }
+    let jobs = &args[(split + 1).min(args.len())..];
+    let registry = sketchface::default_registry();
+    let mut rig_cache: std::collections::HashMap<String, Arc<sketchface::core::Rig>> = Default::default();
+    print!("| example | neutral |");
+    for v in &variants {
+        print!(" {0} oracle F1 | {0} F1 | {0} result | {0} weights err | {0} chain px | {0} folds | {0} corr ms |", v.name);
+    }
+    println!();
+    let mut sums = vec![[0.0f64; 7]; variants.len()];
+    let mut worst = vec![0.0f64; variants.len()];
+    let mut in_span = 0usize;
+    for path in jobs {
+        let mut loaded = sketchface_script::load_job(std::path::Path::new(path), Arc::new(AtomicBool::new(false)))?;
+        let mut rigs = |p: &str, n: Option<&str>| {
+            let key = format!("{p}|{n:?}");
+            if let Some(r) = rig_cache.get(&key) {
+                return Ok(r.clone());
+            }
+            let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
+            let r = Arc::new(sketchface::load_rig(&registry, p, &opts, &NoProgress)?);
+            rig_cache.insert(key, r.clone());
+            Ok(r)
+        };
+        let job = sketchface_script::build_job(&mut loaded, &registry, &mut rigs)?;
+        let truth = job.truth.clone().ok_or(format!("{path}: no truth.json"))?;
+        let exaggerated = truth.iter().any(|&w| w > 1.0);
+        if !exaggerated {
+            in_span += 1;
+        }
+        let name = std::path::Path::new(path).parent().and_then(|p| p.file_name()).map_or(path.clone(), |n| n.to_string_lossy().into());
+        let mut row = format!("| {name} |");
+        for (k, v) in variants.iter().enumerate() {
+            let job = apply(&job, v);
+            let r = Session::new(sketchface::default_registry()).run(&job, &NoProgress)?;
+            let [n, f1, res] = sketchface_pipeline::report::face_errors(&job, &r).ok_or("no face error")?;
+            if k == 0 {
+                row += &format!(" {n:.4} |");
+            }
+            let (of, _) = oracle(&job, &truth)?;
+            let we = weights_error(&r.weights, &truth);
+            let px = r.regions.iter().map(|g| g.result.chain_to_stroke_mean_px).sum::<f64>() / r.regions.len() as f64;
+            let folds = r.distortion.flipped_triangles;
+            let posed = job.rig.evaluate(&truth);
+            let mut slide = Vec::new();
+            for (g, reg) in r.regions.iter().zip(&job.regions) {
+                let d: f64 = g
+                    .targets
+                    .iter()
+                    .zip(&reg.chain.vertices)
+                    .map(|(t, &v)| (job.camera.project(t).0 - job.camera.project(&posed[v as usize]).0).norm())
+                    .sum::<f64>()
+                    / g.targets.len() as f64;
+                slide.push(format!("{}={d:.2}", reg.name));
+            }
+            if std::env::var_os("SLIDE").is_some() {
+                let all: Vec<u32> = job.regions.iter().flat_map(|g| g.chain.vertices.iter().copied()).collect();
+                let tg: Vec<Vec3> = r.regions.iter().flat_map(|g| g.targets.iter().copied()).collect();
+                let lm = all.iter().zip(&tg).map(|(&v, t)| (r.f1_positions[v as usize] - t).norm()).sum::<f64>() / all.len() as f64;
+                let moved = sketchface::eval::error_3d(&r.positions, &r.f1_positions, job.roi.as_deref()).0;
+                let p0 = &job.rig.neutral.positions;
+                let roi: Vec<u32> = job.roi.clone().unwrap_or_else(|| (0..p0.len() as u32).collect());
+                let mut bands = [(0.0, 0usize); 4];
+                for &x in &roi {
+                    let d = all.iter().map(|&v| (p0[v as usize] - p0[x as usize]).norm()).fold(f64::INFINITY, f64::min);
+                    let b = if d < 0.3 {
+                        0
+                    } else if d < 1.0 {
+                        1
+                    } else if d < 3.0 {
+                        2
+                    } else {
+                        3
+                    };
+                    bands[b].0 += (r.positions[x as usize] - r.f1_positions[x as usize]).norm();
+                    bands[b].1 += 1;
+                }
+                let bs: Vec<String> = bands.iter().map(|(s, n)| format!("{:.4}({n})", s / (*n).max(1) as f64)).collect();
+                let inside: std::collections::HashSet<u32> = roi.iter().copied().collect();
+                for f in job.rig.neutral.topology.triangles() {
+                    if !f.iter().all(|v| inside.contains(v)) {
+                        continue;
+                    }
+                    let nrm = |p: &[Vec3]| (p[f[1] as usize] - p[f[0] as usize]).cross(&(p[f[2] as usize] - p[f[0] as usize]));
+                    let (a, b) = (nrm(&r.f1_positions), nrm(&r.positions));
+                    if a.dot(&b) < 0.0 {
+                        let d = f
+                            .iter()
+                            .map(|&x| all.iter().map(|&v| (p0[v as usize] - p0[x as usize]).norm()).fold(f64::INFINITY, f64::min))
+                            .fold(0.0, f64::max);
+                        let lm_in: Vec<bool> = f.iter().map(|x| all.contains(x)).collect();
+                        let edges: Vec<f64> =
+                            (0..3).map(|k| (r.f1_positions[f[k] as usize] - r.f1_positions[f[(k + 1) % 3] as usize]).norm()).collect();
+                        eprintln!("  fold {f:?} landmarks {lm_in:?} far {d:.3} f1 area {:.5} edges {edges:.3?}", 0.5 * a.norm());
+                    }
+                }
+                eprintln!(
+                    "{name} {}: landmarks move {lm:.4}, face moves {moved:.4} (F2); by distance <0.3 <1 <3 >3: {}",
+                    v.name,
+                    bs.join(" ")
+                );
+                eprintln!("{name} {}: assignment px off truth: {}", v.name, slide.join(" "));
+            }
+            row += &format!(" {of:.4} | {f1:.4} | {res:.4} | {we:.3} | {px:.3} | {folds} | {:.0} |", r.timings.correspond_ms);
+            if !exaggerated {
+                for (s, x) in sums[k].iter_mut().zip([of, f1, res, we, px, folds as f64, r.timings.correspond_ms]) {
+                    *s += x;
+                }
+                worst[k] = worst[k].max(res);
+            }
+        }
+        println!("{row}");
+    }
+    let n = in_span.max(1) as f64;
+    for (k, v) in variants.iter().enumerate() {
+        let s = sums[k];
+        println!(
+            "{}: in span ({in_span}): mean oracle {:.4}, F1 {:.4}, result {:.4} (worst {:.4}), weights err {:.3}, chain px {:.3}, folds {:.1}, corr {:.0} ms",
+            v.name,
+            s[0] / n,
+            s[1] / n,
+            s[2] / n,
+            worst[k],
+            s[3] / n,
+            s[4] / n,
+            s[5] / n,
+            s[6] / n
+        );
+    }
+    Ok(())
+}
