@@ -18,6 +18,7 @@ fn every_example_runs_and_meets_its_strokes() {
         std::fs::read_dir(&root).unwrap().filter_map(|e| e.ok()).map(|e| e.path().join("job.rhai")).filter(|p| p.is_file()).collect();
     jobs.sort();
     assert!(jobs.len() >= 4, "{jobs:?}");
+    let mut in_span = Vec::new();
     let ict_present = support::ict_dir().is_some();
     let registry = sketchface::default_registry();
     let mut session = sketchface_pipeline::Session::new(sketchface::default_registry());
@@ -63,17 +64,23 @@ fn every_example_runs_and_meets_its_strokes() {
             );
             if map.values().any(|&w| w > 1.0) {
                 // Drawn beyond what the shapes span (weights 1.3-1.8): the
-                // face cannot follow in 3D. Measured 0.18-0.40 cm against the
-                // neutral's 0.23-0.70; truth-13 ends 9 % farther than its
-                // neutral (BENCHMARKS.md). It must not run away.
-                assert!(mean < 1.2 * neutral_mean, "{}: {mean} against the neutral's {neutral_mean}", path.display());
+                // face cannot follow in 3D. Measured 0.09-0.23 cm against the
+                // neutral's 0.23-0.70 (BENCHMARKS.md). It must come nearer.
+                assert!(mean < 0.75 * neutral_mean, "{}: {mean} against the neutral's {neutral_mean}", path.display());
             } else {
-                // Measured 0.03-0.27 cm (BENCHMARKS.md, issue 11's aim of
-                // 0.05 is not met yet); F2 adds at most 15 % to F1's error
-                // on these (issue 11 aims at 10 %).
-                assert!(mean < 0.3 && mean <= 1.2 * f1_mean + 0.005, "{}: mean 3D error {mean} (F1 alone {f1_mean})", path.display());
+                // Measured 0.006-0.111 cm, mean 0.035 (BENCHMARKS.md); F2
+                // adds at most 8 % to F1's error. Bounds with room for
+                // floating-point differences between machines.
+                assert!(mean < 0.12, "{}: mean 3D error {mean} (F1 alone {f1_mean})", path.display());
+                assert!(mean <= 1.1 * f1_mean + 0.0005, "{}: F2 raised the error to {mean} from F1's {f1_mean}", path.display());
+                in_span.push(mean);
             }
         }
+    }
+    if !in_span.is_empty() {
+        let mean = in_span.iter().sum::<f64>() / in_span.len() as f64;
+        eprintln!("in-span truth examples: mean face error {mean:.4} cm over {}", in_span.len());
+        assert!(mean <= 0.05, "mean face error over the in-span truth examples {mean} > 0.05 cm");
     }
 }
 

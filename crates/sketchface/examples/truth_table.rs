@@ -12,7 +12,8 @@
 //!
 //! A variant is `name:key=value,key=value`; keys `strategy` (a
 //! correspondence strategy), `prior`, `sparsity`, `alpha` (F1), `refine`,
-//! `laplacian` and other `deform.lse` keys prefixed `f2.`. Without
+//! `laplacian` and other `deform.lse` keys prefixed `f2.`, `settle`
+//! (true/false), `search` (screen/lifted). Without
 //! variants: `default` (the job as written).
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -37,6 +38,7 @@ fn apply(job: &Job, v: &Variant) -> Job {
         match k.as_str() {
             "strategy" => job.strategy = val.clone(),
             "settle" => job.settle = val == "true",
+            "search" => job.search_on_screen = val == "screen",
             "beta" | "rounds" | "stride" | "seeds" => job.strategy_params = job.strategy_params.clone().with(k, value(val)),
             "prior" | "sparsity" | "alpha" => job.f1_params = job.f1_params.clone().with(k, value(val)),
             other => {
@@ -92,7 +94,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut rig_cache: std::collections::HashMap<String, Arc<sketchface::core::Rig>> = Default::default();
     print!("| example | neutral |");
     for v in &variants {
-        print!(" {0} oracle F1 | {0} F1 | {0} result | {0} weights err | {0} chain px | {0} folds | {0} corr ms |", v.name);
+        print!(
+            " {0} oracle F1 | {0} F1 | {0} result | {0} weights err | {0} target px off | {0} chain px | {0} folds (at landmarks) | {0} corr ms |",
+            v.name
+        );
     }
     println!();
     let mut sums = vec![[0.0f64; 7]; variants.len()];
@@ -130,66 +135,34 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let px = r.regions.iter().map(|g| g.result.chain_to_stroke_mean_px).sum::<f64>() / r.regions.len() as f64;
             let folds = r.distortion.flipped_triangles;
             let posed = job.rig.evaluate(&truth);
-            let mut slide = Vec::new();
+            // How far each landmark's final target lies from where the truth
+            // puts that landmark on screen (the correspondence's error).
+            let (mut off, mut count) = (0.0, 0usize);
             for (g, reg) in r.regions.iter().zip(&job.regions) {
-                let d: f64 = g
-                    .targets
-                    .iter()
-                    .zip(&reg.chain.vertices)
-                    .map(|(t, &v)| (job.camera.project(t).0 - job.camera.project(&posed[v as usize]).0).norm())
-                    .sum::<f64>()
-                    / g.targets.len() as f64;
-                slide.push(format!("{}={d:.2}", reg.name));
-            }
-            if std::env::var_os("SLIDE").is_some() {
-                let all: Vec<u32> = job.regions.iter().flat_map(|g| g.chain.vertices.iter().copied()).collect();
-                let tg: Vec<Vec3> = r.regions.iter().flat_map(|g| g.targets.iter().copied()).collect();
-                let lm = all.iter().zip(&tg).map(|(&v, t)| (r.f1_positions[v as usize] - t).norm()).sum::<f64>() / all.len() as f64;
-                let moved = sketchface::eval::error_3d(&r.positions, &r.f1_positions, job.roi.as_deref()).0;
-                let p0 = &job.rig.neutral.positions;
-                let roi: Vec<u32> = job.roi.clone().unwrap_or_else(|| (0..p0.len() as u32).collect());
-                let mut bands = [(0.0, 0usize); 4];
-                for &x in &roi {
-                    let d = all.iter().map(|&v| (p0[v as usize] - p0[x as usize]).norm()).fold(f64::INFINITY, f64::min);
-                    let b = if d < 0.3 {
-                        0
-                    } else if d < 1.0 {
-                        1
-                    } else if d < 3.0 {
-                        2
-                    } else {
-                        3
-                    };
-                    bands[b].0 += (r.positions[x as usize] - r.f1_positions[x as usize]).norm();
-                    bands[b].1 += 1;
+                for (t, &v) in g.targets.iter().zip(&reg.chain.vertices) {
+                    off += (job.camera.project(t).0 - job.camera.project(&posed[v as usize]).0).norm();
+                    count += 1;
                 }
-                let bs: Vec<String> = bands.iter().map(|(s, n)| format!("{:.4}({n})", s / (*n).max(1) as f64)).collect();
-                let inside: std::collections::HashSet<u32> = roi.iter().copied().collect();
-                for f in job.rig.neutral.topology.triangles() {
-                    if !f.iter().all(|v| inside.contains(v)) {
-                        continue;
-                    }
-                    let nrm = |p: &[Vec3]| (p[f[1] as usize] - p[f[0] as usize]).cross(&(p[f[2] as usize] - p[f[0] as usize]));
-                    let (a, b) = (nrm(&r.f1_positions), nrm(&r.positions));
-                    if a.dot(&b) < 0.0 {
-                        let d = f
-                            .iter()
-                            .map(|&x| all.iter().map(|&v| (p0[v as usize] - p0[x as usize]).norm()).fold(f64::INFINITY, f64::min))
-                            .fold(0.0, f64::max);
-                        let lm_in: Vec<bool> = f.iter().map(|x| all.contains(x)).collect();
-                        let edges: Vec<f64> =
-                            (0..3).map(|k| (r.f1_positions[f[k] as usize] - r.f1_positions[f[(k + 1) % 3] as usize]).norm()).collect();
-                        eprintln!("  fold {f:?} landmarks {lm_in:?} far {d:.3} f1 area {:.5} edges {edges:.3?}", 0.5 * a.norm());
-                    }
-                }
-                eprintln!(
-                    "{name} {}: landmarks move {lm:.4}, face moves {moved:.4} (F2); by distance <0.3 <1 <3 >3: {}",
-                    v.name,
-                    bs.join(" ")
-                );
-                eprintln!("{name} {}: assignment px off truth: {}", v.name, slide.join(" "));
             }
-            row += &format!(" {of:.4} | {f1:.4} | {res:.4} | {we:.3} | {px:.3} | {folds} | {:.0} |", r.timings.correspond_ms);
+            let off = off / count.max(1) as f64;
+            // Folds whose three corners are all landmarks: their place is
+            // decided by the targets on the strokes, not by F2.
+            let all: std::collections::HashSet<u32> = job.regions.iter().flat_map(|g| g.chain.vertices.iter().copied()).collect();
+            let inside: Option<std::collections::HashSet<u32>> = job.roi.as_ref().map(|r| r.iter().copied().collect());
+            let mut pinned = 0usize;
+            for f in job.rig.neutral.topology.triangles() {
+                if inside.as_ref().is_some_and(|i| !f.iter().all(|v| i.contains(v))) || !f.iter().all(|v| all.contains(v)) {
+                    continue;
+                }
+                let nrm = |p: &[Vec3]| (p[f[1] as usize] - p[f[0] as usize]).cross(&(p[f[2] as usize] - p[f[0] as usize]));
+                if nrm(&r.f1_positions).dot(&nrm(&r.positions)) < 0.0 {
+                    pinned += 1;
+                }
+            }
+            row += &format!(
+                " {of:.4} | {f1:.4} | {res:.4} | {we:.3} | {off:.2} | {px:.3} | {folds} ({pinned}) | {:.0} |",
+                r.timings.correspond_ms
+            );
             if !exaggerated {
                 for (s, x) in sums[k].iter_mut().zip([of, f1, res, we, px, folds as f64, r.timings.correspond_ms]) {
                     *s += x;

@@ -66,6 +66,9 @@ pub struct Job {
     /// the least that meets the stroke (default true; false pins the
     /// search's assignment, as the paper).
     pub settle: bool,
+    /// With rays: search correspondences on the image plane (default true);
+    /// false searches the lifted 3D strokes, as the paper.
+    pub search_on_screen: bool,
     /// The weights the strokes were drawn from, when known (`truth.json`
     /// beside a job script): the report then measures the face error.
     pub truth: Option<Vec<f64>>,
@@ -89,6 +92,7 @@ impl Job {
             depth: DepthMode::Rays,
             samples: 120,
             settle: true,
+            search_on_screen: true,
             truth: None,
         }
     }
@@ -294,7 +298,7 @@ impl Session {
         // depth the lifting guessed, and F1 sees each landmark through the
         // camera's projection linearised at the neutral face. The paper's
         // modes search the lifted 3D strokes.
-        let screen = (job.depth == DepthMode::Rays).then(|| {
+        let screen = (job.depth == DepthMode::Rays && job.search_on_screen).then(|| {
             let depth = all.iter().map(|&v| job.camera.project(&p0[v as usize]).1).sum::<f64>() / all.len().max(1) as f64;
             ScreenPlane::new(&job.camera, depth)
         });

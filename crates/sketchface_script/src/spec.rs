@@ -186,6 +186,10 @@ pub struct JobSpec {
     /// F2's rotation-refinement passes (`deform.lse`'s `refine`, default 0).
     #[serde(default)]
     pub refine: Option<u32>,
+    /// How far F2's correction reaches, in multiples of the rig's length
+    /// scale (`deform.lse`'s `falloff`, default 0.4; 0: no limit).
+    #[serde(default)]
+    pub falloff: Option<f64>,
     #[serde(default)]
     pub depth: Option<String>,
     #[serde(default)]
@@ -194,6 +198,10 @@ pub struct JobSpec {
     /// (default true; see `Job::settle`).
     #[serde(default)]
     pub settle: Option<bool>,
+    /// Where the correspondence search runs with rays: `screen` (default)
+    /// or `lifted` (the lifted 3D strokes, as the paper).
+    #[serde(default)]
+    pub search: Option<String>,
 }
 
 fn inside(job_dir: &Path, rel: &str, what: &str, script: &Path) -> Result<PathBuf> {
@@ -406,6 +414,9 @@ pub fn build_job(
     if let Some(n) = spec.refine {
         job.deformer_params = job.deformer_params.with("refine", ParamValue::Number(n as f64));
     }
+    if let Some(f) = spec.falloff {
+        job.deformer_params = job.deformer_params.with("falloff", ParamValue::Number(f));
+    }
     if let Some(l) = &spec.laplacian {
         job.deformer_params = job.deformer_params.with("laplacian", ParamValue::Text(l.clone()));
     }
@@ -418,6 +429,19 @@ pub fn build_job(
     }
     if let Some(b) = spec.settle {
         job.settle = b;
+    }
+    if let Some(w) = &spec.search {
+        job.search_on_screen = match w.as_str() {
+            "screen" => true,
+            "lifted" => false,
+            other => {
+                return Err(Error::invalid(
+                    script.display().to_string(),
+                    format!("unknown search `{other}`"),
+                    "use `screen` (default: the image as a plane) or `lifted` (the lifted 3D strokes, as the paper)",
+                ));
+            }
+        };
     }
     let chains = spec.regions.iter().map(|r| landmarks(&r.landmarks, &rig, &r.name, &script)).collect::<Result<Vec<_>>>()?;
     let strokes = read_region_strokes(loaded, registry)?;
