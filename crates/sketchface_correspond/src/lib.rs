@@ -665,3 +665,53 @@ pub fn search_params(owner: &str, problem: &CorrespondenceProblem<'_>, layout: &
     let seeds = problem.params.number(owner, "seeds", 8.0)?.max(1.0) as usize;
     Ok((stride, seeds))
 }
+
+#[cfg(test)]
+mod tests {
+    use sketchface_core::Vec2;
+
+    use super::settle;
+
+    #[test]
+    fn settling_takes_the_nearest_stroke_point_within_each_landmarks_share() {
+        // An open stroke along x, samples one pixel apart.
+        let stroke: Vec<Vec2> = (0..11).map(|k| Vec2::new(k as f64, 0.0)).collect();
+        let u = [1.0, 5.0, 9.0];
+        let seen = [Vec2::new(2.3, 1.0), Vec2::new(5.5, -1.0), Vec2::new(9.9, 2.0)];
+        let (at, px) = settle(&stroke, false, &u, &seen);
+        for (p, x) in px.iter().zip([2.3, 5.5, 9.9]) {
+            assert!((p - Vec2::new(x, 0.0)).norm() < 1e-12, "{p:?} for {x}");
+        }
+        assert!((at[0] - 2.3).abs() < 1e-12 && (at[2] - 9.9).abs() < 1e-12);
+        // A landmark seen past its share stops half-way to its neighbour,
+        // so the order stays.
+        let (at, _) = settle(&stroke, false, &u, &[Vec2::new(7.0, 0.5), Vec2::new(5.0, 0.0), Vec2::new(9.0, 0.0)]);
+        assert!((at[0] - 3.0).abs() < 1e-12, "{at:?}");
+        // The end landmarks may slide to the stroke's ends, never past.
+        let (at, _) = settle(&stroke, false, &u, &[Vec2::new(-4.0, 0.0), Vec2::new(5.0, 0.0), Vec2::new(14.0, 0.0)]);
+        assert_eq!((at[0], at[2]), (0.0, 10.0));
+        // A chain running against the stroke's direction.
+        let (at, _) = settle(&stroke, false, &[9.0, 5.0, 1.0], &[Vec2::new(7.5, 1.0), Vec2::new(5.0, 0.0), Vec2::new(0.2, 0.0)]);
+        assert_eq!(at[0], 7.5);
+        assert!((at[2] - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn settling_on_a_loop_wraps_across_its_start() {
+        // A square loop of 8 samples; landmarks at 7, 2 and 4 (the first
+        // landmark's share, 5.5..8.5, crosses sample 0).
+        let stroke = [(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (2.0, 1.0), (2.0, 2.0), (1.0, 2.0), (0.0, 2.0), (0.0, 1.0)]
+            .map(|(x, y)| Vec2::new(x, y))
+            .to_vec();
+        let u = [7.0, 2.0, 4.0];
+        // The first landmark is seen just past the loop's start.
+        let (at, px) = settle(&stroke, true, &u, &[Vec2::new(0.3, -0.2), Vec2::new(1.0, 0.0), Vec2::new(2.0, 2.0)]);
+        assert!((px[0] - Vec2::new(0.3, 0.0)).norm() < 1e-12, "{px:?}");
+        assert!((at[0] - 0.3).abs() < 1e-12, "{at:?}");
+        assert!(at.iter().all(|&a| (0.0..8.0).contains(&a)));
+        assert_eq!((at[1], at[2]), (1.0, 4.0));
+        // Seen past the share's end, it stops there (half-way to 2).
+        let (at, _) = settle(&stroke, true, &u, &[Vec2::new(1.5, -0.2), Vec2::new(2.0, 0.0), Vec2::new(2.0, 2.0)]);
+        assert!((at[0] - 0.5).abs() < 1e-12, "{at:?}");
+    }
+}
