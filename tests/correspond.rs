@@ -43,6 +43,7 @@ fn run(rig: &Rig, case: &Case, strategy: &str, params: &Params) -> sketchface::c
         fit: &fit,
         params,
         length_scale: rig.length_scale(),
+        ends_pinned: false,
     };
     s.correspond(&problem).unwrap()
 }
@@ -144,6 +145,7 @@ fn strokes_that_do_not_fit_the_chain_are_rejected() {
             fit: &fit,
             params: &p,
             length_scale: rig.length_scale(),
+            ends_pinned: false,
         })
         .unwrap_err()
         .to_string();
@@ -159,6 +161,7 @@ fn strokes_that_do_not_fit_the_chain_are_rejected() {
             fit: &fit,
             params: &bad,
             length_scale: rig.length_scale(),
+            ends_pinned: false,
         })
         .unwrap_err()
         .to_string();

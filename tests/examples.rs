@@ -90,9 +90,26 @@ fn run_with_strokes(
     example: &str,
     strokes: &[(&str, Vec<sketchface::core::Vec2>, bool)],
 ) -> (Vec<Vec<sketchface::core::Vec2>>, Vec<Vec<String>>) {
+    let (job, r) = run_edited(example, strokes, &[]);
+    let px =
+        job.regions.iter().map(|g| g.chain.vertices.iter().map(|&v| job.camera.project(&r.positions[v as usize]).0).collect()).collect();
+    (px, r.regions.iter().map(|g| g.stroke_notes.clone()).collect())
+}
+
+/// As [`run_with_strokes`], with the job script's text edited (`(from, to)`
+/// replacements), returning the job and its result.
+fn run_edited(
+    example: &str,
+    strokes: &[(&str, Vec<sketchface::core::Vec2>, bool)],
+    edits: &[(&str, &str)],
+) -> (sketchface_pipeline::Job, sketchface_pipeline::JobResult) {
     let src = support::root().join("examples").join(example);
     let dir = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(src.join("job.rhai")).unwrap().replace("strokes: \"strokes.svg\"", "strokes: \"s.json\"");
+    let mut text = std::fs::read_to_string(src.join("job.rhai")).unwrap().replace("strokes: \"strokes.svg\"", "strokes: \"s.json\"");
+    for (from, to) in edits {
+        assert!(text.contains(from), "{from} is not in the job");
+        text = text.replace(from, to);
+    }
     std::fs::write(dir.path().join("job.rhai"), text).unwrap();
     let list: Vec<serde_json::Value> = strokes
         .iter()
@@ -107,9 +124,103 @@ fn run_with_strokes(
     };
     let job = sketchface_script::build_job(&mut loaded, &registry, &mut rigs).unwrap();
     let r = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap();
-    let px =
-        job.regions.iter().map(|g| g.chain.vertices.iter().map(|&v| job.camera.project(&r.positions[v as usize]).0).collect()).collect();
-    (px, r.regions.iter().map(|g| g.stroke_notes.clone()).collect())
+    (job, r)
+}
+
+/// A stroke over part of a feature constrains that part: on ICT's surprised
+/// job, the upper lip alone and the outer half of a brow each land their
+/// landmarks within 1 px of where the whole strokes put them, the rest
+/// follows F1 (or stays where it was, by `rest: "stay"`).
+#[test]
+fn partial_strokes_constrain_the_part_they_cover() {
+    use sketchface::core::Vec2;
+    if support::ict_dir().is_none() {
+        return;
+    }
+    let src = support::root().join("examples/ict-surprised");
+    let mut loaded = sketchface_script::load_job(&src.join("job.rhai"), Arc::new(AtomicBool::new(false))).unwrap();
+    let strokes = sketchface_script::read_region_strokes(&mut loaded, &sketchface::default_registry()).unwrap();
+    let clean: Vec<(&str, Vec<Vec2>, bool)> = strokes
+        .iter()
+        .map(|(s, _)| {
+            (["mouth", "eye_l", "eye_r", "brow_l", "brow_r"].into_iter().find(|r| *r == s.region).unwrap(), s.points.clone(), s.closed)
+        })
+        .collect();
+    // Today's default strategy (the example names correspond.fast).
+    let default = ("strategy: \"correspond.fast\",", "");
+    let (base_job, base) = run_edited("ict-surprised", &clean, &[default]);
+    let seen = |job: &sketchface_pipeline::Job, r: &sketchface_pipeline::JobResult, v: u32| job.camera.project(&r.positions[v as usize]).0;
+    // The part drawn runs along the whole stroke between two of the whole
+    // strokes' landmarks (their final pixels lie on it), cut there exactly.
+    let cut = |k: usize, from: u32, to: u32| -> Vec<Vec2> {
+        let line = &clean[k].1;
+        let (p, q) = (seen(&base_job, &base, from), seen(&base_job, &base, to));
+        let near = |x: &Vec2| (0..line.len()).min_by(|&i, &j| (line[i] - x).norm().total_cmp(&(line[j] - x).norm())).unwrap();
+        let (i, j) = (near(&p), near(&q));
+        let (lo, hi, flip) = if i < j { (i, j, false) } else { (j, i, true) };
+        let mut part: Vec<Vec2> = line[lo + 1..hi].to_vec();
+        let (first, last) = if flip { (q, p) } else { (p, q) };
+        part.insert(0, first);
+        part.push(last);
+        part
+    };
+    let mouth_chain = &base_job.regions[0].chain;
+    let (c0, c1) = (mouth_chain.corners[0], mouth_chain.corners[1]);
+    let brow_chain = &base_job.regions[3].chain.vertices;
+    let (brow_mid, brow_end) = (brow_chain[brow_chain.len() / 2], brow_chain[brow_chain.len() - 1]);
+    let cases: Vec<(&str, usize, Vec<Vec2>, &str, &str)> = vec![
+        ("one lip only", 0, cut(0, c0, c1), "#{ name: \"mouth\", landmarks: rig::mouth() }", ""),
+        ("half a brow", 3, cut(3, brow_mid, brow_end), "#{ name: \"brow_l\", landmarks: rig::brow_l() }", ""),
+        ("one lip, the rest stays", 0, cut(0, c0, c1), "#{ name: \"mouth\", landmarks: rig::mouth() }", "rest: \"stay\","),
+    ];
+    for (what, k, part, region_text, rest) in cases {
+        let mut strokes = clean.clone();
+        strokes[k].1 = part;
+        strokes[k].2 = false;
+        let marked = region_text.replace(" }", ", partial: true }");
+        let (job, r) = run_edited("ict-surprised", &strokes, &[(region_text, &marked), (default.0, rest)]);
+        let (cover, left, note) = sketchface_pipeline::partial::covered(&job, &job.regions[k]).unwrap();
+        eprintln!(
+            "{what}: {note}; corners {:?} of {}",
+            job.regions[k].chain.corners.iter().map(|c| job.regions[k].chain.vertices.iter().position(|x| x == c)).collect::<Vec<_>>(),
+            job.regions[k].chain.vertices.len()
+        );
+        assert!(cover.vertices.len() >= 4 && !left.is_empty(), "{what}: covers {} and leaves {}", cover.vertices.len(), left.len());
+        assert!(r.regions[k].stroke_notes.iter().any(|t| t.contains("partial stroke")), "{what}: {:?}", r.regions[k].stroke_notes);
+        // The part drawn, exactly on its stroke; as a curve within 1 px of
+        // the whole strokes' result (each landmark's distance to that
+        // result's chain), and, where the rest follows F1, landmark by
+        // landmark within 2 px (with half the feature F1 weighs the shapes
+        // differently, and the landmarks slide along the stroke by up to
+        // 1.6 px on the brow; BENCHMARKS.md). Where the rest stays, the
+        // other lip is held shut, so the face is not the whole strokes' one.
+        let full: Vec<Vec2> = job.regions[k].chain.vertices.iter().map(|&v| seen(&base_job, &base, v)).collect();
+        let closed = job.regions[k].chain.closed;
+        let curve = cover.vertices.iter().map(|&v| sketchface::eval::point_polyline(&seen(&job, &r, v), &full, closed)).sum::<f64>()
+            / cover.vertices.len() as f64;
+        let gap = cover.vertices.iter().map(|&v| (seen(&job, &r, v) - seen(&base_job, &base, v)).norm()).sum::<f64>()
+            / cover.vertices.len() as f64;
+        eprintln!(
+            "{what}: the {} landmarks drawn lie {curve:.3} px from the whole strokes' chain, {gap:.3} px from their own places in it",
+            cover.vertices.len()
+        );
+        assert!(curve < 1.0, "{what}: {curve} px from the whole strokes' chain");
+        if rest.is_empty() {
+            assert!(gap < 2.0, "{what}: {gap} px from their places");
+        }
+        assert!(r.regions[k].result.landmark_sq_px < 1e-6, "{what}: {}", r.regions[k].result.landmark_sq_px);
+        // The rest: following F1 it moves with the face; staying, it is
+        // where the neutral face has it.
+        let moved =
+            left.iter().map(|&v| (seen(&job, &r, v) - job.camera.project(&job.rig.neutral.positions[v as usize]).0).norm()).sum::<f64>()
+                / left.len() as f64;
+        eprintln!("{what}: the {} landmarks left moved {moved:.3} px on screen", left.len());
+        if rest.is_empty() {
+            assert!(moved > 1.0, "{what}: the rest did not follow F1 ({moved} px)");
+        } else {
+            assert!(moved < 1e-6, "{what}: the rest moved {moved} px");
+        }
+    }
 }
 
 #[test]

@@ -47,6 +47,7 @@ fn bench(c: &mut Criterion) {
         fit: &fit,
         params: &params,
         length_scale: rig.length_scale(),
+        ends_pinned: false,
     };
     let registry = sketchface::default_registry();
     eprintln!("ICT outer lip: {} chain vertices, {} stroke samples", set.vertices.len(), stroke.points.len());

@@ -83,6 +83,9 @@ pub struct CorrespondenceProblem<'a> {
     /// the bend term by `beta * length_scale^2`, so `beta` is a plain
     /// number and the choice does not depend on the rig's units.
     pub length_scale: f64,
+    /// The chain's first and last landmarks go to the stroke's first and
+    /// last points (an open chain cut to what a partial stroke covers).
+    pub ends_pinned: bool,
 }
 
 /// A strategy's answer.

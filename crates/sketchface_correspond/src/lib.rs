@@ -114,6 +114,8 @@ pub struct Layout {
     total: f64,
     /// Whether the stroke is used as closed.
     stroke_closed: bool,
+    /// An open chain's ends go to the stroke's ends (a partial stroke).
+    ends_pinned: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -167,7 +169,7 @@ impl Layout {
                 return Err(Error::invalid(
                     ctx,
                     "the landmark chain is a closed loop but the stroke is open",
-                    "draw the outline as a closed path (end it where it started, or close it with z)",
+                    "draw the outline as a closed path (end it where it started, or close it with z), or mark the region `partial: true` if the stroke covers part of the feature",
                 ));
             }
             true
@@ -216,7 +218,13 @@ impl Layout {
                 vec![Arc { from: 0, members: idx[1..m].to_vec(), fractions: chain_fractions(pos, &idx, spacing) }]
             }
         };
-        Ok(Self { m, closed: chain.closed, kind, arcs, stroke: stroke.clone(), s, total, stroke_closed })
+        let ends_pinned = problem.ends_pinned && kind == Kind::Open;
+        Ok(Self { m, closed: chain.closed, kind, arcs, stroke: stroke.clone(), s, total, stroke_closed, ends_pinned })
+    }
+
+    /// Whether the chain's ends go to the stroke's ends (a partial stroke).
+    pub fn ends_pinned(&self) -> bool {
+        self.ends_pinned
     }
 
     /// Number of stroke samples.
@@ -229,6 +237,9 @@ impl Layout {
         let n = self.samples();
         let step = step.max(1);
         let mut out = Vec::new();
+        if self.ends_pinned {
+            return vec![Candidate { a: 0, b: n - 1, dir: 1 }];
+        }
         match self.kind {
             Kind::Open => {
                 for a in (0..n).step_by(step) {
@@ -268,6 +279,9 @@ impl Layout {
 
     /// The candidates around `c` within `radius` samples, every `step`-th.
     pub fn neighbourhood_stepped(&self, c: Candidate, radius: usize, step: usize) -> Vec<Candidate> {
+        if self.ends_pinned {
+            return vec![c];
+        }
         let step = step.max(1) as isize;
         let n = self.samples() as isize;
         let r = radius as isize;
@@ -405,11 +419,15 @@ pub fn energy(targets: &[Vec3], fitted: &[Vec3], closed: bool, beta: f64) -> f64
 /// and the side of the stroke the search chose; an open chain's end
 /// landmarks may slide to the stroke's ends. Returns the settled stroke
 /// positions and their pixels.
+///
+/// With `ends_pinned` (an open chain cut to what a partial stroke covers),
+/// the first and last landmarks stay at the stroke's ends.
 pub fn settle(
     stroke: &[sketchface_core::Vec2],
     stroke_closed: bool,
     u: &[f64],
     seen: &[sketchface_core::Vec2],
+    ends_pinned: bool,
 ) -> (Vec<f64>, Vec<sketchface_core::Vec2>) {
     use sketchface_core::Vec2;
     let n = stroke.len();
@@ -461,6 +479,12 @@ pub fn settle(
         let (a, b) = if before <= after { (before, after) } else { (after, before) };
         let (a, b) = if stroke_closed { (a, b) } else { (a.clamp(0.0, last), b.clamp(0.0, last)) };
         let q = seen[i];
+        if ends_pinned && !stroke_closed && (i == 0 || i + 1 == m) {
+            let end = if (i == 0) == rising { 0 } else { n - 1 };
+            out_u.push(end as f64);
+            out_p.push(stroke[end]);
+            continue;
+        }
         let (mut best, mut best_t, mut best_p) = (f64::INFINITY, run[i], q);
         let (j0, j1) = (a.floor() as isize, ((b.ceil() as isize) - 1).max(a.floor() as isize));
         for j in j0..=j1 {
@@ -678,20 +702,20 @@ mod tests {
         let stroke: Vec<Vec2> = (0..11).map(|k| Vec2::new(k as f64, 0.0)).collect();
         let u = [1.0, 5.0, 9.0];
         let seen = [Vec2::new(2.3, 1.0), Vec2::new(5.5, -1.0), Vec2::new(9.9, 2.0)];
-        let (at, px) = settle(&stroke, false, &u, &seen);
+        let (at, px) = settle(&stroke, false, &u, &seen, false);
         for (p, x) in px.iter().zip([2.3, 5.5, 9.9]) {
             assert!((p - Vec2::new(x, 0.0)).norm() < 1e-12, "{p:?} for {x}");
         }
         assert!((at[0] - 2.3).abs() < 1e-12 && (at[2] - 9.9).abs() < 1e-12);
         // A landmark seen past its share stops half-way to its neighbour,
         // so the order stays.
-        let (at, _) = settle(&stroke, false, &u, &[Vec2::new(7.0, 0.5), Vec2::new(5.0, 0.0), Vec2::new(9.0, 0.0)]);
+        let (at, _) = settle(&stroke, false, &u, &[Vec2::new(7.0, 0.5), Vec2::new(5.0, 0.0), Vec2::new(9.0, 0.0)], false);
         assert!((at[0] - 3.0).abs() < 1e-12, "{at:?}");
         // The end landmarks may slide to the stroke's ends, never past.
-        let (at, _) = settle(&stroke, false, &u, &[Vec2::new(-4.0, 0.0), Vec2::new(5.0, 0.0), Vec2::new(14.0, 0.0)]);
+        let (at, _) = settle(&stroke, false, &u, &[Vec2::new(-4.0, 0.0), Vec2::new(5.0, 0.0), Vec2::new(14.0, 0.0)], false);
         assert_eq!((at[0], at[2]), (0.0, 10.0));
         // A chain running against the stroke's direction.
-        let (at, _) = settle(&stroke, false, &[9.0, 5.0, 1.0], &[Vec2::new(7.5, 1.0), Vec2::new(5.0, 0.0), Vec2::new(0.2, 0.0)]);
+        let (at, _) = settle(&stroke, false, &[9.0, 5.0, 1.0], &[Vec2::new(7.5, 1.0), Vec2::new(5.0, 0.0), Vec2::new(0.2, 0.0)], false);
         assert_eq!(at[0], 7.5);
         assert!((at[2] - 0.2).abs() < 1e-12);
     }
@@ -705,13 +729,13 @@ mod tests {
             .to_vec();
         let u = [7.0, 2.0, 4.0];
         // The first landmark is seen just past the loop's start.
-        let (at, px) = settle(&stroke, true, &u, &[Vec2::new(0.3, -0.2), Vec2::new(1.0, 0.0), Vec2::new(2.0, 2.0)]);
+        let (at, px) = settle(&stroke, true, &u, &[Vec2::new(0.3, -0.2), Vec2::new(1.0, 0.0), Vec2::new(2.0, 2.0)], false);
         assert!((px[0] - Vec2::new(0.3, 0.0)).norm() < 1e-12, "{px:?}");
         assert!((at[0] - 0.3).abs() < 1e-12, "{at:?}");
         assert!(at.iter().all(|&a| (0.0..8.0).contains(&a)));
         assert_eq!((at[1], at[2]), (1.0, 4.0));
         // Seen past the share's end, it stops there (half-way to 2).
-        let (at, _) = settle(&stroke, true, &u, &[Vec2::new(1.5, -0.2), Vec2::new(2.0, 0.0), Vec2::new(2.0, 2.0)]);
+        let (at, _) = settle(&stroke, true, &u, &[Vec2::new(1.5, -0.2), Vec2::new(2.0, 0.0), Vec2::new(2.0, 2.0)], false);
         assert!((at[0] - 0.5).abs() < 1e-12, "{at:?}");
     }
 }

@@ -44,7 +44,7 @@ pub fn demo_job(rig: Arc<Rig>, camera: Camera) -> Job {
     job.roi = rig.groups.get("face").cloned();
     for s in strokes {
         if let Some(chain) = rig.landmarks.get(&s.region) {
-            job.regions.push(RegionJob { name: s.region.clone(), chain: chain.clone(), stroke: s, notes: Vec::new() });
+            job.regions.push(RegionJob { name: s.region.clone(), chain: chain.clone(), stroke: s, notes: Vec::new(), partial: false });
         }
     }
     job

@@ -9,6 +9,7 @@
 //! with the other regions' targets held (two passes).
 
 pub mod demo;
+pub mod partial;
 mod region_fit;
 pub mod report;
 pub mod testing;
@@ -37,6 +38,11 @@ pub struct RegionJob {
     pub stroke: Stroke,
     /// What was done to the strokes as read (several joined into this one).
     pub notes: Vec<String>,
+    /// The stroke covers part of the feature (only the upper lip, the outer
+    /// half of a brow): it constrains the part of the chain between the
+    /// landmarks nearest its ends, and the rest follows F1 (or stays, with
+    /// [`Job::rest_stays`]).
+    pub partial: bool,
 }
 
 /// Everything one run needs.
@@ -69,6 +75,9 @@ pub struct Job {
     /// With rays: search correspondences on the image plane (default true);
     /// false searches the lifted 3D strokes, as the paper.
     pub search_on_screen: bool,
+    /// For partial strokes: the landmarks a stroke does not cover stay
+    /// where they are seen (true) or follow F1 (false, default).
+    pub rest_stays: bool,
     /// The weights the strokes were drawn from, when known (`truth.json`
     /// beside a job script): the report then measures the face error.
     pub truth: Option<Vec<f64>>,
@@ -93,6 +102,7 @@ impl Job {
             samples: 120,
             settle: true,
             search_on_screen: true,
+            rest_stays: false,
             truth: None,
         }
     }
@@ -232,6 +242,8 @@ impl Session {
     pub fn run(&mut self, job: &Job, progress: &dyn Progress) -> Result<JobResult> {
         let t_total = Instant::now();
         Self::check(job)?;
+        // Partial strokes cut their regions to what they cover.
+        let (eff, still) = partial::effective_regions(job)?;
         let rig = &job.rig;
         if !self.rig.as_ref().is_some_and(|r| Arc::ptr_eq(r, rig)) {
             // Another rig: nothing cached applies.
@@ -258,11 +270,11 @@ impl Session {
             self.surface = Some((key, subset, surface));
         }
         let surface = &self.surface.as_ref().ok_or_else(|| Error::invalid("job", "no lifting surface", "report this bug"))?.2;
-        let mut lifted = Vec::with_capacity(job.regions.len());
+        let mut lifted = Vec::with_capacity(eff.len());
         // Strokes as hands draw them: hooks dropped; for closed chains an
         // overshoot trimmed or a small gap closed (each decision reported).
-        let mut drawn: Vec<(Stroke, Vec<String>)> = Vec::with_capacity(job.regions.len());
-        for r in &job.regions {
+        let mut drawn: Vec<(Stroke, Vec<String>)> = Vec::with_capacity(eff.len());
+        for r in &eff {
             let current: Vec<Vec3> = r.chain.vertices.iter().map(|&v| p0[v as usize]).collect();
             sketchface_lift::check_visible(&r.name, &job.camera, &current)?;
             let (stroke, mut notes) = sketchface_core::tidy::tidy_for_chain(&r.stroke, r.chain.closed);
@@ -282,9 +294,10 @@ impl Session {
         // Correspond, two passes, the other regions held.
         progress.event(ProgressEvent::Stage { name: "correspond".into() });
         let t = Instant::now();
-        let all: Vec<u32> = job.regions.iter().flat_map(|r| r.chain.vertices.iter().copied()).collect();
-        let offsets: Vec<usize> = job
-            .regions
+        let mut all: Vec<u32> = eff.iter().flat_map(|r| r.chain.vertices.iter().copied()).collect();
+        // Held where they are seen: their targets never change.
+        all.extend(&still);
+        let offsets: Vec<usize> = eff
             .iter()
             .scan(0, |acc, r| {
                 let o = *acc;
@@ -334,9 +347,9 @@ impl Session {
         };
         let strategy = self.registry.correspondence(&job.strategy)?;
         let mut targets: Vec<Vec3> = all.iter().map(|&v| seen(&p0[v as usize])).collect();
-        let mut found: Vec<Option<Correspondence>> = vec![None; job.regions.len()];
+        let mut found: Vec<Option<Correspondence>> = vec![None; eff.len()];
         for _pass in 0..2 {
-            for (k, r) in job.regions.iter().enumerate() {
+            for (k, r) in eff.iter().enumerate() {
                 let n = r.chain.vertices.len();
                 let fit = RegionFit::new(&joint, &lin, offsets[k], n, &targets, factors.clone());
                 let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| seen(&p0[v as usize])).collect();
@@ -348,6 +361,7 @@ impl Session {
                     fit: &fit,
                     params: &job.strategy_params,
                     length_scale: rig.length_scale(),
+                    ends_pinned: r.partial,
                 };
                 let c = strategy.correspond(&problem)?;
                 targets[offsets[k]..offsets[k] + n].copy_from_slice(&c.targets);
@@ -374,10 +388,11 @@ impl Session {
                 let w = rays.solve(&vec![Vec3::zeros(); all.len()], None)?.weights;
                 let tmp = rig.evaluate(&w);
                 if job.settle {
-                    for (k, r) in job.regions.iter().enumerate() {
+                    for (k, r) in eff.iter().enumerate() {
                         let Some(c) = &found[k] else { continue };
                         let seen: Vec<Vec2> = r.chain.vertices.iter().map(|&v| job.camera.project(&tmp[v as usize]).0).collect();
-                        let (_, px) = sketchface_correspond::settle(&lifted[k].pixels, lifted[k].closed, &c.stroke_positions, &seen);
+                        let (_, px) =
+                            sketchface_correspond::settle(&lifted[k].pixels, lifted[k].closed, &c.stroke_positions, &seen, r.partial);
                         assigned[offsets[k]..offsets[k] + px.len()].copy_from_slice(&px);
                     }
                 }
@@ -427,8 +442,8 @@ impl Session {
         // Metrics.
         progress.event(ProgressEvent::Stage { name: "metrics".into() });
         let t = Instant::now();
-        let mut regions = Vec::with_capacity(job.regions.len());
-        for (k, r) in job.regions.iter().enumerate() {
+        let mut regions = Vec::with_capacity(eff.len());
+        for (k, r) in eff.iter().enumerate() {
             let c = found[k].take().ok_or_else(|| Error::invalid("job", "a region was not solved", "report this bug"))?;
             let span = offsets[k]..offsets[k] + r.chain.vertices.len();
             let assigned = &assigned[span.clone()];

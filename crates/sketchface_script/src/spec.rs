@@ -147,6 +147,9 @@ pub struct RegionSpec {
     /// Stroke file for this region (else the job's `strokes`).
     #[serde(default)]
     pub strokes: Option<String>,
+    /// The stroke covers part of the feature (see `RegionJob::partial`).
+    #[serde(default)]
+    pub partial: Option<bool>,
 }
 
 /// The map a job script returns.
@@ -202,6 +205,9 @@ pub struct JobSpec {
     /// or `lifted` (the lifted 3D strokes, as the paper).
     #[serde(default)]
     pub search: Option<String>,
+    /// What partial strokes leave: `follow` (F1, default) or `stay`.
+    #[serde(default)]
+    pub rest: Option<String>,
 }
 
 fn inside(job_dir: &Path, rel: &str, what: &str, script: &Path) -> Result<PathBuf> {
@@ -430,6 +436,19 @@ pub fn build_job(
     if let Some(b) = spec.settle {
         job.settle = b;
     }
+    if let Some(w) = &spec.rest {
+        job.rest_stays = match w.as_str() {
+            "follow" => false,
+            "stay" => true,
+            other => {
+                return Err(Error::invalid(
+                    script.display().to_string(),
+                    format!("unknown rest `{other}`"),
+                    "use `follow` (default: what a partial stroke leaves follows F1) or `stay`",
+                ));
+            }
+        };
+    }
     if let Some(w) = &spec.search {
         job.search_on_screen = match w.as_str() {
             "screen" => true,
@@ -446,7 +465,7 @@ pub fn build_job(
     let chains = spec.regions.iter().map(|r| landmarks(&r.landmarks, &rig, &r.name, &script)).collect::<Result<Vec<_>>>()?;
     let strokes = read_region_strokes(loaded, registry)?;
     for ((r, chain), (stroke, notes)) in spec.regions.iter().zip(chains).zip(strokes) {
-        job.regions.push(RegionJob { name: r.name.clone(), chain, stroke, notes });
+        job.regions.push(RegionJob { name: r.name.clone(), chain, stroke, notes, partial: r.partial.unwrap_or(false) });
     }
     job.truth = read_truth(&script, &rig)?;
     Ok(job)

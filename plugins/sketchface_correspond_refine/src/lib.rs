@@ -39,13 +39,17 @@ pub struct Refine;
 /// increasing along the chain, minimising the summed squared 3D distance.
 fn assign(layout: &Layout, fitted: &[Vec3], start: f64, dir: f64, span: f64, grid: usize) -> Option<Vec<f64>> {
     let m = fitted.len();
-    if grid < m {
+    if grid < m || grid < 2 {
         return None;
     }
-    let h = span / grid as f64;
+    // With the ends pinned (a partial stroke) the grid's ends are the
+    // stroke's, and the first and last landmarks stay on them.
+    let pinned = layout.ends_pinned();
+    let h = if pinned { span / (grid - 1) as f64 } else { span / grid as f64 };
     let points: Vec<Vec3> = (0..grid).map(|g| layout.point_at(start + dir * (g as f64 * h))).collect();
     // best[g]: cheapest placement of landmarks 0..=i with landmark i at g.
-    let mut best: Vec<f64> = points.iter().map(|p| (p - fitted[0]).norm_squared()).collect();
+    let mut best: Vec<f64> =
+        points.iter().enumerate().map(|(g, p)| if pinned && g > 0 { f64::INFINITY } else { (p - fitted[0]).norm_squared() }).collect();
     let mut from: Vec<Vec<u32>> = Vec::with_capacity(m);
     from.push(vec![u32::MAX; grid]);
     for f in &fitted[1..] {
@@ -66,7 +70,7 @@ fn assign(layout: &Layout, fitted: &[Vec3], start: f64, dir: f64, span: f64, gri
         best = next;
         from.push(back);
     }
-    let mut g = (0..grid).min_by(|&a, &b| best[a].total_cmp(&best[b]))?;
+    let mut g = if pinned { grid - 1 } else { (0..grid).min_by(|&a, &b| best[a].total_cmp(&best[b]))? };
     if !best[g].is_finite() {
         return None;
     }

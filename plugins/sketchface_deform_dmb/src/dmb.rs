@@ -276,6 +276,14 @@ impl Dmb {
         &self.options
     }
 
+    /// The problem's parts, for callers that assemble F1 over parts of the
+    /// landmarks (partial strokes): `D^T` (shapes x 3 landmarks, as mapped),
+    /// the stacked `b0`, `alpha s^2`, and the prior's linear cost (so that
+    /// `H = D^T D + alpha s^2 I` and `g = D^T (P - b0) + alpha s^2 w0 - cost`).
+    pub fn parts(&self) -> (&DMatrix<f64>, &DVector<f64>, f64, &DVector<f64>) {
+        (&self.dt, &self.b0, self.alpha_len, &self.cost)
+    }
+
     fn check_targets(&self, targets: &[Vec3]) -> Result<()> {
         if targets.len() != self.landmarks.len() {
             return Err(Error::invalid(
