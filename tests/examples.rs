@@ -64,14 +64,14 @@ fn every_example_runs_and_meets_its_strokes() {
             );
             if map.values().any(|&w| w > 1.0) {
                 // Drawn beyond what the shapes span (weights 1.3-1.8): the
-                // face cannot follow in 3D. Measured 0.09-0.23 cm against the
+                // face cannot follow in 3D. Measured 0.08-0.23 cm against the
                 // neutral's 0.23-0.70 (BENCHMARKS.md). It must come nearer.
                 assert!(mean < 0.75 * neutral_mean, "{}: {mean} against the neutral's {neutral_mean}", path.display());
             } else {
-                // Measured 0.006-0.111 cm, mean 0.035 (BENCHMARKS.md); F2
+                // Measured 0.006-0.096 cm, mean 0.034 (BENCHMARKS.md); F2
                 // adds at most 8 % to F1's error. Bounds with room for
                 // floating-point differences between machines.
-                assert!(mean < 0.12, "{}: mean 3D error {mean} (F1 alone {f1_mean})", path.display());
+                assert!(mean < 0.10, "{}: mean 3D error {mean} (F1 alone {f1_mean})", path.display());
                 assert!(mean <= 1.1 * f1_mean + 0.0005, "{}: F2 raised the error to {mean} from F1's {f1_mean}", path.display());
                 in_span.push(mean);
             }

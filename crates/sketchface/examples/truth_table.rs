@@ -39,6 +39,7 @@ fn apply(job: &Job, v: &Variant) -> Job {
             "strategy" => job.strategy = val.clone(),
             "settle" => job.settle = val == "true",
             "search" => job.search_on_screen = val == "screen",
+            "samples" => job.samples = val.parse().unwrap_or(job.samples),
             "beta" | "rounds" | "stride" | "seeds" => job.strategy_params = job.strategy_params.clone().with(k, value(val)),
             "prior" | "sparsity" | "alpha" => job.f1_params = job.f1_params.clone().with(k, value(val)),
             other => {
@@ -157,6 +158,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let nrm = |p: &[Vec3]| (p[f[1] as usize] - p[f[0] as usize]).cross(&(p[f[2] as usize] - p[f[0] as usize]));
                 if nrm(&r.f1_positions).dot(&nrm(&r.positions)) < 0.0 {
                     pinned += 1;
+                    if std::env::var_os("FOLDS").is_some() {
+                        let area = |p: &[Vec3]| {
+                            let q: Vec<_> = f.iter().map(|&v| job.camera.project(&p[v as usize]).0).collect();
+                            (q[1] - q[0]).perp(&(q[2] - q[0]))
+                        };
+                        let fwd = job.camera.forward();
+                        eprintln!(
+                            "{name}: fold {f:?} screen area F1 {:.2} result {:.2}; normal . view F1 {:.3} result {:.3}",
+                            area(&r.f1_positions),
+                            area(&r.positions),
+                            nrm(&r.f1_positions).normalize().dot(&fwd),
+                            nrm(&r.positions).normalize().dot(&fwd)
+                        );
+                    }
                 }
             }
             row += &format!(

@@ -84,7 +84,7 @@ pub struct Job {
 }
 
 impl Job {
-    /// A job with the defaults: `correspond.refine`, `deform.lse`, rays, 120
+    /// A job with the defaults: `correspond.refine`, `deform.lse`, rays, 240
     /// samples per stroke, no regions yet.
     pub fn new(rig: Arc<Rig>, camera: Camera) -> Self {
         Self {
@@ -99,7 +99,7 @@ impl Job {
             deformer: "deform.lse".into(),
             deformer_params: Params::new(),
             depth: DepthMode::Rays,
-            samples: 120,
+            samples: 240,
             settle: true,
             search_on_screen: true,
             rest_stays: false,
@@ -230,7 +230,7 @@ impl Session {
         }
         job.camera.validate()?;
         if job.samples < 4 {
-            return Err(Error::invalid("job", format!("{} samples per stroke", job.samples), "use at least 4 (default 120)"));
+            return Err(Error::invalid("job", format!("{} samples per stroke", job.samples), "use at least 4 (default 240)"));
         }
         Ok(())
     }

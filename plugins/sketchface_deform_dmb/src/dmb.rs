@@ -2,7 +2,8 @@
 //! the weights that bring a rig's landmark vertices near 3D targets while
 //! staying close to a starting pose.
 //!
-//! `min_w ||B_M(w) - P||^2 + alpha s^2 ||w - w0||^2`, with `B_M(w) = b0 + D w`
+//! `min_w ||B_M(w) - P||^2 + alpha s^2 ||w - w0||^2 (+ sparsity s^2 sum_k
+//! mu_k w_k`, the animator prior, see [`DmbOptions::sparsity`]), with `B_M(w) = b0 + D w`
 //! the blend at the landmarks (3 rows each) and, by default, `0 <= w <= 1`.
 //! `s` is the rig's length scale (`Rig::length_scale`, 1 on ICT in
 //! centimetres), so `alpha` is a plain number: a rig and its copy in other
@@ -44,8 +45,9 @@ impl DmbOptions {
     }
 
     /// Reads `alpha`, `bounded` (default true), `lower` and `upper` (default
-    /// 0 and 1 for every shape) and `bounds` (per shape, text like
-    /// `"jawOpen=0..0.6, mouthSmile_L=-0.5..1"`).
+    /// 0 and 1 for every shape), `bounds` (per shape, text like
+    /// `"jawOpen=0..0.6, mouthSmile_L=-0.5..1"`), `prior` (`animator`, default,
+    /// or `plain`) and `sparsity` (default: the prior's, 0.2 or 0).
     ///
     /// # Errors
     /// [`Error::Invalid`] for unknown parameters or shapes, negative alpha,

@@ -3,7 +3,9 @@
 //! exact box-constrained least-squares solve.
 //!
 //! Parameters: `alpha` (0.1), `bounded` (true), `lower`/`upper` (0/1),
-//! `bounds` (per shape, `"jawOpen=0..0.6, ..."`). The region of interest
+//! `bounds` (per shape, `"jawOpen=0..0.6, ..."`), `prior` (`animator`, the
+//! default: each shape pays for the motion it makes; `plain`: the paper's
+//! alpha alone) and `sparsity` (the animator prior's weight, 0.2). The region of interest
 //! does not apply: F1 moves the whole mesh through the blendshapes.
 
 /// The exact box-constrained solver (shared with the correspondence search).

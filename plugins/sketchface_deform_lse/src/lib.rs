@@ -3,6 +3,8 @@
 //!
 //! Parameters: `laplacian` (`cotangent` | `uniform`, default cotangent),
 //! `regularization` (1e-4), `refine` (rotation-refinement passes, 0),
+//! `falloff` (0.4 length scales: how far F2's correction reaches), `rim`
+//! (1: the weight of the rows at and next to the landmarks),
 //! `transforms` (true; false is plain Laplacian editing, for comparison only).
 
 pub mod lse;
@@ -30,7 +32,7 @@ impl LseOptions {
     /// [`sketchface_core::Error::Invalid`] for unknown parameters or values.
     pub fn from_params(params: &Params) -> Result<Self> {
         const OWNER: &str = "deform.lse";
-        params.check_known(OWNER, &["laplacian", "transforms", "regularization", "refine", "falloff"])?;
+        params.check_known(OWNER, &["laplacian", "transforms", "regularization", "refine", "falloff", "rim"])?;
         let d = Self::default();
         let regularization = params.number(OWNER, "regularization", d.regularization)?;
         if regularization < 0.0 {
@@ -48,7 +50,16 @@ impl LseOptions {
                 format!("use zero (no limit) or a positive multiple of the rig's length scale (default {DEFAULT_FALLOFF})"),
             ));
         }
+        let rim = params.number(OWNER, "rim", 1.0)?;
+        if !(rim > 0.0) || !rim.is_finite() {
+            return Err(sketchface_core::Error::invalid(
+                OWNER,
+                format!("rim is {rim}"),
+                "use a positive weight (1: the rows around the landmarks weigh as the rest)",
+            ));
+        }
         Ok(Self {
+            rim,
             falloff,
             laplacian: LaplacianKind::parse(OWNER, params.text(OWNER, "laplacian", "cotangent")?)?,
             transforms: params.flag(OWNER, "transforms", true)?,

@@ -61,11 +61,16 @@ pub struct LseOptions {
     /// Laplacian, so a screen of strength `mu` fades over `h mu^(-1/4)`).
     /// The larger of this and `regularization` applies.
     pub falloff: f64,
+    /// Weight of the energy rows at and next to the constrained vertices
+    /// (1: every row alike). Heavier rims keep the one-rings around the
+    /// landmarks (the lip's and lid's edges) closer to a similarity of
+    /// `B_tmp`'s, so thin triangles there turn less.
+    pub rim: f64,
 }
 
 impl Default for LseOptions {
     fn default() -> Self {
-        Self { laplacian: LaplacianKind::Cotangent, transforms: true, regularization: 1e-4, refine: 0, falloff: 0.0 }
+        Self { laplacian: LaplacianKind::Cotangent, transforms: true, regularization: 1e-4, refine: 0, falloff: 0.0, rim: 1.0 }
     }
 }
 
@@ -317,8 +322,24 @@ impl Lse {
         let lrows: Vec<(Vec<u32>, Vec<f64>)> = (0..n).filter(|&i| partition.in_roi[i]).map(|i| laplacian_row(i, &lap)).collect();
         let fits: Vec<Vec<f64>> =
             if options.transforms { lrows.iter().map(|(ring, _)| similarity_fit(ring, rest)).collect() } else { Vec::new() };
-        let blocks: Vec<RowBlock> =
+        let mut blocks: Vec<RowBlock> =
             lrows.iter().enumerate().map(|(b, (ring, coef))| lse_block(ring, coef, fits.get(b).map(Vec::as_slice), rest)).collect();
+        if options.rim != 1.0 {
+            let mut near = vec![false; n];
+            for &c in constrained {
+                near[c as usize] = true;
+                let (nb, _) = lap.row(c as usize);
+                for &j in nb {
+                    near[j as usize] = true;
+                }
+            }
+            let w = options.rim.sqrt();
+            for (b, (ring, _)) in lrows.iter().enumerate() {
+                if near[ring[0] as usize] {
+                    blocks[b].k.iter_mut().for_each(|x| *x *= w);
+                }
+            }
+        }
         let screen = falloff_screen(&partition, &lap, rest, options.falloff);
         let (solver, cross) = assemble(OWNER, &blocks, 3, &partition, options.regularization, &screen)?;
         drop(blocks);
