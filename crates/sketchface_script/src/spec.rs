@@ -186,7 +186,7 @@ pub struct JobSpec {
     pub deformer: Option<String>,
     #[serde(default)]
     pub laplacian: Option<String>,
-    /// F2's rotation-refinement passes (`deform.lse`'s `refine`, default 0).
+    /// F2's rotation-refinement passes (`deform.lse`'s `refine`, default 1).
     #[serde(default)]
     pub refine: Option<u32>,
     /// How far F2's correction reaches, in multiples of the rig's length

@@ -71,7 +71,7 @@ impl DmbOptions {
             }
         };
         let sparsity = params.number(OWNER, "sparsity", prior_sparsity)?;
-        if !(sparsity >= 0.0) || !sparsity.is_finite() {
+        if sparsity.is_nan() || sparsity < 0.0 || !sparsity.is_finite() {
             return Err(Error::invalid(OWNER, format!("sparsity is {sparsity}"), "sparsity must be zero (the plain prior) or positive"));
         }
         if !params.flag(OWNER, "bounded", true)? {

@@ -2,7 +2,7 @@
 //! with implicit similarity transforms (Sorkine et al. 2004). See [`lse`].
 //!
 //! Parameters: `laplacian` (`cotangent` | `uniform`, default cotangent),
-//! `regularization` (1e-4), `refine` (rotation-refinement passes, 0),
+//! `regularization` (1e-4), `refine` (rotation-refinement passes, 1),
 //! `falloff` (0.4 length scales: how far F2's correction reaches), `rim`
 //! (1: the weight of the rows at and next to the landmarks),
 //! `transforms` (true; false is plain Laplacian editing, for comparison only).
@@ -25,6 +25,12 @@ pub fn plugin(registry: &mut Registry) {
 /// in centimetres): see [`LseOptions::falloff`] and BENCHMARKS.md.
 pub const DEFAULT_FALLOFF: f64 = 0.4;
 
+/// `refine`'s default for jobs: one rotation-refinement pass. On the truth
+/// set it halves the triangles F2 folds (in span 0.7 -> 0.4 per job) for
+/// about 6 ms of solve and 25 ms of prepare on ICT (BENCHMARKS.md).
+/// [`LseOptions::default`] keeps 0, the method as published.
+pub const DEFAULT_REFINE: f64 = 1.0;
+
 impl LseOptions {
     /// Reads `laplacian`, `transforms` and `regularization`.
     ///
@@ -43,7 +49,7 @@ impl LseOptions {
             ));
         }
         let falloff = params.number(OWNER, "falloff", DEFAULT_FALLOFF)?;
-        if !(falloff >= 0.0) || !falloff.is_finite() {
+        if falloff.is_nan() || falloff < 0.0 || !falloff.is_finite() {
             return Err(sketchface_core::Error::invalid(
                 OWNER,
                 format!("falloff is {falloff}"),
@@ -51,7 +57,7 @@ impl LseOptions {
             ));
         }
         let rim = params.number(OWNER, "rim", 1.0)?;
-        if !(rim > 0.0) || !rim.is_finite() {
+        if rim.is_nan() || rim <= 0.0 || !rim.is_finite() {
             return Err(sketchface_core::Error::invalid(
                 OWNER,
                 format!("rim is {rim}"),
@@ -65,12 +71,12 @@ impl LseOptions {
             transforms: params.flag(OWNER, "transforms", true)?,
             regularization,
             refine: {
-                let r = params.number(OWNER, "refine", d.refine as f64)?;
+                let r = params.number(OWNER, "refine", DEFAULT_REFINE)?;
                 if !(0.0..=20.0).contains(&r) || r.fract() != 0.0 {
                     return Err(sketchface_core::Error::invalid(
                         OWNER,
                         format!("refine is {r}"),
-                        "use a whole number of passes from 0 to 20 (default 0)",
+                        "use a whole number of passes from 0 to 20 (default 1)",
                     ));
                 }
                 r as usize

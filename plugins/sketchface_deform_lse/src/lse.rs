@@ -155,7 +155,7 @@ fn lse_block(ring: &[u32], coef: &[f64], fit: Option<&[f64]>, rest: &[Vec3]) -> 
 /// Per free vertex, `(h_i / falloff)^4` (empty when `falloff` is 0): see
 /// [`LseOptions::falloff`].
 fn falloff_screen(partition: &Partition, lap: &Laplacian, rest: &[Vec3], falloff: f64) -> Vec<f64> {
-    if !(falloff > 0.0) {
+    if falloff.is_nan() || falloff <= 0.0 {
         return Vec::new();
     }
     partition
