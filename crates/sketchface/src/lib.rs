@@ -10,6 +10,8 @@ use std::path::Path;
 use sketchface_core::progress::Progress;
 use sketchface_core::{Error, IoMode, Plugin, Registry, Result, Rig, RigReadOptions};
 
+pub mod rig_cache;
+
 pub use sketchface_core as core;
 pub use sketchface_correspond as correspond;
 pub use sketchface_eval as eval;
@@ -69,10 +71,24 @@ pub fn load_rig(registry: &Registry, rig: &str, options: &RigReadOptions, progre
         return builtin_rig();
     }
     let path = Path::new(rig);
-    if let Err(e) = std::fs::metadata(path) {
-        return Err(Error::io(path, "cannot open the rig", e));
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, "cannot open the rig", e))?;
+    // A folder of OBJ files is slow to parse: read it from the prepared-rig
+    // cache while the folder is unchanged (see `rig_cache`).
+    let cached = (meta.is_dir() && rig_cache::enabled()).then(|| rig_cache::path_for(path, options)).flatten();
+    if let Some(file) = &cached {
+        if let Some(r) = std::fs::read(file).ok().and_then(|b| rig_cache::decode(&b)) {
+            return Ok(r);
+        }
     }
-    registry.mesh_io_for(path, IoMode::Read)?.read_rig(path, options, progress)
+    let r = registry.mesh_io_for(path, IoMode::Read)?.read_rig(path, options, progress)?;
+    if let Some(file) = &cached {
+        // Best effort: a cache that cannot be written is no cache.
+        if let Some(parent) = file.parent() {
+            let _ = std::fs::create_dir_all(parent);
+        }
+        let _ = sketchface_core::atomic::write_bytes_atomic(file, &rig_cache::encode(&r));
+    }
+    Ok(r)
 }
 
 /// Saves a rig to a path (`.glb`, or a folder of OBJ files when the path has

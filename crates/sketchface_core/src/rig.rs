@@ -122,7 +122,10 @@ impl Shape {
 
     /// Moved vertex count and largest displacement.
     pub fn stats(&self) -> ShapeStats {
-        let max = self.deltas.iter().map(|d| (d[0] as f64).hypot(d[1] as f64).hypot(d[2] as f64)).fold(0.0, f64::max);
+        // The largest squared length, then one root (hypot is slow, and F1
+        // asks for these on every solve it prepares).
+        let max =
+            self.deltas.iter().map(|d| (d[0] as f64).powi(2) + (d[1] as f64).powi(2) + (d[2] as f64).powi(2)).fold(0.0, f64::max).sqrt();
         ShapeStats { name: self.name.clone(), moved_vertices: self.indices.len(), max_displacement: max }
     }
 

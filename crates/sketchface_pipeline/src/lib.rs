@@ -186,10 +186,11 @@ pub struct Session {
     rig: Option<Arc<Rig>>,
     surface: Option<(usize, Vec<u32>, Surface)>,
     f2: HashMap<String, Box<dyn PreparedDeform>>,
-    /// Factorisations of the joint F1 Hessian's free blocks, for the
-    /// correspondence search's exact re-scoring, per rig, landmark set and
-    /// F1 parameters.
-    factors: Option<(String, Arc<std::sync::Mutex<sketchface_core::box_qp::FactorCache>>)>,
+    /// The search's joint F1, its affine form, and the factorisations of its
+    /// Hessian's free blocks (for the exact re-scoring), per rig, landmark
+    /// set, F1 parameters and image plane.
+    #[allow(clippy::type_complexity)]
+    search_f1: Option<(String, Arc<Dmb>, Arc<sketchface_core::LinearFit>, Arc<std::sync::Mutex<sketchface_core::box_qp::FactorCache>>)>,
 }
 
 /// Free-set factorisations kept per session, per generation (each ~n^2
@@ -203,7 +204,7 @@ fn ms(t: Instant) -> f64 {
 impl Session {
     /// A session resolving strategies and deformers in `registry`.
     pub fn new(registry: Registry) -> Self {
-        Self { registry, rig: None, surface: None, f2: HashMap::new(), factors: None }
+        Self { registry, rig: None, surface: None, f2: HashMap::new(), search_f1: None }
     }
 
     fn check(job: &Job) -> Result<()> {
@@ -249,7 +250,7 @@ impl Session {
             // Another rig: nothing cached applies.
             self.surface = None;
             self.f2.clear();
-            self.factors = None;
+            self.search_f1 = None;
             self.rig = Some(rig.clone());
         }
         let p0 = &rig.neutral.positions;
@@ -315,12 +316,25 @@ impl Session {
             let depth = all.iter().map(|&v| job.camera.project(&p0[v as usize]).1).sum::<f64>() / all.len().max(1) as f64;
             ScreenPlane::new(&job.camera, depth)
         });
-        let joint = match &screen {
-            Some(plane) => {
-                let maps: Vec<_> = all.iter().map(|&v| plane.linearised(&p0[v as usize])).collect();
-                Dmb::with_maps(rig, &all, &maps, options.clone())?
+        // The search's F1, its affine form and its free-set factors depend
+        // only on the rig, the landmarks, F1's parameters and the plane:
+        // kept across runs (a warm edit reuses them).
+        let f1_key = format!("{key}|{all:?}|{}|{:?}", serde_json::to_string(&job.f1_params).unwrap_or_default(), screen);
+        let (joint, lin, factors) = match &self.search_f1 {
+            Some((k, j, l, f)) if *k == f1_key => (j.clone(), l.clone(), f.clone()),
+            _ => {
+                let joint = Arc::new(match &screen {
+                    Some(plane) => {
+                        let maps: Vec<_> = all.iter().map(|&v| plane.linearised(&p0[v as usize])).collect();
+                        Dmb::with_maps(rig, &all, &maps, options.clone())?
+                    }
+                    None => Dmb::new(rig, &all, options.clone())?,
+                });
+                let lin = Arc::new(joint.linear_fit(None));
+                let f = Arc::new(std::sync::Mutex::new(sketchface_core::box_qp::FactorCache::new(FACTOR_CACHE_CAPACITY)));
+                self.search_f1 = Some((f1_key, joint.clone(), lin.clone(), f.clone()));
+                (joint, lin, f)
             }
-            None => Dmb::new(rig, &all, options.clone())?,
         };
         let seen = |p: &Vec3| screen.as_ref().map_or(*p, |plane| plane.of_world(p));
         let search_strokes: Vec<LiftedStroke> = match &screen {
@@ -334,16 +348,6 @@ impl Session {
                 })
                 .collect(),
             None => lifted.clone(),
-        };
-        let lin = joint.linear_fit(None);
-        let f1_key = format!("{key}|{all:?}|{}|{:?}", serde_json::to_string(&job.f1_params).unwrap_or_default(), screen);
-        let factors = match &self.factors {
-            Some((k, f)) if *k == f1_key => f.clone(),
-            _ => {
-                let f = Arc::new(std::sync::Mutex::new(sketchface_core::box_qp::FactorCache::new(FACTOR_CACHE_CAPACITY)));
-                self.factors = Some((f1_key, f.clone()));
-                f
-            }
         };
         let strategy = self.registry.correspondence(&job.strategy)?;
         let mut targets: Vec<Vec3> = all.iter().map(|&v| seen(&p0[v as usize])).collect();

@@ -1,0 +1,66 @@
+//! The prepared-rig cache (`sketchface::rig_cache`): a folder of OBJ files
+//! is read from the cache while it is unchanged, read afresh when a file
+//! changes, and not cached at all when the cache is off. One test in its
+//! own binary: it sets the process's environment.
+
+use sketchface::core::RigReadOptions;
+use sketchface::core::progress::NoProgress;
+
+#[test]
+fn an_obj_rig_is_read_from_the_cache_until_its_folder_changes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cache = tmp.path().join("cache");
+    // SAFETY: this binary holds this one test, so nothing reads the
+    // environment while it is set.
+    unsafe { std::env::set_var("SKETCHFACE_CACHE_DIR", &cache) };
+    unsafe { std::env::remove_var("SKETCHFACE_RIG_CACHE") };
+    let registry = sketchface::default_registry();
+    let folder = tmp.path().join("head");
+    let rig = sketchface::builtin_rig().unwrap();
+    sketchface::save_rig(&registry, &rig, &folder, &NoProgress).unwrap();
+    let opts = RigReadOptions::default();
+    let load = || sketchface::load_rig(&registry, folder.to_str().unwrap(), &opts, &NoProgress).unwrap();
+
+    // The first read parses the files and writes the cache.
+    let first = load();
+    let file = sketchface::rig_cache::path_for(&folder, &opts).unwrap();
+    assert!(file.is_file(), "no cache file at {}", file.display());
+    // The second is the cache's: mark the cached rig to see it come back.
+    let mut marked = first.clone();
+    marked.name = "from the cache".into();
+    std::fs::write(&file, sketchface::rig_cache::encode(&marked)).unwrap();
+    let second = load();
+    assert_eq!(second.name, "from the cache");
+    assert_eq!(second.neutral.positions, first.neutral.positions);
+    assert_eq!(second.shapes, first.shapes);
+
+    // A changed file (a comment appended: another size) is read afresh, and
+    // cached under another key.
+    let obj = std::fs::read_dir(&folder)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "obj"))
+        .unwrap();
+    let mut text = std::fs::read_to_string(&obj).unwrap();
+    text.push_str("# edited\n");
+    std::fs::write(&obj, text).unwrap();
+    let third = load();
+    assert_eq!(third.name, first.name, "a stale cache was read");
+    let again = sketchface::rig_cache::path_for(&folder, &opts).unwrap();
+    assert_ne!(again, file);
+    assert!(again.is_file());
+    // Other read options are another key.
+    let other = RigReadOptions { unit: Some(sketchface::core::LengthUnit::Millimetre), ..Default::default() };
+    assert_ne!(sketchface::rig_cache::path_for(&folder, &other).unwrap(), again);
+
+    // Off: neither read nor written.
+    std::fs::write(&again, sketchface::rig_cache::encode(&marked)).unwrap();
+    unsafe { std::env::set_var("SKETCHFACE_RIG_CACHE", "off") };
+    assert!(!sketchface::rig_cache::enabled());
+    assert_eq!(load().name, first.name, "the cache was read while off");
+    unsafe { std::env::remove_var("SKETCHFACE_RIG_CACHE") };
+    // A damaged cache file is ignored.
+    std::fs::write(&again, b"not a rig").unwrap();
+    assert_eq!(load().name, first.name);
+}
