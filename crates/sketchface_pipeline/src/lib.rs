@@ -12,6 +12,7 @@ pub mod demo;
 pub mod partial;
 mod region_fit;
 pub mod report;
+pub mod stages;
 pub mod testing;
 
 use std::collections::HashMap;
@@ -20,15 +21,11 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use serde::Serialize;
-use sketchface_core::{
-    Camera, Correspondence, CorrespondenceProblem, DeformSetup, Error, LandmarkSet, LiftedStroke, Params, PreparedDeform, Progress,
-    ProgressEvent, Registry, Result, Rig, ScreenPlane, Stroke, Vec2, Vec3,
-};
-use sketchface_deform_dmb::{Dmb, DmbOptions};
+use sketchface_core::{Camera, Error, LandmarkSet, Params, Progress, ProgressEvent, Registry, Result, Rig, Stroke, Vec3};
+use sketchface_deform_dmb::DmbOptions;
 use sketchface_eval::{Distortion, RegionMetrics};
-use sketchface_lift::{DepthMode, Surface};
+use sketchface_lift::DepthMode;
 
-use region_fit::RegionFit;
 
 /// One region of a job: its landmark chain and the artist's stroke.
 #[derive(Clone, Debug)]
@@ -181,21 +178,9 @@ pub struct JobResult {
 /// Reusable state between runs of the same rig.
 pub struct Session {
     registry: Registry,
-    /// The rig the caches below belong to (held, so its address, which the
-    /// cache keys use, cannot be reused by another rig).
-    rig: Option<Arc<Rig>>,
-    surface: Option<(usize, Vec<u32>, Surface)>,
-    f2: HashMap<String, Box<dyn PreparedDeform>>,
-    /// The search's joint F1, its affine form, and the factorisations of its
-    /// Hessian's free blocks (for the exact re-scoring), per rig, landmark
-    /// set, F1 parameters and image plane.
-    #[allow(clippy::type_complexity)]
-    search_f1: Option<(String, Arc<Dmb>, Arc<sketchface_core::LinearFit>, Arc<std::sync::Mutex<sketchface_core::box_qp::FactorCache>>)>,
+    /// Everything a warm edit reuses, keyed by what it depends on.
+    caches: stages::Caches,
 }
-
-/// Free-set factorisations kept per session, per generation (each ~n^2
-/// doubles, n shapes: for ICT's 53, 2 x 2048 of them are ~90 MB).
-const FACTOR_CACHE_CAPACITY: usize = 2048;
 
 fn ms(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
@@ -204,7 +189,7 @@ fn ms(t: Instant) -> f64 {
 impl Session {
     /// A session resolving strategies and deformers in `registry`.
     pub fn new(registry: Registry) -> Self {
-        Self { registry, rig: None, surface: None, f2: HashMap::new(), search_f1: None }
+        Self { registry, caches: stages::Caches::default() }
     }
 
     fn check(job: &Job) -> Result<()> {
@@ -236,7 +221,11 @@ impl Session {
         Ok(())
     }
 
-    /// Runs a job.
+    /// Runs a job: lift, correspond (two passes, the other regions held),
+    /// F1, F2, metrics. Each stage is a function of `stages` with its
+    /// inputs and outputs named; what a warm edit reuses (the lifting BVH,
+    /// the search's F1 and its factors, F2's factorisation) lives in
+    /// [`stages::Caches`] under typed keys.
     ///
     /// # Errors
     /// Any stage's error, naming the region where one is at fault.
@@ -245,236 +234,56 @@ impl Session {
         Self::check(job)?;
         // Partial strokes cut their regions to what they cover.
         let (eff, still) = partial::effective_regions(job)?;
-        let rig = &job.rig;
-        if !self.rig.as_ref().is_some_and(|r| Arc::ptr_eq(r, rig)) {
-            // Another rig: nothing cached applies.
-            self.surface = None;
-            self.f2.clear();
-            self.search_f1 = None;
-            self.rig = Some(rig.clone());
-        }
-        let p0 = &rig.neutral.positions;
+        self.caches.use_rig(&job.rig);
         progress.event(ProgressEvent::Start { task: "sketch job".into(), total: 5 });
         let mut timings = Timings::default();
 
-        // Lift.
         progress.event(ProgressEvent::Stage { name: "lift".into() });
         let t = Instant::now();
-        let key = Arc::as_ptr(rig) as usize;
-        let subset = job.lifting_surface.clone().unwrap_or_default();
-        let fresh = !matches!(&self.surface, Some((k, s, _)) if *k == key && *s == subset);
-        if fresh {
-            // On the welded surface, so a surface named by file vertices
-            // keeps the triangles that use their split copies.
-            let lifting = job.lifting_surface.as_ref().map(|s| rig.representatives(s));
-            let surface = Surface::new(p0, rig.method_topology().triangles(), lifting.as_deref())?;
-            self.surface = Some((key, subset, surface));
-        }
-        let surface = &self.surface.as_ref().ok_or_else(|| Error::invalid("job", "no lifting surface", "report this bug"))?.2;
-        let mut lifted = Vec::with_capacity(eff.len());
-        // Strokes as hands draw them: hooks dropped; for closed chains an
-        // overshoot trimmed or a small gap closed (each decision reported).
-        let mut drawn: Vec<(Stroke, Vec<String>)> = Vec::with_capacity(eff.len());
-        for r in &eff {
-            let current: Vec<Vec3> = r.chain.vertices.iter().map(|&v| p0[v as usize]).collect();
-            sketchface_lift::check_visible(&r.name, &job.camera, &current)?;
-            let (stroke, mut notes) = sketchface_core::tidy::tidy_for_chain(&r.stroke, r.chain.closed);
-            notes.splice(0..0, r.notes.iter().cloned());
-            let closed = stroke.closed;
-            let pixels = sketchface_core::sketch::resample(&stroke.points, closed, job.samples);
-            drawn.push((stroke, notes));
-            let plane = sketchface_lift::fallback_plane(&job.camera, &current);
-            lifted.push(sketchface_lift::lift(&r.name, surface, &job.camera, &pixels, closed, Some(plane))?);
-        }
+        let lifted = stages::lift(&mut self.caches, job, &eff)?;
         timings.lift_ms = ms(t);
         progress.event(ProgressEvent::Advance { by: 1 });
         if progress.cancelled() {
             return Err(Error::Cancelled);
         }
 
-        // Correspond, two passes, the other regions held.
         progress.event(ProgressEvent::Stage { name: "correspond".into() });
         let t = Instant::now();
-        let mut all: Vec<u32> = eff.iter().flat_map(|r| r.chain.vertices.iter().copied()).collect();
-        // Held where they are seen: their targets never change.
-        all.extend(&still);
-        let offsets: Vec<usize> = eff
-            .iter()
-            .scan(0, |acc, r| {
-                let o = *acc;
-                *acc += r.chain.vertices.len();
-                Some(o)
-            })
-            .collect();
-        let options = DmbOptions::from_params(rig, &job.f1_params)?;
-        // With F1 deciding depth (rays), the search runs on the image as a
-        // plane in length units (`ScreenPlane`): stroke points carry no
-        // depth the lifting guessed, and F1 sees each landmark through the
-        // camera's projection linearised at the neutral face. The paper's
-        // modes search the lifted 3D strokes.
-        let screen = (job.depth == DepthMode::Rays && job.search_on_screen).then(|| {
-            let depth = all.iter().map(|&v| job.camera.project(&p0[v as usize]).1).sum::<f64>() / all.len().max(1) as f64;
-            ScreenPlane::new(&job.camera, depth)
-        });
-        // The search's F1, its affine form and its free-set factors depend
-        // only on the rig, the landmarks, F1's parameters and the plane:
-        // kept across runs (a warm edit reuses them).
-        let f1_key = format!("{key}|{all:?}|{}|{:?}", serde_json::to_string(&job.f1_params).unwrap_or_default(), screen);
-        let (joint, lin, factors) = match &self.search_f1 {
-            Some((k, j, l, f)) if *k == f1_key => (j.clone(), l.clone(), f.clone()),
-            _ => {
-                let joint = Arc::new(match &screen {
-                    Some(plane) => {
-                        let maps: Vec<_> = all.iter().map(|&v| plane.linearised(&p0[v as usize])).collect();
-                        Dmb::with_maps(rig, &all, &maps, options.clone())?
-                    }
-                    None => Dmb::new(rig, &all, options.clone())?,
-                });
-                let lin = Arc::new(joint.linear_fit(None));
-                let f = Arc::new(std::sync::Mutex::new(sketchface_core::box_qp::FactorCache::new(FACTOR_CACHE_CAPACITY)));
-                self.search_f1 = Some((f1_key, joint.clone(), lin.clone(), f.clone()));
-                (joint, lin, f)
-            }
-        };
-        let seen = |p: &Vec3| screen.as_ref().map_or(*p, |plane| plane.of_world(p));
-        let search_strokes: Vec<LiftedStroke> = match &screen {
-            Some(plane) => lifted
-                .iter()
-                .map(|l| LiftedStroke {
-                    pixels: l.pixels.clone(),
-                    points: l.pixels.iter().map(|q| plane.point(q)).collect(),
-                    hit: l.hit.clone(),
-                    closed: l.closed,
-                })
-                .collect(),
-            None => lifted.clone(),
-        };
+        let landmarks = stages::Landmarks::new(&eff, &still);
+        let options = DmbOptions::from_params(&job.rig, &job.f1_params)?;
+        let fit = stages::search_fit(&mut self.caches, job, &landmarks, &options)?;
         let strategy = self.registry.correspondence(&job.strategy)?;
-        let mut targets: Vec<Vec3> = all.iter().map(|&v| seen(&p0[v as usize])).collect();
-        let mut found: Vec<Option<Correspondence>> = vec![None; eff.len()];
-        for _pass in 0..2 {
-            for (k, r) in eff.iter().enumerate() {
-                let n = r.chain.vertices.len();
-                let fit = RegionFit::new(&joint, &lin, offsets[k], n, &targets, factors.clone());
-                let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| seen(&p0[v as usize])).collect();
-                let problem = CorrespondenceProblem {
-                    region: &r.name,
-                    chain: &r.chain,
-                    chain_positions: &positions,
-                    stroke: &search_strokes[k],
-                    fit: &fit,
-                    params: &job.strategy_params,
-                    length_scale: rig.length_scale(),
-                    ends_pinned: r.partial,
-                };
-                let c = strategy.correspond(&problem)?;
-                targets[offsets[k]..offsets[k] + n].copy_from_slice(&c.targets);
-                found[k] = Some(c);
-            }
-            if progress.cancelled() {
-                return Err(Error::Cancelled);
-            }
-        }
-        // The pixel each landmark was assigned.
-        let mut assigned: Vec<Vec2> =
-            targets.iter().map(|p| screen.as_ref().map_or_else(|| job.camera.project(p).0, |plane| plane.pixel(p))).collect();
+        let assignment = stages::correspond(strategy.as_ref(), job, &eff, &landmarks, &fit, &lifted, progress)?;
         timings.correspond_ms = ms(t);
         progress.event(ProgressEvent::Advance { by: 1 });
 
-        // F1, and the targets F2 pins the landmarks to.
         progress.event(ProgressEvent::Stage { name: "F1".into() });
         let t = Instant::now();
-        let (weights, f2_targets) = match job.depth {
-            DepthMode::Rays => {
-                let dirs: Vec<Vec3> = assigned.iter().map(|q| job.camera.ray(q).direction).collect();
-                let origins: Vec<Vec3> = assigned.iter().map(|q| job.camera.ray(q).origin).collect();
-                let rays = Dmb::with_rays(rig, &all, &origins, &dirs, options)?;
-                let w = rays.solve(&vec![Vec3::zeros(); all.len()], None)?.weights;
-                let tmp = rig.evaluate(&w);
-                if job.settle {
-                    for (k, r) in eff.iter().enumerate() {
-                        let Some(c) = &found[k] else { continue };
-                        let seen: Vec<Vec2> = r.chain.vertices.iter().map(|&v| job.camera.project(&tmp[v as usize]).0).collect();
-                        let (_, px) =
-                            sketchface_correspond::settle(&lifted[k].pixels, lifted[k].closed, &c.stroke_positions, &seen, r.partial);
-                        assigned[offsets[k]..offsets[k] + px.len()].copy_from_slice(&px);
-                    }
-                }
-                let dirs: Vec<Vec3> = assigned.iter().map(|q| job.camera.ray(q).direction).collect();
-                let origins: Vec<Vec3> = assigned.iter().map(|q| job.camera.ray(q).origin).collect();
-                // Each landmark goes to the point of its ray nearest to B_tmp.
-                let pinned =
-                    all.iter().enumerate().map(|(k, &v)| origins[k] + dirs[k] * (tmp[v as usize] - origins[k]).dot(&dirs[k])).collect();
-                (w, pinned)
-            }
-            DepthMode::Neutral => (joint.solve(&targets, None)?.weights, targets.clone()),
-            DepthMode::Relift => {
-                let mut w = joint.solve(&targets, None)?.weights;
-                let mut t3 = targets.clone();
-                for _ in 0..2 {
-                    let tmp = rig.evaluate(&w);
-                    let lifting = job.lifting_surface.as_ref().map(|s| rig.representatives(s));
-                    let s = Surface::new(&tmp, rig.method_topology().triangles(), lifting.as_deref())?;
-                    t3 = t3.iter().map(|p| s.cast(&job.camera.ray(&job.camera.project(p).0)).map_or(*p, |h| h.point)).collect();
-                    w = joint.solve(&t3, None)?.weights;
-                }
-                (w, t3)
-            }
-        };
-        let f1_positions = rig.evaluate(&weights);
+        let f1 = stages::f1(job, &eff, &landmarks, options, &fit, &lifted, &assignment)?;
         timings.f1_ms = ms(t);
         progress.event(ProgressEvent::Advance { by: 1 });
 
-        // F2, prepared once per constrained set and ROI.
         progress.event(ProgressEvent::Stage { name: "F2".into() });
-        let t = Instant::now();
-        let f2_key =
-            format!("{key}|{}|{:?}|{:?}|{}", job.deformer, all, job.roi, serde_json::to_string(&job.deformer_params).unwrap_or_default());
-        let f2_cached = self.f2.contains_key(&f2_key);
-        if !f2_cached {
-            let deformer = self.registry.deformer(&job.deformer)?;
-            let prepared =
-                deformer.prepare(&DeformSetup { rig, constrained: &all, roi: job.roi.as_deref(), params: &job.deformer_params })?;
-            self.f2.insert(f2_key.clone(), prepared);
-        }
-        timings.f2_prepare_ms = ms(t);
-        let t = Instant::now();
-        let positions = self.f2[&f2_key].solve(&f1_positions, &f2_targets, Some(&weights))?.positions;
-        timings.f2_solve_ms = ms(t);
+        let f2 = stages::f2(&mut self.caches, &self.registry, job, &landmarks, &f1)?;
+        (timings.f2_prepare_ms, timings.f2_solve_ms) = (f2.prepare_ms, f2.solve_ms);
         progress.event(ProgressEvent::Advance { by: 1 });
 
-        // Metrics.
         progress.event(ProgressEvent::Stage { name: "metrics".into() });
         let t = Instant::now();
-        let mut regions = Vec::with_capacity(eff.len());
-        for (k, r) in eff.iter().enumerate() {
-            let c = found[k].take().ok_or_else(|| Error::invalid("job", "a region was not solved", "report this bug"))?;
-            let span = offsets[k]..offsets[k] + r.chain.vertices.len();
-            let assigned = &assigned[span.clone()];
-            let at = |pos: &[Vec3]| -> Vec<Vec3> { r.chain.vertices.iter().map(|&v| pos[v as usize]).collect() };
-            let metric = |pos: &[Vec3]| {
-                let s = &drawn[k].0;
-                sketchface_eval::region_metrics(&job.camera, &at(pos), r.chain.closed, assigned, &s.points, s.closed)
-            };
-            regions.push(RegionResult {
-                name: r.name.clone(),
-                correspondence_energy: c.energy / rig.length_scale().powi(2),
-                candidates: c.candidates,
-                f1: metric(&f1_positions),
-                result: metric(&positions),
-                stroke_notes: drawn[k].1.clone(),
-                stroke_hits: lifted[k].hit.iter().filter(|&&h| h).count(),
-                stroke_samples: lifted[k].hit.len(),
-                // The 3D points F2 pinned the landmarks to.
-                targets: f2_targets[span].to_vec(),
-            });
-        }
-        let distortion = sketchface_eval::distortion(&rig.neutral.topology, &f1_positions, &positions, job.roi.as_deref());
+        let (regions, distortion) = stages::metrics(job, &eff, &landmarks, lifted, assignment, &f1, &f2.positions)?;
         timings.metrics_ms = ms(t);
         timings.total_ms = ms(t_total);
         progress.event(ProgressEvent::Advance { by: 1 });
         progress.event(ProgressEvent::Finish);
-        Ok(JobResult { weights, f1_positions, positions, regions, distortion, timings, f2_cached })
+        Ok(JobResult {
+            weights: f1.weights,
+            f1_positions: f1.positions,
+            positions: f2.positions,
+            regions,
+            distortion,
+            timings,
+            f2_cached: f2.cached,
+        })
     }
 }
 

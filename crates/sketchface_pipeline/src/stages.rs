@@ -1,0 +1,437 @@
+//! The stages of a run, each a function with its inputs and outputs named,
+//! and the caches a warm edit reuses, each under a typed key of what it
+//! depends on.
+//!
+//! ```text
+//! lift        strokes ──► resampled, tidied, lifted strokes      (Caches::surface)
+//! correspond  + Landmarks, SearchFit ──► Assignment              (Caches::search)
+//! f1          Assignment ──► weights, B_tmp, F2's targets
+//! f2          F1 ──► positions                                   (Caches::f2)
+//! metrics     everything ──► per-region results, distortion
+//! ```
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use sketchface_core::box_qp::FactorCache;
+use sketchface_core::{
+    Correspondence, CorrespondenceProblem, CorrespondenceStrategy, DeformSetup, Error, LiftedStroke, LinearFit, PreparedDeform, Progress,
+    Registry, Result, Rig, ScreenPlane, Stroke, Vec2, Vec3,
+};
+use sketchface_deform_dmb::{Dmb, DmbOptions};
+use sketchface_eval::Distortion;
+use sketchface_lift::{DepthMode, Surface};
+
+use crate::region_fit::RegionFit;
+use crate::{Job, RegionJob, RegionResult};
+
+/// Free-set factorisations kept per session, per generation (each ~n^2
+/// doubles, n shapes: for ICT's 53, 2 x 2048 of them are ~90 MB).
+const FACTOR_CACHE_CAPACITY: usize = 2048;
+
+/// What the lifting BVH depends on: the rig and the lifting surface.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SurfaceKey {
+    rig: usize,
+    subset: Option<Vec<u32>>,
+}
+
+/// What the search's F1 depends on: the rig, the landmarks, F1's
+/// parameters and the image plane the search runs on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SearchKey {
+    rig: usize,
+    landmarks: Vec<u32>,
+    f1_params: String,
+    plane: Option<ScreenPlane>,
+}
+
+/// What F2's factorisation depends on: the rig, the deformer and its
+/// parameters, the constrained vertices and the ROI.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub struct F2Key {
+    rig: usize,
+    deformer: String,
+    constrained: Vec<u32>,
+    roi: Option<Vec<u32>>,
+    params: String,
+}
+
+/// Everything a session keeps between runs of the same rig.
+#[derive(Default)]
+pub struct Caches {
+    /// The rig the caches belong to (held, so its address, which the keys
+    /// use, cannot be reused by another rig).
+    rig: Option<Arc<Rig>>,
+    surface: Option<(SurfaceKey, Arc<Surface>)>,
+    search: Option<(SearchKey, SearchFit)>,
+    f2: HashMap<F2Key, Box<dyn PreparedDeform>>,
+}
+
+impl Caches {
+    /// Drops everything when `rig` is another rig than the cached one.
+    pub fn use_rig(&mut self, rig: &Arc<Rig>) {
+        if !self.rig.as_ref().is_some_and(|r| Arc::ptr_eq(r, rig)) {
+            *self = Self { rig: Some(rig.clone()), ..Self::default() };
+        }
+    }
+
+    fn rig_key(&self) -> usize {
+        self.rig.as_ref().map_or(0, |r| Arc::as_ptr(r) as usize)
+    }
+}
+
+/// The strokes as the method uses them, one per (effective) region.
+pub struct Lifted {
+    /// Resampled and lifted onto the lifting surface.
+    pub strokes: Vec<LiftedStroke>,
+    /// As drawn, tidied (hooks, overshoots, gaps), with the notes of what
+    /// was done.
+    pub drawn: Vec<(Stroke, Vec<String>)>,
+}
+
+/// Lifts every region's stroke (tidied first: hooks dropped, for closed
+/// chains an overshoot trimmed or a small gap closed, each decision noted).
+///
+/// # Errors
+/// A region whose landmarks are not visible, or whose stroke cannot be
+/// lifted.
+pub fn lift(caches: &mut Caches, job: &Job, regions: &[RegionJob]) -> Result<Lifted> {
+    let rig = &job.rig;
+    let p0 = &rig.neutral.positions;
+    let key = SurfaceKey { rig: caches.rig_key(), subset: job.lifting_surface.clone() };
+    let surface = match &caches.surface {
+        Some((k, s)) if *k == key => s.clone(),
+        _ => {
+            // On the welded surface, so a surface named by file vertices
+            // keeps the triangles that use their split copies.
+            let lifting = job.lifting_surface.as_ref().map(|s| rig.representatives(s));
+            let s = Arc::new(Surface::new(p0, rig.method_topology().triangles(), lifting.as_deref())?);
+            caches.surface = Some((key, s.clone()));
+            s
+        }
+    };
+    let mut strokes = Vec::with_capacity(regions.len());
+    let mut drawn = Vec::with_capacity(regions.len());
+    for r in regions {
+        let current: Vec<Vec3> = r.chain.vertices.iter().map(|&v| p0[v as usize]).collect();
+        sketchface_lift::check_visible(&r.name, &job.camera, &current)?;
+        let (stroke, mut notes) = sketchface_core::tidy::tidy_for_chain(&r.stroke, r.chain.closed);
+        notes.splice(0..0, r.notes.iter().cloned());
+        let closed = stroke.closed;
+        let pixels = sketchface_core::sketch::resample(&stroke.points, closed, job.samples);
+        drawn.push((stroke, notes));
+        let plane = sketchface_lift::fallback_plane(&job.camera, &current);
+        strokes.push(sketchface_lift::lift(&r.name, &surface, &job.camera, &pixels, closed, Some(plane))?);
+    }
+    Ok(Lifted { strokes, drawn })
+}
+
+/// Every landmark F1 and F2 see: the regions' chains in order, then those
+/// held where they are seen (what partial strokes leave, when it stays).
+pub struct Landmarks {
+    pub all: Vec<u32>,
+    /// Where each region's chain starts in `all`.
+    pub offsets: Vec<usize>,
+}
+
+impl Landmarks {
+    /// The landmarks of `regions` and `still`.
+    pub fn new(regions: &[RegionJob], still: &[u32]) -> Self {
+        let mut all: Vec<u32> = regions.iter().flat_map(|r| r.chain.vertices.iter().copied()).collect();
+        all.extend(still);
+        let offsets = regions
+            .iter()
+            .scan(0, |acc, r| {
+                let o = *acc;
+                *acc += r.chain.vertices.len();
+                Some(o)
+            })
+            .collect();
+        Self { all, offsets }
+    }
+
+    fn span(&self, k: usize, r: &RegionJob) -> std::ops::Range<usize> {
+        self.offsets[k]..self.offsets[k] + r.chain.vertices.len()
+    }
+}
+
+/// The search's F1 over every landmark: its affine form and the free-set
+/// factorisations its exact re-scoring reuses, and the image plane it runs
+/// on (with F1 deciding depth).
+#[derive(Clone)]
+pub struct SearchFit {
+    pub plane: Option<ScreenPlane>,
+    pub joint: Arc<Dmb>,
+    pub lin: Arc<LinearFit>,
+    pub factors: Arc<Mutex<FactorCache>>,
+}
+
+impl SearchFit {
+    /// Where a world point is for the search: on the image plane, or itself.
+    fn seen(&self, p: &Vec3) -> Vec3 {
+        self.plane.as_ref().map_or(*p, |plane| plane.of_world(p))
+    }
+}
+
+/// The search's F1, from the cache when the rig, landmarks, parameters and
+/// plane are the same. With F1 deciding depth (rays), the search runs on
+/// the image as a plane in length units (`ScreenPlane`): stroke points
+/// carry no depth the lifting guessed, and F1 sees each landmark through
+/// the camera's projection linearised at the neutral face. The paper's
+/// modes search the lifted 3D strokes.
+///
+/// # Errors
+/// When F1 cannot be prepared for these landmarks.
+pub fn search_fit(caches: &mut Caches, job: &Job, landmarks: &Landmarks, options: &DmbOptions) -> Result<SearchFit> {
+    let rig = &job.rig;
+    let p0 = &rig.neutral.positions;
+    let all = &landmarks.all;
+    let plane = (job.depth == DepthMode::Rays && job.search_on_screen).then(|| {
+        let depth = all.iter().map(|&v| job.camera.project(&p0[v as usize]).1).sum::<f64>() / all.len().max(1) as f64;
+        ScreenPlane::new(&job.camera, depth)
+    });
+    let key = SearchKey {
+        rig: caches.rig_key(),
+        landmarks: all.clone(),
+        f1_params: serde_json::to_string(&job.f1_params).unwrap_or_default(),
+        plane: plane.clone(),
+    };
+    if let Some((k, fit)) = &caches.search
+        && *k == key
+    {
+        return Ok(fit.clone());
+    }
+    let joint = Arc::new(match &plane {
+        Some(p) => {
+            let maps: Vec<_> = all.iter().map(|&v| p.linearised(&p0[v as usize])).collect();
+            Dmb::with_maps(rig, all, &maps, options.clone())?
+        }
+        None => Dmb::new(rig, all, options.clone())?,
+    });
+    let lin = Arc::new(joint.linear_fit(None));
+    let factors = Arc::new(Mutex::new(FactorCache::new(FACTOR_CACHE_CAPACITY)));
+    let fit = SearchFit { plane, joint, lin, factors };
+    caches.search = Some((key, fit.clone()));
+    Ok(fit)
+}
+
+/// Which stroke point each landmark goes to.
+pub struct Assignment {
+    /// Per landmark (all of them), where the search put it: on the image
+    /// plane, or in 3D for the paper's modes.
+    pub targets: Vec<Vec3>,
+    /// Per landmark, that place's pixel.
+    pub pixels: Vec<Vec2>,
+    /// Each region's correspondence.
+    pub found: Vec<Correspondence>,
+}
+
+/// The correspondence search, two passes over the regions, each with the
+/// others held at their current targets.
+///
+/// # Errors
+/// A strategy's error, or [`Error::Cancelled`].
+pub fn correspond(
+    strategy: &dyn CorrespondenceStrategy,
+    job: &Job,
+    regions: &[RegionJob],
+    landmarks: &Landmarks,
+    fit: &SearchFit,
+    lifted: &Lifted,
+    progress: &dyn Progress,
+) -> Result<Assignment> {
+    let p0 = &job.rig.neutral.positions;
+    let strokes: Vec<LiftedStroke> = match &fit.plane {
+        Some(plane) => lifted
+            .strokes
+            .iter()
+            .map(|l| LiftedStroke {
+                pixels: l.pixels.clone(),
+                points: l.pixels.iter().map(|q| plane.point(q)).collect(),
+                hit: l.hit.clone(),
+                closed: l.closed,
+            })
+            .collect(),
+        None => lifted.strokes.clone(),
+    };
+    let mut targets: Vec<Vec3> = landmarks.all.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
+    let mut found: Vec<Option<Correspondence>> = vec![None; regions.len()];
+    for _pass in 0..2 {
+        for (k, r) in regions.iter().enumerate() {
+            let n = r.chain.vertices.len();
+            let region_fit = RegionFit::new(&fit.joint, &fit.lin, landmarks.offsets[k], n, &targets, fit.factors.clone());
+            let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
+            let problem = CorrespondenceProblem {
+                region: &r.name,
+                chain: &r.chain,
+                chain_positions: &positions,
+                stroke: &strokes[k],
+                fit: &region_fit,
+                params: &job.strategy_params,
+                length_scale: job.rig.length_scale(),
+                ends_pinned: r.partial,
+            };
+            let c = strategy.correspond(&problem)?;
+            targets[landmarks.span(k, r)].copy_from_slice(&c.targets);
+            found[k] = Some(c);
+        }
+        if progress.cancelled() {
+            return Err(Error::Cancelled);
+        }
+    }
+    let pixels = targets.iter().map(|p| fit.plane.as_ref().map_or_else(|| job.camera.project(p).0, |plane| plane.pixel(p))).collect();
+    let found =
+        found.into_iter().collect::<Option<Vec<_>>>().ok_or_else(|| Error::invalid("job", "a region was not solved", "report this bug"))?;
+    Ok(Assignment { targets, pixels, found })
+}
+
+/// F1's answer and the targets F2 pins the landmarks to.
+pub struct F1 {
+    pub weights: Vec<f64>,
+    /// `B_tmp`.
+    pub positions: Vec<Vec3>,
+    /// Per landmark, the 3D point F2 pins it to.
+    pub f2_targets: Vec<Vec3>,
+    /// Per landmark, that point's pixel on its stroke.
+    pub pixels: Vec<Vec2>,
+}
+
+/// F1 for the assignment. With rays (default) each landmark is held to the
+/// camera ray through its pixel and F1 decides depth; with `settle`, each
+/// landmark is then pinned where it meets its stroke with the least motion,
+/// at the point of its ray nearest `B_tmp`. The paper's modes fit the 3D
+/// targets (lifted onto the neutral, or lifted again onto F1's result).
+///
+/// # Errors
+/// When F1 fails (non-finite targets) or a surface cannot be built.
+pub fn f1(
+    job: &Job,
+    regions: &[RegionJob],
+    landmarks: &Landmarks,
+    options: DmbOptions,
+    fit: &SearchFit,
+    lifted: &Lifted,
+    assignment: &Assignment,
+) -> Result<F1> {
+    let rig = &job.rig;
+    let all = &landmarks.all;
+    let targets = &assignment.targets;
+    let mut pixels = assignment.pixels.clone();
+    let (weights, f2_targets) = match job.depth {
+        DepthMode::Rays => {
+            let rays_of =
+                |px: &[Vec2]| -> (Vec<Vec3>, Vec<Vec3>) { px.iter().map(|q| job.camera.ray(q)).map(|r| (r.origin, r.direction)).unzip() };
+            let (origins, dirs) = rays_of(&pixels);
+            let rays = Dmb::with_rays(rig, all, &origins, &dirs, options)?;
+            let w = rays.solve(&vec![Vec3::zeros(); all.len()], None)?.weights;
+            let tmp = rig.evaluate(&w);
+            if job.settle {
+                for (k, r) in regions.iter().enumerate() {
+                    let c = &assignment.found[k];
+                    let seen: Vec<Vec2> = r.chain.vertices.iter().map(|&v| job.camera.project(&tmp[v as usize]).0).collect();
+                    let l = &lifted.strokes[k];
+                    let (_, px) = sketchface_correspond::settle(&l.pixels, l.closed, &c.stroke_positions, &seen, r.partial);
+                    pixels[landmarks.offsets[k]..landmarks.offsets[k] + px.len()].copy_from_slice(&px);
+                }
+            }
+            let (origins, dirs) = rays_of(&pixels);
+            // Each landmark goes to the point of its ray nearest to B_tmp.
+            let pinned =
+                all.iter().enumerate().map(|(k, &v)| origins[k] + dirs[k] * (tmp[v as usize] - origins[k]).dot(&dirs[k])).collect();
+            (w, pinned)
+        }
+        DepthMode::Neutral => (fit.joint.solve(targets, None)?.weights, targets.clone()),
+        DepthMode::Relift => {
+            let mut w = fit.joint.solve(targets, None)?.weights;
+            let mut t3 = targets.clone();
+            for _ in 0..2 {
+                let tmp = rig.evaluate(&w);
+                let lifting = job.lifting_surface.as_ref().map(|s| rig.representatives(s));
+                let s = Surface::new(&tmp, rig.method_topology().triangles(), lifting.as_deref())?;
+                t3 = t3.iter().map(|p| s.cast(&job.camera.ray(&job.camera.project(p).0)).map_or(*p, |h| h.point)).collect();
+                w = fit.joint.solve(&t3, None)?.weights;
+            }
+            (w, t3)
+        }
+    };
+    let positions = rig.evaluate(&weights);
+    Ok(F1 { weights, positions, f2_targets, pixels })
+}
+
+/// F2's answer.
+pub struct F2 {
+    pub positions: Vec<Vec3>,
+    /// Whether the factorisation came from the cache.
+    pub cached: bool,
+    pub prepare_ms: f64,
+    pub solve_ms: f64,
+}
+
+/// F2 from `B_tmp`, prepared once per rig, deformer, parameters,
+/// constrained set and ROI.
+///
+/// # Errors
+/// An unknown deformer, or one that cannot prepare or solve.
+pub fn f2(caches: &mut Caches, registry: &Registry, job: &Job, landmarks: &Landmarks, f1: &F1) -> Result<F2> {
+    let t = Instant::now();
+    let key = F2Key {
+        rig: caches.rig_key(),
+        deformer: job.deformer.clone(),
+        constrained: landmarks.all.clone(),
+        roi: job.roi.clone(),
+        params: serde_json::to_string(&job.deformer_params).unwrap_or_default(),
+    };
+    let cached = caches.f2.contains_key(&key);
+    if !cached {
+        let deformer = registry.deformer(&job.deformer)?;
+        let setup = DeformSetup { rig: &job.rig, constrained: &landmarks.all, roi: job.roi.as_deref(), params: &job.deformer_params };
+        caches.f2.insert(key.clone(), deformer.prepare(&setup)?);
+    }
+    let prepare_ms = t.elapsed().as_secs_f64() * 1e3;
+    let t = Instant::now();
+    let prepared = caches.f2.get(&key).ok_or_else(|| Error::invalid("job", "F2 was not prepared", "report this bug"))?;
+    let positions = prepared.solve(&f1.positions, &f1.f2_targets, Some(&f1.weights))?.positions;
+    Ok(F2 { positions, cached, prepare_ms, solve_ms: t.elapsed().as_secs_f64() * 1e3 })
+}
+
+/// Per region, the paper's measure and the chain/stroke distances for F1
+/// alone and for the result; the mesh's distortion against `B_tmp`.
+///
+/// # Errors
+/// None in practice (kept for stages that may fail).
+pub fn metrics(
+    job: &Job,
+    regions: &[RegionJob],
+    landmarks: &Landmarks,
+    lifted: Lifted,
+    assignment: Assignment,
+    f1: &F1,
+    positions: &[Vec3],
+) -> Result<(Vec<RegionResult>, Distortion)> {
+    let rig = &job.rig;
+    let mut out = Vec::with_capacity(regions.len());
+    let Lifted { strokes, drawn } = lifted;
+    for (k, ((r, c), (stroke, notes))) in regions.iter().zip(assignment.found).zip(drawn).enumerate() {
+        let span = landmarks.span(k, r);
+        let pixels = &f1.pixels[span.clone()];
+        let at = |pos: &[Vec3]| -> Vec<Vec3> { r.chain.vertices.iter().map(|&v| pos[v as usize]).collect() };
+        let metric =
+            |pos: &[Vec3]| sketchface_eval::region_metrics(&job.camera, &at(pos), r.chain.closed, pixels, &stroke.points, stroke.closed);
+        out.push(RegionResult {
+            name: r.name.clone(),
+            correspondence_energy: c.energy / rig.length_scale().powi(2),
+            candidates: c.candidates,
+            f1: metric(&f1.positions),
+            result: metric(positions),
+            stroke_notes: notes,
+            stroke_hits: strokes[k].hit.iter().filter(|&&h| h).count(),
+            stroke_samples: strokes[k].hit.len(),
+            // The 3D points F2 pinned the landmarks to.
+            targets: f1.f2_targets[span].to_vec(),
+        });
+    }
+    let distortion = sketchface_eval::distortion(&rig.neutral.topology, &f1.positions, positions, job.roi.as_deref());
+    Ok((out, distortion))
+}
