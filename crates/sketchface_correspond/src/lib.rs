@@ -567,15 +567,28 @@ impl Model<'_> {
         let pv = DVector::from_fn(3 * m, |r, _| p[r / 3][r % 3]);
         let w = &self.lin.g * &pv + &self.lin.g0;
         let in_bounds = (0..w.len()).all(|i| w[i] >= self.lin.lower[i] - 1e-12 && w[i] <= self.lin.upper[i] + 1e-12);
-        let f = &self.lin.d * w + &self.lin.b0;
+        let f = &self.lin.d * &w + &self.lin.b0;
         let fitted: Vec<Vec3> = (0..m).map(|k| Vec3::new(f[3 * k], f[3 * k + 1], f[3 * k + 2])).collect();
         let e = energy(&p, &fitted, self.layout.closed(), self.beta);
         let lb = if in_bounds {
             e
         } else {
-            let r = pv - &self.lin.b0;
+            // Two lower bounds of the bounded fit's position term (the bend
+            // term is never negative): what lies outside the shapes' span,
+            // and, with u the unbounded weights and d = clamp(u) - u, the
+            // unbounded residual less sqrt(d^T H d). The bounded minimiser
+            // w_b has (w_b - u)^T H (w_b - u) <= d^T H d (F1 is the
+            // quadratic (w - u)^T H (w - u) plus a constant, and clamp(u)
+            // is feasible), and ||D (w_b - u)||^2 <= (w_b - u)^T H (w_b - u)
+            // since H = D^T D + alpha I.
+            let r = &pv - &self.lin.b0;
             let proj = self.q.tr_mul(&r);
-            (r.norm_squared() - proj.norm_squared()).max(0.0)
+            let outside = (r.norm_squared() - proj.norm_squared()).max(0.0);
+            let d = DVector::from_fn(w.len(), |i, _| w[i].clamp(self.lin.lower[i], self.lin.upper[i]) - w[i]);
+            let delta = d.dot(&(&self.lin.h * &d)).max(0.0);
+            let residual: f64 = p.iter().zip(&fitted).map(|(a, b)| (a - b).norm_squared()).sum();
+            let near = (residual.sqrt() - delta.sqrt()).max(0.0).powi(2);
+            outside.max(near)
         };
         Eval { e, in_bounds, lb }
     }

@@ -26,7 +26,6 @@ use sketchface_deform_dmb::DmbOptions;
 use sketchface_eval::{Distortion, RegionMetrics};
 use sketchface_lift::DepthMode;
 
-
 /// One region of a job: its landmark chain and the artist's stroke.
 #[derive(Clone, Debug)]
 pub struct RegionJob {
