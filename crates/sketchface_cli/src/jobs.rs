@@ -133,13 +133,14 @@ pub fn watch(jobs: &[PathBuf], out: Option<PathBuf>, runs: Option<u64>) -> Resul
                 let landmarks = outcome.result.regions.iter().map(|r| r.result.landmark_sq_px.sqrt()).fold(0.0, f64::max);
                 let chains = outcome.result.regions.iter().map(|r| r.result.chain_to_stroke_max_px).fold(0.0, f64::max);
                 println!(
-                    "[{}] ok: {:?} in {:.0} ms (reload {:.0}, run {:.0}, write {:.0}); landmarks within {:.3} px of their stroke points, chain polylines within {:.2} px of the strokes; outputs in {}",
+                    "[{}] ok: {:?} in {:.0} ms (reload {:.0}, run {:.0}, write {:.0}, report.png {:.0} ms after the other outputs); landmarks within {:.3} px of their stroke points, chain polylines within {:.2} px of the strokes; outputs in {}",
                     names[*job],
                     outcome.redo,
                     l.total_ms,
                     l.reload_ms,
                     l.run_ms,
                     l.write_ms,
+                    l.png_ms,
                     landmarks,
                     chains,
                     outcome.out_dir.as_ref().map_or_else(|| "-".into(), |d| d.display().to_string())

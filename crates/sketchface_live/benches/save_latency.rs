@@ -74,16 +74,23 @@ fn main() {
         parts.push(outcome.latency.clone());
         std::thread::sleep(Duration::from_millis(50));
     }
+    // The four data files are written before report.png.
+    let mut core: Vec<f64> = lat.iter().zip(&parts).map(|(l, p)| l - p.png_ms).collect();
+    core.sort_by(f64::total_cmp);
     lat.sort_by(f64::total_cmp);
     let mean = |f: &dyn Fn(&sketchface_live::Latency) -> f64| parts.iter().map(f).sum::<f64>() / parts.len() as f64;
     println!(
-        "warm save -> outputs: median {:.1} ms, min {:.1}, max {:.1} over {} saves; per run: reload {:.1} ms, pipeline {:.1} ms, write outputs {:.1} ms (the rest is the watcher and the 25 ms debounce)",
+        "warm save -> result.obj, result.glb, weights.json, report.json: median {:.1} ms (min {:.1}, max {:.1}); -> report.png: median {:.1} ms (min {:.1}, max {:.1}) over {} saves; per run: reload {:.1} ms, pipeline {:.1} ms, the four outputs {:.1} ms, report.png after them {:.1} ms (the rest is the watcher and the 25 ms debounce)",
+        core[core.len() / 2],
+        core[0],
+        core[core.len() - 1],
         lat[lat.len() / 2],
         lat[0],
         lat[lat.len() - 1],
         lat.len(),
         mean(&|l| l.reload_ms),
         mean(&|l| l.run_ms),
-        mean(&|l| l.write_ms)
+        mean(&|l| l.write_ms),
+        mean(&|l| l.png_ms)
     );
 }

@@ -70,8 +70,10 @@ pub struct Latency {
     pub reload_ms: f64,
     /// The pipeline.
     pub run_ms: f64,
-    /// Writing the outputs.
+    /// Writing result.obj, result.glb, weights.json and report.json.
     pub write_ms: f64,
+    /// Then report.png (written after the other four).
+    pub png_ms: f64,
     pub total_ms: f64,
 }
 
@@ -204,17 +206,21 @@ impl LiveJob {
         let t = Instant::now();
         let result = self.session.run(&job, progress)?;
         let run_ms = ms(t);
-        let t = Instant::now();
-        let out_dir = if self.write_outputs {
+        let (out_dir, times) = if self.write_outputs {
             progress.event(sketchface_core::ProgressEvent::Stage { name: "outputs".into() });
-            sketchface_pipeline::write_outputs(&job, &result, &self.out_dir)?;
-            Some(self.out_dir.clone())
+            (Some(self.out_dir.clone()), sketchface_pipeline::write_outputs_timed(&job, &result, &self.out_dir)?)
         } else {
-            None
+            (None, Default::default())
         };
-        let write_ms = ms(t);
         let trigger = if changed.is_empty() { "parameters".to_owned() } else { crate::names(changed) };
-        Ok(Outcome { job, result, redo, trigger, latency: Latency { reload_ms, run_ms, write_ms, total_ms: ms(t0) }, out_dir })
+        Ok(Outcome {
+            job,
+            result,
+            redo,
+            trigger,
+            latency: Latency { reload_ms, run_ms, write_ms: times.core_ms, png_ms: times.png_ms, total_ms: ms(t0) },
+            out_dir,
+        })
     }
 
     fn reload_script(&mut self, rigs: &mut Rigs, progress: &dyn Progress) -> Result<()> {

@@ -303,77 +303,104 @@ struct Report<'a> {
 
 /// Writes `result.obj`, `result.glb` (the rig with the result as a new morph
 /// target `sketch`), `weights.json`, `report.json` and `report.png` into
-/// `dir`. Every output is first made in memory, then each is written
-/// atomically: a failure while making them leaves all earlier outputs in
-/// place, and no file is ever half-written.
+/// `dir`. The four data files are made in memory, then each is written
+/// atomically; report.png (rendered meanwhile) follows them, also
+/// atomically. A failure while making the data files leaves all earlier
+/// outputs in place, and no file is ever half-written.
 ///
 /// # Errors
 /// [`Error::Io`] when the folder or a file cannot be written.
 pub fn write_outputs(job: &Job, result: &JobResult, dir: &Path) -> Result<()> {
-    // The report's renders take longest: they run beside the encoding of
-    // the other outputs.
-    let (png, rest) = std::thread::scope(|s| {
-        let png = s.spawn(|| sketchface_render::png_bytes(&report::render(job, result)));
-        let rest = encode_outputs(job, result);
-        (png.join().unwrap_or_else(|p| std::panic::resume_unwind(p)), rest)
-    });
-    let (png, [obj, glb, weights, report]) = (png?, rest?);
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, "cannot create the output folder", e))?;
-    // Each file is written to a temporary, synced and renamed; the syncs
-    // wait on the disk, so the five go at once.
-    let files = [("result.obj", &obj), ("result.glb", &glb), ("weights.json", &weights), ("report.json", &report), ("report.png", &png)];
-    std::thread::scope(|s| {
-        let writes: Vec<_> = files
-            .iter()
-            .map(|(file, bytes)| s.spawn(move || sketchface_core::atomic::write_bytes_atomic(&dir.join(file), bytes)))
-            .collect();
-        writes.into_iter().try_for_each(|w| w.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-    })
+    write_outputs_timed(job, result, dir).map(|_| ())
 }
 
-/// result.obj, result.glb, weights.json and report.json, in memory.
+/// How long [`write_outputs_timed`] took.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct OutputTimes {
+    /// Until result.obj, result.glb, weights.json and report.json were
+    /// written.
+    pub core_ms: f64,
+    /// From then until report.png was written.
+    pub png_ms: f64,
+}
+
+/// [`write_outputs`], the four data files first and report.png after them
+/// (its three renders take longest), with the time each part took.
+///
+/// # Errors
+/// As [`write_outputs`].
+pub fn write_outputs_timed(job: &Job, result: &JobResult, dir: &Path) -> Result<OutputTimes> {
+    let t = Instant::now();
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, "cannot create the output folder", e))?;
+    {
+        let [obj, glb, weights, report] = encode_outputs(job, result)?;
+        // Each file is written to a temporary, synced and renamed; the syncs
+        // wait on the disk, so the four go at once.
+        let files = [("result.obj", &obj), ("result.glb", &glb), ("weights.json", &weights), ("report.json", &report)];
+        std::thread::scope(|w| {
+            let writes: Vec<_> = files
+                .iter()
+                .map(|(file, bytes)| w.spawn(move || sketchface_core::atomic::write_bytes_atomic(&dir.join(file), bytes)))
+                .collect();
+            writes.into_iter().try_for_each(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+        })?;
+        let core_ms = ms(t);
+        // Then the report's renders (one thread a panel), with the cores
+        // to themselves.
+        let t = Instant::now();
+        let png = sketchface_render::png_bytes(&report::render(job, result))?;
+        sketchface_core::atomic::write_bytes_atomic(&dir.join("report.png"), &png)?;
+        Ok(OutputTimes { core_ms, png_ms: ms(t) })
+    }
+}
+
 fn encode_outputs(job: &Job, result: &JobResult) -> Result<[Vec<u8>; 4]> {
     let rig = &job.rig;
-    let obj = sketchface_io_obj::obj_bytes("result", &result.positions, &rig.neutral.topology)?;
-    let mut with_result = (**rig).clone();
-    let mut name = "sketch".to_owned();
-    while with_result.shape_index(&name).is_some() {
-        name.push('_');
-    }
-    with_result.shapes.push(sketchface_core::Shape::from_target(
-        name,
-        &rig.neutral.positions,
-        &result.positions,
-        sketchface_core::rig::default_delta_epsilon(&rig.neutral),
-    ));
-    let glb = sketchface_io_gltf::glb_bytes(&with_result)?;
-    let weights: std::collections::BTreeMap<&str, f64> =
-        rig.shapes.iter().zip(&result.weights).map(|(s, &w)| (s.name.as_str(), w)).collect();
-    let json = |v: &serde_json::Value| {
-        serde_json::to_vec_pretty(v).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))
-    };
-    let weights = json(&serde_json::json!({ "weights": weights }))?;
-    let parameters = serde_json::json!({
-        "strategy": job.strategy, "strategy_params": job.strategy_params,
-        "f1_params": job.f1_params, "deformer": job.deformer, "deformer_params": job.deformer_params,
-        "depth": format!("{:?}", job.depth).to_lowercase(), "samples": job.samples,
-        "camera": job.camera,
-        "unit": rig.unit, "length_scale": rig.length_scale(),
-    });
-    let face_error = report::face_errors(job, result)
+    // result.obj beside the rest (result.glb is the other large one): the
+    // two cores each take one.
+    std::thread::scope(|s| {
+        let obj = s.spawn(|| sketchface_io_obj::obj_bytes("result", &result.positions, &rig.neutral.topology));
+        let mut name = "sketch".to_owned();
+        while rig.shape_index(&name).is_some() {
+            name.push('_');
+        }
+        let sketch = sketchface_core::Shape::from_target(
+            name,
+            &rig.neutral.positions,
+            &result.positions,
+            sketchface_core::rig::default_delta_epsilon(&rig.neutral),
+        );
+        // The rig with the result as one more shape, without copying the rig.
+        let glb = sketchface_io_gltf::glb_bytes_with(rig, std::slice::from_ref(&sketch))?;
+        let weights: std::collections::BTreeMap<&str, f64> =
+            rig.shapes.iter().zip(&result.weights).map(|(s, &w)| (s.name.as_str(), w)).collect();
+        let json = |v: &serde_json::Value| {
+            serde_json::to_vec_pretty(v).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))
+        };
+        let weights = json(&serde_json::json!({ "weights": weights }))?;
+        let parameters = serde_json::json!({
+            "strategy": job.strategy, "strategy_params": job.strategy_params,
+            "f1_params": job.f1_params, "deformer": job.deformer, "deformer_params": job.deformer_params,
+            "depth": format!("{:?}", job.depth).to_lowercase(), "samples": job.samples,
+            "camera": job.camera,
+            "unit": rig.unit, "length_scale": rig.length_scale(),
+        });
+        let face_error = report::face_errors(job, result)
         .map(|[n, f, r]| serde_json::json!({ "neutral": n, "f1": f, "result": r, "unit": rig.unit, "over": if job.roi.is_some() { "roi" } else { "all vertices" } }));
-    let report = Report {
-        regions: &result.regions,
-        distortion: &result.distortion,
-        timings: &result.timings,
-        f2_cached: result.f2_cached,
-        parameters,
-        face_error,
-        report_png: "neutral | F1 only | final, strokes in orange, landmark chains in cyan; labelled, with each region's paper's error and the face error against truth.json",
-    };
-    let value = serde_json::to_value(&report).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))?;
-    let report = json(&value)?;
-    Ok([obj, glb, weights, report])
+        let report = Report {
+            regions: &result.regions,
+            distortion: &result.distortion,
+            timings: &result.timings,
+            f2_cached: result.f2_cached,
+            parameters,
+            face_error,
+            report_png: "neutral | F1 only | final, strokes in orange, landmark chains in cyan; labelled, with each region's paper's error and the face error against truth.json",
+        };
+        let value = serde_json::to_value(&report).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))?;
+        let report = json(&value)?;
+        let obj = obj.join().unwrap_or_else(|p| std::panic::resume_unwind(p))?;
+        Ok([obj, glb, weights, report])
+    })
 }
 
 #[cfg(test)]

@@ -87,6 +87,15 @@ fn accessor(
 /// # Errors
 /// [`Error::Invalid`] if the rig is too large for glTF's 32-bit sizes.
 pub fn glb_bytes(rig: &Rig) -> Result<Vec<u8>> {
+    glb_bytes_with(rig, &[])
+}
+
+/// [`glb_bytes`] with `extra` shapes after the rig's own (as if pushed
+/// onto a copy of it, without copying the rig).
+///
+/// # Errors
+/// As [`glb_bytes`].
+pub fn glb_bytes_with(rig: &Rig, extra: &[sketchface_core::Shape]) -> Result<Vec<u8>> {
     use json::accessor::{ComponentType as C, Type as T};
     let ctx = || format!("writing rig `{}` as glb", rig.name);
     let mut root = json::Root::default();
@@ -107,8 +116,8 @@ pub fn glb_bytes(rig: &Rig) -> Result<Vec<u8>> {
     let idx_acc = root.push(accessor(Some(view), tris.len() * 3, C::U32, T::Scalar, None));
 
     let n = positions.len();
-    let mut targets = Vec::with_capacity(rig.shapes.len());
-    for shape in &rig.shapes {
+    let mut targets = Vec::with_capacity(rig.shapes.len() + extra.len());
+    for shape in rig.shapes.iter().chain(extra) {
         let k = shape.indices().len();
         let deltas: Vec<[f32; 3]> = shape.deltas().iter().map(|d| d.map(|c| if to_m == 1.0 { c } else { m(c as f64) })).collect();
         let mut acc = accessor(None, n, C::F32, T::Vec3, None);
@@ -145,7 +154,7 @@ pub fn glb_bytes(rig: &Rig) -> Result<Vec<u8>> {
     }
 
     let extras = serde_json::json!({
-        "targetNames": rig.shapes.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(),
+        "targetNames": rig.shapes.iter().chain(extra).map(|s| s.name.as_str()).collect::<Vec<_>>(),
         "sketchface": { "landmarks": &rig.landmarks, "groups": &rig.groups, "unit": rig.unit },
     });
     let extras = serde_json::value::to_raw_value(&extras).map_err(|e| Error::invalid(ctx(), e.to_string(), "report this bug"))?;
@@ -165,7 +174,7 @@ pub fn glb_bytes(rig: &Rig) -> Result<Vec<u8>> {
         extras: Some(extras),
         name: Some(rig.name.clone()),
         primitives: vec![primitive],
-        weights: (!rig.shapes.is_empty()).then(|| vec![0.0; rig.shapes.len()]),
+        weights: (rig.shapes.len() + extra.len() > 0).then(|| vec![0.0; rig.shapes.len() + extra.len()]),
     });
     let node = root.push(json::Node { mesh: Some(mesh), name: Some(rig.name.clone()), ..Default::default() });
     let scene = root.push(json::Scene { extensions: Default::default(), extras: Default::default(), name: None, nodes: vec![node] });

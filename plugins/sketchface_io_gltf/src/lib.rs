@@ -20,7 +20,7 @@ use sketchface_core::progress::Progress;
 use sketchface_core::{IoMode, Mesh, MeshIo, Registry, Result, Rig, RigReadOptions};
 
 pub use gltf_read::read_gltf;
-pub use gltf_write::{glb_bytes, write_glb};
+pub use gltf_write::{glb_bytes, glb_bytes_with, write_glb};
 
 /// Registers `io.gltf`.
 pub fn plugin(registry: &mut Registry) {
