@@ -2,19 +2,23 @@
 //! prior, deformer settings): per example, the face error (cm, mean 3D
 //! distance over the ROI to the expression the strokes were drawn from) of
 //! the neutral, F1 alone and the result, the weights' error (Euclidean
-//! distance to the true weight vector), the chains' mean distance to their
-//! strokes (px), the triangles F2 folds relative to F1, and the
+//! distance to the true weight vector), how far the landmarks' final
+//! targets lie from where the truth puts them on screen (px), the chains'
+//! mean distance to their strokes (px), the triangles F2 folds relative to
+//! F1 (in brackets those whose corners are all landmarks), and the
 //! correspondence time (ms). An `oracle` column fits F1 to the true 2D
 //! positions of the chain vertices (what a perfect correspondence would
-//! give).
+//! give). With `FOLDS=1` in the environment, each all-landmark fold is
+//! printed with its screen area and normal under F1 and in the result.
 //!
 //! `cargo run --release -p sketchface --example truth_table -- [VARIANT ..] -- examples/truth-*/job.rhai`
 //!
 //! A variant is `name:key=value,key=value`; keys `strategy` (a
-//! correspondence strategy), `prior`, `sparsity`, `alpha` (F1), `refine`,
-//! `laplacian` and other `deform.lse` keys prefixed `f2.`, `settle`
-//! (true/false), `search` (screen/lifted). Without
-//! variants: `default` (the job as written).
+//! correspondence strategy), `beta`, `rounds`, `stride`, `seeds` (the
+//! strategy's), `prior`, `sparsity`, `alpha` (F1), `deform.lse` keys
+//! prefixed `f2.` (`f2.refine`, `f2.falloff`, `f2.rim`, ...), `settle`
+//! (true/false), `search` (screen/lifted) and `samples`. Without variants:
+//! `default` (the job as written).
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
