@@ -93,4 +93,38 @@ fn main() {
         mean(&|l| l.write_ms),
         mean(&|l| l.png_ms)
     );
+
+    // A drag: the mouth stroke sent as a preview 60 times a second for 3 s
+    // (the monitor sends one per new pointer position); count the updated
+    // results that come back.
+    let first = _live.status()[0].last.clone().expect("a result");
+    let mouth = first.job.regions.iter().find(|r| r.name == "mouth").expect("a mouth").stroke.clone();
+    while rx.try_recv().is_ok() {}
+    let t0 = Instant::now();
+    let mut k = 0;
+    while t0.elapsed() < Duration::from_secs(3) {
+        k += 1;
+        let mut s = mouth.clone();
+        for p in &mut s.points {
+            p.y += 0.1 * (k % 40) as f64;
+        }
+        _live.preview(0, s);
+        std::thread::sleep(Duration::from_millis(16));
+    }
+    let sent = k;
+    std::thread::sleep(Duration::from_millis(500));
+    let mut updates = 0;
+    while let Ok((t, e)) = rx.try_recv() {
+        if let LiveEvent::Finished { outcome, .. } = e
+            && outcome.trigger == "preview"
+            && t - t0 <= Duration::from_secs(3)
+        {
+            updates += 1;
+        }
+    }
+    println!(
+        "drag: {sent} previews sent in 3 s (60 a second), {updates} updated results in those 3 s: {:.1} a second (the rest dropped as newer ones came)",
+        updates as f64 / 3.0
+    );
 }
+

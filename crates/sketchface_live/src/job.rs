@@ -6,7 +6,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use serde::Serialize;
-use sketchface_core::{Error, ParamValue, Progress, Registry, Result};
+use sketchface_core::{Error, ParamValue, Progress, Registry, Result, Stroke};
 use sketchface_pipeline::{Job, JobResult, Session};
 use sketchface_script::LoadedJob;
 
@@ -220,6 +220,41 @@ impl LiveJob {
             trigger,
             latency: Latency { reload_ms, run_ms, write_ms: times.core_ms, png_ms: times.png_ms, total_ms: ms(t0) },
             out_dir,
+        })
+    }
+
+    /// Runs the loaded job with `stroke` in place of its region's stroke,
+    /// writing nothing (a stroke being drawn).
+    ///
+    /// # Errors
+    /// When no job is loaded yet, the stroke names no region of it, or the
+    /// run fails.
+    pub fn preview(&mut self, stroke: Stroke, progress: &dyn Progress) -> Result<Outcome> {
+        let t0 = Instant::now();
+        let mut job = self
+            .job
+            .clone()
+            .ok_or_else(|| Error::invalid(self.path.display().to_string(), "the job is not loaded", "fix the job script first"))?;
+        self.overrides.apply(&mut job, &self.registry)?;
+        let region = job.regions.iter_mut().find(|r| r.name == stroke.region).ok_or_else(|| {
+            Error::invalid(
+                self.path.display().to_string(),
+                format!("no region `{}` to preview", stroke.region),
+                "draw for one of the job's regions",
+            )
+        })?;
+        region.stroke = stroke;
+        region.notes.clear();
+        let t = Instant::now();
+        let result = self.session.run(&job, progress)?;
+        let run_ms = ms(t);
+        Ok(Outcome {
+            job,
+            result,
+            redo: Redo::Run,
+            trigger: "preview".into(),
+            latency: Latency { reload_ms: 0.0, run_ms, write_ms: 0.0, png_ms: 0.0, total_ms: ms(t0) },
+            out_dir: None,
         })
     }
 

@@ -141,6 +141,8 @@ enum Command {
     Fs(notify::Result<notify::Event>),
     Overrides(usize, Overrides),
     Rerun(usize),
+    /// A stroke being drawn: run with it in memory, write nothing.
+    Preview(usize, Stroke),
     Stop,
 }
 
@@ -219,6 +221,16 @@ impl Live {
     /// Runs a job again.
     pub fn rerun(&self, job: usize) {
         let _ = self.tx.send(Command::Rerun(job));
+    }
+
+    /// Runs job `job` with `stroke` (for its region, as drawn so far) in
+    /// place of the region's stroke from file, without writing outputs: the
+    /// face follows the pen while a stroke is dragged. Previews skip the
+    /// debounce, and only the latest one per job runs: those that arrive
+    /// while a run is going are dropped for the newest. The result comes as
+    /// a `Finished` event with trigger `preview` and no output folder.
+    pub fn preview(&self, job: usize, stroke: Stroke) {
+        let _ = self.tx.send(Command::Preview(job, stroke));
     }
 
     /// Writes a region's stroke (pixels of the job's camera) into the file
@@ -315,8 +327,29 @@ impl Worker {
             let Ok(first) = rx.recv() else { return };
             let mut changed: HashSet<PathBuf> = HashSet::new();
             let mut reruns: HashSet<usize> = HashSet::new();
-            if !self.absorb(first, &mut changed, &mut reruns) {
+            let mut previews: HashMap<usize, Stroke> = HashMap::new();
+            if !self.absorb(first, &mut changed, &mut reruns, &mut previews) {
                 return;
+            }
+            // A stroke being drawn: take whatever else is queued (the
+            // newest preview per job wins, the rest are dropped) and run at
+            // once, without waiting for quiet.
+            if !previews.is_empty() {
+                while let Ok(c) = rx.try_recv() {
+                    if !self.absorb(c, &mut changed, &mut reruns, &mut previews) {
+                        return;
+                    }
+                }
+                // Files no job depends on (its own outputs being written)
+                // do not hold a preview back.
+                if !changed.iter().any(|p| self.jobs.iter().any(|j| j.depends_on(p))) && reruns.is_empty() {
+                    let mut jobs: Vec<(usize, Stroke)> = previews.into_iter().collect();
+                    jobs.sort_by_key(|(i, _)| *i);
+                    for (i, stroke) in jobs {
+                        self.run_preview(i, stroke);
+                    }
+                    continue;
+                }
             }
             // Debounce: wait for quiet.
             let deadline = Instant::now() + self.options.max_wait;
@@ -327,7 +360,7 @@ impl Worker {
                 }
                 match rx.recv_timeout(self.options.debounce.min(deadline - now)) {
                     Ok(c) => {
-                        if !self.absorb(c, &mut changed, &mut reruns) {
+                        if !self.absorb(c, &mut changed, &mut reruns, &mut previews) {
                             return;
                         }
                     }
@@ -339,16 +372,32 @@ impl Worker {
             changed.sort();
             for i in 0..self.jobs.len() {
                 let mine: Vec<PathBuf> = changed.iter().filter(|p| self.jobs[i].depends_on(p)).cloned().collect();
+                let preview = previews.remove(&i);
                 if !mine.is_empty() || reruns.contains(&i) {
                     let trigger = if mine.is_empty() { "parameters".to_owned() } else { names(&mine) };
                     self.run_job(i, &mine, &trigger);
+                    // A file saved after the preview was asked for (the
+                    // stroke, once the pen lifts) is newer: the preview is
+                    // dropped. A parameter change keeps it on top.
+                    if !mine.is_empty() {
+                        continue;
+                    }
+                }
+                if let Some(stroke) = preview {
+                    self.run_preview(i, stroke);
                 }
             }
         }
     }
 
     /// Takes one command in; `false` to stop.
-    fn absorb(&mut self, c: Command, changed: &mut HashSet<PathBuf>, reruns: &mut HashSet<usize>) -> bool {
+    fn absorb(
+        &mut self,
+        c: Command,
+        changed: &mut HashSet<PathBuf>,
+        reruns: &mut HashSet<usize>,
+        previews: &mut HashMap<usize, Stroke>,
+    ) -> bool {
         match c {
             Command::Fs(Ok(event)) => {
                 if relevant(&event.kind) {
@@ -366,6 +415,11 @@ impl Worker {
             Command::Rerun(i) => {
                 reruns.insert(i);
             }
+            Command::Preview(i, stroke) => {
+                if i < self.jobs.len() {
+                    previews.insert(i, stroke);
+                }
+            }
             Command::Stop => return false,
         }
         true
@@ -376,6 +430,31 @@ impl Worker {
             && let Some(s) = s.get_mut(i)
         {
             f(s);
+        }
+    }
+
+    /// A preview run: the job with one region's stroke in memory, nothing
+    /// written; its result shows as the job's latest (a failed preview, a
+    /// stroke too short so far, is reported and leaves the last result).
+    fn run_preview(&mut self, i: usize, stroke: Stroke) {
+        (self.sink)(&LiveEvent::Started { job: i, trigger: "preview".into() });
+        let progress = StageProgress { job: i, status: Arc::clone(&self.status), sink: Arc::clone(&self.sink) };
+        let job = &mut self.jobs[i];
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job.preview(stroke, &progress)));
+        match result {
+            Ok(Ok(outcome)) => {
+                let outcome = Arc::new(outcome);
+                self.set_status(i, |s| {
+                    s.phase = Phase::Ready;
+                    s.stage = None;
+                    s.error = None;
+                    s.runs += 1;
+                    s.last = Some(Arc::clone(&outcome));
+                });
+                (self.sink)(&LiveEvent::Finished { job: i, outcome });
+            }
+            Ok(Err(e)) => (self.sink)(&LiveEvent::Failed { job: i, error: e.to_string() }),
+            Err(_) => (self.sink)(&LiveEvent::Failed { job: i, error: "internal error in a preview run; please report this bug".into() }),
         }
     }
 

@@ -236,3 +236,62 @@ fn imports_are_watched_and_a_deleted_stroke_file_is_reported_until_it_returns() 
     let e = wait_for(&rx, "the run after the file returned", done);
     assert!(matches!(e, LiveEvent::Finished { .. }), "still failing: {:?}", live.status()[0].error);
 }
+
+/// A stroke being dragged: previews run without the debounce, the newest
+/// wins (those queued behind a run are dropped), nothing is written, and
+/// the last preview's face meets the last stroke sent.
+#[test]
+fn previews_follow_the_pen_drop_what_they_cannot_keep_up_with_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let (script, _) = example(dir.path());
+    let out = dir.path().join("out");
+    let (tx, rx) = mpsc::channel();
+    let live = Live::start(vec![(script.clone(), out.clone())], LiveOptions::default(), move |e| {
+        let _ = tx.send(e.clone());
+    })
+    .unwrap();
+    wait_for(&rx, "the first run", |e| matches!(e, LiveEvent::Finished { .. }));
+    let report = std::fs::read(out.join("report.json")).unwrap();
+    let first = live.status()[0].last.clone().unwrap();
+    let mouth = first.job.regions.iter().find(|r| r.name == "mouth").unwrap().stroke.clone();
+    // 30 strokes, as a drag sends them, the mouth a little lower each time.
+    let sent = 30;
+    let mut last = mouth.clone();
+    for k in 1..=sent {
+        last = mouth.clone();
+        for p in &mut last.points {
+            p.y += 0.2 * k as f64;
+        }
+        live.preview(0, last.clone());
+    }
+    // Runs until one has the last stroke.
+    let mut runs = 0;
+    let t = Instant::now();
+    let done = loop {
+        assert!(t.elapsed() < Duration::from_secs(60), "the last preview never ran");
+        let Ok(e) = rx.recv_timeout(Duration::from_secs(60)) else { panic!("no event") };
+        if let LiveEvent::Finished { outcome, .. } = e {
+            assert_eq!(outcome.trigger, "preview");
+            assert!(outcome.out_dir.is_none());
+            runs += 1;
+            let m = outcome.job.regions.iter().find(|r| r.name == "mouth").unwrap();
+            if m.stroke.points == last.points {
+                break outcome;
+            }
+        }
+    };
+    assert!(runs < sent, "{runs} runs for {sent} previews: none was dropped");
+    // The face meets the last stroke exactly.
+    let r = done.result.regions.iter().find(|r| r.name == "mouth").unwrap();
+    assert!(r.result.landmark_sq_px < 1e-6, "{}", r.result.landmark_sq_px);
+    assert_eq!(live.status()[0].last.as_ref().unwrap().trigger, "preview");
+    // Nothing written.
+    assert_eq!(std::fs::read(out.join("report.json")).unwrap(), report);
+    // A preview for a region the job does not have is an error, not a crash.
+    let mut stray = mouth.clone();
+    stray.region = "mouht".into();
+    live.preview(0, stray);
+    let e = wait_for(&rx, "the stray preview's failure", |e| matches!(e, LiveEvent::Failed { .. }));
+    let LiveEvent::Failed { error, .. } = e else { unreachable!() };
+    assert!(error.contains("no region `mouht`"), "{error}");
+}

@@ -452,6 +452,14 @@ impl Monitor {
                     let px = view::screen_to_pixel(&job.camera, rect, p);
                     if self.drawing.last().is_none_or(|q| (q - px).norm() > 0.5) {
                         self.drawing.push(px);
+                        // The face follows the pen: each new point asks for a
+                        // preview run (the live thread drops the ones it
+                        // cannot keep up with).
+                        if self.drawing.len() >= 8
+                            && let Some(stroke) = self.stroke_so_far(s)
+                        {
+                            self.live.preview(self.selected, stroke);
+                        }
                     }
                 }
                 if !self.drawing.is_empty() {
@@ -465,16 +473,25 @@ impl Monitor {
         }
     }
 
-    /// Saves the stroke just drawn to its region's file.
-    fn finish_stroke(&mut self, s: &JobStatus) {
-        let points = std::mem::take(&mut self.drawing);
-        let Some(region) = self.region.clone() else { return };
+    /// The stroke being drawn, for the chosen region.
+    fn stroke_so_far(&self, s: &JobStatus) -> Option<Stroke> {
+        let region = self.region.clone()?;
         let closed = s
             .last
             .as_ref()
             .and_then(|o| o.job.regions.iter().find(|r| r.name == region))
             .is_some_and(|r| r.stroke.closed || r.chain.closed);
-        let stroke = Stroke { region: region.clone(), points, closed };
+        Some(Stroke { region, points: self.drawing.clone(), closed })
+    }
+
+    /// Saves the stroke just drawn to its region's file.
+    fn finish_stroke(&mut self, s: &JobStatus) {
+        let Some(stroke) = self.stroke_so_far(s) else {
+            self.drawing.clear();
+            return;
+        };
+        self.drawing.clear();
+        let region = stroke.region.clone();
         self.message = Some(match self.live.save_stroke(self.selected, stroke) {
             Ok(file) => format!("saved `{region}` to {}", file.display()),
             Err(e) => format!("not saved: {e}"),

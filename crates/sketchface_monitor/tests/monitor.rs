@@ -108,7 +108,11 @@ fn a_drawn_stroke_writes_the_regions_file_and_the_result_updates() {
     for r in ["mouth", "eye_l", "eye_r", "brow_l", "brow_r"] {
         assert!(after_svg.contains(&format!("id=\"{r}\"")), "{r} lost from the file");
     }
-    step_until(&mut h, "the run after drawing", |m| m.status()[0].runs >= 2);
+    // Runs followed the pen while it moved (previews), then the saved file.
+    step_until(&mut h, "the run after drawing", |m| {
+        m.status()[0].last.as_ref().is_some_and(|o| o.trigger != "preview" && o.trigger != "start")
+    });
+    assert!(h.state().status()[0].runs >= 3, "no preview ran while drawing ({} runs)", h.state().status()[0].runs);
     let second = h.state().status()[0].last.clone().unwrap();
     assert_eq!(second.redo, sketchface_live::Redo::Strokes);
     let new = &second.job.regions[mouth].stroke;
