@@ -63,4 +63,19 @@ fn an_obj_rig_is_read_from_the_cache_until_its_folder_changes() {
     // A damaged cache file is ignored.
     std::fs::write(&again, b"not a rig").unwrap();
     assert_eq!(load().name, first.name);
+
+    // Only the most recently used rigs stay: many edits leave at most KEEP.
+    for k in 0..sketchface::rig_cache::KEEP + 4 {
+        let mut text = std::fs::read_to_string(&obj).unwrap();
+        text.push_str(&format!("# edit {k}\n"));
+        std::fs::write(&obj, text).unwrap();
+        load();
+    }
+    let left = std::fs::read_dir(again.parent().unwrap())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().extension().is_some_and(|x| x == "rig"))
+        .count();
+    assert!(left <= sketchface::rig_cache::KEEP, "{left} cached rigs kept");
+    assert!(sketchface::rig_cache::path_for(&folder, &opts).unwrap().is_file(), "the newest was pruned");
 }

@@ -77,6 +77,7 @@ pub fn load_rig(registry: &Registry, rig: &str, options: &RigReadOptions, progre
     let cached = (meta.is_dir() && rig_cache::enabled()).then(|| rig_cache::path_for(path, options)).flatten();
     if let Some(file) = &cached {
         if let Some(r) = std::fs::read(file).ok().and_then(|b| rig_cache::decode(&b)) {
+            rig_cache::touch(file);
             return Ok(r);
         }
     }
@@ -86,7 +87,9 @@ pub fn load_rig(registry: &Registry, rig: &str, options: &RigReadOptions, progre
         if let Some(parent) = file.parent() {
             let _ = std::fs::create_dir_all(parent);
         }
-        let _ = sketchface_core::atomic::write_bytes_atomic(file, &rig_cache::encode(&r));
+        if sketchface_core::atomic::write_bytes_atomic(file, &rig_cache::encode(&r)).is_ok() {
+            rig_cache::prune(file);
+        }
     }
     Ok(r)
 }

@@ -15,6 +15,9 @@
 //!   [`Rig::new`], so the derived data (length scale, weld) is the same.
 //! - A cache file that cannot be read or written is ignored: the rig is
 //!   read from its files, as without a cache.
+//! - It keeps the [`KEEP`] most recently used rigs: a file is marked used
+//!   when it is read, and writing a new one removes the oldest beyond that
+//!   (rigs in temporary folders, or edited many times, do not pile up).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -23,6 +26,34 @@ use sketchface_core::mesh::UvLayout;
 use sketchface_core::{LengthUnit, Mesh, Rig, RigReadOptions, Shape, Topology, UnitSource, Vec3};
 
 const MAGIC: &[u8; 8] = b"SFRIG\x00\x00\x01";
+
+/// How many cached rigs are kept.
+pub const KEEP: usize = 8;
+
+/// Marks a cache file as just used (its modification time), so pruning
+/// keeps it.
+pub fn touch(file: &Path) {
+    if let Ok(f) = std::fs::File::options().append(true).open(file) {
+        let _ = f.set_modified(std::time::SystemTime::now());
+    }
+}
+
+/// Removes all but the [`KEEP`] most recently used cache files beside
+/// `file` (best effort).
+pub fn prune(file: &Path) {
+    let Some(folder) = file.parent() else { return };
+    let Ok(entries) = std::fs::read_dir(folder) else { return };
+    let mut rigs: Vec<(std::time::SystemTime, PathBuf)> = entries
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "rig"))
+        .filter_map(|p| Some((std::fs::metadata(&p).ok()?.modified().ok()?, p)))
+        .collect();
+    rigs.sort_by(|a, b| b.0.cmp(&a.0));
+    for (_, p) in rigs.into_iter().skip(KEEP) {
+        let _ = std::fs::remove_file(p);
+    }
+}
 
 /// Whether the cache is on (`SKETCHFACE_RIG_CACHE` is not `off`, `0` or
 /// `false`).

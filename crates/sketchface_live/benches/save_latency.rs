@@ -127,4 +127,3 @@ fn main() {
         updates as f64 / 3.0
     );
 }
-
