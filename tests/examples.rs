@@ -127,6 +127,20 @@ fn run_edited(
     (job, r)
 }
 
+/// The clean strokes of the ICT surprised job (all five regions), as
+/// (region, points, closed).
+fn surprised_strokes() -> Vec<(&'static str, Vec<sketchface::core::Vec2>, bool)> {
+    let src = support::root().join("examples/ict-surprised");
+    let mut loaded = sketchface_script::load_job(&src.join("job.rhai"), Arc::new(AtomicBool::new(false))).unwrap();
+    let strokes = sketchface_script::read_region_strokes(&mut loaded, &sketchface::default_registry()).unwrap();
+    strokes
+        .iter()
+        .map(|(s, _)| {
+            (["mouth", "eye_l", "eye_r", "brow_l", "brow_r"].into_iter().find(|r| *r == s.region).unwrap(), s.points.clone(), s.closed)
+        })
+        .collect()
+}
+
 /// A stroke over part of a feature constrains that part: on ICT's surprised
 /// job, the upper lip alone and the outer half of a brow each land their
 /// landmarks within 1 px of where the whole strokes put them, the rest
@@ -137,15 +151,7 @@ fn partial_strokes_constrain_the_part_they_cover() {
     if support::ict_dir().is_none() {
         return;
     }
-    let src = support::root().join("examples/ict-surprised");
-    let mut loaded = sketchface_script::load_job(&src.join("job.rhai"), Arc::new(AtomicBool::new(false))).unwrap();
-    let strokes = sketchface_script::read_region_strokes(&mut loaded, &sketchface::default_registry()).unwrap();
-    let clean: Vec<(&str, Vec<Vec2>, bool)> = strokes
-        .iter()
-        .map(|(s, _)| {
-            (["mouth", "eye_l", "eye_r", "brow_l", "brow_r"].into_iter().find(|r| *r == s.region).unwrap(), s.points.clone(), s.closed)
-        })
-        .collect();
+    let clean = surprised_strokes();
     // Today's default strategy (the example names correspond.fast).
     let default = ("strategy: \"correspond.fast\",", "");
     let (base_job, base) = run_edited("ict-surprised", &clean, &[default]);
@@ -230,15 +236,7 @@ fn strokes_as_hands_draw_them_give_the_clean_result() {
         return;
     }
     // The clean strokes of the ICT surprised job (all five regions).
-    let src = support::root().join("examples/ict-surprised");
-    let mut loaded = sketchface_script::load_job(&src.join("job.rhai"), Arc::new(AtomicBool::new(false))).unwrap();
-    let strokes = sketchface_script::read_region_strokes(&mut loaded, &sketchface::default_registry()).unwrap();
-    let clean: Vec<(&str, Vec<Vec2>, bool)> = strokes
-        .iter()
-        .map(|(s, _)| {
-            (["mouth", "eye_l", "eye_r", "brow_l", "brow_r"].into_iter().find(|r| *r == s.region).unwrap(), s.points.clone(), s.closed)
-        })
-        .collect();
+    let clean = surprised_strokes();
     let (base, _) = run_with_strokes("ict-surprised", &clean);
     let mean_gap = |a: &[Vec2], b: &[Vec2]| a.iter().zip(b).map(|(p, q)| (p - q).norm()).sum::<f64>() / a.len() as f64;
     let mouth = clean[0].1.clone();

@@ -105,6 +105,17 @@ pub struct JobStatus {
     pub script_files: Vec<PathBuf>,
 }
 
+impl JobStatus {
+    /// A run (from files or a preview) finished with `outcome`.
+    fn finished(&mut self, outcome: &Arc<job::Outcome>) {
+        self.phase = Phase::Ready;
+        self.stage = None;
+        self.error = None;
+        self.runs += 1;
+        self.last = Some(Arc::clone(outcome));
+    }
+}
+
 /// What happened, as it happens.
 #[derive(Clone)]
 pub enum LiveEvent {
@@ -444,13 +455,7 @@ impl Worker {
         match result {
             Ok(Ok(outcome)) => {
                 let outcome = Arc::new(outcome);
-                self.set_status(i, |s| {
-                    s.phase = Phase::Ready;
-                    s.stage = None;
-                    s.error = None;
-                    s.runs += 1;
-                    s.last = Some(Arc::clone(&outcome));
-                });
+                self.set_status(i, |s| s.finished(&outcome));
                 (self.sink)(&LiveEvent::Finished { job: i, outcome });
             }
             Ok(Err(e)) => (self.sink)(&LiveEvent::Failed { job: i, error: e.to_string() }),
@@ -489,11 +494,7 @@ impl Worker {
                 outcome.trigger = trigger.to_owned();
                 let outcome = Arc::new(outcome);
                 self.set_status(i, |s| {
-                    s.phase = Phase::Ready;
-                    s.stage = None;
-                    s.error = None;
-                    s.runs += 1;
-                    s.last = Some(Arc::clone(&outcome));
+                    s.finished(&outcome);
                     s.stroke_files = files;
                     s.script_files = scripts;
                 });

@@ -59,15 +59,7 @@ pub fn covered(job: &Job, region: &RegionJob) -> Result<(LandmarkSet, Vec<u32>, 
             "draw over a longer stretch of the feature, or drop `partial` if the stroke is the whole feature",
         ));
     }
-    let walk = |step: isize| -> Vec<usize> {
-        let mut out = vec![a];
-        let mut i = a as isize;
-        while out[out.len() - 1] != b {
-            i = (i + step).rem_euclid(m as isize);
-            out.push(i as usize);
-        }
-        out
-    };
+    let way_round = |step: isize| walk(a, b, step, m);
     // On a loop, the way round that passes the stroke's middle.
     let middle = {
         let dense = sketchface_core::sketch::resample(stroke, false, 3);
@@ -75,7 +67,7 @@ pub fn covered(job: &Job, region: &RegionJob) -> Result<(LandmarkSet, Vec<u32>, 
     };
     let step: isize = if !chain.closed {
         if b > a { 1 } else { -1 }
-    } else if walk(1).contains(&middle) {
+    } else if way_round(1).contains(&middle) {
         1
     } else {
         -1
@@ -84,16 +76,7 @@ pub fn covered(job: &Job, region: &RegionJob) -> Result<(LandmarkSet, Vec<u32>, 
     // moved shifts it by a few landmarks. Settle the ends where F1 fits
     // the stroke best.
     let (a, b) = best_extent(job, region, a, b, step)?;
-    let walk = |step: isize| -> Vec<usize> {
-        let mut out = vec![a];
-        let mut i = a as isize;
-        while out[out.len() - 1] != b {
-            i = (i + step).rem_euclid(m as isize);
-            out.push(i as usize);
-        }
-        out
-    };
-    let way = walk(step);
+    let way = walk(a, b, step, m);
     let vertices: Vec<u32> = way.iter().map(|&i| chain.vertices[i]).collect();
     let rest: Vec<u32> = chain.vertices.iter().copied().filter(|v| !vertices.contains(v)).collect();
     let note = format!(
@@ -103,6 +86,18 @@ pub fn covered(job: &Job, region: &RegionJob) -> Result<(LandmarkSet, Vec<u32>, 
         chain.vertices[b]
     );
     Ok((LandmarkSet { vertices, closed: false, corners: Vec::new() }, rest, note))
+}
+
+/// Chain entries from `a` to `b`, stepping `step` (1 or -1) round a chain
+/// of `m` entries.
+fn walk(a: usize, b: usize, step: isize, m: usize) -> Vec<usize> {
+    let mut out = vec![a];
+    let mut i = a as isize;
+    while out[out.len() - 1] != b {
+        i = (i + step).rem_euclid(m as isize);
+        out.push(i as usize);
+    }
+    out
 }
 
 /// The ends `(a, b)` of the covered part, within a few landmarks of the
@@ -165,7 +160,7 @@ fn best_extent(job: &Job, region: &RegionJob, a0: usize, b0: usize, step: isize)
             if a == b || len < 2 || (!chain.closed && (b as isize - a as isize).signum() != step.signum()) {
                 continue;
             }
-            let way: Vec<usize> = (0..len).map(|j| (a as isize + step * j as isize).rem_euclid(m as isize) as usize).collect();
+            let way = walk(a, b, step, m);
             // Targets: ends at the stroke's ends, the rest by the chain's spacing.
             let mut cum = vec![0.0];
             for w in way.windows(2) {
