@@ -53,7 +53,6 @@ fn bench(c: &mut Criterion) {
     let truth = pseudo_random(rig.shapes.len(), 0.0, 0.8, 1);
     let posed = rig.evaluate(&truth);
     let targets: Vec<Vec3> = cons.iter().map(|&v| posed[v as usize]).collect();
-    let no_params = Params::new();
 
     // Untimed: ballooning with and without the regulariser.
     let mouth: Vec<u32> = landmarks[48..68].to_vec();
@@ -103,17 +102,30 @@ fn bench(c: &mut Criterion) {
             .unwrap();
     g.bench_function("F1 solve, unbounded", |b| b.iter(|| unbounded.solve(&targets, None).unwrap()));
 
+    // The job's F2 (refine 1, falloff 0.4, single precision where
+    // accurate, cut to 8 falloffs), the same before the cut and the single
+    // precision factor ("before": the previous defaults), and each with
+    // refine 0 (the published method's linear solve).
+    let before = |refine: f64| {
+        Params::new()
+            .with("precision", ParamValue::Text("f64".into()))
+            .with("reach", ParamValue::Number(0.0))
+            .with("refine", ParamValue::Number(refine))
+    };
+    let variants = [
+        ("defaults", Params::new()),
+        ("before (f64, whole ROI)", before(1.0)),
+        ("refine 0", Params::new().with("refine", ParamValue::Number(0.0))),
+        ("refine 0, before (f64, whole ROI)", before(0.0)),
+    ];
     for (name, roi) in [("face area (9,409)", Some(face.as_slice())), ("whole head (26,719)", None)] {
-        let setup = DeformSetup { rig: &rig, constrained: &cons, roi, params: &no_params };
-        let lse = registry.deformer("deform.lse").unwrap();
-        g.bench_function(format!("F2 prepare, ROI {name}"), |b| b.iter(|| lse.prepare(&setup).unwrap()));
-        let prepared = lse.prepare(&setup).unwrap();
-        g.bench_function(format!("F2 solve, ROI {name}"), |b| b.iter(|| prepared.solve(&posed, &targets, None).unwrap()));
-        let refined = Params::new().with("refine", ParamValue::Number(1.0));
-        let prepared = lse.prepare(&DeformSetup { params: &refined, ..setup }).unwrap();
-        g.bench_function(format!("F2 solve with one refinement pass, ROI {name}"), |b| {
-            b.iter(|| prepared.solve(&posed, &targets, None).unwrap())
-        });
+        for (variant, params) in &variants {
+            let setup = DeformSetup { rig: &rig, constrained: &cons, roi, params };
+            let lse = registry.deformer("deform.lse").unwrap();
+            g.bench_function(format!("F2 prepare, ROI {name}, {variant}"), |b| b.iter(|| lse.prepare(&setup).unwrap()));
+            let prepared = lse.prepare(&setup).unwrap();
+            g.bench_function(format!("F2 solve, ROI {name}, {variant}"), |b| b.iter(|| prepared.solve(&posed, &targets, None).unwrap()));
+        }
     }
     let arap = registry.deformer("deform.arap").unwrap();
     for it in [0.0, 10.0] {

@@ -20,10 +20,34 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let lse = Lse::new(&rig.neutral.topology, p, &cons, Some(&face), &LseOptions { refine, ..Default::default() })?;
         let prep = t.elapsed();
         let t = Instant::now();
+        let mut out = Vec::new();
         for _ in 0..10 {
-            lse.solve(p, &targets)?;
+            out = lse.solve(p, &targets)?;
         }
         println!("refine {refine}: prepare {prep:?}, solve {:?}", t.elapsed() / 10);
+        if let Ok(path) = std::env::var("PROFILE_LSE_DUMP") {
+            let path = format!("{path}.{refine}");
+            let flat: Vec<f64> = out.iter().flat_map(|v| [v.x, v.y, v.z]).collect();
+            if let Ok(bytes) = std::fs::read(&path) {
+                let other: Vec<f64> = bytes.chunks(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
+                let diff = flat.iter().zip(&other).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                let moved = out.iter().zip(p).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+                println!("  max coordinate difference from {path}: {diff:.3e} (largest move {moved:.3e})");
+            } else {
+                std::fs::write(&path, flat.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>())?;
+            }
+        }
+    }
+    let registry = sketchface::default_registry();
+    let rig = std::sync::Arc::new(rig);
+    let params = sketchface::core::Params::new().with("refine", sketchface::core::ParamValue::Number(0.0));
+    let setup = sketchface::core::DeformSetup { rig: &rig, constrained: &cons, roi: Some(&face), params: &params };
+    for _ in 0..3 {
+        let t = Instant::now();
+        let prepared = registry.deformer("deform.lse")?.prepare(&setup)?;
+        let prep = t.elapsed();
+        drop(prepared);
+        println!("deformer prepare {prep:?}, with drop {:?}", t.elapsed());
     }
     Ok(())
 }

@@ -11,6 +11,7 @@ use sketchface_core::progress::Progress;
 use sketchface_core::{Error, IoMode, Plugin, Registry, Result, Rig, RigReadOptions};
 
 pub mod rig_cache;
+pub mod subdivide;
 
 pub use sketchface_core as core;
 pub use sketchface_correspond as correspond;

@@ -14,4 +14,4 @@ pub mod testing;
 
 pub use laplacian::{Laplacian, LaplacianKind};
 pub use partition::Partition;
-pub use spd::{SparseBuilder, SpdSolver};
+pub use spd::{Precision, SparseBuilder, SpdSolver};

@@ -1,6 +1,8 @@
 //! Monitor frame time with the ICT face shown (examples/ict-surprised),
 //! headless (egui_kittest, no GPU painting): frames that re-render the
-//! viewport (the view orbits every frame) and frames that reuse it.
+//! viewport (the view orbits every frame) and frames that reuse it, with
+//! the face rendered in software and as triangles for the GPU (the
+//! headless harness tessellates them but draws nothing).
 //! `cargo bench -p sketchface_monitor --bench frame`.
 
 use std::time::{Duration, Instant};
@@ -36,38 +38,42 @@ fn main() {
         h.step();
         t.elapsed().as_secs_f64() * 1e3
     };
-    let idle: Vec<f64> = (0..60).map(|_| step(&mut h)).collect();
-    // A full-resolution re-render each frame (the view turned by a step
-    // each frame without dragging: as after a release, or a scroll zoom).
-    let mut full = Vec::new();
-    let mut full_render = Vec::new();
-    for _ in 0..20 {
-        h.state_mut().orbit.yaw += 0.02;
-        full.push(step(&mut h));
-        full_render.push(h.state().frame_times().1);
-    }
-    // Dragging the view with the mouse (half-resolution renders).
-    let rect = h.state().viewport_rect().expect("the viewport is shown");
-    let mut p = rect.center();
-    h.hover_at(p);
-    h.step();
-    h.drag_at(p);
-    h.step();
-    let mut drag = Vec::new();
-    let mut drag_render = Vec::new();
-    for _ in 0..30 {
-        p.x += 4.0;
+    for gpu in [false, true] {
+        h.state_mut().gpu = gpu;
+        let idle: Vec<f64> = (0..60).map(|_| step(&mut h)).collect();
+        // A full-resolution re-render each frame (the view turned by a step
+        // each frame without dragging: as after a release, or a scroll zoom).
+        let mut full = Vec::new();
+        let mut full_render = Vec::new();
+        for _ in 0..20 {
+            h.state_mut().orbit.yaw += 0.02;
+            full.push(step(&mut h));
+            full_render.push(h.state().frame_times().1);
+        }
+        // Dragging the view with the mouse (half-resolution renders).
+        let rect = h.state().viewport_rect().expect("the viewport is shown");
+        let mut p = rect.center();
         h.hover_at(p);
-        drag.push(step(&mut h));
-        drag_render.push(h.state().frame_times().1);
+        h.step();
+        h.drag_at(p);
+        h.step();
+        let mut drag = Vec::new();
+        let mut drag_render = Vec::new();
+        for _ in 0..30 {
+            p.x += 4.0;
+            h.hover_at(p);
+            drag.push(step(&mut h));
+            drag_render.push(h.state().frame_times().1);
+        }
+        h.drop_at(p);
+        h.step();
+        let ((idle, idle_max), (full, full_max), (drag, drag_max)) = (median(idle), median(full), median(drag));
+        let (full_render, drag_render) = (median(full_render).0, median(drag_render).0);
+        println!(
+            "ICT face, 1400x860 window, {}: idle frame median {idle:.2} ms (max {idle_max:.2}); \
+             frame with a full-resolution re-render median {full:.1} ms (max {full_max:.1}; render {full_render:.1} ms); \
+             frame while dragging the view median {drag:.1} ms (max {drag_max:.1}; view render {drag_render:.1} ms)",
+            if gpu { "face as GPU triangles (render = building the mesh)" } else { "software-rendered face" }
+        );
     }
-    h.drop_at(p);
-    h.step();
-    let ((idle, idle_max), (full, full_max), (drag, drag_max)) = (median(idle), median(full), median(drag));
-    let (full_render, drag_render) = (median(full_render).0, median(drag_render).0);
-    println!(
-        "ICT face, 1400x860 window: idle frame median {idle:.2} ms (max {idle_max:.2}); \
-         frame with a full-resolution re-render median {full:.1} ms (max {full_max:.1}; software render {full_render:.1} ms); \
-         frame while dragging the view median {drag:.1} ms (max {drag_max:.1}; half-resolution render {drag_render:.1} ms)"
-    );
 }

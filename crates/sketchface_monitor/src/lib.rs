@@ -1,5 +1,6 @@
 //! The sketchface monitor (egui): every live job with its state, stage,
-//! timings and last error; a viewport with the face (software-shaded,
+//! timings and last error; a viewport with the face (drawn as triangles on
+//! the GPU, or in software with the "GPU" box off;
 //! orbit and zoom; neutral / F1 only / final), the strokes and landmarks;
 //! drawing a region's stroke with the mouse (saved to the region's stroke
 //! file, which the watch loop picks up); alpha, beta and the strategy
@@ -39,10 +40,17 @@ pub enum Tool {
 }
 
 struct Cached {
-    key: (usize, u64, Shown, [u64; 3], [u32; 2]),
-    texture: egui::TextureHandle,
+    key: (usize, u64, Shown, [u64; 3], [u32; 2], bool),
+    /// The face: a texture the software renderer drew, or a mesh the GPU
+    /// draws (pixel coordinates of `camera`; placed on screen each frame).
+    face: Face,
     camera: sketchface_core::Camera,
     render_ms: f64,
+}
+
+enum Face {
+    Texture(egui::TextureHandle),
+    Mesh(Arc<egui::Mesh>),
 }
 
 /// The monitor's state.
@@ -58,6 +66,9 @@ pub struct Monitor {
     pub region: Option<String>,
     drawing: Vec<Vec2>,
     cached: Option<Cached>,
+    /// Whether the face is drawn by the GPU as triangles (egui's meshes,
+    /// back to front) rather than rendered in software into a texture.
+    pub gpu: bool,
     /// Last message (saved strokes, errors of saving).
     pub message: Option<String>,
     /// Live parameters being edited, per job.
@@ -99,6 +110,7 @@ impl Monitor {
             region: None,
             drawing: Vec::new(),
             cached: None,
+            gpu: true,
             message: None,
             edits: vec![Overrides::default(); n],
             strategies,
@@ -163,6 +175,7 @@ impl Monitor {
             if ui.button("Reset view").clicked() {
                 self.orbit = Orbit::default();
             }
+            ui.checkbox(&mut self.gpu, "GPU").on_hover_text("draw the face as triangles on the GPU (off: the software renderer of report.png)");
             let (frame, render) = self.frame_times();
             ui.label(format!("frame {frame:.1} ms, last render {render:.1} ms"));
         });
@@ -339,19 +352,51 @@ impl Monitor {
         let scale = if self.orbiting { 0.5 } else { 1.0 };
         let w = ((size.x * ppp * scale).round() as u32).clamp(8, 1024);
         let h = ((w as f32 / aspect).round() as u32).max(8);
-        let key =
-            (self.selected, s.runs, self.shown, [self.orbit.yaw.to_bits(), self.orbit.pitch.to_bits(), self.orbit.zoom.to_bits()], [w, h]);
+        let key = (
+            self.selected,
+            s.runs,
+            self.shown,
+            [self.orbit.yaw.to_bits(), self.orbit.pitch.to_bits(), self.orbit.zoom.to_bits()],
+            [w, h],
+            self.gpu,
+        );
         if self.cached.as_ref().is_none_or(|c| c.key != key) {
             let t = Instant::now();
             let positions = self.shown.positions(&o);
-            let colors = sketchface_render::rig_colors(&job.rig, &sketchface_render::Style::default());
-            let frame = view::render(&job.camera, &self.orbit, positions, job.rig.neutral.topology.triangles(), colors.as_deref(), w, h);
-            let texture = ui.ctx().load_texture("face", frame.image, egui::TextureOptions::LINEAR);
-            self.cached = Some(Cached { key, texture, camera: frame.camera, render_ms: t.elapsed().as_secs_f64() * 1e3 });
+            let style = sketchface_render::Style::default();
+            let colors = sketchface_render::rig_colors(&job.rig, &style);
+            let triangles = job.rig.neutral.topology.triangles();
+            let (face, camera) = if self.gpu {
+                // At the displayed size in physical pixels, whatever the drag.
+                let w = ((size.x * ppp).round() as u32).max(8);
+                let h = ((w as f32 / aspect).round() as u32).max(8);
+                let camera = self.orbit.camera(&job.camera, w, h);
+                (Face::Mesh(Arc::new(view::face_mesh(&camera, positions, triangles, colors.as_deref(), &style))), camera)
+            } else {
+                let frame = view::render(&job.camera, &self.orbit, positions, triangles, colors.as_deref(), w, h);
+                (Face::Texture(ui.ctx().load_texture("face", frame.image, egui::TextureOptions::LINEAR)), frame.camera)
+            };
+            self.cached = Some(Cached { key, face, camera, render_ms: t.elapsed().as_secs_f64() * 1e3 });
         }
         let Some(c) = &self.cached else { return };
         let sense = egui::Sense::click_and_drag();
-        let response = ui.add(egui::Image::new((c.texture.id(), size)).sense(sense)).on_hover_text("the face: drag to orbit or draw");
+        let response = match &c.face {
+            Face::Texture(texture) => ui.add(egui::Image::new((texture.id(), size)).sense(sense)),
+            Face::Mesh(mesh) => {
+                let (rect, response) = ui.allocate_exact_size(size, sense);
+                let painter = ui.painter_at(rect);
+                let [r, g, b] = sketchface_render::Style::default().background;
+                painter.rect_filled(rect, 0.0, Color32::from_rgb(r, g, b));
+                let mut placed = (**mesh).clone();
+                let scale = rect.width() / c.camera.width as f32;
+                for v in &mut placed.vertices {
+                    v.pos = rect.min + v.pos.to_vec2() * scale;
+                }
+                painter.add(egui::Shape::mesh(placed));
+                response
+            }
+        };
+        let response = response.on_hover_text("the face: drag to orbit or draw");
         let rect = response.rect;
         self.viewport_rect = Some(rect);
         let camera = c.camera.clone();

@@ -1,5 +1,6 @@
-//! The viewport: the face rendered in software (the same rasteriser as
-//! report.png) from an orbiting camera, into an egui texture.
+//! The viewport: the face from an orbiting camera, as triangles egui's
+//! painter draws on the GPU (back to front, lit per vertex), or rendered
+//! in software (the same rasteriser as report.png) into an egui texture.
 
 use sketchface_core::{Camera, Projection, Vec2, Vec3};
 
@@ -104,6 +105,30 @@ pub fn render(
     let img = sketchface_render::render(&camera, positions, triangles, colors, &style);
     let pixels = img.pixels().map(|p| egui::Color32::from_rgb(p[0], p[1], p[2])).collect();
     Frame { image: egui::ColorImage::new([img.width() as usize, img.height() as usize], pixels), camera }
+}
+
+/// The face as an egui mesh in `camera`'s pixels (to be scaled and placed
+/// in the viewport): its triangles back to front, lit per vertex as the
+/// software renderer lights each pixel, so the GPU draws it.
+pub fn face_mesh(
+    camera: &Camera,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    colors: Option<&[[f32; 3]]>,
+    style: &sketchface_render::Style,
+) -> egui::Mesh {
+    let mut mesh = egui::Mesh::default();
+    let tris = sketchface_render::painter_triangles(camera, positions, triangles, colors, style);
+    mesh.reserve_triangles(tris.len());
+    mesh.reserve_vertices(3 * tris.len());
+    for t in tris {
+        let base = mesh.vertices.len() as u32;
+        for (p, c) in t {
+            mesh.colored_vertex(egui::pos2(p.x as f32, p.y as f32), egui::Color32::from_rgb(c[0], c[1], c[2]));
+        }
+        mesh.add_triangle(base, base + 1, base + 2);
+    }
+    mesh
 }
 
 /// Projects a point to a screen position inside `rect`, which shows the

@@ -94,7 +94,16 @@ fn a_drawn_stroke_writes_the_regions_file_and_the_result_updates() {
     h.step();
     h.drag_at(screen[0]);
     h.step();
-    for p in &screen[1..] {
+    let half = screen.len() / 2;
+    for p in &screen[1..half] {
+        h.hover_at(*p);
+        h.step();
+    }
+    // Half-way, the pen rests: the face follows it before the stroke is
+    // released (a preview run finishes; the test draws far faster than a
+    // hand, so without the pause every preview could still be running).
+    step_until(&mut h, "a preview while drawing", |m| m.status()[0].last.as_ref().is_some_and(|o| o.trigger == "preview"));
+    for p in &screen[half..] {
         h.hover_at(*p);
         h.step();
     }

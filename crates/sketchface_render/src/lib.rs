@@ -46,6 +46,85 @@ pub fn rig_colors(rig: &sketchface_core::Rig, style: &Style) -> Option<Vec<[f32;
     })
 }
 
+/// The renderer's light: a key light from the upper left, a highlight,
+/// and the display curve.
+struct Lighting {
+    light: Vec3,
+    half: Vec3,
+    curve: Vec<f32>,
+}
+
+impl Lighting {
+    /// Points of the curve `x^(1/1.15)`, tabulated (a power per channel
+    /// and sample was a sixth of the time).
+    const CURVE: usize = 1024;
+
+    fn new(camera: &Camera) -> Self {
+        let light = (Vec3::new(-0.35, 0.45, 1.0)).normalize();
+        let half = (light - camera.forward()).normalize();
+        let curve = (0..=Self::CURVE).map(|i| ((i as f64 / Self::CURVE as f64).powf(1.0 / 1.15)) as f32).collect();
+        Self { light, half, curve }
+    }
+
+    fn display(&self, x: f64) -> f32 {
+        let t = x.clamp(0.0, 1.0) * Self::CURVE as f64;
+        let i = (t as usize).min(Self::CURVE - 1);
+        let f = (t - i as f64) as f32;
+        self.curve[i] + (self.curve[i + 1] - self.curve[i]) * f
+    }
+
+    /// `base` lit with normal `n` (turned to the camera when the surface's
+    /// back is seen, `front` false).
+    fn shade(&self, base: [f32; 3], n: &Vec3, front: bool) -> [f32; 3] {
+        let nn = if front { *n } else { -n };
+        let diffuse = nn.dot(&self.light).max(0.0);
+        let spec = nn.dot(&self.half).max(0.0).powi(40) * 0.18;
+        let shade = 0.22 + 0.78 * diffuse;
+        base.map(|c| self.display(c as f64 * shade + spec))
+    }
+}
+
+/// The triangles in front of `camera` as a GPU draws them without a depth
+/// buffer (egui's meshes): in `camera`'s pixels, lit per vertex as
+/// [`render`] lights each pixel, ordered back to front (by the mean depth
+/// of their corners), three vertices each.
+pub fn painter_triangles(
+    camera: &Camera,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    colors: Option<&[[f32; 3]]>,
+    style: &Style,
+) -> Vec<[(Vec2, [u8; 3]); 3]> {
+    let normals = vertex_normals(positions, triangles);
+    let projected: Vec<(Vec2, f64)> = positions.iter().map(|p| camera.project(p)).collect();
+    let lighting = Lighting::new(camera);
+    let fwd = camera.forward();
+    let (w, h) = (camera.width as f64, camera.height as f64);
+    let mut out: Vec<(f64, [(Vec2, [u8; 3]); 3])> = Vec::with_capacity(triangles.len());
+    for t in triangles {
+        let [a, b, c] = t.map(|i| i as usize);
+        let [(pa, da), (pb, db), (pc, dc)] = [projected[a], projected[b], projected[c]];
+        if da <= 0.0 || db <= 0.0 || dc <= 0.0 {
+            continue;
+        }
+        let (lo, hi) = (pa.inf(&pb).inf(&pc), pa.sup(&pb).sup(&pc));
+        if hi.x < 0.0 || hi.y < 0.0 || lo.x > w || lo.y > h {
+            continue;
+        }
+        // Which side is seen decides the colour, as per pixel in `render`.
+        let mean = (normals[a] + normals[b] + normals[c]).normalize();
+        let front = !(-mean.dot(&fwd) < 0.0);
+        let corner = |v: usize, p: Vec2| {
+            let base = if front { colors.map_or(style.color, |cs| cs[v]) } else { style.inside };
+            let c = lighting.shade(base, &normals[v], front);
+            (p, c.map(|x| (x.clamp(0.0, 1.0) * 255.0).round() as u8))
+        };
+        out.push(((da + db + dc) / 3.0, [corner(a, pa), corner(b, pb), corner(c, pc)]));
+    }
+    out.sort_by(|x, y| y.0.total_cmp(&x.0));
+    out.into_iter().map(|(_, t)| t).collect()
+}
+
 /// Renders triangles (#T by 3 indices into `positions`) seen by `camera`.
 /// `colors`, when given, holds one colour per vertex and replaces
 /// `style.color`.
@@ -125,28 +204,17 @@ pub fn render(camera: &Camera, positions: &[Vec3], triangles: &[[u32; 3]], color
             }
         }
     }
-    let light = (Vec3::new(-0.35, 0.45, 1.0)).normalize();
     let fwd = cam.forward();
-    let half = (light - fwd).normalize();
+    let lighting = Lighting::new(&cam);
     let background = style.background.map(|b| b as f32 / 255.0);
-    // The display curve x^(1/1.15), tabulated (a power per channel and
-    // sample was a sixth of the time).
-    const CURVE: usize = 1024;
-    let curve: Vec<f32> = (0..=CURVE).map(|i| ((i as f64 / CURVE as f64).powf(1.0 / 1.15)) as f32).collect();
-    let display = |x: f64| -> f32 {
-        let t = x.clamp(0.0, 1.0) * CURVE as f64;
-        let i = (t as usize).min(CURVE - 1);
-        let f = (t - i as f64) as f32;
-        curve[i] + (curve[i + 1] - curve[i]) * f
-    };
     let shade = |k: usize| -> [f32; 3] {
         let Some(t) = triangles.get(hit[k] as usize) else { return background };
         let [a, b, c] = t.map(|i| i as usize);
         let (wa, wb) = (bary[k][0] as f64, bary[k][1] as f64);
         let wc = 1.0 - wa - wb;
         let n = (normals[a] * wa + normals[b] * wb + normals[c] * wc).normalize();
-        let facing = -n.dot(&fwd);
-        let base = if facing < 0.0 {
+        let front = -n.dot(&fwd) >= 0.0;
+        let base = if !front {
             style.inside
         } else {
             colors.map_or(style.color, |cs| {
@@ -154,11 +222,7 @@ pub fn render(camera: &Camera, positions: &[Vec3], triangles: &[[u32; 3]], color
                 [0, 1, 2].map(|i| (ca[i] as f64 * wa + cb[i] as f64 * wb + cc[i] as f64 * wc) as f32)
             })
         };
-        let nn = if facing < 0.0 { -n } else { n };
-        let diffuse = nn.dot(&light).max(0.0);
-        let spec = nn.dot(&half).max(0.0).powi(40) * 0.18;
-        let shade = 0.22 + 0.78 * diffuse;
-        base.map(|c| display(c as f64 * shade + spec))
+        lighting.shade(base, &n, front)
     };
     let mut img = RgbImage::from_pixel(camera.width, camera.height, Rgb(style.background));
     for y in 0..camera.height {
@@ -326,5 +390,33 @@ mod tests {
         assert_eq!(*img.get_pixel(20, 30), bg);
         let lit = img.get_pixel(20, 20).0;
         assert!(lit[0] > lit[2], "skin colour is warm: {lit:?}");
+    }
+
+    #[test]
+    fn painter_triangles_come_back_to_front_lit_as_the_software_render() {
+        let cam =
+            Camera::look_at(Vec3::new(0.0, 0.0, 10.0), Vec3::zeros(), Vec3::y(), Projection::Orthographic { height: 4.0 }, 40, 40).unwrap();
+        // A near square (z = 1) over a far one (z = -1), and a triangle
+        // behind the camera (dropped).
+        let mut p = Vec::new();
+        for z in [1.0, -1.0] {
+            p.extend([Vec3::new(-1.0, -1.0, z), Vec3::new(1.0, -1.0, z), Vec3::new(1.0, 1.0, z), Vec3::new(-1.0, 1.0, z)]);
+        }
+        p.extend([Vec3::new(0.0, 0.0, 20.0), Vec3::new(1.0, 0.0, 20.0), Vec3::new(0.0, 1.0, 20.0)]);
+        let tris = [[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7], [8, 9, 10]];
+        let style = Style { supersample: 1, ..Style::default() };
+        let out = painter_triangles(&cam, &p, &tris, None, &style);
+        assert_eq!(out.len(), 4);
+        // The far square's two triangles first: the near one is drawn over it.
+        let far_corner = cam.project(&p[4]).0;
+        assert!(out[..2].iter().any(|t| t.iter().any(|(q, _)| (q - far_corner).norm() < 1e-9)));
+        assert!(out[2..].iter().all(|t| t.iter().all(|(q, _)| [0, 1, 2, 3].iter().any(|&v| (q - cam.project(&p[v]).0).norm() < 1e-9))));
+        // A flat square facing the camera is lit evenly, as the software
+        // renderer lights its pixels.
+        let img = render(&cam, &p[..4], &[[0, 1, 2], [0, 2, 3]], None, &style);
+        let soft = img.get_pixel(20, 20).0;
+        for (_, c) in out[3] {
+            assert!(c.iter().zip(soft).all(|(a, b)| (*a as i32 - b as i32).abs() <= 1), "{c:?} against {soft:?}");
+        }
     }
 }

@@ -5,16 +5,19 @@
 //! `regularization` (1e-4), `refine` (rotation-refinement passes, 1),
 //! `falloff` (0.4 length scales: how far F2's correction reaches), `rim`
 //! (1: the weight of the rows at and next to the landmarks),
-//! `transforms` (true; false is plain Laplacian editing, for comparison only).
+//! `transforms` (true; false is plain Laplacian editing, for comparison only),
+//! `precision` (`auto` | `f64` | `f32`, default auto: the factor in single
+//! precision where it solves the system to 1e-3, else double), `reach` (8
+//! falloffs: how far from the landmarks F2 solves; 0: the whole ROI).
 
 pub mod lse;
 
 use std::sync::Arc;
 
 use sketchface_core::{DeformResult, DeformSetup, Deformer, Params, PreparedDeform, Registry, Result, Vec3};
-use sketchface_geometry::LaplacianKind;
+use sketchface_geometry::{LaplacianKind, Precision};
 
-pub use lse::{Lse, LseOptions};
+pub use lse::{DEFAULT_REACH, Lse, LseOptions};
 
 /// Registers `deform.lse`.
 pub fn plugin(registry: &mut Registry) {
@@ -38,7 +41,7 @@ impl LseOptions {
     /// [`sketchface_core::Error::Invalid`] for unknown parameters or values.
     pub fn from_params(params: &Params) -> Result<Self> {
         const OWNER: &str = "deform.lse";
-        params.check_known(OWNER, &["laplacian", "transforms", "regularization", "refine", "falloff", "rim"])?;
+        params.check_known(OWNER, &["laplacian", "transforms", "regularization", "refine", "falloff", "rim", "precision", "reach"])?;
         let d = Self::default();
         let regularization = params.number(OWNER, "regularization", d.regularization)?;
         if regularization < 0.0 {
@@ -64,7 +67,29 @@ impl LseOptions {
                 "use a positive weight (1: the rows around the landmarks weigh as the rest)",
             ));
         }
+        let precision = match params.text(OWNER, "precision", "auto")? {
+            "auto" => Precision::Auto,
+            "f64" => Precision::F64,
+            "f32" => Precision::F32,
+            other => {
+                return Err(sketchface_core::Error::invalid(
+                    OWNER,
+                    format!("precision is \"{other}\""),
+                    "use \"auto\" (default), \"f64\" or \"f32\"",
+                ));
+            }
+        };
+        let reach = params.number(OWNER, "reach", DEFAULT_REACH)?;
+        if reach.is_nan() || reach < 0.0 || !reach.is_finite() {
+            return Err(sketchface_core::Error::invalid(
+                OWNER,
+                format!("reach is {reach}"),
+                format!("use zero (the whole ROI) or a positive multiple of falloff (default {})", DEFAULT_REACH),
+            ));
+        }
         Ok(Self {
+            reach,
+            precision,
             rim,
             falloff,
             laplacian: LaplacianKind::parse(OWNER, params.text(OWNER, "laplacian", "cotangent")?)?,

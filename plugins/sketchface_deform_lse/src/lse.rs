@@ -30,7 +30,7 @@
 
 use sketchface_core::{Error, Result, Topology, Vec3};
 use sketchface_geometry::partition::{Role, check_manifold};
-use sketchface_geometry::{Laplacian, LaplacianKind, Partition, SpdSolver, rotation};
+use sketchface_geometry::{Laplacian, LaplacianKind, Partition, Precision, SpdSolver, rotation};
 
 /// F2's settings.
 #[derive(Clone, Debug, PartialEq)]
@@ -66,12 +66,59 @@ pub struct LseOptions {
     /// landmarks (the lip's and lid's edges) closer to a similarity of
     /// `B_tmp`'s, so thin triangles there turn less.
     pub rim: f64,
+    /// The factors' precision (default [`Precision::F64`]; jobs use
+    /// [`Precision::Auto`]: single where it solves the system to
+    /// [`sketchface_geometry::spd::AUTO_TOLERANCE`], which halves the
+    /// solve's time and the factor's memory).
+    pub precision: Precision,
+    /// How far from the constrained vertices F2 solves, in multiples of
+    /// `falloff` (default 8; 0: the whole ROI). The correction decays
+    /// about tenfold per 1.3 falloffs along the surface (ICT, measured in
+    /// BENCHMARKS.md): at 8 falloffs it is below a millionth of the
+    /// largest, so the ROI's vertices farther than that (along the mesh's
+    /// edges) are held at the input, which cuts the system to what F2
+    /// moves. No effect when `falloff` is 0.
+    pub reach: f64,
 }
 
 impl Default for LseOptions {
     fn default() -> Self {
-        Self { laplacian: LaplacianKind::Cotangent, transforms: true, regularization: 1e-4, refine: 0, falloff: 0.0, rim: 1.0 }
+        Self { laplacian: LaplacianKind::Cotangent, transforms: true, regularization: 1e-4, refine: 0, falloff: 0.0, rim: 1.0, precision: Precision::F64, reach: DEFAULT_REACH }
     }
+}
+
+/// [`LseOptions::reach`]'s default, in falloffs.
+pub const DEFAULT_REACH: f64 = 8.0;
+
+/// The vertices within `limit` of a constrained vertex along the edges of
+/// `neighbors` (Dijkstra, stopped at `limit`), restricted to `in_roi`.
+fn within_reach(constrained: &[u32], in_roi: &[bool], neighbors: (&[u32], &[u32]), rest: &[Vec3], limit: f64) -> Vec<u32> {
+    use std::cmp::Reverse;
+    let (offsets, adjacent) = neighbors;
+    let mut dist = vec![f64::INFINITY; in_roi.len()];
+    let mut heap = std::collections::BinaryHeap::new();
+    for &c in constrained {
+        dist[c as usize] = 0.0;
+        heap.push(Reverse((0u64, c)));
+    }
+    // Non-negative f64s order as their bit patterns.
+    while let Some(Reverse((bits, v))) = heap.pop() {
+        let d = f64::from_bits(bits);
+        if d > dist[v as usize] {
+            continue;
+        }
+        for &u in &adjacent[offsets[v as usize] as usize..offsets[v as usize + 1] as usize] {
+            if !in_roi[u as usize] {
+                continue;
+            }
+            let du = d + (rest[u as usize] - rest[v as usize]).norm();
+            if du <= limit && du < dist[u as usize] {
+                dist[u as usize] = du;
+                heap.push(Reverse((du.to_bits(), u)));
+            }
+        }
+    }
+    (0..in_roi.len() as u32).filter(|&v| in_roi[v as usize] && dist[v as usize].is_finite()).collect()
 }
 
 /// One least-squares row block: `d` rows over the `d` coordinates of the
@@ -169,7 +216,25 @@ fn falloff_screen(partition: &Partition, lap: &Laplacian, rest: &[Vec3], falloff
         .collect()
 }
 
-/// Assembles `K_f^T K_f` (+ `mu` on the diagonal) of row blocks of
+/// The mean diagonal entry of `K_f^T K_f` for row blocks of dimension
+/// `d` over `partition`'s free vertices: the scale of the regulariser.
+fn mean_diagonal(rows: &[RowBlock], d: usize, partition: &Partition) -> f64 {
+    let mut sum = 0.0;
+    for row in rows {
+        let rd = d * row.ring.len();
+        for (a, &v) in row.ring.iter().enumerate() {
+            if let Role::Free(_) = partition.role[v as usize] {
+                for e in 0..d {
+                    sum += row.k[e * rd + d * a..e * rd + d * (a + 1)].iter().map(|x| x * x).sum::<f64>();
+                }
+            }
+        }
+    }
+    sum / (d * partition.free.len()).max(1) as f64
+}
+
+/// Assembles `K_f^T K_f` (+ `mu` on the diagonal, `mu` a multiple of
+/// `mean`) of row blocks of
 /// dimension `d` and factors it; also returns, per free vertex, the
 /// `d x d` blocks of `K_f^T K_c` against constrained vertices.
 #[allow(clippy::type_complexity)]
@@ -180,6 +245,8 @@ fn assemble(
     partition: &Partition,
     regularization: f64,
     screen: &[f64],
+    mean: f64,
+    precision: Precision,
 ) -> Result<(SpdSolver, Vec<Vec<(u32, Vec<f64>)>>)> {
     let n = partition.role.len();
     let mut incidence: Vec<Vec<(u32, u32)>> = vec![Vec::new(); n];
@@ -198,7 +265,6 @@ fn assemble(
     let mut touched: Vec<u32> = Vec::new();
     let mut blocks: Vec<f64> = Vec::new();
     let mut columns: Vec<Vec<(usize, f64)>> = vec![Vec::new(); d];
-    let mut diag_sum = 0.0;
     for (fu, &u) in partition.free.iter().enumerate() {
         for &(b, au) in &incidence[u as usize] {
             let row = &rows[b as usize];
@@ -253,20 +319,16 @@ fn assemble(
             slot[s as usize] = u32::MAX;
         }
         blocks.clear();
-        for (cc, col) in columns.iter().enumerate() {
+        for col in &columns {
             for &(r, x) in col {
                 row_idx.push(r);
                 val.push(x);
-                if r == d * fu + cc {
-                    diag_sum += x;
-                }
             }
             col_ptr.push(row_idx.len());
         }
     }
     let unknowns = d * nf;
     if unknowns > 0 && (regularization > 0.0 || !screen.is_empty()) {
-        let mean = diag_sum / unknowns as f64;
         for col in 0..unknowns {
             let mu = mean * regularization.max(screen.get(col / d).copied().unwrap_or(0.0));
             for k in col_ptr[col]..col_ptr[col + 1] {
@@ -276,7 +338,7 @@ fn assemble(
             }
         }
     }
-    Ok((SpdSolver::from_csc(owner, unknowns, col_ptr, row_idx, val, d)?, cross))
+    Ok((SpdSolver::from_csc_with(owner, unknowns, col_ptr, row_idx, val, d, precision)?, cross))
 }
 
 /// The rotation-refinement system: rows `L(V)_i`, scalar per coordinate.
@@ -317,10 +379,11 @@ impl Lse {
         // With the regulariser, a part of the ROI without any constraint or fixed
         // neighbour is well-posed: it stays at the input (ICT's teeth and eyes
         // in a whole-head ROI). Without it, such a part is singular: reject it.
-        let partition = Partition::new(OWNER, n, constrained, roi, (&lap.offsets, &lap.neighbors), options.regularization == 0.0)?;
-        check_manifold(OWNER, topology, &partition.in_roi)?;
-        let lrows: Vec<(Vec<u32>, Vec<f64>)> = (0..n).filter(|&i| partition.in_roi[i]).map(|i| laplacian_row(i, &lap)).collect();
-        let fits: Vec<Vec<f64>> =
+        let require_anchors = options.regularization == 0.0;
+        let whole = Partition::new(OWNER, n, constrained, roi, (&lap.offsets, &lap.neighbors), require_anchors)?;
+        check_manifold(OWNER, topology, &whole.in_roi)?;
+        let mut lrows: Vec<(Vec<u32>, Vec<f64>)> = (0..n).filter(|&i| whole.in_roi[i]).map(|i| laplacian_row(i, &lap)).collect();
+        let mut fits: Vec<Vec<f64>> =
             if options.transforms { lrows.iter().map(|(ring, _)| similarity_fit(ring, rest)).collect() } else { Vec::new() };
         let mut blocks: Vec<RowBlock> =
             lrows.iter().enumerate().map(|(b, (ring, coef))| lse_block(ring, coef, fits.get(b).map(Vec::as_slice), rest)).collect();
@@ -340,17 +403,47 @@ impl Lse {
                 }
             }
         }
+        // The regulariser's scale, from the whole ROI: the same whether or
+        // not the system is cut to F2's reach.
+        let mean = mean_diagonal(&blocks, 3, &whole);
+        let scalar_mean = |rows: &[(Vec<u32>, Vec<f64>)]| {
+            let scalar: Vec<RowBlock> = rows.iter().map(|(ring, coef)| RowBlock { ring: ring.clone(), k: coef.clone() }).collect();
+            mean_diagonal(&scalar, 1, &whole)
+        };
+        let refine_mean = if options.transforms && options.refine > 0 { scalar_mean(&lrows) } else { 0.0 };
+        let limit = options.reach * options.falloff;
+        let mut partition = whole;
+        if limit > 0.0 && limit.is_finite() {
+            let near = within_reach(&partition.constrained, &partition.in_roi, (&lap.offsets, &lap.neighbors), rest, limit);
+            if near.len() < partition.in_roi.iter().filter(|&&r| r).count() {
+                partition = Partition::new(OWNER, n, constrained, Some(&near), (&lap.offsets, &lap.neighbors), require_anchors)?;
+                let keep: Vec<bool> = lrows.iter().map(|(ring, _)| partition.in_roi[ring[0] as usize]).collect();
+                let mut it = keep.iter();
+                blocks.retain(|_| *it.next().unwrap_or(&false));
+                let mut it = keep.iter();
+                lrows.retain(|_| *it.next().unwrap_or(&false));
+                if !fits.is_empty() {
+                    let mut it = keep.iter();
+                    fits.retain(|_| *it.next().unwrap_or(&false));
+                }
+            }
+        }
         let screen = falloff_screen(&partition, &lap, rest, options.falloff);
-        let (solver, cross) = assemble(OWNER, &blocks, 3, &partition, options.regularization, &screen)?;
+        let (solver, cross) = assemble(OWNER, &blocks, 3, &partition, options.regularization, &screen, mean, options.precision)?;
         drop(blocks);
         let refinement = if options.transforms && options.refine > 0 {
             let scalar: Vec<RowBlock> = lrows.iter().map(|(ring, coef)| RowBlock { ring: ring.clone(), k: coef.clone() }).collect();
-            let (solver, _) = assemble(OWNER, &scalar, 1, &partition, options.regularization, &screen)?;
+            let (solver, _) = assemble(OWNER, &scalar, 1, &partition, options.regularization, &screen, refine_mean, options.precision)?;
             Some(Refinement { solver, rows: lrows, fits })
         } else {
             None
         };
         Ok(Self { partition, solver, cross, refinement, passes: options.refine })
+    }
+
+    /// Whether the factor is kept in single precision.
+    pub fn is_single(&self) -> bool {
+        self.solver.is_single()
     }
 
     /// The vertex split.

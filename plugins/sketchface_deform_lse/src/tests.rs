@@ -129,3 +129,35 @@ fn bad_setups_are_explained() {
     let err = Lse::new(&nm, &q, &[0, 1], None, &o).err().unwrap().to_string();
     assert!(err.contains("non-manifold") && err.contains("edge 0-1"), "{err}");
 }
+
+#[test]
+fn cutting_the_system_to_its_reach_and_single_precision_change_the_answer_by_little() {
+    // A 41 x 41 grid of unit spacing: the correction of a falloff of 1
+    // fades long before the far side, 40 away.
+    let (t, p) = bumpy_grid(41);
+    let c: Vec<u32> = vec![20 * 41 + 20, 20 * 41 + 21, 21 * 41 + 20];
+    let targets: Vec<Vec3> = c.iter().map(|&v| p[v as usize] + Vec3::new(0.1, -0.2, 0.3)).collect();
+    let spacing = (p[1] - p[0]).norm();
+    let whole = LseOptions { falloff: 2.0 * spacing, reach: 0.0, refine: 1, ..Default::default() };
+    let reference_out = Lse::new(&t, &p, &c, None, &whole).unwrap().solve(&p, &targets).unwrap();
+    let largest = reference_out.iter().zip(&p).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+    assert!(largest > 0.3, "{largest}");
+    for precision in [Precision::F64, Precision::Auto] {
+        let cut = Lse::new(&t, &p, &c, None, &LseOptions { reach: DEFAULT_REACH, precision, ..whole.clone() }).unwrap();
+        // Only what lies within 8 falloffs (16 spacings) of a constraint is solved for.
+        let free = cut.partition().free.len();
+        assert!(free < 33 * 33 && free > 25 * 25, "{free} free");
+        let out = cut.solve(&p, &targets).unwrap();
+        let diff = out.iter().zip(&reference_out).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        // Cut: 1.2e-5 of the largest move on this coarse grid (falloff two
+        // spacings; 2e-6 on ICT); a regulariser scaled on the cut system
+        // instead of the whole ROI was off by 5e-4. In single precision,
+        // the probe's tolerance.
+        let bound = if precision == Precision::F64 { 1e-4 } else { sketchface_geometry::spd::AUTO_TOLERANCE };
+        assert_eq!(cut.is_single(), precision == Precision::Auto);
+        assert!(diff < bound * largest, "{precision:?}: {diff} against a largest move of {largest}");
+        for (k, &v) in c.iter().enumerate() {
+            assert!((out[v as usize] - targets[k]).norm() < 1e-12);
+        }
+    }
+}
