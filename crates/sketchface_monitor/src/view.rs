@@ -117,17 +117,17 @@ pub fn face_mesh(
     colors: Option<&[[f32; 3]]>,
     style: &sketchface_render::Style,
 ) -> egui::Mesh {
+    let (vertices, order) = sketchface_render::painter_triangles(camera, positions, triangles, colors, style);
     let mut mesh = egui::Mesh::default();
-    let tris = sketchface_render::painter_triangles(camera, positions, triangles, colors, style);
-    mesh.reserve_triangles(tris.len());
-    mesh.reserve_vertices(3 * tris.len());
-    for t in tris {
-        let base = mesh.vertices.len() as u32;
-        for (p, c) in t {
-            mesh.colored_vertex(egui::pos2(p.x as f32, p.y as f32), egui::Color32::from_rgb(c[0], c[1], c[2]));
-        }
-        mesh.add_triangle(base, base + 1, base + 2);
-    }
+    mesh.vertices = vertices
+        .into_iter()
+        .map(|(p, c)| egui::epaint::Vertex {
+            pos: egui::pos2(p.x as f32, p.y as f32),
+            uv: egui::epaint::WHITE_UV,
+            color: egui::Color32::from_rgb(c[0], c[1], c[2]),
+        })
+        .collect();
+    mesh.indices = order.into_iter().flatten().collect();
     mesh
 }
 

@@ -229,7 +229,9 @@ pub struct Assignment {
 }
 
 /// The correspondence search, two passes over the regions, each with the
-/// others held at their current targets.
+/// others held at their current targets. A region's second search is
+/// skipped when the targets it holds are those of its first (one region,
+/// or nothing else moved): it would find the same answer.
 ///
 /// # Errors
 /// A strategy's error, or [`Error::Cancelled`].
@@ -258,8 +260,17 @@ pub fn correspond(
     };
     let mut targets: Vec<Vec3> = landmarks.all.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
     let mut found: Vec<Option<Correspondence>> = vec![None; regions.len()];
-    for _pass in 0..2 {
+    let mut seen_at: Vec<Vec<Vec3>> = vec![Vec::new(); regions.len()];
+    for pass in 0..2 {
         for (k, r) in regions.iter().enumerate() {
+            // A second search with the same held targets (a job of one
+            // region, or nothing else moved) would find the same answer.
+            let span = landmarks.span(k, r);
+            let held_same = || (0..targets.len()).all(|i| span.contains(&i) || seen_at[k][i] == targets[i]);
+            if pass == 1 && held_same() {
+                continue;
+            }
+            seen_at[k] = targets.clone();
             let n = r.chain.vertices.len();
             let region_fit = RegionFit::new(&fit.joint, &fit.lin, landmarks.offsets[k], n, &targets, fit.factors.clone());
             let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
@@ -274,7 +285,7 @@ pub fn correspond(
                 ends_pinned: r.partial,
             };
             let c = strategy.correspond(&problem)?;
-            targets[landmarks.span(k, r)].copy_from_slice(&c.targets);
+            targets[span].copy_from_slice(&c.targets);
             found[k] = Some(c);
         }
         if progress.cancelled() {

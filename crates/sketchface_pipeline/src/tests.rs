@@ -106,3 +106,44 @@ fn the_builtin_job_gives_the_same_result_at_any_scale_and_place() {
         testing::assert_same_up_to_scale(&base, &r, factor, shift, size);
     }
 }
+
+/// `correspond.fast`, counting its searches.
+struct Counted(std::sync::atomic::AtomicUsize);
+
+impl sketchface_core::CorrespondenceStrategy for Counted {
+    fn id(&self) -> &'static str {
+        "correspond.counted"
+    }
+
+    fn description(&self) -> &'static str {
+        "correspond.fast, counting its searches (test)"
+    }
+
+    fn correspond(&self, problem: &sketchface_core::CorrespondenceProblem<'_>) -> Result<sketchface_core::Correspondence> {
+        self.0.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        sketchface_core::CorrespondenceStrategy::correspond(&sketchface_correspond_fast::Fast, problem)
+    }
+}
+
+#[test]
+fn a_second_search_runs_only_where_the_held_targets_moved() {
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let counted = Arc::new(Counted(std::sync::atomic::AtomicUsize::new(0)));
+    let mut reg = registry();
+    reg.register_correspondence(counted.clone());
+    let mut session = Session::new(reg);
+    let mut job = demo::demo_job(Arc::clone(&rig), sketchface_rig_builtin::builtin_camera());
+    job.strategy = "correspond.counted".into();
+    // Five regions: searched again where the others' targets moved
+    // between (all but the last, whose held targets can come back the same).
+    let five = session.run(&job, &NoProgress).unwrap();
+    let searches = counted.0.swap(0, std::sync::atomic::Ordering::SeqCst);
+    assert!((9..=10).contains(&searches), "{searches} searches");
+    // One region: its second search would hold the same targets.
+    let mut one = job.clone();
+    one.regions.truncate(1);
+    let single = session.run(&one, &NoProgress).unwrap();
+    assert_eq!(counted.0.swap(0, std::sync::atomic::Ordering::SeqCst), 1);
+    assert!(single.regions[0].result.landmark_sq_px < 0.25 * one.regions[0].chain.vertices.len() as f64);
+    assert_eq!(five.regions.len(), 5);
+}

@@ -84,45 +84,50 @@ impl Lighting {
     }
 }
 
-/// The triangles in front of `camera` as a GPU draws them without a depth
-/// buffer (egui's meshes): in `camera`'s pixels, lit per vertex as
-/// [`render`] lights each pixel, ordered back to front (by the mean depth
-/// of their corners), three vertices each.
+/// The face as a GPU draws it without a depth buffer (egui's meshes):
+/// every vertex in `camera`'s pixels, lit as [`render`] lights a pixel with
+/// that vertex's normal (the inside colour where its back is seen), and the
+/// triangles in front of the camera ordered back to front (by the mean
+/// depth of their corners).
 pub fn painter_triangles(
     camera: &Camera,
     positions: &[Vec3],
     triangles: &[[u32; 3]],
     colors: Option<&[[f32; 3]]>,
     style: &Style,
-) -> Vec<[(Vec2, [u8; 3]); 3]> {
+) -> (Vec<(Vec2, [u8; 3])>, Vec<[u32; 3]>) {
     let normals = vertex_normals(positions, triangles);
-    let projected: Vec<(Vec2, f64)> = positions.iter().map(|p| camera.project(p)).collect();
     let lighting = Lighting::new(camera);
     let fwd = camera.forward();
-    let (w, h) = (camera.width as f64, camera.height as f64);
-    let mut out: Vec<(f64, [(Vec2, [u8; 3]); 3])> = Vec::with_capacity(triangles.len());
-    for t in triangles {
-        let [a, b, c] = t.map(|i| i as usize);
-        let [(pa, da), (pb, db), (pc, dc)] = [projected[a], projected[b], projected[c]];
-        if da <= 0.0 || db <= 0.0 || dc <= 0.0 {
-            continue;
-        }
-        let (lo, hi) = (pa.inf(&pb).inf(&pc), pa.sup(&pb).sup(&pc));
-        if hi.x < 0.0 || hi.y < 0.0 || lo.x > w || lo.y > h {
-            continue;
-        }
-        // Which side is seen decides the colour, as per pixel in `render`.
-        let mean = (normals[a] + normals[b] + normals[c]).normalize();
-        let front = !(-mean.dot(&fwd) < 0.0);
-        let corner = |v: usize, p: Vec2| {
+    let mut depth = Vec::with_capacity(positions.len());
+    let vertices = positions
+        .iter()
+        .zip(&normals)
+        .enumerate()
+        .map(|(v, (p, n))| {
+            let (q, d) = camera.project(p);
+            depth.push(d);
+            let front = -n.dot(&fwd) >= 0.0;
             let base = if front { colors.map_or(style.color, |cs| cs[v]) } else { style.inside };
-            let c = lighting.shade(base, &normals[v], front);
-            (p, c.map(|x| (x.clamp(0.0, 1.0) * 255.0).round() as u8))
-        };
-        out.push(((da + db + dc) / 3.0, [corner(a, pa), corner(b, pb), corner(c, pc)]));
-    }
-    out.sort_by(|x, y| y.0.total_cmp(&x.0));
-    out.into_iter().map(|(_, t)| t).collect()
+            (q, lighting.shade(base, n, front).map(|x| (x.clamp(0.0, 1.0) * 255.0).round() as u8))
+        })
+        .collect::<Vec<_>>();
+    let (w, h) = (camera.width as f64, camera.height as f64);
+    let mut order: Vec<(f64, [u32; 3])> = triangles
+        .iter()
+        .filter_map(|t| {
+            let [a, b, c] = t.map(|i| i as usize);
+            let (da, db, dc) = (depth[a], depth[b], depth[c]);
+            if da <= 0.0 || db <= 0.0 || dc <= 0.0 {
+                return None;
+            }
+            let (pa, pb, pc) = (vertices[a].0, vertices[b].0, vertices[c].0);
+            let (lo, hi) = (pa.inf(&pb).inf(&pc), pa.sup(&pb).sup(&pc));
+            (hi.x >= 0.0 && hi.y >= 0.0 && lo.x <= w && lo.y <= h).then_some((da + db + dc, *t))
+        })
+        .collect();
+    order.sort_unstable_by(|x, y| y.0.total_cmp(&x.0));
+    (vertices, order.into_iter().map(|(_, t)| t).collect())
 }
 
 /// Renders triangles (#T by 3 indices into `positions`) seen by `camera`.
@@ -405,17 +410,19 @@ mod tests {
         p.extend([Vec3::new(0.0, 0.0, 20.0), Vec3::new(1.0, 0.0, 20.0), Vec3::new(0.0, 1.0, 20.0)]);
         let tris = [[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7], [8, 9, 10]];
         let style = Style { supersample: 1, ..Style::default() };
-        let out = painter_triangles(&cam, &p, &tris, None, &style);
-        assert_eq!(out.len(), 4);
-        // The far square's two triangles first: the near one is drawn over it.
-        let far_corner = cam.project(&p[4]).0;
-        assert!(out[..2].iter().any(|t| t.iter().any(|(q, _)| (q - far_corner).norm() < 1e-9)));
-        assert!(out[2..].iter().all(|t| t.iter().all(|(q, _)| [0, 1, 2, 3].iter().any(|&v| (q - cam.project(&p[v]).0).norm() < 1e-9))));
+        let (vertices, order) = painter_triangles(&cam, &p, &tris, None, &style);
+        assert_eq!(vertices.len(), p.len());
+        assert_eq!(vertices[4].0, cam.project(&p[4]).0);
+        // The far square's two triangles first, the near one's drawn over
+        // them; the one behind the camera dropped.
+        assert_eq!(order.len(), 4);
+        assert!(order[..2].iter().all(|t| t.iter().all(|&v| (4..8).contains(&v))));
+        assert!(order[2..].iter().all(|t| t.iter().all(|&v| v < 4)));
         // A flat square facing the camera is lit evenly, as the software
         // renderer lights its pixels.
         let img = render(&cam, &p[..4], &[[0, 1, 2], [0, 2, 3]], None, &style);
         let soft = img.get_pixel(20, 20).0;
-        for (_, c) in out[3] {
+        for (_, c) in &vertices[..4] {
             assert!(c.iter().zip(soft).all(|(a, b)| (*a as i32 - b as i32).abs() <= 1), "{c:?} against {soft:?}");
         }
     }
