@@ -20,7 +20,7 @@ use egui::{Color32, Pos2, Stroke as Pen};
 use sketchface_core::{Result, Stroke, Vec2};
 use sketchface_live::{JobStatus, Live, LiveOptions, Overrides, Phase};
 
-pub use native::run_native;
+pub use native::{run_native, software_opengl};
 pub use view::{Orbit, Shown};
 
 /// The job the monitor opens when none is named: the built-in demo job.

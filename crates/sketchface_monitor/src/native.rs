@@ -59,6 +59,20 @@ impl eframe::App for App {
     }
 }
 
+/// Whether the OpenGL renderer eframe opened is a software one (Mesa's
+/// llvmpipe or softpipe, as under Xvfb; SwiftShader): there, drawing the
+/// face's triangles each frame costs more than showing the software
+/// render as a texture (ICT while dragging a stroke under Xvfb: 15.5
+/// frames a second against 25.5, BENCHMARKS.md).
+pub fn software_opengl(cc: &eframe::CreationContext<'_>) -> bool {
+    use eframe::glow::HasContext;
+    let Some(gl) = cc.gl.as_ref() else { return false };
+    // SAFETY: eframe made this context current for the app's creation;
+    // glGetString(GL_RENDERER) only reads a static string.
+    let renderer = unsafe { gl.get_parameter_string(eframe::glow::RENDERER) }.to_lowercase();
+    ["llvmpipe", "softpipe", "swiftshader", "software"].iter().any(|s| renderer.contains(s))
+}
+
 /// Opens the monitor on `jobs` (script, output folder). With `screenshot`,
 /// saves a PNG of the window once every job has run, then quits.
 ///
@@ -80,7 +94,16 @@ pub fn run_native(jobs: Vec<(PathBuf, PathBuf)>, screenshot: Option<PathBuf>) ->
         viewport: egui::ViewportBuilder::default().with_title("sketchface monitor").with_inner_size([1400.0, 860.0]),
         ..Default::default()
     };
-    eframe::run_native("sketchface monitor", options, Box::new(|_cc| Ok(Box::new(app)))).map_err(|e| {
+    eframe::run_native(
+        "sketchface monitor",
+        options,
+        Box::new(|cc| {
+            let mut app = app;
+            app.monitor.gpu = !software_opengl(cc);
+            Ok(Box::new(app))
+        }),
+    )
+    .map_err(|e| {
         Error::invalid(
             "monitor",
             format!("cannot open the window: {e}"),
