@@ -286,20 +286,31 @@ fn watch_reruns_on_saves_and_reports_broken_edits() {
     let next = || rx.recv_timeout(std::time::Duration::from_secs(120)).expect("watch printed nothing");
     let first = next();
     assert!(first.contains("ok: Script"), "{first}");
-    let report = std::fs::read(out.join("report.json")).unwrap();
+    let weights = std::fs::read(out.join("weights.json")).unwrap();
     // Save by writing a temporary file and renaming it over (as editors do).
     let svg = std::fs::read_to_string(&strokes).unwrap();
-    let edited = svg.replacen("points=\"", "points=\"1.0,1.0 ", 0).replace("id=\"mouth\"", "id=\"mouth\" data-edited=\"1\"");
+    // The mouth's stroke moved 4 pixels up: a real stroke change.
+    let start = svg.find("id=\"mouth\" points=\"").expect("the mouth's polyline") + "id=\"mouth\" points=\"".len();
+    let end = start + svg[start..].find('"').unwrap();
+    let moved: Vec<String> = svg[start..end]
+        .split_whitespace()
+        .map(|xy| {
+            let (x, y) = xy.split_once(',').unwrap();
+            format!("{x},{:.2}", y.parse::<f64>().unwrap() - 4.0)
+        })
+        .collect();
+    let edited = format!("{}{}{}", &svg[..start], moved.join(" "), &svg[end..]);
+    assert_ne!(edited, svg);
     std::fs::write(dir.path().join("strokes.svg.tmp"), &edited).unwrap();
     std::fs::rename(dir.path().join("strokes.svg.tmp"), &strokes).unwrap();
     let second = next();
     assert!(second.contains("ok: Strokes"), "{second}");
     // A half-saved file: reported, outputs kept.
     let report2 = std::fs::read(out.join("report.json")).unwrap();
+    assert_ne!(std::fs::read(out.join("weights.json")).unwrap(), weights, "the moved stroke changed the weights");
     std::fs::write(&strokes, &svg[..svg.len() / 3]).unwrap();
     let third = next();
     assert!(third.contains("FAILED") && third.contains("strokes.svg"), "{third}");
     assert_eq!(std::fs::read(out.join("report.json")).unwrap(), report2);
-    assert!(!report.is_empty());
     assert!(child.wait().unwrap().success());
 }

@@ -74,6 +74,17 @@ fn f1_recovers_a_known_ict_expression_from_its_landmarks() {
     let fit = landmarks.iter().zip(&targets).map(|(&v, t)| (out.positions[v as usize] - t).norm()).sum::<f64>() / landmarks.len() as f64;
     eprintln!("ICT F1: mean landmark residual {fit:.4} cm");
     assert!(fit < 0.05, "{fit}");
+    // Against the truth: the face (the skin, 0..9409) far nearer the posed
+    // face than the neutral is, and the weights nearer the truth than the
+    // neutral's zeros (measured: 0.0254 cm against 0.4648; 0.098 against
+    // 0.265).
+    let face = |p: &[Vec3]| (0..9409).map(|v| (p[v] - posed[v]).norm()).sum::<f64>() / 9409.0;
+    let (recovered, neutral) = (face(&out.positions), face(&rig.neutral.positions));
+    let werr = |w: &[f64]| w.iter().zip(&truth).map(|(a, b)| (a - b).abs()).sum::<f64>() / truth.len() as f64;
+    let (w_recovered, w_neutral) = (werr(&w), werr(&vec![0.0; truth.len()]));
+    eprintln!("ICT F1: face error {recovered:.4} cm (neutral {neutral:.4}); weights error {w_recovered:.3} (zeros {w_neutral:.3})");
+    assert!(recovered < 0.1 * neutral, "face error {recovered} against the neutral's {neutral}");
+    assert!(w_recovered < 0.5 * w_neutral, "weights error {w_recovered} against zeros' {w_neutral}");
 }
 
 #[test]

@@ -48,11 +48,17 @@ fn lifting_depth_choices_measured_on_known_expressions() {
         let on_posed = lift("all", &posed_surface, &cam, &pixels, false, None).unwrap();
         let hits = on_posed.hit.iter().filter(|&&h| h).count();
         assert!(hits as f64 >= 0.9 * pixels.len() as f64, "{hits} of {} hit", pixels.len());
+        let skin_tris: Vec<[u32; 3]> = tris.iter().filter(|t| t.iter().all(|&v| v < 9409)).copied().collect();
+        let mut folds = 0;
         for (k, (l, t)) in on_posed.points.iter().zip(&true_targets).enumerate() {
-            if on_posed.hit[k] {
-                assert!((l - t).norm() < 1e-4 || (l - cam.eye).norm() < (t - cam.eye).norm(), "landmark {k}: {l:?} vs {t:?}");
+            if on_posed.hit[k] && (l - t).norm() >= 1e-4 {
+                // Not the landmark: then a nearer fold of the posed skin.
+                folds += 1;
+                assert!((l - cam.eye).norm() < (t - cam.eye).norm(), "landmark {k}: {l:?} behind {t:?}");
+                assert!(sketchface::geometry::testing::on_triangles(l, &truth, &skin_tris, 1e-5), "landmark {k}: {l:?} is not on the skin");
             }
         }
+        assert!(folds * 10 <= pixels.len(), "{folds} of {} landmarks landed on a nearer fold", pixels.len());
         let dmb = Dmb::new(&rig, &landmarks, DmbOptions::default_for(&rig)).unwrap();
         let solve = |t: &[Vec3]| dmb.solve(t, None).unwrap().weights;
         // (a) the truth.

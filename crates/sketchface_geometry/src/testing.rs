@@ -22,3 +22,27 @@ pub fn bumpy_grid(n: usize) -> (Topology, Vec<Vec3>) {
         .collect();
     (t, p)
 }
+
+/// Whether `p` lies on one of `triangles` (within `tol` of its plane, and
+/// inside it up to `tol` of its size): a check that a point is on the
+/// surface, not merely near it or on a ray through it.
+pub fn on_triangles(p: &Vec3, positions: &[Vec3], triangles: &[[u32; 3]], tol: f64) -> bool {
+    triangles.iter().any(|t| {
+        let [a, b, c] = t.map(|i| positions[i as usize]);
+        let n = (b - a).cross(&(c - a));
+        let area2 = n.norm();
+        if area2 <= 0.0 {
+            return false;
+        }
+        let n = n / area2;
+        if (p - a).dot(&n).abs() > tol {
+            return false;
+        }
+        // Barycentrics by sub-areas, signed along the normal.
+        let wa = (c - b).cross(&(p - b)).dot(&n) / area2;
+        let wb = (a - c).cross(&(p - c)).dot(&n) / area2;
+        let wc = 1.0 - wa - wb;
+        let slack = tol / area2.sqrt().max(1e-300);
+        wa >= -slack && wb >= -slack && wc >= -slack
+    })
+}

@@ -282,13 +282,24 @@ mod tests {
             let lifted = lift(name, &surface, &cam, &pixels, set.closed, Some(fallback_plane(&cam, &truth))).unwrap();
             let hits = lifted.hit.iter().filter(|&&h| h).count();
             assert!(hits as f64 >= 0.9 * pixels.len() as f64, "{name}: {hits} of {} hit", pixels.len());
+            let skin: Vec<[u32; 3]> = {
+                let keep: std::collections::HashSet<u32> = rig.groups["skin"].iter().copied().collect();
+                rig.neutral.topology.triangles().iter().filter(|t| t.iter().all(|v| keep.contains(v))).copied().collect()
+            };
+            let mut folds = 0;
             for (k, (l, t)) in lifted.points.iter().zip(&truth).enumerate() {
                 if lifted.hit[k] {
-                    // A vertex is on the surface, so its ray hits it (or a nearer fold).
-                    assert!((l - t).norm() < 1e-6 || (l - cam.eye).norm() < (t - cam.eye).norm(), "{name} {k}: {l:?} vs {t:?}");
+                    // A vertex is on the surface, so its ray hits it, or a
+                    // nearer fold of the surface: then a point on a triangle.
+                    if (l - t).norm() >= 1e-6 {
+                        folds += 1;
+                        assert!((l - cam.eye).norm() < (t - cam.eye).norm(), "{name} {k}: {l:?} behind {t:?}");
+                        assert!(sketchface_geometry::testing::on_triangles(l, p, &skin, 1e-6), "{name} {k}: {l:?} is not on the skin");
+                    }
                 }
                 assert!((cam.project(l).0 - pixels[k]).norm() < 1e-6, "lifted points stay on their rays");
             }
+            assert!(folds * 10 <= pixels.len(), "{name}: {folds} of {} landed on a nearer fold", pixels.len());
         }
     }
 

@@ -207,7 +207,7 @@ mod tests {
         let mut o = Orbit::default();
         o.yaw = std::f64::consts::FRAC_PI_2;
         let side = o.camera(&job, 500, 400);
-        assert!((side.eye - side.target).norm() - 50.0 < 1e-9);
+        assert!(((side.eye - side.target).norm() - 50.0).abs() < 1e-9);
         assert!(side.eye.z.abs() < 1e-9 && side.eye.x.abs() > 49.0);
         o.zoom = 2.0;
         assert!(((o.camera(&job, 500, 400).eye - job.target).norm() - 25.0).abs() < 1e-9);

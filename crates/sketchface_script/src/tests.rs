@@ -52,7 +52,6 @@ fn broken_scripts_give_file_line_and_column() {
         ("forever.rhai", "let i = 0;\nloop { i += 1; }\n", "operations"),
         ("huge.rhai", "let a = [];\na.pad(1000000, 0);\na\n", "too large"),
         ("missing.rhai", "import \"rigs/nope\" as r;\n#{}\n", "scripts/"),
-        ("escape.rhai", "import \"../../../../../../etc/passwd\" as r;\n", "escape.rhai"),
         ("notajob.rhai", "42\n", "not a job"),
     ];
     for (name, text, want) in cases {
@@ -60,6 +59,13 @@ fn broken_scripts_give_file_line_and_column() {
         let e = load(&p).unwrap_err().to_string();
         assert!(e.contains(want), "{name}: {e}");
     }
+    // An import that escapes the job's folder to a script that exists is
+    // refused by the folder guard, not for being missing.
+    write(dir.path(), "outside.rhai", "fn f() { 1 }\n");
+    std::fs::create_dir_all(dir.path().join("job")).unwrap();
+    let p = write(&dir.path().join("job"), "escape.rhai", "import \"../outside\" as r;\n#{}\n");
+    let e = load(&p).unwrap_err().to_string();
+    assert!(e.contains("escape.rhai") && e.contains("is outside the job's folder and the project's scripts/ folder"), "{e}");
 }
 
 #[test]
