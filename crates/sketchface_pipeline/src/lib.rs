@@ -306,7 +306,9 @@ struct Report<'a> {
 /// `dir`. The four data files are made in memory, then each is written
 /// atomically; report.png (rendered meanwhile) follows them, also
 /// atomically. A failure while making the data files leaves all earlier
-/// outputs in place, and no file is ever half-written.
+/// outputs in place, and no file is ever half-written. The folder is locked
+/// (`.sketchface.lock`, an advisory lock) while the set is written, so two
+/// runs writing it at once leave one run's set whole.
 ///
 /// # Errors
 /// [`Error::Io`] when the folder or a file cannot be written.
@@ -332,6 +334,16 @@ pub struct OutputTimes {
 pub fn write_outputs_timed(job: &Job, result: &JobResult, dir: &Path) -> Result<OutputTimes> {
     let t = Instant::now();
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, "cannot create the output folder", e))?;
+    // One run writes the set at a time: two runs into the same folder leave
+    // one run's five files, never a mix.
+    let lock_path = dir.join(".sketchface.lock");
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock_path)
+        .map_err(|e| Error::io(&lock_path, "cannot open the output folder's lock", e))?;
+    lock.lock().map_err(|e| Error::io(&lock_path, "cannot lock the output folder", e))?;
     {
         let [obj, glb, weights, report] = encode_outputs(job, result)?;
         // Each file is written to a temporary, synced and renamed; the syncs

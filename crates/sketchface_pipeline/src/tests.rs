@@ -147,3 +147,29 @@ fn a_second_search_runs_only_where_the_held_targets_moved() {
     assert!(single.regions[0].result.landmark_sq_px < 0.25 * one.regions[0].chain.vertices.len() as f64);
     assert_eq!(five.regions.len(), 5);
 }
+
+#[test]
+fn a_run_writes_its_set_only_while_it_holds_the_folders_lock() {
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let job = demo::demo_job(Arc::clone(&rig), sketchface_rig_builtin::builtin_camera());
+    let mut session = Session::new(registry());
+    let a = session.run(&job, &NoProgress).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    // Another run holds the folder: this one waits, writing nothing.
+    let held = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(out.join(".sketchface.lock")).unwrap();
+    held.lock().unwrap();
+    std::thread::scope(|s| {
+        let writer = s.spawn(|| write_outputs(&job, &a, &out));
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        for f in ["result.obj", "result.glb", "weights.json", "report.json", "report.png"] {
+            assert!(!out.join(f).exists(), "{f} written while another run held the folder");
+        }
+        held.unlock().unwrap();
+        writer.join().unwrap().unwrap();
+    });
+    for f in ["result.obj", "result.glb", "weights.json", "report.json", "report.png"] {
+        assert!(out.join(f).is_file(), "{f} missing after the lock was released");
+    }
+}
