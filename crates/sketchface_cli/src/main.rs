@@ -17,8 +17,11 @@ use clap::{Parser, Subcommand, ValueEnum};
 use serde::Serialize;
 use sketchface::core::{Camera, LengthUnit, Rig, RigReadOptions, UnitSource};
 
+/// The version and the commit it was built from.
+const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (commit ", env!("SKETCHFACE_COMMIT"), ")");
+
 #[derive(Parser)]
-#[command(name = "sketchface", version, about = "Sketch-based facial expressions for blendshape rigs", long_about = None)]
+#[command(name = "sketchface", version = VERSION, about = "Sketch-based facial expressions for blendshape rigs", long_about = None)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -20,7 +20,17 @@ pub const MAX_OPERATIONS: u64 = 1_000_000;
 /// Largest array a script may build.
 pub const MAX_ARRAY: usize = 200_000;
 
-/// Imports only from the job's folder and the project's `scripts/`.
+/// The shipped rig scripts, built into the binary: an installed
+/// `sketchface` imports `rigs/ict` and `rigs/builtin` after the checkout
+/// is gone. A file of the same name in the job's folder or the scripts
+/// folder wins.
+pub const EMBEDDED: &[(&str, &str)] = &[
+    ("rigs/builtin.rhai", include_str!("../../../scripts/rigs/builtin.rhai")),
+    ("rigs/ict.rhai", include_str!("../../../scripts/rigs/ict.rhai")),
+];
+
+/// Imports only from the job's folder and the project's `scripts/`, then
+/// the shipped scripts built in.
 pub(crate) struct Resolver {
     roots: Vec<PathBuf>,
     /// Every script file imported (for hot reload).
@@ -56,6 +66,15 @@ impl ModuleResolver for Resolver {
             if let Ok(mut list) = self.imported.lock() {
                 list.push(canonical);
             }
+            return Ok(module.into());
+        }
+        if let Some((name, text)) = EMBEDDED.iter().find(|(name, _)| *name == file) {
+            let mut ast = engine.compile(*text).map_err(|e| {
+                Box::new(EvalAltResult::ErrorRuntime(format!("built-in {name}: {} (report this bug)", e.err_type()).into(), pos))
+            })?;
+            ast.set_source(format!("built-in {name}"));
+            let module = Module::eval_ast_as_new(Scope::new(), &ast, engine)
+                .map_err(|e| Box::new(EvalAltResult::ErrorInModule(path.into(), e, pos)))?;
             return Ok(module.into());
         }
         Err(Box::new(EvalAltResult::ErrorModuleNotFound(path.into(), pos)))
