@@ -21,7 +21,11 @@ fn an_installed_binary_runs_jobs_after_the_checkout_is_gone() {
     let head = String::from_utf8_lossy(&head.stdout).trim().to_owned();
     let inst = tmp.path().join("inst");
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    // The checkout's build cache (or the one CARGO_TARGET_DIR names): the
+    // release build `cargo run --release` made is reused.
+    let target = std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), std::path::PathBuf::from);
     let out = Command::new(cargo)
+        .env("CARGO_TARGET_DIR", &target)
         .args(["install", "--quiet", "--offline", "--locked", "--path"])
         .arg(clone.join("crates/sketchface_cli"))
         .arg("--root")
