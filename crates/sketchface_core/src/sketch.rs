@@ -53,22 +53,45 @@ impl Stroke {
     }
 }
 
-/// Checks that every stroke names one of the job's regions.
+/// Checks the strokes' regions against the job's. A stroke file may hold
+/// regions the job does not use (one file shared by several jobs): each
+/// such region is a note. A name close to one of the job's (`mout`,
+/// `Mouth`, `mouth_upper`) is taken for a typo and is an error naming the
+/// region it resembles.
 ///
 /// # Errors
-/// [`crate::Error::Invalid`] naming the file, the unknown region and the
-/// known ones.
-pub fn check_regions(source: &str, strokes: &[Stroke], regions: &[&str]) -> Result<()> {
+/// [`crate::Error::Invalid`] naming the file, the misspelt region and the
+/// job's region it resembles.
+pub fn check_regions(source: &str, strokes: &[Stroke], regions: &[&str]) -> Result<Vec<String>> {
+    let mut unused: Vec<&str> = Vec::new();
     for s in strokes {
-        if !regions.contains(&s.region.as_str()) {
+        let name = s.region.as_str();
+        if regions.contains(&name) || unused.contains(&name) {
+            continue;
+        }
+        if let Some(near) = regions.iter().filter_map(|r| slip_distance(name, r).map(|d| (d, r))).min_by_key(|x| x.0).map(|x| x.1) {
             return Err(crate::Error::invalid(
                 source,
-                format!("a stroke names region `{}`, which the job does not define", s.region),
-                format!("name the stroke after one of the job's regions: {}", regions.join(", ")),
+                format!("a stroke names region `{name}`, which the job does not define"),
+                format!("did you mean `{near}`? Name the stroke after one of the job's regions: {}", regions.join(", ")),
             ));
         }
+        unused.push(name);
     }
-    Ok(())
+    Ok(unused
+        .iter()
+        .map(|name| format!("{source}: strokes for region `{name}` are not used by this job (its regions: {})", regions.join(", ")))
+        .collect())
+}
+
+/// How far `name` reads as a slip for `region` (0: the same but for case),
+/// or `None` when it does not: one the start of the other, or a few letters
+/// apart (a third of the shorter).
+fn slip_distance(name: &str, region: &str) -> Option<usize> {
+    let (a, b) = (name.to_lowercase(), region.to_lowercase());
+    let d = strsim::levenshtein(&a, &b);
+    let shorter = a.chars().count().min(b.chars().count());
+    (a.starts_with(&b) || b.starts_with(&a) || d <= (shorter / 3).max(1)).then_some(d)
 }
 
 /// Length of a polyline (closing segment included when `closed`).
@@ -174,8 +197,18 @@ mod tests {
         assert!(s.validate("a.svg").unwrap_err().to_string().contains("a.svg: stroke for region `mouth`: has 1 point"));
         let s = Stroke { region: "eye_l".into(), points: vec![Vec2::new(1.0, 1.0); 3], closed: false };
         assert!(s.validate("a.svg").unwrap_err().to_string().contains("zero length"));
-        let e = check_regions("a.svg", &[s.clone()], &["mouth", "brow_l"]).unwrap_err().to_string();
-        assert!(e.contains("region `eye_l`") && e.contains("mouth, brow_l"), "{e}");
+        // A region the job does not use is a note; a slip for one it uses
+        // is an error that names it.
+        let notes = check_regions("a.svg", &[s.clone()], &["mouth", "brow_l"]).unwrap();
+        assert_eq!(notes.len(), 1);
+        assert!(notes[0].contains("region `eye_l`") && notes[0].contains("not used") && notes[0].contains("mouth, brow_l"), "{notes:?}");
+        for slip in ["mout", "Mouth", "mouth_upper", "brow-l"] {
+            let s = Stroke { region: slip.into(), ..s.clone() };
+            let e = check_regions("a.svg", &[s], &["mouth", "brow_l"]).unwrap_err().to_string();
+            assert!(e.contains(&format!("region `{slip}`")) && e.contains("did you mean"), "{slip}: {e}");
+        }
+        let other = Stroke { region: "Layer 1".into(), ..s.clone() };
+        assert!(check_regions("a.svg", &[other], &["mouth", "brow_l"]).is_ok());
         let smoothed = smooth(&[Vec2::new(0.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(2.0, 0.0)], false, 1);
         assert_eq!(smoothed[1], Vec2::new(1.0, 0.5));
     }

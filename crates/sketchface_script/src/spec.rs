@@ -521,6 +521,9 @@ pub fn read_region_strokes(loaded: &mut LoadedJob, registry: &Registry) -> Resul
     let mut cache: Vec<(String, Vec<Stroke>)> = Vec::new();
     let mut out = Vec::with_capacity(spec.regions.len());
     for r in &spec.regions {
+        // What reading a file for the first time noted (regions the job does
+        // not use), kept with the first region that reads it.
+        let mut file_notes = Vec::new();
         let file = r.strokes.as_deref().or(spec.strokes.as_deref()).ok_or_else(|| {
             Error::invalid(
                 script.display().to_string(),
@@ -533,7 +536,8 @@ pub fn read_region_strokes(loaded: &mut LoadedJob, registry: &Registry) -> Resul
             None => {
                 let path = inside(&job_dir, file, "stroke file", &script)?;
                 let strokes = registry.sketch_source_for(&path)?.read(&path)?;
-                sketchface_core::sketch::check_regions(&path.display().to_string(), &strokes, &names)?;
+                let unused = sketchface_core::sketch::check_regions(&path.display().to_string(), &strokes, &names)?;
+                file_notes = unused;
                 if !loaded.files.contains(&path) {
                     loaded.files.push(path);
                 }
@@ -544,7 +548,8 @@ pub fn read_region_strokes(loaded: &mut LoadedJob, registry: &Registry) -> Resul
         // Several strokes of a region (an upper and a lower lip) are joined
         // in drawing order.
         let mine: Vec<Stroke> = strokes.into_iter().filter(|s| s.region == r.name).collect();
-        let (joined, notes) = sketchface_core::tidy::join_strokes(mine);
+        let (joined, mut notes) = sketchface_core::tidy::join_strokes(mine);
+        notes.extend(file_notes);
         let Some(stroke) = joined else {
             return Err(Error::invalid(
                 format!("{} ({file})", script.display()),

@@ -74,6 +74,12 @@ fn bad_jobs_name_the_problem() {
     write(dir.path(), "s.json", STROKES);
     let registry = sketchface::default_registry();
     let mut rigs = |_: &str, _: Option<&str>| -> Result<Arc<sketchface_core::Rig>> { Ok(Arc::new(sketchface::builtin_rig()?)) };
+    // A slip: `brow_L` for `brow_l` beside a good brow_r.
+    write(
+        dir.path(),
+        "t.json",
+        r#"{"strokes": [{"region": "brow_r", "points": [[400, 380], [440, 370], [480, 380]]}, {"region": "brow_L", "points": [[560, 380], [600, 370], [640, 380]]}]}"#,
+    );
     let cases = [
         (
             r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_left") } ], strokes: "s.json" }"#,
@@ -89,7 +95,12 @@ fn bad_jobs_name_the_problem() {
         ),
         (
             r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "mouth", landmarks: landmarks("mouth") } ], strokes: "s.json" }"#,
-            "region `brow_l`, which the job does not define",
+            // brow_l's stroke is not this job's (a note); mouth has none.
+            "region `mouth` has no stroke",
+        ),
+        (
+            r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_r", landmarks: landmarks("brow_r") }, #{ name: "brow_l", landmarks: landmarks("brow_l") } ], strokes: "t.json" }"#,
+            "did you mean `brow_l`",
         ),
         (r#"#{ rig: builtin_rig(), camera: camera_preset("sideways"), regions: [], strokes: "s.json" }"#, "unknown camera preset"),
         (r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [], strategy: "magic" }"#, "correspond.magic"),
@@ -149,4 +160,26 @@ fn bad_picks_name_the_region_and_the_pick() {
         assert!(e.contains(want), "case {k}: {e}");
         assert!(e.contains("region `brow_l`"), "case {k} does not name the region: {e}");
     }
+}
+
+#[test]
+fn a_stroke_file_shared_with_other_jobs_is_a_note_not_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    write(
+        dir.path(),
+        "shared.json",
+        r#"{"strokes": [{"region": "brow_l", "points": [[560, 380], [600, 370], [640, 380]]}, {"region": "mouth", "points": [[450, 600], [512, 620], [570, 600]]}]}"#,
+    );
+    let p = write(
+        dir.path(),
+        "job.rhai",
+        r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_l") } ], strokes: "shared.json" }"#,
+    );
+    let registry = sketchface::default_registry();
+    let mut rigs = |_: &str, _: Option<&str>| -> Result<Arc<sketchface_core::Rig>> { Ok(Arc::new(sketchface::builtin_rig()?)) };
+    let mut loaded = load(&p).unwrap();
+    let job = build_job(&mut loaded, &registry, &mut rigs).unwrap();
+    assert_eq!(job.regions.len(), 1);
+    let notes = &job.regions[0].notes;
+    assert!(notes.iter().any(|n| n.contains("region `mouth`") && n.contains("not used")), "{notes:?}");
 }
