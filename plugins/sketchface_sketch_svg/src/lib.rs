@@ -8,8 +8,11 @@
 //! render's pixels when the document has the render's size (Inkscape does
 //! this when you open the PNG). Embedded images (the render itself) are
 //! ignored. Each subpath is one stroke; a closed subpath (`z`) is a closed
-//! stroke. The region is the element's `data-region` attribute, else its
-//! `id`, else the nearest enclosing group's; elements with neither (the
+//! stroke. The region, strongest first: the element's `data-region`, an
+//! enclosing group's `data-region`, the element's name in Inkscape's
+//! Objects panel (`inkscape:label`) or its `<title>`, its `id` unless an
+//! editor made it up (`path1234`, `layer1`), then the nearest enclosing
+//! group's or layer's label, title or id. Elements with none (the
 //! background) are skipped.
 
 use std::collections::HashMap;
@@ -93,9 +96,22 @@ fn flatten(path: &usvg::tiny_skia_path::Path, t: &Map) -> Vec<(Vec<Vec2>, bool)>
     out
 }
 
-/// Collects region names: `data-region` by element id, plus ids given to
-/// named elements that had none (so usvg keeps them findable).
-fn region_attributes(text: &str, path: &Path) -> Result<(String, HashMap<String, String>)> {
+/// The names an element carries besides its id.
+#[derive(Clone, Debug, Default)]
+struct Names {
+    /// `data-region`: says which region, and outranks everything.
+    region: Option<String>,
+    /// Inkscape's label (the Objects panel's name, `inkscape:label`) or the
+    /// element's `<title>`.
+    label: Option<String>,
+}
+
+const INKSCAPE: &str = "http://www.inkscape.org/namespaces/inkscape";
+
+/// Collects the names elements carry by element id (`data-region`,
+/// `inkscape:label`, `<title>`), giving ids to named elements that had
+/// none (so usvg keeps them findable).
+fn region_attributes(text: &str, path: &Path) -> Result<(String, HashMap<String, Names>)> {
     let doc = usvg::roxmltree::Document::parse(text).map_err(|e| {
         if matches!(e, usvg::roxmltree::Error::UnexpectedEndOfStream | usvg::roxmltree::Error::UnclosedRootNode) {
             // No position in the error: the file stops at its last line.
@@ -110,12 +126,18 @@ fn region_attributes(text: &str, path: &Path) -> Result<(String, HashMap<String,
         let pos = e.pos();
         Error::parse(path, Some(pos.row as usize), format!("not a well-formed SVG: {e}"), "save the drawing again as plain or Inkscape SVG")
     })?;
-    let mut regions = HashMap::new();
-    // Insert ids where an element has data-region but no id; positions from the end.
+    let mut names = HashMap::new();
+    // Insert ids where a named element has none; positions from the end.
     let mut inserts: Vec<(usize, String)> = Vec::new();
     let mut fresh = 0usize;
+    let clean = |s: &str| Some(s.trim().to_owned()).filter(|s| !s.is_empty());
     for node in doc.descendants().filter(|n| n.is_element()) {
-        let Some(region) = node.attribute("data-region") else { continue };
+        let region = node.attribute("data-region").and_then(clean);
+        let title = node.children().find(|c| c.has_tag_name("title")).and_then(|t| t.text()).and_then(clean);
+        let label = node.attribute((INKSCAPE, "label")).and_then(clean).or(title);
+        if region.is_none() && label.is_none() {
+            continue;
+        }
         let id = match node.attribute("id") {
             Some(id) => id.to_owned(),
             None => {
@@ -128,36 +150,56 @@ fn region_attributes(text: &str, path: &Path) -> Result<(String, HashMap<String,
                 id
             }
         };
-        regions.insert(id, region.to_owned());
+        names.insert(id, Names { region, label });
     }
     let mut out = text.to_owned();
     inserts.sort_by_key(|i| std::cmp::Reverse(i.0));
     for (at, s) in inserts {
         out.insert_str(at, &s);
     }
-    Ok((out, regions))
+    Ok((out, names))
 }
 
-fn walk(group: &usvg::Group, inherited: Option<&str>, regions: &HashMap<String, String>, out: &mut Vec<Stroke>) {
-    let name_of = |id: &str| -> Option<String> {
-        if let Some(r) = regions.get(id) {
-            return Some(r.clone());
-        }
-        (!id.is_empty() && !id.starts_with("sketchface-region-")).then(|| id.to_owned())
+/// Whether an id is one an editor made up (Inkscape's `path1234`,
+/// `layer1`, `g56`, `rect7-3`): it names nothing.
+fn generated_id(id: &str) -> bool {
+    const TAGS: [&str; 14] =
+        ["path", "layer", "g", "rect", "circle", "ellipse", "polyline", "polygon", "line", "text", "tspan", "image", "use", "svg"];
+    let Some(tag) = TAGS.iter().filter(|t| id.starts_with(**t)).max_by_key(|t| t.len()) else { return false };
+    let rest = &id[tag.len()..];
+    !rest.is_empty() && rest.starts_with(|c: char| c.is_ascii_digit()) && rest.chars().all(|c| c.is_ascii_digit() || c == '-')
+}
+
+/// What a group passes down: the nearest enclosing `data-region`, and the
+/// nearest enclosing name (label, title or an id that is not generated).
+#[derive(Clone, Copy, Default)]
+struct Inherited<'a> {
+    region: Option<&'a str>,
+    name: Option<&'a str>,
+}
+
+/// An element's region, strongest first: its own `data-region`, an
+/// enclosing group's `data-region`, its own label or title, its own id
+/// (unless generated), the nearest enclosing group's label, title or id.
+fn walk<'a>(group: &'a usvg::Group, inherited: Inherited<'a>, names: &'a HashMap<String, Names>, out: &mut Vec<Stroke>) {
+    let own = |id: &'a str| -> (Option<&'a str>, Option<&'a str>) {
+        let n = names.get(id);
+        let region = n.and_then(|n| n.region.as_deref());
+        let name = n.and_then(|n| n.label.as_deref()).or((!id.is_empty() && !id.starts_with("sketchface-region-") && !generated_id(id)).then_some(id));
+        (region, name)
     };
-    let here = name_of(group.id());
-    let inherited = here.as_deref().or(inherited);
+    let (region, name) = own(group.id());
+    let inherited = Inherited { region: region.or(inherited.region), name: name.or(inherited.name) };
     for node in group.children() {
         match node {
-            usvg::Node::Group(g) => walk(g, inherited, regions, out),
+            usvg::Node::Group(g) => walk(g, inherited, names, out),
             usvg::Node::Path(p) => {
-                let own = regions.get(p.id()).cloned();
-                let region = own.or_else(|| inherited.map(str::to_owned)).or_else(|| name_of(p.id()));
-                let Some(region) = region else { continue };
+                let (region, name) = own(p.id());
+                let Some(region) = region.or(inherited.region).or(name).or(inherited.name) else { continue };
                 let t = p.abs_transform();
                 let map = (t.sx as f64, t.ky as f64, t.kx as f64, t.sy as f64, t.tx as f64, t.ty as f64);
                 for (points, closed) in flatten(p.data(), &map) {
-                    out.push(Stroke { region: region.clone(), points, closed });
+                    out.push(Stroke { region: region.to_owned(), points, closed });
                 }
             }
             _ => {}
@@ -182,7 +224,7 @@ impl SketchSource for SvgStrokes {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, "cannot read", e))?;
         let text = String::from_utf8(bytes)
             .map_err(|_| Error::parse(path, None, "not a text SVG file (not UTF-8)", "save the drawing as plain SVG"))?;
-        let (text, regions) = region_attributes(&text, path)?;
+        let (text, names) = region_attributes(&text, path)?;
         let mut options = usvg::Options::default();
         // The render the artist drew over is embedded or linked: never load it.
         options.image_href_resolver =
@@ -190,13 +232,13 @@ impl SketchSource for SvgStrokes {
         let tree = usvg::Tree::from_data(text.as_bytes(), &options)
             .map_err(|e| Error::parse(path, None, format!("not a usable SVG: {e}"), "save the drawing again as plain or Inkscape SVG"))?;
         let mut strokes = Vec::new();
-        walk(tree.root(), None, &regions, &mut strokes);
+        walk(tree.root(), Inherited::default(), &names, &mut strokes);
         if strokes.is_empty() {
             return Err(Error::parse(
                 path,
                 None,
                 "no usable stroke: no path, polyline or polygon carries a region name",
-                "give each stroke an id or a data-region attribute naming its region (mouth, eye_l, ...)",
+                "name each stroke after its region (mouth, eye_l, ...): in Inkscape's Objects panel (its label), its title, its id or a data-region attribute, or put it in a group or layer so named",
             ));
         }
         let ctx = path.display().to_string();
@@ -255,5 +297,105 @@ mod tests {
         let e =
             read(r#"<svg xmlns="http://www.w3.org/2000/svg" width="10" height="10"><path id="mouth" d="M 1 1 L 1 1" stroke="red"/></svg>"#);
         assert!(e.is_err());
+    }
+
+    /// As Inkscape 1.3 saves a drawing made over a render: a locked
+    /// reference layer with the image, strokes named in the Objects panel
+    /// (`inkscape:label`), one by its title, one in a group so named, one
+    /// by its id, a layer naming its stroke, and a stroke left unnamed.
+    const INKSCAPE_SVG: &str = r##"<?xml version="1.0" encoding="UTF-8" standalone="no"?>
+<!-- Created with Inkscape (http://www.inkscape.org/) -->
+<svg
+   width="1024"
+   height="1024"
+   viewBox="0 0 1024 1024"
+   version="1.1"
+   id="svg1"
+   inkscape:version="1.3.2 (091e20e, 2023-11-25)"
+   sodipodi:docname="strokes.svg"
+   xmlns:inkscape="http://www.inkscape.org/namespaces/inkscape"
+   xmlns:sodipodi="http://sodipodi.sourceforge.net/DTD/sodipodi-0.dtd"
+   xmlns:xlink="http://www.w3.org/1999/xlink"
+   xmlns="http://www.w3.org/2000/svg"
+   xmlns:svg="http://www.w3.org/2000/svg">
+  <sodipodi:namedview
+     id="namedview1"
+     pagecolor="#ffffff"
+     inkscape:zoom="0.7"
+     inkscape:current-layer="layer1" />
+  <defs
+     id="defs1" />
+  <g
+     inkscape:label="Reference"
+     inkscape:groupmode="layer"
+     id="layer2"
+     sodipodi:insensitive="true">
+    <image
+       width="1024"
+       height="1024"
+       preserveAspectRatio="none"
+       xlink:href="render.png"
+       id="image1"
+       x="0"
+       y="0" />
+  </g>
+  <g
+     inkscape:label="Layer 1"
+     inkscape:groupmode="layer"
+     id="layer1">
+    <path
+       style="fill:none;stroke:#ff0000;stroke-width:2"
+       d="m 400,600 c 40,20 120,20 160,0"
+       id="path1"
+       inkscape:label="mouth" />
+    <path
+       style="fill:none;stroke:#0000ff;stroke-width:2"
+       d="M 600,400 L 640,390 680,400"
+       id="path2"><title
+         id="title1">eye_r</title></path>
+    <g
+       id="g3"
+       inkscape:label="brow_l">
+      <path
+         style="fill:none;stroke:#00ff00;stroke-width:2"
+         d="m 560,300 40,-10 40,10"
+         id="path4" />
+    </g>
+    <path
+       style="fill:none;stroke:#0000ff;stroke-width:2"
+       d="M 300,400 L 340,390 380,400"
+       id="eye_l" />
+    <path
+       style="fill:none;stroke:#000000;stroke-width:1"
+       d="M 10,10 L 20,20"
+       id="path8" />
+  </g>
+  <g
+     inkscape:groupmode="layer"
+     id="layer3"
+     inkscape:label="brow_r">
+    <path
+       style="fill:none;stroke:#00ff00;stroke-width:2"
+       d="m 380,300 40,-10 40,10"
+       id="path5-6" />
+  </g>
+</svg>
+"##;
+
+    #[test]
+    fn strokes_named_as_inkscape_names_them() {
+        let s = read(INKSCAPE_SVG).unwrap();
+        let regions: Vec<&str> = s.iter().map(|s| s.region.as_str()).collect();
+        // The unnamed stroke takes its layer's label (a job that has no
+        // `Layer 1` region notes it and goes on).
+        assert_eq!(regions, vec!["mouth", "eye_r", "brow_l", "eye_l", "Layer 1", "brow_r"]);
+        assert_eq!(s[0].points[0], Vec2::new(400.0, 600.0));
+        assert_eq!(s[5].points, vec![Vec2::new(380.0, 300.0), Vec2::new(420.0, 290.0), Vec2::new(460.0, 300.0)]);
+        // data-region outranks every name; an element's own name its group's.
+        let svg = INKSCAPE_SVG.replace("id=\"path4\"", "id=\"path4\" data-region=\"brow_r\"").replace("id=\"g3\"", "id=\"g3\" data-region=\"mouth\"");
+        let s = read(&svg).unwrap();
+        assert_eq!(s[2].region, "brow_r");
+        assert!(generated_id("path5-6") && generated_id("layer12") && generated_id("g3"));
+        assert!(!generated_id("mouth") && !generated_id("eye_l") && !generated_id("path") && !generated_id("glabella2x"));
     }
 }
