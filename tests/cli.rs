@@ -314,3 +314,49 @@ fn watch_reruns_on_saves_and_reports_broken_edits() {
     assert_eq!(std::fs::read(out.join("report.json")).unwrap(), report2);
     assert!(child.wait().unwrap().success());
 }
+
+#[test]
+fn a_panic_is_an_error_naming_the_stage_and_input_and_watch_goes_on() {
+    use std::io::BufRead;
+    let dir = tempfile::tempdir().unwrap();
+    let job = dir.path().join("job.rhai");
+    let strokes = dir.path().join("strokes.svg");
+    std::fs::copy(support::root().join("examples/builtin-surprise/job.rhai"), &job).unwrap();
+    std::fs::copy(support::root().join("examples/builtin-surprise/strokes.svg"), &strokes).unwrap();
+    // `run`: a non-zero exit and one error, no panic message.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_sketchface"))
+        .args(["run", job.to_str().unwrap(), "--out", dir.path().join("out").to_str().unwrap()])
+        .env("SKETCHFACE_FAILPOINT", "correspond")
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert!(!o.status.success());
+    assert!(err.contains("internal error") && err.contains("stage `correspond`") && err.contains("job.rhai"), "{err}");
+    assert!(err.contains("please report") && !err.contains("panicked at"), "{err}");
+    assert!(!dir.path().join("out/result.obj").exists());
+    // `watch`: the panicking run is reported and the next save runs again.
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_sketchface"))
+        .args(["watch", job.to_str().unwrap(), "--out", dir.path().join("out").to_str().unwrap(), "--runs", "2"])
+        .env("SKETCHFACE_FAILPOINT", "F2")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    let reader = std::io::BufReader::new(child.stdout.take().unwrap());
+    std::thread::spawn(move || {
+        for line in reader.lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let next = || rx.recv_timeout(std::time::Duration::from_secs(120)).expect("watch printed nothing");
+    let first = next();
+    assert!(first.contains("FAILED") && first.contains("internal error") && first.contains("stage `F2`"), "{first}");
+    let svg = std::fs::read_to_string(&strokes).unwrap();
+    std::fs::write(dir.path().join("strokes.svg.tmp"), svg.replace("id=\"mouth\"", "id=\"mouth\" class=\"again\"")).unwrap();
+    std::fs::rename(dir.path().join("strokes.svg.tmp"), &strokes).unwrap();
+    // The error's own lines (its fix), then the next run's.
+    let second = (0..10).map(|_| next()).find(|l| l.contains("FAILED")).expect("watch went on to a second run");
+    assert!(second.contains("stage `F2`"), "{second}");
+    let _ = child.wait();
+}

@@ -522,7 +522,16 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    sketchface::core::panic_report::install();
+    let cli = Cli::parse();
+    // A panic is a bug, never a crash in the user's face: it becomes an
+    // error naming the command and its input, and asks for a report.
+    let command = std::env::args().skip(1).collect::<Vec<_>>().join(" ");
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(cli))).unwrap_or_else(|panic| {
+        let stage = format!("`sketchface {}`", command.split_whitespace().next().unwrap_or(""));
+        Err(sketchface::core::panic_report::internal_error(&stage, &format!("sketchface {command}"), &*panic).into())
+    });
+    match outcome {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");

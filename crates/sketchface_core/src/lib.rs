@@ -23,6 +23,7 @@ pub mod deform;
 pub mod error;
 pub mod io;
 pub mod mesh;
+pub mod panic_report;
 pub mod params;
 pub mod progress;
 pub mod registry;

@@ -444,6 +444,12 @@ impl Worker {
         }
     }
 
+    /// The stage job `i` is in, as its status says ("loading" before one).
+    fn current_stage(&self, i: usize) -> String {
+        let stage = self.status.lock().ok().and_then(|s| s.get(i).and_then(|s| s.stage.clone()));
+        stage.map_or_else(|| "loading the job".to_owned(), |s| format!("the {s} stage"))
+    }
+
     /// A preview run: the job with one region's stroke in memory, nothing
     /// written; its result shows as the job's latest (a failed preview, a
     /// stroke too short so far, is reported and leaves the last result).
@@ -459,7 +465,12 @@ impl Worker {
                 (self.sink)(&LiveEvent::Finished { job: i, outcome });
             }
             Ok(Err(e)) => (self.sink)(&LiveEvent::Failed { job: i, error: e.to_string() }),
-            Err(_) => (self.sink)(&LiveEvent::Failed { job: i, error: "internal error in a preview run; please report this bug".into() }),
+            Err(panic) => {
+                let stage = self.current_stage(i);
+                let input = self.jobs[i].path.display().to_string();
+                let e = sketchface_core::panic_report::internal_error(&format!("a preview run ({stage})"), &input, &*panic);
+                (self.sink)(&LiveEvent::Failed { job: i, error: e.to_string() });
+            }
         }
     }
 
@@ -476,14 +487,14 @@ impl Worker {
             Ok(r) => r.map_err(|e| e.to_string()),
             Err(panic) => {
                 job.reset();
-                let what = panic
-                    .downcast_ref::<&str>()
-                    .map(|s| (*s).to_owned())
-                    .or_else(|| panic.downcast_ref::<String>().cloned())
-                    .unwrap_or_else(|| "unknown".into());
-                Err(format!("internal error (a panic: {what}); the job will be loaded afresh at its next change. Please report this bug"))
+                let input = job.path.display().to_string();
+                let stage = self.current_stage(i);
+                let e = sketchface_core::panic_report::internal_error(&stage, &input, &*panic);
+                // The job is loaded afresh at its next change.
+                Err(e.to_string())
             }
         };
+        let job = &mut self.jobs[i];
         let files = job.region_stroke_files();
         let scripts = job.script_files();
         // Watch the (maybe new) files before anyone hears of the run, so a

@@ -237,7 +237,7 @@ impl Session {
         progress.event(ProgressEvent::Start { task: "sketch job".into(), total: 5 });
         let mut timings = Timings::default();
 
-        progress.event(ProgressEvent::Stage { name: "lift".into() });
+        stage(progress, "lift");
         let t = Instant::now();
         let lifted = stages::lift(&mut self.caches, job, &eff)?;
         timings.lift_ms = ms(t);
@@ -246,7 +246,7 @@ impl Session {
             return Err(Error::Cancelled);
         }
 
-        progress.event(ProgressEvent::Stage { name: "correspond".into() });
+        stage(progress, "correspond");
         let t = Instant::now();
         let landmarks = stages::Landmarks::new(&eff, &still);
         let options = DmbOptions::from_params(&job.rig, &job.f1_params)?;
@@ -256,24 +256,25 @@ impl Session {
         timings.correspond_ms = ms(t);
         progress.event(ProgressEvent::Advance { by: 1 });
 
-        progress.event(ProgressEvent::Stage { name: "F1".into() });
+        stage(progress, "F1");
         let t = Instant::now();
         let f1 = stages::f1(job, &eff, &landmarks, options, &fit, &lifted, &assignment)?;
         timings.f1_ms = ms(t);
         progress.event(ProgressEvent::Advance { by: 1 });
 
-        progress.event(ProgressEvent::Stage { name: "F2".into() });
+        stage(progress, "F2");
         let f2 = stages::f2(&mut self.caches, &self.registry, job, &landmarks, &f1)?;
         (timings.f2_prepare_ms, timings.f2_solve_ms) = (f2.prepare_ms, f2.solve_ms);
         progress.event(ProgressEvent::Advance { by: 1 });
 
-        progress.event(ProgressEvent::Stage { name: "metrics".into() });
+        stage(progress, "metrics");
         let t = Instant::now();
         let (regions, distortion) = stages::metrics(job, &eff, &landmarks, lifted, assignment, &f1, &f2.positions)?;
         timings.metrics_ms = ms(t);
         timings.total_ms = ms(t_total);
         progress.event(ProgressEvent::Advance { by: 1 });
         progress.event(ProgressEvent::Finish);
+        sketchface_core::panic_report::leave();
         Ok(JobResult {
             weights: f1.weights,
             f1_positions: f1.positions,
@@ -284,6 +285,13 @@ impl Session {
             f2_cached: f2.cached,
         })
     }
+}
+
+/// Enters a stage: told to `progress`, and named in a panic's report.
+#[track_caller]
+fn stage(progress: &dyn Progress, name: &str) {
+    progress.event(ProgressEvent::Stage { name: name.into() });
+    sketchface_core::panic_report::enter(name);
 }
 
 /// Report of a run, as `report.json`.
