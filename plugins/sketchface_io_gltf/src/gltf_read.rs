@@ -75,7 +75,18 @@ pub fn read_gltf(path: &Path, options: &RigReadOptions) -> Result<Rig> {
     if bytes.is_empty() {
         return Err(Error::parse(path, None, "the file is empty", "export the rig as glTF 2.0"));
     }
-    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(&bytes).map_err(|e| gltf_error(path, e))?;
+    // gltf-json 1.4's validation indexes some arrays without a bounds check
+    // (a mesh primitive's morph targets against an empty accessor list, found
+    // by fuzzing): a panic there is a malformed file, reported as one.
+    let parsed = std::panic::catch_unwind(|| gltf::Gltf::from_slice(&bytes)).map_err(|_| {
+        Error::parse(
+            path,
+            None,
+            "not a valid glTF: its JSON refers to accessors, buffer views or targets that are not there",
+            "export the file again (Blender: File > Export > glTF 2.0), or check it with the Khronos glTF Validator",
+        )
+    })?;
+    let gltf::Gltf { document, blob } = parsed.map_err(|e| gltf_error(path, e))?;
     let base = path.parent().filter(|p| !p.as_os_str().is_empty());
     let buffers = gltf::import_buffers(&document, base, blob).map_err(|e| gltf_error(path, e))?;
     for (k, b) in document.buffers().enumerate() {
@@ -128,6 +139,19 @@ pub fn read_gltf(path: &Path, options: &RigReadOptions) -> Result<Rig> {
                 positions.push(apply_point(&world, *p));
             }
             let count = local.len() as u32;
+            // gltf 1.4 hits `unreachable!` on indices that are not unsigned
+            // bytes, shorts or ints (found by fuzzing): refuse them first.
+            if let Some(acc) = prim.indices() {
+                use gltf::accessor::{DataType, Dimensions};
+                if !matches!(acc.data_type(), DataType::U8 | DataType::U16 | DataType::U32) || acc.dimensions() != Dimensions::Scalar {
+                    return Err(Error::parse(
+                        path,
+                        None,
+                        format!("{where_}: indices are {:?} {:?}, not unsigned integers", acc.dimensions(), acc.data_type()),
+                        "export the mesh again: glTF indices are unsigned bytes, shorts or ints",
+                    ));
+                }
+            }
             let idx: Vec<u32> = match reader.read_indices() {
                 Some(i) => i.into_u32().collect(),
                 None => (0..count).collect(),

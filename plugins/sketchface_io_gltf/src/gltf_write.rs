@@ -125,7 +125,12 @@ pub fn glb_bytes_with(rig: &Rig, extra: &[sketchface_core::Shape]) -> Result<Vec
         let bounds = min_max(deltas.iter().copied().chain((k < n).then_some([0.0; 3])));
         acc.min = Some(bounds.0);
         acc.max = Some(bounds.1);
-        if k > 0 {
+        if k == 0 {
+            // A shape that moves nothing: a dense view of zeros (an accessor
+            // without any view is valid glTF, but gltf-rs and so this
+            // project's own reader refuse it; found by fuzzing).
+            acc.buffer_view = Some(bin.view(&vec![0u8; 12 * n], None));
+        } else {
             let iv = bin.view(&u32_bytes(shape.indices().iter().copied()), None);
             let vv = bin.view(&f32_bytes(deltas.iter().flatten().copied()), None);
             acc.sparse = Some(json::accessor::sparse::Sparse {

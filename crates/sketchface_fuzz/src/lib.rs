@@ -1,0 +1,281 @@
+//! Fuzzing on stable Rust: a seeded mutation loop over every reader (OBJ,
+//! glTF/glb, SVG, stroke JSON, rig.json), the Rhai job scripts and the job
+//! builder, and structured geometry (random meshes, degenerate and
+//! non-manifold, with random chains and strokes) built with `arbitrary`.
+//!
+//! Each execution runs under `catch_unwind`: a panic is a finding, kept
+//! with its input. Executions slower than [`HANG_MS`] count as hangs; the
+//! largest single allocation is tracked by [`TrackingAllocator`] (install
+//! it as the `#[global_allocator]` of the binary that fuzzes).
+//!
+//! `tests/fuzz.rs` runs every target for a fixed budget in CI;
+//! `cargo run --release -p sketchface_fuzz --example fuzz -- [EXECS] [TARGET...]`
+//! runs as long as asked.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+pub mod targets;
+
+/// An execution slower than this is a hang.
+pub const HANG_MS: f64 = 2000.0;
+
+/// The largest single allocation an input may cause.
+pub const MAX_ALLOCATION: usize = 1 << 30;
+
+static LARGEST: AtomicUsize = AtomicUsize::new(0);
+
+/// The system allocator, recording the largest single request.
+pub struct TrackingAllocator;
+
+// SAFETY: every call is forwarded unchanged to the system allocator.
+unsafe impl GlobalAlloc for TrackingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        LARGEST.fetch_max(layout.size(), Ordering::Relaxed);
+        // SAFETY: the caller's contract is passed on.
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: as above.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        LARGEST.fetch_max(layout.size(), Ordering::Relaxed);
+        // SAFETY: as above.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        LARGEST.fetch_max(new_size, Ordering::Relaxed);
+        // SAFETY: as above.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+/// The largest allocation since the last call (0 without the tracker).
+pub fn take_largest_allocation() -> usize {
+    LARGEST.swap(0, Ordering::Relaxed)
+}
+
+/// A fuzz target: seeds to start from, and what one input exercises. The
+/// function's `Result` is the code's own verdict (an error is a handled
+/// input, not a finding); only panics, hangs and huge allocations are.
+pub struct Target {
+    pub name: &'static str,
+    pub seeds: Vec<Vec<u8>>,
+    /// Tokens the mutator splices in (keywords of the format).
+    pub dictionary: Vec<&'static [u8]>,
+    /// Whether the code accepted the input (read it, built the job).
+    pub run: Box<dyn Fn(&[u8], &Scratch) -> bool>,
+}
+
+/// A folder for the files an execution writes (on tmpfs where there is one).
+pub struct Scratch {
+    dir: tempfile::TempDir,
+}
+
+impl Scratch {
+    /// # Panics
+    /// When no temporary folder can be made.
+    pub fn new() -> Self {
+        let shm = Path::new("/dev/shm");
+        let dir = if shm.is_dir() { tempfile::tempdir_in(shm) } else { tempfile::tempdir() };
+        Self { dir: dir.expect("a temporary folder for the fuzzer") }
+    }
+
+    /// `name` in the folder, written with `bytes`.
+    ///
+    /// # Panics
+    /// When the file cannot be written (the machine, not the input).
+    pub fn file(&self, name: &str, bytes: &[u8]) -> PathBuf {
+        let p = self.dir.path().join(name);
+        std::fs::write(&p, bytes).expect("writing a fuzz input");
+        p
+    }
+
+    pub fn path(&self) -> &Path {
+        self.dir.path()
+    }
+}
+
+impl Default for Scratch {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// A small fast generator (xorshift64*), seeded: runs repeat exactly.
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Self(seed.max(1))
+    }
+
+    pub fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+
+    /// In `0..n` (`n` > 0).
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+/// Interesting byte strings for numbers and structure in text formats.
+const TEXT_TOKENS: [&[u8]; 16] = [
+    b"0", b"-1", b"1e308", b"-1e308", b"NaN", b"inf", b"4294967295", b"18446744073709551616", b"\n", b" ", b"\"", b"[", b"]", b"{",
+    b"}", b",",
+];
+
+/// One mutation of `input`: bit flips, byte changes, deletions,
+/// duplications, insertions of tokens, splices with another seed.
+pub fn mutate(rng: &mut Rng, input: &[u8], seeds: &[Vec<u8>], dictionary: &[&[u8]]) -> Vec<u8> {
+    let mut out = input.to_vec();
+    let rounds = 1 + rng.below(4);
+    for _ in 0..rounds {
+        let len = out.len();
+        match rng.below(9) {
+            0 if len > 0 => {
+                let i = rng.below(len);
+                out[i] ^= 1 << rng.below(8);
+            }
+            1 if len > 0 => {
+                let i = rng.below(len);
+                out[i] = rng.next() as u8;
+            }
+            2 if len > 0 => {
+                let (a, n) = (rng.below(len), 1 + rng.below(16.min(len)));
+                out.drain(a..(a + n).min(len));
+            }
+            3 if len > 0 => {
+                let (a, n) = (rng.below(len), 1 + rng.below(64.min(len)));
+                let piece: Vec<u8> = out[a..(a + n).min(len)].to_vec();
+                let at = rng.below(len + 1);
+                out.splice(at..at, piece);
+            }
+            4 | 5 => {
+                let token: &[u8] =
+                    if !dictionary.is_empty() && rng.below(2) == 0 { dictionary[rng.below(dictionary.len())] } else { TEXT_TOKENS[rng.below(16)] };
+                let at = rng.below(len + 1);
+                out.splice(at..at, token.iter().copied());
+            }
+            6 if len > 0 => {
+                // Replace a run of digits with an interesting number.
+                let i = rng.below(len);
+                if out[i].is_ascii_digit() {
+                    let mut j = i;
+                    while j < len && (out[j].is_ascii_digit() || out[j] == b'.') {
+                        j += 1;
+                    }
+                    let token = TEXT_TOKENS[rng.below(8)];
+                    out.splice(i..j, token.iter().copied());
+                }
+            }
+            7 if !seeds.is_empty() => {
+                let other = &seeds[rng.below(seeds.len())];
+                if !other.is_empty() && len > 0 {
+                    let (a, b) = (rng.below(len), rng.below(other.len()));
+                    out.truncate(a);
+                    out.extend_from_slice(&other[b..]);
+                }
+            }
+            _ if len > 0 => {
+                out.truncate(rng.below(len));
+            }
+            _ => out.push(rng.next() as u8),
+        }
+    }
+    out
+}
+
+/// What a run found.
+#[derive(Debug, Default)]
+pub struct Report {
+    pub target: &'static str,
+    pub execs: u64,
+    /// Panics: the message and the input that caused it.
+    pub panics: Vec<(String, Vec<u8>)>,
+    /// Executions slower than [`HANG_MS`].
+    pub hangs: Vec<(f64, Vec<u8>)>,
+    pub slowest_ms: f64,
+    /// The largest single allocation (0 without [`TrackingAllocator`]).
+    pub largest_allocation: usize,
+    /// Inputs over [`MAX_ALLOCATION`].
+    pub huge: Vec<(usize, Vec<u8>)>,
+    pub seconds: f64,
+    /// Inputs the code accepted (the rest it refused with an error).
+    pub accepted: u64,
+}
+
+impl Report {
+    /// No panic, no hang, no allocation over 1 GiB.
+    pub fn clean(&self) -> bool {
+        self.panics.is_empty() && self.hangs.is_empty() && self.huge.is_empty()
+    }
+}
+
+/// Runs `target` for `execs` executions from `seed`: each input a mutation
+/// of a seed or of an earlier input (a small pool of recent inputs the code
+/// accepted or rejected quickly keeps the search near valid files).
+pub fn fuzz(target: &Target, execs: u64, seed: u64) -> Report {
+    let scratch = Scratch::new();
+    let mut rng = Rng::new(seed ^ (target.name.len() as u64).wrapping_mul(0x9E37_79B9));
+    let mut pool: Vec<Vec<u8>> = target.seeds.clone();
+    let mut report = Report { target: target.name, ..Report::default() };
+    let t0 = Instant::now();
+    take_largest_allocation();
+    for k in 0..execs {
+        // The seeds themselves first, then mutations.
+        let input = if (k as usize) < target.seeds.len() {
+            target.seeds[k as usize].clone()
+        } else {
+            let base = &pool[rng.below(pool.len())];
+            mutate(&mut rng, base, &target.seeds, &target.dictionary)
+        };
+        let t = Instant::now();
+        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| (target.run)(&input, &scratch)));
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        report.execs += 1;
+        report.slowest_ms = report.slowest_ms.max(ms);
+        let largest = take_largest_allocation();
+        report.largest_allocation = report.largest_allocation.max(largest);
+        if largest > MAX_ALLOCATION {
+            report.huge.push((largest, input.clone()));
+        }
+        if ms > HANG_MS {
+            report.hangs.push((ms, input.clone()));
+        }
+        match outcome {
+            Err(panic) => {
+                let what = sketchface_core::panic_report::describe(&*panic);
+                if report.panics.len() < 20 {
+                    report.panics.push((what, input));
+                }
+            }
+            Ok(accepted) => {
+                // Accepted inputs always join the pool, refused ones one
+                // time in eight: the search stays near valid files.
+                report.accepted += u64::from(accepted);
+                if !accepted && rng.below(8) != 0 {
+                    continue;
+                }
+                if pool.len() < 256 {
+                    pool.push(input);
+                } else {
+                    let i = rng.below(pool.len());
+                    pool[i] = input;
+                }
+            }
+        }
+    }
+    report.seconds = t0.elapsed().as_secs_f64();
+    report
+}
