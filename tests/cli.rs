@@ -261,17 +261,18 @@ fn run_writes_outputs_and_a_failed_run_keeps_them() {
     assert_eq!(v[0]["regions"].as_array().unwrap().len(), 5);
 }
 
-#[test]
-fn watch_reruns_on_saves_and_reports_broken_edits() {
+/// `sketchface watch JOB --out OUT --runs RUNS` with `env`, and its
+/// stdout's lines as they come.
+fn spawn_watch(
+    job: &std::path::Path,
+    out: &std::path::Path,
+    runs: u32,
+    env: &[(&str, &str)],
+) -> (std::process::Child, std::sync::mpsc::Receiver<String>) {
     use std::io::BufRead;
-    let dir = tempfile::tempdir().unwrap();
-    let job = dir.path().join("job.rhai");
-    let strokes = dir.path().join("strokes.svg");
-    std::fs::copy(support::root().join("examples/builtin-surprise/job.rhai"), &job).unwrap();
-    std::fs::copy(support::root().join("examples/builtin-surprise/strokes.svg"), &strokes).unwrap();
-    let out = dir.path().join("out");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_sketchface"))
-        .args(["watch", job.to_str().unwrap(), "--out", out.to_str().unwrap(), "--runs", "3"])
+        .args(["watch", job.to_str().unwrap(), "--out", out.to_str().unwrap(), "--runs", &runs.to_string()])
+        .envs(env.iter().copied())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::null())
         .spawn()
@@ -283,7 +284,19 @@ fn watch_reruns_on_saves_and_reports_broken_edits() {
             let _ = tx.send(line);
         }
     });
-    let next = || rx.recv_timeout(std::time::Duration::from_secs(120)).expect("watch printed nothing");
+    (child, rx)
+}
+
+#[test]
+fn watch_reruns_on_saves_and_reports_broken_edits() {
+    let dir = tempfile::tempdir().unwrap();
+    let job = dir.path().join("job.rhai");
+    let strokes = dir.path().join("strokes.svg");
+    std::fs::copy(support::root().join("examples/builtin-surprise/job.rhai"), &job).unwrap();
+    std::fs::copy(support::root().join("examples/builtin-surprise/strokes.svg"), &strokes).unwrap();
+    let out = dir.path().join("out");
+    let (mut child, lines) = spawn_watch(&job, &out, 3, &[]);
+    let next = || lines.recv_timeout(std::time::Duration::from_secs(120)).expect("watch printed nothing");
     let first = next();
     assert!(first.contains("ok: Script"), "{first}");
     let weights = std::fs::read(out.join("weights.json")).unwrap();
@@ -317,7 +330,6 @@ fn watch_reruns_on_saves_and_reports_broken_edits() {
 
 #[test]
 fn a_panic_is_an_error_naming_the_stage_and_input_and_watch_goes_on() {
-    use std::io::BufRead;
     let dir = tempfile::tempdir().unwrap();
     let job = dir.path().join("job.rhai");
     let strokes = dir.path().join("strokes.svg");
@@ -335,21 +347,8 @@ fn a_panic_is_an_error_naming_the_stage_and_input_and_watch_goes_on() {
     assert!(err.contains("please report") && !err.contains("panicked at"), "{err}");
     assert!(!dir.path().join("out/result.obj").exists());
     // `watch`: the panicking run is reported and the next save runs again.
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_sketchface"))
-        .args(["watch", job.to_str().unwrap(), "--out", dir.path().join("out").to_str().unwrap(), "--runs", "2"])
-        .env("SKETCHFACE_FAILPOINT", "F2")
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
-    let reader = std::io::BufReader::new(child.stdout.take().unwrap());
-    std::thread::spawn(move || {
-        for line in reader.lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    let next = || rx.recv_timeout(std::time::Duration::from_secs(120)).expect("watch printed nothing");
+    let (mut child, lines) = spawn_watch(&job, &dir.path().join("out"), 2, &[("SKETCHFACE_FAILPOINT", "F2")]);
+    let next = || lines.recv_timeout(std::time::Duration::from_secs(120)).expect("watch printed nothing");
     let first = next();
     assert!(first.contains("FAILED") && first.contains("internal error") && first.contains("stage `F2`"), "{first}");
     let svg = std::fs::read_to_string(&strokes).unwrap();

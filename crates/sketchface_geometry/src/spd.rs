@@ -145,12 +145,11 @@ fn factor_numeric<T: faer::traits::ComplexField<Real = T> + faer::traits::RealFi
     matrix: &SparseColMat<usize, T>,
 ) -> Result<Vec<T>> {
     let _flush = FlushSubnormals::new();
-    let par = Par::Seq;
     let mut values = vec![T::zero_impl(); symbolic.len_val()];
     let mut mem =
-        MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<T>(par, Default::default())).map_err(|e| not_spd(owner, e))?;
+        MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<T>(Par::Seq, Default::default())).map_err(|e| not_spd(owner, e))?;
     symbolic
-        .factorize_numeric_llt(&mut values, matrix.as_ref(), Side::Lower, Default::default(), par, MemStack::new(&mut mem), Default::default())
+        .factorize_numeric_llt(&mut values, matrix.as_ref(), Side::Lower, Default::default(), Par::Seq, MemStack::new(&mut mem), Default::default())
         .map_err(|e| not_spd(owner, e))?;
     Ok(values)
 }

@@ -406,11 +406,18 @@ impl Lse {
         // The regulariser's scale, from the whole ROI: the same whether or
         // not the system is cut to F2's reach.
         let mean = mean_diagonal(&blocks, 3, &whole);
-        let scalar_mean = |rows: &[(Vec<u32>, Vec<f64>)]| {
-            let scalar: Vec<RowBlock> = rows.iter().map(|(ring, coef)| RowBlock { ring: ring.clone(), k: coef.clone() }).collect();
-            mean_diagonal(&scalar, 1, &whole)
+        // The scalar rows' mean diagonal, without building their blocks.
+        let refine_mean = if options.transforms && options.refine > 0 {
+            let sum: f64 = lrows
+                .iter()
+                .flat_map(|(ring, coef)| ring.iter().zip(coef))
+                .filter(|(v, _)| matches!(whole.role[**v as usize], Role::Free(_)))
+                .map(|(_, c)| c * c)
+                .sum();
+            sum / whole.free.len().max(1) as f64
+        } else {
+            0.0
         };
-        let refine_mean = if options.transforms && options.refine > 0 { scalar_mean(&lrows) } else { 0.0 };
         let limit = options.reach * options.falloff;
         let mut partition = whole;
         if limit > 0.0 && limit.is_finite() {
