@@ -288,6 +288,21 @@ struct Info {
     landmarks: std::collections::BTreeMap<String, LandmarkInfo>,
     groups: std::collections::BTreeMap<String, usize>,
     memory_bytes: usize,
+    /// The meshes the file holds (glTF), and which one is taken as the face.
+    meshes: Vec<MeshInfo>,
+    /// Shapes that move no vertex of the face's part (accessories): they
+    /// set neither the face size nor the length scale.
+    not_face_shapes: Vec<String>,
+    /// What the reader noticed (extensions not needed, names it gave).
+    notes: Vec<String>,
+}
+
+#[derive(Serialize)]
+struct MeshInfo {
+    #[serde(flatten)]
+    part: sketchface::core::RigPart,
+    /// Whether the face's part is (mostly) in this mesh.
+    face: bool,
 }
 
 fn info(rig: &Rig) -> Info {
@@ -309,7 +324,24 @@ fn info(rig: &Rig) -> Info {
             .collect(),
         groups: rig.groups.iter().map(|(k, g)| (k.clone(), g.len())).collect(),
         memory_bytes: rig.heap_bytes(),
+        meshes: mesh_info(rig),
+        not_face_shapes: {
+            let keep = sketchface::core::units::face_shapes(&rig.neutral, &rig.shapes);
+            rig.shapes.iter().zip(keep).filter(|(_, k)| !k).map(|(s, _)| s.name.clone()).collect()
+        },
+        notes: rig.notes.clone(),
     }
+}
+
+/// The rig's meshes, the one holding most of what the face's shapes move
+/// marked as the face.
+fn mesh_info(rig: &Rig) -> Vec<MeshInfo> {
+    let keep = sketchface::core::units::face_shapes(&rig.neutral, &rig.shapes);
+    let face: Vec<sketchface::core::Shape> = rig.shapes.iter().zip(&keep).filter(|(_, k)| **k).map(|(s, _)| s.clone()).collect();
+    let moved = sketchface::core::units::animated_vertices(rig.vertex_count(), &face);
+    let count = |p: &sketchface::core::RigPart| (p.first..p.first + p.count).filter(|&v| moved.get(v as usize) == Some(&true)).count();
+    let best = rig.parts.iter().enumerate().max_by_key(|(_, p)| count(p)).map(|(k, _)| k);
+    rig.parts.iter().enumerate().map(|(k, p)| MeshInfo { part: p.clone(), face: Some(k) == best && count(p) > 0 }).collect()
 }
 
 /// Prints `info`'s text; a closed pipe (`| head`) ends it quietly.
@@ -345,6 +377,28 @@ fn print_info(i: &Info) -> std::io::Result<()> {
     writeln!(o, "vertex groups {}", i.groups.len())?;
     for (k, n) in &i.groups {
         writeln!(o, "  {k}: {n} vertices")?;
+    }
+    if !i.meshes.is_empty() {
+        writeln!(o, "meshes     {}", i.meshes.len())?;
+        for m in &i.meshes {
+            let p = &m.part;
+            writeln!(
+                o,
+                "  {}: vertices {}..{}, {}, {} shapes{}",
+                p.name,
+                p.first,
+                p.first + p.count,
+                if p.skinned { "skinned (read in its skin's rest pose)" } else { "placed by its node" },
+                p.shapes,
+                if m.face { "  <- the face" } else { "" }
+            )?;
+        }
+    }
+    if !i.not_face_shapes.is_empty() {
+        writeln!(o, "not face   {} (move no vertex of the face's part: no say in the face size or scale)", i.not_face_shapes.join(", "))?;
+    }
+    for n in &i.notes {
+        writeln!(o, "note       {n}")?;
     }
     Ok(())
 }

@@ -43,7 +43,7 @@ pub use mesh::{Mesh, Topology};
 pub use params::{ParamValue, Params};
 pub use progress::{Progress, ProgressEvent};
 pub use registry::{Plugin, Registry};
-pub use rig::{LandmarkSet, Rig, Shape, ShapeStats};
+pub use rig::{LandmarkSet, Rig, RigPart, Shape, ShapeStats};
 pub use sketch::{SketchSource, Stroke};
 pub use units::{LengthUnit, UnitSource};
 

@@ -189,6 +189,20 @@ impl LandmarkSet {
     }
 }
 
+/// One mesh of the file a rig was read from (glTF: each drawn mesh).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct RigPart {
+    /// The mesh's (or its node's) name.
+    pub name: String,
+    /// Its first vertex in the rig and its vertex count.
+    pub first: u32,
+    pub count: u32,
+    /// Whether it was posed by a skin.
+    pub skinned: bool,
+    /// How many morph targets it carries.
+    pub shapes: usize,
+}
+
 /// A blendshape rig.
 #[derive(Clone, Debug)]
 pub struct Rig {
@@ -212,6 +226,12 @@ pub struct Rig {
     /// Coincident copies of vertices (UV seams, hard edges), found when the
     /// rig was built.
     weld: Option<Arc<Weld>>,
+    /// The meshes it was read from, where the format has several (for
+    /// `info`); empty otherwise.
+    pub parts: Vec<RigPart>,
+    /// What the reader noticed and did not act on (extensions not needed,
+    /// names it gave), for `info`.
+    pub notes: Vec<String>,
 }
 
 impl Rig {
@@ -262,7 +282,7 @@ impl Rig {
         let length_scale = crate::units::length_scale(&neutral, &shapes);
         let unit = LengthUnit::guess(crate::units::face_size(&neutral, &shapes));
         let weld = Weld::find(&neutral, &shapes).map(Arc::new);
-        Ok(Self { name, neutral, shapes, landmarks, groups, unit, unit_source: UnitSource::Guessed, length_scale, weld })
+        Ok(Self { name, neutral, shapes, landmarks, groups, unit, unit_source: UnitSource::Guessed, length_scale, weld, parts: Vec::new(), notes: Vec::new() })
     }
 
     /// The copies of vertices the exporter split (see [`crate::weld`]).
@@ -300,6 +320,14 @@ impl Rig {
                 }
             }
         }
+    }
+
+    /// The same rig with the meshes it came from and the reader's notes
+    /// (builder style).
+    pub fn with_parts(mut self, parts: Vec<RigPart>, notes: Vec<String>) -> Self {
+        self.parts = parts;
+        self.notes = notes;
+        self
     }
 
     /// The same rig with its unit stated (builder style).
@@ -351,6 +379,8 @@ impl Rig {
         let mut rig = Self::new(self.name.clone(), neutral, shapes, self.landmarks.clone(), self.groups.clone())?;
         rig.unit = self.unit;
         rig.unit_source = self.unit_source;
+        rig.parts = self.parts.clone();
+        rig.notes = self.notes.clone();
         Ok(rig)
     }
 

@@ -122,10 +122,125 @@ pub fn animated_vertices(vertex_count: usize, shapes: &[crate::Shape]) -> Vec<bo
     moved
 }
 
-/// The face's size: the bounding-box diagonal of the animated vertices
-/// ([`animated_vertices`]), or of the whole neutral when no shape moves
-/// anything. In the rig's own units; 0 for an empty mesh.
+/// Which shapes move the face: those that move a vertex of the face's
+/// part (the connected part of the surface, split copies at seams joined
+/// by position, that the most shapes move; ties: the most moved entries),
+/// and those that move only vertices inside the face's box (the bounding
+/// box of what the first kind animates: eyeballs, teeth, a pupil). A shape
+/// that moves other parts out there (a "hide hair" or "hide earrings"
+/// shape, an accessory's own motion) or moves nothing is not the face's,
+/// and sets neither [`face_size`] nor [`length_scale`]. All `true` when at
+/// most one part moves.
+pub fn face_shapes(neutral: &Mesh, shapes: &[crate::Shape]) -> Vec<bool> {
+    let n = neutral.vertex_count();
+    let label = parts(neutral);
+    let parts_count = label.iter().copied().max().map_or(0, |m| m as usize + 1);
+    // Per part: how many shapes move it, and how many entries.
+    let mut by_shapes = vec![0usize; parts_count];
+    let mut entries = vec![0usize; parts_count];
+    let mut seen = vec![usize::MAX; parts_count];
+    for (k, s) in shapes.iter().enumerate() {
+        for &v in s.indices() {
+            let Some(&l) = label.get(v as usize) else { continue };
+            let l = l as usize;
+            entries[l] += 1;
+            if seen[l] != k {
+                seen[l] = k;
+                by_shapes[l] += 1;
+            }
+        }
+    }
+    let moving = by_shapes.iter().filter(|&&c| c > 0).count();
+    if moving <= 1 || n == 0 {
+        return vec![true; shapes.len()];
+    }
+    let face = (0..parts_count).max_by_key(|&l| (by_shapes[l], entries[l])).unwrap_or(0) as u32;
+    let mut keep: Vec<bool> = shapes.iter().map(|s| s.indices().iter().any(|&v| label.get(v as usize) == Some(&face))).collect();
+    let touching: Vec<crate::Shape> = shapes.iter().zip(&keep).filter(|(_, k)| **k).map(|(s, _)| s.clone()).collect();
+    let moved = animated_vertices(n, &touching);
+    let mut lo = Vec3::repeat(f64::INFINITY);
+    let mut hi = Vec3::repeat(f64::NEG_INFINITY);
+    for (p, &m) in neutral.positions.iter().zip(&moved) {
+        if m {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+    }
+    let slack = 1e-9 * (hi - lo).norm();
+    let inside = |p: &Vec3| (0..3).all(|c| p[c] >= lo[c] - slack && p[c] <= hi[c] + slack);
+    for (k, s) in shapes.iter().enumerate() {
+        if !keep[k] {
+            let max = s.stats().max_displacement;
+            let mut any = false;
+            keep[k] = s.iter().filter(|(_, d)| d.norm() > 0.01 * max).all(|(v, _)| {
+                any = true;
+                neutral.positions.get(v).is_some_and(inside)
+            }) && any;
+        }
+    }
+    keep
+}
+
+/// Connected parts of the neutral's surface, coincident vertices joined
+/// (an exporter's split copies): a label per vertex, numbered from 0 in
+/// order of first vertex.
+pub fn parts(neutral: &Mesh) -> Vec<u32> {
+    let n = neutral.vertex_count();
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn find(p: &mut [u32], mut v: u32) -> u32 {
+        while p[v as usize] != v {
+            p[v as usize] = p[p[v as usize] as usize];
+            v = p[v as usize];
+        }
+        v
+    }
+    let union = |p: &mut Vec<u32>, a: u32, b: u32| {
+        let (ra, rb) = (find(p, a), find(p, b));
+        if ra != rb {
+            let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+            p[hi as usize] = lo;
+        }
+    };
+    for t in neutral.topology.triangles() {
+        union(&mut parent, t[0], t[1]);
+        union(&mut parent, t[1], t[2]);
+    }
+    let mut first: std::collections::HashMap<[u64; 3], u32> = std::collections::HashMap::new();
+    for (v, p) in neutral.positions.iter().enumerate() {
+        let f = *first.entry([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]).or_insert(v as u32);
+        if f != v as u32 {
+            union(&mut parent, f, v as u32);
+        }
+    }
+    let mut label = vec![u32::MAX; n];
+    let mut next = 0u32;
+    let mut out = vec![0u32; n];
+    for v in 0..n as u32 {
+        let r = find(&mut parent, v) as usize;
+        if label[r] == u32::MAX {
+            label[r] = next;
+            next += 1;
+        }
+        out[v as usize] = label[r];
+    }
+    out
+}
+
+/// The shapes that [`face_shapes`] keeps.
+fn the_face_shapes(neutral: &Mesh, shapes: &[crate::Shape]) -> Vec<crate::Shape> {
+    let keep = face_shapes(neutral, shapes);
+    if keep.iter().all(|&k| k) {
+        return shapes.to_vec();
+    }
+    shapes.iter().zip(&keep).filter(|(_, k)| **k).map(|(s, _)| s.clone()).collect()
+}
+
+/// The face's size: the bounding-box diagonal of the vertices the face's
+/// shapes ([`face_shapes`]) animate ([`animated_vertices`]), or of the
+/// whole neutral when no shape moves anything. In the rig's own units; 0
+/// for an empty mesh.
 pub fn face_size(neutral: &Mesh, shapes: &[crate::Shape]) -> f64 {
+    let shapes = &the_face_shapes(neutral, shapes);
     let moved = animated_vertices(neutral.vertex_count(), shapes);
     let any = moved.iter().any(|&m| m);
     let mut lo = Vec3::repeat(f64::INFINITY);
@@ -165,7 +280,7 @@ pub fn shape_reach(shapes: &[crate::Shape]) -> Option<f64> {
 /// fallback reference for a rig whose shapes move nothing.
 const REFERENCE_DIAGONAL: f64 = 47.520;
 
-/// The rig's length scale: [`shape_reach`] / [`REFERENCE_SHAPE_REACH`]:
+/// The rig's length scale: [`shape_reach`] of the face's shapes ([`face_shapes`]) / [`REFERENCE_SHAPE_REACH`]:
 /// 1 on ICT-FaceKit in centimetres, 0.01 on the same face in metres,
 /// 0.916 on the built-in head. Every length-bearing parameter is relative
 /// to it: F1 weighs `alpha * scale^2 * ||w - w0||^2` against the squared
@@ -174,7 +289,7 @@ const REFERENCE_DIAGONAL: f64 = 47.520;
 /// move nothing is measured by its neutral's bounding-box diagonal in
 /// ICT's proportion; an empty one has scale 1.
 pub fn length_scale(neutral: &Mesh, shapes: &[crate::Shape]) -> f64 {
-    let s = match shape_reach(shapes) {
+    let s = match shape_reach(&the_face_shapes(neutral, shapes)) {
         Some(r) => r / REFERENCE_SHAPE_REACH,
         None => {
             let (lo, hi) = neutral.bounds();

@@ -1,16 +1,21 @@
-//! Mesh IO plugin `io.gltf`: glTF 2.0 blendshape rigs (gltf crate).
+//! Mesh IO plugin `io.gltf`: glTF 2.0 blendshape rigs.
 //!
-//! Reading (`.gltf`, `.glb`): every mesh of the default scene, each
-//! primitive, placed by its node's world transform, becomes part of one
-//! vertex array; morph targets (POSITION deltas, sparse accessors included)
-//! become shapes, named from the mesh's `extras.targetNames` and merged by
-//! name across meshes. Writing (`.glb`): one mesh, one triangle primitive in
+//! Reading (`.gltf`, `.glb`, `.vrm`): every mesh of the default scene, each
+//! primitive, placed as viewers draw it (its node's world transform, or its
+//! skin's rest pose), becomes part of one vertex array; morph targets
+//! become shapes, named where exporters put the names and merged by name
+//! across meshes; VRM blend-shape groups and expressions name them
+//! ([`gltf_read`], [`vrm`]). Files as shipped read: quantized
+//! (`KHR_mesh_quantization`), meshopt-compressed (`EXT_meshopt_compression`),
+//! sparse ([`doc`]). Writing (`.glb`): one mesh, one triangle primitive in
 //! the rig's vertex order, one sparse morph target per shape with its name,
 //! and the rig's landmark sets and vertex groups in `extras.sketchface`, so
 //! a rig round-trips. Every file written passes the Khronos glTF Validator.
 
-mod gltf_read;
+pub mod doc;
+pub mod gltf_read;
 mod gltf_write;
+pub mod vrm;
 
 use std::path::Path;
 use std::sync::Arc;
@@ -37,16 +42,16 @@ impl MeshIo for GltfIo {
     }
 
     fn description(&self) -> &'static str {
-        "glTF 2.0: reads .gltf/.glb meshes with morph targets as a rig, writes .glb with named morph targets"
+        "glTF 2.0: reads .gltf/.glb/.vrm meshes with morph targets as a rig (quantized, meshopt, skinned, VRM), writes .glb with named morph targets"
     }
 
     fn extensions(&self) -> &'static [&'static str] {
-        &["glb", "gltf"]
+        &["glb", "gltf", "vrm"]
     }
 
     fn handles(&self, path: &Path, mode: IoMode) -> bool {
         match (mode, extension(path).as_deref()) {
-            (IoMode::Read, Some("glb" | "gltf")) => true,
+            (IoMode::Read, Some("glb" | "gltf" | "vrm")) => true,
             (IoMode::Write, Some("glb")) => true,
             _ => false,
         }
@@ -81,7 +86,7 @@ mod fuzz_findings {
         )
         .unwrap();
         let e = crate::read_gltf(&path, &sketchface_core::RigReadOptions::default()).unwrap_err().to_string();
-        assert!(e.contains("bad.gltf") && e.contains("not a valid glTF"), "{e}");
+        assert!(e.contains("bad.gltf") && e.contains("accessor 0 is not in the file"), "{e}");
     }
 
     /// Found by fuzzing: indices stored as signed bytes reached an
@@ -135,3 +140,5 @@ mod zero_shape {
         assert!(back.shapes.iter().any(|s| s.name == "still" && s.indices().is_empty()), "{:?}", back.shapes.iter().map(|s| &s.name).collect::<Vec<_>>());
     }
 }
+#[cfg(test)]
+mod tests_shipped;
