@@ -54,6 +54,34 @@ fn validator_dir() -> PathBuf {
     dir
 }
 
+/// A command-line tool from npm (`gltfpack`, `gltf-transform`), installed
+/// at a pinned version beside the validator on first use.
+pub fn npm_tool(bin: &str) -> PathBuf {
+    let dir = validator_dir();
+    let (package, version) = match bin {
+        "gltfpack" => ("gltfpack", "1.3.0"),
+        "gltf-transform" => ("@gltf-transform/cli", "4.5.1"),
+        other => panic!("no npm package for `{other}`"),
+    };
+    let path = dir.join("node_modules/.bin").join(bin);
+    if !path.is_file() {
+        let out = Command::new("npm")
+            .args(["install", "--no-audit", "--no-fund", "--prefix"])
+            .arg(&dir)
+            .arg(format!("{package}@{version}"))
+            .output()
+            .unwrap_or_else(|e| panic!("cannot run npm to install {package} ({e}); install Node.js and npm"));
+        assert!(out.status.success(), "npm install {package} failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    }
+    path
+}
+
+/// Runs an npm tool, panicking with its output when it fails.
+pub fn run_tool(bin: &str, args: &[&std::ffi::OsStr]) {
+    let out = Command::new(npm_tool(bin)).args(args).output().unwrap_or_else(|e| panic!("cannot run {bin}: {e}"));
+    assert!(out.status.success(), "{bin} {args:?} failed:\n{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+}
+
 /// Validation summary of one file.
 #[derive(Debug)]
 pub struct Validation {

@@ -1,0 +1,150 @@
+//! Rigs as studios' tools write them (issue 18): the built-in head as a
+//! glb, compressed by gltfpack and gltf-transform (npm) the way web avatar
+//! pipelines ship it, reads back as the uncompressed file within the
+//! quantization step, and the same job gives the same result within it.
+
+mod support;
+
+use std::ffi::OsStr;
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use sketchface::core::progress::NoProgress;
+use sketchface::core::{LengthUnit, Rig, RigReadOptions, Vec3};
+
+fn read(path: &Path, unit: Option<LengthUnit>) -> Rig {
+    let opts = RigReadOptions { unit, ..Default::default() };
+    sketchface::load_rig(&sketchface::default_registry(), path.to_str().unwrap(), &opts, &NoProgress)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// For each vertex of `from`, the vertex of `to` at the nearest neutral
+/// position, and that distance (the largest coordinate difference: a
+/// quantization step bounds each coordinate; x-sorted sweep).
+fn nearest(from: &[Vec3], to: &[Vec3]) -> Vec<(usize, f64)> {
+    let mut order: Vec<usize> = (0..to.len()).collect();
+    order.sort_by(|&a, &b| to[a].x.total_cmp(&to[b].x));
+    let xs: Vec<f64> = order.iter().map(|&i| to[i].x).collect();
+    from.iter()
+        .map(|p| {
+            let start = xs.partition_point(|&x| x < p.x);
+            let mut best = (usize::MAX, f64::INFINITY);
+            for dir in [1isize, -1] {
+                let mut k = if dir == 1 { start as isize } else { start as isize - 1 };
+                while k >= 0 && (k as usize) < xs.len() {
+                    if (xs[k as usize] - p.x).abs() > best.1 {
+                        break;
+                    }
+                    let i = order[k as usize];
+                    let d = (to[i] - p).amax();
+                    if d < best.1 {
+                        best = (i, d);
+                    }
+                    k += dir;
+                }
+            }
+            best
+        })
+        .collect()
+}
+
+/// The built-in surprise job, in centimetres.
+fn builtin_job() -> sketchface_pipeline::Job {
+    let path = support::root().join("examples/builtin-surprise/job.rhai");
+    let mut loaded = sketchface_script::load_job(&path, Arc::new(AtomicBool::new(false))).unwrap();
+    let registry = sketchface::default_registry();
+    let mut rigs = |p: &str, n: Option<&str>| {
+        let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
+        sketchface::load_rig(&registry, p, &opts, &NoProgress).map(Arc::new)
+    };
+    sketchface_script::build_job(&mut loaded, &registry, &mut rigs).unwrap()
+}
+
+/// `job` on another copy of its rig: every vertex list mapped through
+/// `map` (the other rig's vertex nearest each of this rig's).
+fn moved_to(job: &sketchface_pipeline::Job, rig: Arc<Rig>, map: &[(usize, f64)]) -> sketchface_pipeline::Job {
+    let m = |v: &u32| map[*v as usize].0 as u32;
+    let mut out = job.clone();
+    out.rig = rig;
+    for r in &mut out.regions {
+        r.chain.vertices = r.chain.vertices.iter().map(m).collect();
+        r.chain.corners = r.chain.corners.iter().map(m).collect();
+    }
+    out.lifting_surface = job.lifting_surface.as_ref().map(|s| s.iter().map(m).collect());
+    out.roi = job.roi.as_ref().map(|s| s.iter().map(m).collect());
+    out
+}
+
+#[test]
+fn compressed_glb_reads_as_its_source_and_runs_the_same_job() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = dir.path().join("head.glb");
+    let builtin = sketchface::builtin_rig().unwrap();
+    sketchface::save_rig(&sketchface::default_registry(), &builtin, &src, &NoProgress).unwrap();
+    let job = builtin_job();
+    let base = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap();
+    let (lo, hi) = builtin.neutral.bounds();
+    let extent = (hi - lo).iter().copied().fold(0.0, f64::max);
+    // (file, tool, arguments, position bits: gltfpack's and gltf-transform's default 14)
+    let variants: Vec<(&str, &str, Vec<&str>)> = vec![
+        ("gltfpack.glb", "gltfpack", vec!["-i", "IN", "-o", "OUT"]),
+        ("gltfpack-cc.glb", "gltfpack", vec!["-i", "IN", "-o", "OUT", "-cc"]),
+        // Floating-point positions, meshopt's EXPONENTIAL filter.
+        ("gltfpack-vpf.glb", "gltfpack", vec!["-i", "IN", "-o", "OUT", "-cc", "-vpf"]),
+        ("gt-quantize.glb", "gltf-transform", vec!["quantize", "IN", "OUT"]),
+        ("gt-meshopt.glb", "gltf-transform", vec!["meshopt", "IN", "OUT"]),
+        ("gt-sparse.glb", "gltf-transform", vec!["sparse", "IN", "OUT"]),
+    ];
+    let step = extent / f64::from((1u32 << 14) - 1);
+    let mut report = Vec::new();
+    for (name, tool, args) in variants {
+        let out = dir.path().join(name);
+        let args: Vec<&OsStr> = args
+            .iter()
+            .map(|a| match *a {
+                "IN" => src.as_os_str(),
+                "OUT" => out.as_os_str(),
+                a => OsStr::new(a),
+            })
+            .collect();
+        support::run_tool(tool, &args);
+        let rig = Arc::new(read(&out, Some(LengthUnit::Centimetre)));
+        assert_eq!(rig.vertex_count(), builtin.vertex_count(), "{name}");
+        let mut names = rig.shape_names();
+        names.sort();
+        let mut want = builtin.shape_names();
+        want.sort();
+        assert_eq!(names, want, "{name}: shape names");
+        // Every vertex has its source within the step (tools reorder).
+        let map = nearest(&builtin.neutral.positions, &rig.neutral.positions);
+        let worst = map.iter().map(|m| m.1).fold(0.0, f64::max);
+        assert!(worst <= step, "{name}: a vertex coordinate {worst} cm from its source (step {step})");
+        let mut seen = vec![false; rig.vertex_count()];
+        for m in &map {
+            assert!(!std::mem::replace(&mut seen[m.0], true), "{name}: two source vertices map to {}", m.0);
+        }
+        // Every shape's deltas within the step too.
+        let mut worst_delta = 0.0f64;
+        for s in &builtin.shapes {
+            let t = &rig.shapes[rig.shape_index(&s.name).unwrap()];
+            for v in 0..builtin.vertex_count() {
+                worst_delta = worst_delta.max((s.delta(v) - t.delta(map[v].0)).amax());
+            }
+        }
+        assert!(worst_delta <= 2.0 * step, "{name}: a delta {worst_delta} cm off (step {step})");
+        // The same job, its chains mapped: the same weights and face.
+        let moved = moved_to(&job, rig.clone(), &map);
+        let r = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&moved, &NoProgress).unwrap();
+        let mut dw = 0.0f64;
+        for (k, s) in builtin.shapes.iter().enumerate() {
+            dw = dw.max((base.weights[k] - r.weights[rig.shape_index(&s.name).unwrap()]).abs());
+        }
+        let dp = (0..builtin.vertex_count()).map(|v| (base.positions[v] - r.positions[map[v].0]).norm()).fold(0.0, f64::max);
+        let mean = (0..builtin.vertex_count()).map(|v| (base.positions[v] - r.positions[map[v].0]).norm()).sum::<f64>() / builtin.vertex_count() as f64;
+        report.push(format!("{name}: vertex {worst:.2e} delta {worst_delta:.2e} weights {dw:.2e} result max {dp:.2e} mean {mean:.2e} cm"));
+        assert!(dw <= 0.01, "{name}: weights {dw} apart");
+        assert!(mean <= step, "{name}: the result is {mean} cm from the source's on average (step {step})");
+    }
+    eprintln!("step {step:.2e} cm\n{}", report.join("\n"));
+}
