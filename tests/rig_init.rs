@@ -13,49 +13,8 @@ use std::sync::atomic::AtomicBool;
 use sketchface::core::progress::NoProgress;
 use sketchface::core::{Camera, LandmarkSet, Rig, RigReadOptions, Stroke, Vec2, Vec3};
 
-const REGIONS: [&str; 5] = ["mouth", "eye_l", "eye_r", "brow_l", "brow_r"];
 
-/// Runs `rig init RIG --out rig_found.rhai --preview preview.png` in `dir`.
-fn rig_init(dir: &Path, rig: &str, extra: &[&str]) -> String {
-    let mut args = vec!["rig", "init", rig, "--out", "rig_found.rhai", "--preview", "preview.png"];
-    args.extend_from_slice(extra);
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sketchface")).args(&args).current_dir(dir).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(out.status.success(), "rig init failed:\n{err}");
-    assert!(dir.join("preview.png").is_file());
-    eprintln!("{err}");
-    std::fs::read_to_string(dir.join("rig_found.rhai")).unwrap()
-}
-
-/// A job importing rig script `rig_script` (in `dir`) with all five regions.
-fn write_job(dir: &Path, name: &str, import: &str) -> PathBuf {
-    let regions: Vec<String> = REGIONS.iter().map(|r| format!("#{{ name: \"{r}\", landmarks: rig::{r}() }}")).collect();
-    let text = format!(
-        "import \"{import}\" as rig;\n#{{ rig: rig::rig(), camera: rig::camera(), lifting_surface: rig::skin(), roi: rig::roi(),\n   strokes: \"{name}.svg\", regions: [{}] }}\n",
-        regions.join(", ")
-    );
-    let p = dir.join(format!("{name}.rhai"));
-    std::fs::write(&p, text).unwrap();
-    p
-}
-
-fn load(path: &Path) -> sketchface_script::LoadedJob {
-    sketchface_script::load_job(path, Arc::new(AtomicBool::new(false))).unwrap()
-}
-
-fn rigs() -> impl FnMut(&str, Option<&str>) -> sketchface::core::Result<Arc<Rig>> {
-    let registry = sketchface::default_registry();
-    move |p: &str, n: Option<&str>| {
-        let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
-        sketchface::load_rig(&registry, p, &opts, &NoProgress).map(Arc::new)
-    }
-}
-
-/// The chains and camera a job script defines.
-fn chains(job: &Path, rig: &Rig) -> (Vec<(String, LandmarkSet)>, Camera) {
-    let loaded = load(job);
-    (sketchface_script::region_chains(&loaded, rig).unwrap(), sketchface_script::job_camera(&loaded, rig).unwrap())
-}
+use support::jobs::{REGIONS, chains, load, recover, rig_init, rigs, write_job};
 
 fn point_segment_3d(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
     let ab = b - a;
@@ -115,37 +74,6 @@ fn compare(rig: &Rig, found: &[(String, LandmarkSet)], real: &[(String, Landmark
             ((*name).to_owned(), px, d)
         })
         .collect()
-}
-
-/// Draws `job`'s strokes from `weights` (its own chains, its own camera) and
-/// runs it: the mean 3D error over `measure` against the posed rig.
-fn recover(job: &Path, weights: &[(&str, f64)], measure: &[u32]) -> f64 {
-    let mut loaded = load(job);
-    let mut r = rigs();
-    let path = &loaded.spec.rig.path;
-    let path =
-        if path == "builtin" || loaded.spec.rig.data { path.clone() } else { job.parent().unwrap().join(path).display().to_string() };
-    let rig = r(&path, loaded.spec.rig.neutral.as_deref()).unwrap();
-    let map: std::collections::BTreeMap<String, f64> = weights.iter().map(|(k, v)| ((*k).to_owned(), *v)).collect();
-    let posed = rig.evaluate(&rig.weights_from_map(&map).unwrap());
-    let camera = sketchface_script::job_camera(&loaded, &rig).unwrap();
-    let strokes: Vec<Stroke> = sketchface_script::region_chains(&loaded, &rig)
-        .unwrap()
-        .into_iter()
-        .map(|(name, set)| {
-            let px: Vec<Vec2> = set.vertices.iter().map(|&v| camera.project(&posed[v as usize]).0).collect();
-            Stroke { region: name, points: sketchface::core::sketch::resample(&px, set.closed, 64), closed: set.closed }
-        })
-        .collect();
-    let svg = job.with_extension("svg");
-    std::fs::write(&svg, sketchface_pipeline::demo::strokes_svg(&camera, &strokes)).unwrap();
-    let built = sketchface_script::build_job(&mut loaded, &sketchface::default_registry(), &mut r).unwrap();
-    let result = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&built, &NoProgress).unwrap();
-    for reg in &result.regions {
-        let n = built.regions.iter().find(|j| j.name == reg.name).unwrap().chain.vertices.len() as f64;
-        assert!(reg.result.landmark_sq_px / n < 0.25, "{}: {} misses its stroke: {:?}", job.display(), reg.name, reg.result);
-    }
-    sketchface::eval::error_3d(&result.positions, &posed, Some(measure)).0
 }
 
 #[test]

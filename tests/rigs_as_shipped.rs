@@ -148,3 +148,85 @@ fn compressed_glb_reads_as_its_source_and_runs_the_same_job() {
     }
     eprintln!("step {step:.2e} cm\n{}", report.join("\n"));
 }
+
+/// The avatar Blender's exporter writes (tests/support/blender_avatar.py)
+/// from the built-in head; `None` (said) without bpy outside CI.
+fn blender_avatar(dir: &Path) -> Option<std::path::PathBuf> {
+    let objs = dir.join("head-obj");
+    sketchface::save_rig(&sketchface::default_registry(), &sketchface::builtin_rig().unwrap(), &objs, &NoProgress).unwrap();
+    let out = dir.join("avatar.glb");
+    support::blender_script("blender_avatar.py", &[objs.as_os_str(), out.as_os_str()]).then_some(out)
+}
+
+/// Known expressions under the avatar's ARKit names.
+const EXPRESSIONS: [(&str, &[(&str, f64)]); 5] = [
+    ("smile", &[("mouthSmileLeft", 0.8), ("mouthSmileRight", 0.8), ("jawOpen", 0.2)]),
+    ("surprise", &[("browOuterUpLeft", 0.9), ("browOuterUpRight", 0.9), ("eyeWideLeft", 0.7), ("eyeWideRight", 0.7), ("jawOpen", 0.5)]),
+    ("smirk", &[("mouthSmileLeft", 0.7), ("browDownRight", 0.5)]),
+    ("pucker", &[("mouthPucker", 0.8)]),
+    ("blink", &[("eyeBlinkLeft", 0.9), ("eyeBlinkRight", 0.9)]),
+];
+
+#[test]
+fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(avatar) = blender_avatar(dir.path()) else { return };
+    let packed = dir.path().join("packed").join("avatar.glb");
+    std::fs::create_dir(packed.parent().unwrap()).unwrap();
+    support::run_tool("gltfpack", &[OsStr::new("-i"), avatar.as_os_str(), OsStr::new("-o"), packed.as_os_str(), OsStr::new("-cc")]);
+    for file in [&avatar, &packed] {
+        let here = file.parent().unwrap();
+        let rig = read(file, None);
+        // The face is found without the body, hair or eyes: a 26 cm head.
+        let size = rig.face_size() * 100.0;
+        assert!((size - 26.2).abs() < 0.5, "{}: face size {size} cm", file.display());
+        support::jobs::rig_init(here, "avatar.glb", &[]);
+        let job = support::jobs::write_job(here, "found", "rig_found");
+        let moved: Vec<u32> = {
+            let keep = sketchface::core::units::face_shapes(&rig.neutral, &rig.shapes);
+            let face: Vec<_> = rig.shapes.iter().zip(keep).filter(|(_, k)| *k).map(|(s, _)| s.clone()).collect();
+            let m = sketchface::core::units::animated_vertices(rig.vertex_count(), &face);
+            (0..rig.vertex_count() as u32).filter(|&v| m[v as usize]).collect()
+        };
+        for (name, weights) in EXPRESSIONS {
+            let (err, neutral) = support::jobs::recover_against_neutral(&job, weights, &moved);
+            eprintln!("{}: {name}: {:.3} mm (neutral {:.3} mm)", file.display(), err * 1000.0, neutral * 1000.0);
+            assert!(err * 1000.0 <= 1.0 && err < neutral, "{}: {name} comes back {err} m from the truth (neutral {neutral})", file.display());
+        }
+        // The result back into the file: the avatar with a `sketch` target
+        // on the head, its armature, skins and materials kept.
+        let run = support::sketchface(&["run", job.to_str().unwrap()]);
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        let out_dir = here.join("found-out");
+        let glb = out_dir.join("result.glb");
+        let v = support::validate_gltf(&glb);
+        assert_eq!(v.errors, 0, "{}: {:?}", glb.display(), v.messages);
+        let back = read(&glb, None);
+        assert_eq!(back.vertex_count(), rig.vertex_count());
+        assert_eq!(back.parts.len(), rig.parts.len(), "every mesh kept");
+        assert!(back.parts.iter().all(|p| p.skinned), "skins kept: {:?}", back.parts);
+        let sketch = &back.shapes[back.shape_index("sketch").expect("a sketch target")];
+        let result_positions = sketchface_io_obj::read_obj(&out_dir.join("result.obj")).unwrap().mesh.positions;
+        let worst = (0..rig.vertex_count())
+            .map(|v| (rig.neutral.positions[v] + sketch.delta(v) - result_positions[v]).norm())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-6, "{}: the sketch target is {worst} m from result.obj", glb.display());
+        // Blender's importer does not decode meshopt (it refuses the
+        // compressed source as well): the uncompressed avatar is imported.
+        let blender = if file == &avatar { support::blender_import(&glb) } else { None };
+        if let Some(meshes) = blender {
+            // Every mesh with shapes has the key; the head's moves.
+            assert_eq!(meshes.iter().filter(|m| m.shape_keys.iter().any(|k| k == "sketch")).count(), 2, "head and hair");
+            let head = meshes.iter().max_by(|a, b| a.motion.get("sketch").unwrap_or(&0.0).total_cmp(b.motion.get("sketch").unwrap_or(&0.0))).unwrap();
+            assert!(head.armature, "Blender imports the armature");
+            let want = (0..rig.vertex_count()).map(|v| sketch.delta(v).norm()).fold(0.0, f64::max);
+            let got = head.motion["sketch"];
+            assert!((got - want).abs() <= 1e-3 * want + 1e-7, "Blender moves the sketch key by {got} m, the result by {want} m");
+        }
+        // Strokes past the shapes' reach are never refused.
+        for (name, weights) in [("brows raised 2x", &[("browOuterUpLeft", 2.0), ("browOuterUpRight", 2.0)][..]), ("jaw dropped 1.5x", &[("jawOpen", 1.5)][..])] {
+            let (err, neutral) = support::jobs::recover_against_neutral(&job, weights, &moved);
+            eprintln!("{}: {name}: {:.3} mm (neutral {:.3} mm)", file.display(), err * 1000.0, neutral * 1000.0);
+        }
+    }
+}

@@ -2,6 +2,8 @@
 //! the Khronos glTF Validator.
 #![allow(dead_code)]
 
+pub mod jobs;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -123,16 +125,26 @@ pub struct BlenderMesh {
     /// World-space bounds in Blender's frame (Z up), in metres.
     pub min: [f64; 3],
     pub max: [f64; 3],
+    /// Whether an armature deforms it.
+    #[serde(default)]
+    pub armature: bool,
+    #[serde(default)]
+    pub materials: usize,
+    /// Per shape key, the largest world-space motion at weight 1 (through
+    /// the armature).
+    #[serde(default)]
+    pub motion: std::collections::BTreeMap<String, f64>,
 }
 
 /// Imports `path` with Blender's own glTF importer (the `bpy` module, `pip
 /// install bpy`). `None`, said loudly, where bpy is not installed.
 pub fn blender_import(path: &Path) -> Option<Vec<BlenderMesh>> {
     if !bpy_installed() {
-        eprintln!(
-            "SKIPPED: Blender's glTF importer is not installed (`pip install bpy` for Python 3.11); {} was not checked in Blender",
-            path.display()
-        );
+        let msg = format!("Blender's glTF importer is not installed (`pip install bpy` for Python 3.11); {} was not checked in Blender", path.display());
+        if std::env::var("CI").is_ok_and(|v| v == "true") {
+            panic!("{msg}");
+        }
+        eprintln!("SKIPPED (not in CI): {msg}");
         return None;
     }
     let script = root().join("tests/support/blender_dims.py");
@@ -143,6 +155,22 @@ pub fn blender_import(path: &Path) -> Option<Vec<BlenderMesh>> {
         .find_map(|l| l.strip_prefix("SKETCHFACE_JSON "))
         .unwrap_or_else(|| panic!("Blender did not import {}:\n{text}\n{}", path.display(), String::from_utf8_lossy(&out.stderr)));
     Some(serde_json::from_str(line).expect("Blender's summary"))
+}
+
+/// Runs a bpy script of `tests/support` with arguments. `false`, said
+/// loudly, where bpy is not installed outside CI; in CI a missing bpy fails.
+pub fn blender_script(script: &str, args: &[&std::ffi::OsStr]) -> bool {
+    if !bpy_installed() {
+        let msg = format!("Blender (bpy) is not installed (`pip install bpy` for Python 3.11): {script} was not run");
+        if std::env::var("CI").is_ok_and(|v| v == "true") {
+            panic!("{msg}");
+        }
+        eprintln!("SKIPPED (not in CI): {msg}");
+        return false;
+    }
+    let run = Command::new("python3").arg(root().join("tests/support").join(script)).args(args).output().expect("run python3");
+    assert!(run.status.success(), "{script} failed:\n{}\n{}", String::from_utf8_lossy(&run.stdout), String::from_utf8_lossy(&run.stderr));
+    true
 }
 
 /// Writes `out` with Blender's own glTF exporter from

@@ -31,6 +31,7 @@ pub mod rig;
 pub mod sketch;
 pub mod testing;
 pub mod tidy;
+pub mod selection;
 pub mod units;
 pub mod weld;
 
@@ -45,6 +46,7 @@ pub use progress::{Progress, ProgressEvent};
 pub use registry::{Plugin, Registry};
 pub use rig::{LandmarkSet, Rig, RigPart, Shape, ShapeStats};
 pub use sketch::{SketchSource, Stroke};
+pub use selection::ShapeSelection;
 pub use units::{LengthUnit, UnitSource};
 
 /// 3D vector of `f64`, the precision every solver works in.

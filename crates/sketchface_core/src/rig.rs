@@ -232,6 +232,9 @@ pub struct Rig {
     /// What the reader noticed and did not act on (extensions not needed,
     /// names it gave), for `info`.
     pub notes: Vec<String>,
+    /// The file the rig was read from, where a result can be written back
+    /// into it (glTF); `None` for other rigs and transformed ones.
+    pub source: Option<std::path::PathBuf>,
 }
 
 impl Rig {
@@ -282,7 +285,7 @@ impl Rig {
         let length_scale = crate::units::length_scale(&neutral, &shapes);
         let unit = LengthUnit::guess(crate::units::face_size(&neutral, &shapes));
         let weld = Weld::find(&neutral, &shapes).map(Arc::new);
-        Ok(Self { name, neutral, shapes, landmarks, groups, unit, unit_source: UnitSource::Guessed, length_scale, weld, parts: Vec::new(), notes: Vec::new() })
+        Ok(Self { name, neutral, shapes, landmarks, groups, unit, unit_source: UnitSource::Guessed, length_scale, weld, parts: Vec::new(), notes: Vec::new(), source: None })
     }
 
     /// The copies of vertices the exporter split (see [`crate::weld`]).

@@ -194,12 +194,14 @@ fn intersect_plane(ray: &sketchface_core::Ray, (origin, normal): (Vec3, Vec3)) -
     (t > 0.0).then(|| ray.at(t))
 }
 
-/// Lifts pixels onto the surface; misses go onto `plane`.
+/// Lifts pixels onto the surface; misses go onto `plane` (a stroke drawn
+/// past the lifting surface, where a shape can move a feature: brows
+/// raised above a fringe of hair, a jaw dropped below the chin, lands on
+/// the plane; the caller notes it).
 ///
 /// # Errors
-/// [`Error::Invalid`] naming `region` when every ray misses both the
-/// surface and the plane (the stroke is off the face and behind the camera),
-/// or when nothing hits the surface and no plane is given.
+/// [`Error::Invalid`] naming `region` when a ray misses the surface and
+/// there is no plane, or misses the plane too (it is behind the camera).
 pub fn lift(
     region: &str,
     surface: &Surface,
@@ -232,13 +234,6 @@ pub fn lift(
                 hit.push(false);
             }
         }
-    }
-    if !hit.iter().any(|&h| h) {
-        return Err(Error::invalid(
-            format!("stroke for region `{region}`"),
-            format!("none of its {} points lies over the face", pixels.len()),
-            "draw the stroke over the face in the reference render (the job's camera and image size)",
-        ));
     }
     Ok(LiftedStroke { pixels: pixels.to_vec(), points, hit, closed })
 }
@@ -316,8 +311,9 @@ mod tests {
         let e = lift("brow_l", &surface, &cam, &partly, false, None).unwrap_err().to_string();
         assert!(e.contains("region `brow_l`") && e.contains("misses the face"), "{e}");
         let off = [Vec2::new(5.0, 5.0), Vec2::new(20.0, 5.0)];
-        let e = lift("brow_l", &surface, &cam, &off, false, Some(plane)).unwrap_err().to_string();
-        assert!(e.contains("none of its 2 points lies over the face"), "{e}");
+        // A stroke wholly off the surface lands on the plane, never refused.
+        let l = lift("brow_l", &surface, &cam, &off, false, Some(plane)).unwrap();
+        assert!(l.hit.iter().all(|h| !h) && l.points.iter().all(|p| (p.z - 8.0).abs() < 1e-9));
         let lm: Vec<Vec3> = rig.landmarks["eye_l"].vertices.iter().map(|&v| rig.neutral.positions[v as usize]).collect();
         assert!(check_visible("eye_l", &cam, &lm).is_ok());
         let mut behind = cam.clone();

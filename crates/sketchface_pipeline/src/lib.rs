@@ -390,8 +390,13 @@ fn encode_outputs(job: &Job, result: &JobResult) -> Result<[Vec<u8>; 4]> {
             &result.positions,
             sketchface_core::rig::default_delta_epsilon(&rig.neutral),
         );
-        // The rig with the result as one more shape, without copying the rig.
-        let glb = sketchface_io_gltf::glb_bytes_with(rig, std::slice::from_ref(&sketch))?;
+        // A glTF rig's own file with the result as one more target on each
+        // mesh with shapes (nodes, skins, materials kept); else the rig with
+        // the result as one more shape, without copying the rig.
+        let glb = match sketchface_io_gltf::glb_into_source(rig, std::slice::from_ref(&sketch))? {
+            Some(glb) => glb,
+            None => sketchface_io_gltf::glb_bytes_with(rig, std::slice::from_ref(&sketch))?,
+        };
         let weights: std::collections::BTreeMap<&str, f64> =
             rig.shapes.iter().zip(&result.weights).map(|(s, &w)| (s.name.as_str(), w)).collect();
         let json = |v: &serde_json::Value| {

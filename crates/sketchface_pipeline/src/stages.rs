@@ -121,9 +121,18 @@ pub fn lift(caches: &mut Caches, job: &Job, regions: &[RegionJob]) -> Result<Lif
         notes.splice(0..0, r.notes.iter().cloned());
         let closed = stroke.closed;
         let pixels = sketchface_core::sketch::resample(&stroke.points, closed, job.samples);
-        drawn.push((stroke, notes));
         let plane = sketchface_lift::fallback_plane(&job.camera, &current);
-        strokes.push(sketchface_lift::lift(&r.name, &surface, &job.camera, &pixels, closed, Some(plane))?);
+        let lifted = sketchface_lift::lift(&r.name, &surface, &job.camera, &pixels, closed, Some(plane))?;
+        let misses = lifted.hit.iter().filter(|&&h| !h).count();
+        if misses == lifted.hit.len() {
+            notes.push(format!(
+                "no point of the stroke lies over the lifting surface: its {misses} points are lifted onto the plane through the region's landmarks (facing the camera), and matched on the image"
+            ));
+        } else if 2 * misses > lifted.hit.len() {
+            notes.push(format!("{misses} of {} stroke points miss the lifting surface: they are lifted onto the plane through the region's landmarks", lifted.hit.len()));
+        }
+        drawn.push((stroke, notes));
+        strokes.push(lifted);
     }
     Ok(Lifted { strokes, drawn })
 }

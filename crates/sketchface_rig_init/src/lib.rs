@@ -36,6 +36,43 @@ pub struct RigInit {
     pub camera: Camera,
     /// What could not be found, and other things worth checking.
     pub notes: Vec<String>,
+    /// Shapes proposed to leave out of F1: blends of the basic ones.
+    pub blends: Vec<ProposedBlend>,
+}
+
+/// A shape `rig init` proposes to leave out of F1, and why.
+#[derive(Clone, Debug)]
+pub struct ProposedBlend {
+    pub name: String,
+    /// Relative least-squares residual against the basic shapes.
+    pub residual: f64,
+    /// The basic shapes that explain it most, with their weights.
+    pub of: Vec<(String, f64)>,
+}
+
+/// Shapes that are blends of the rig's basic ones (see
+/// [`sketchface_core::selection::blends`]): exact blends always; where the
+/// rig carries at least 8 shapes a standard names, any shape no standard
+/// names that they explain within 35 % (visemes and presets sculpted from
+/// them), so F1 fits with the basic shapes.
+pub fn propose_blends(rig: &Rig) -> Vec<ProposedBlend> {
+    let basic: Vec<bool> = rig.shapes.iter().map(|s| names::is_standard(&s.name)).collect();
+    let standard = basic.iter().filter(|&&b| b).count();
+    let exact = sketchface_core::selection::blends(rig, &basic, 0.01);
+    let loose = if standard >= 8 { sketchface_core::selection::blends(rig, &basic, 0.35) } else { Vec::new() };
+    let mut out: Vec<ProposedBlend> = Vec::new();
+    for b in exact.iter().chain(loose.iter().filter(|b| !basic[b.shape])) {
+        if out.iter().any(|o| o.name == rig.shapes[b.shape].name) {
+            continue;
+        }
+        out.push(ProposedBlend {
+            name: rig.shapes[b.shape].name.clone(),
+            residual: b.residual,
+            of: b.of.iter().map(|&(k, w)| (rig.shapes[k].name.clone(), w)).collect(),
+        });
+    }
+    out.sort_by_key(|b| rig.shape_index(&b.name));
+    out
 }
 
 /// Finds skin, chains and camera.
@@ -83,7 +120,20 @@ pub fn init_rig(rig: &Rig) -> Result<RigInit> {
         view_from: framing.eye,
         normals,
     };
-    let skin: Vec<u32> = (0..n as u32).filter(|&v| skin_mask[v as usize]).collect();
+    // The skin written for lifting and F2 covers, beyond what the camera
+    // sees, every vertex of the part the face's shapes move and a margin
+    // around them (twice the largest motion), where the part itself does
+    // not hide it: the forehead under a fringe of hair, the chin a dropped
+    // jaw reaches. A stroke drawn where a shape can take a feature lands
+    // on it; the chains are found on what the camera sees.
+    let face_shapes = sketchface_core::units::face_shapes(&rig.neutral, &rig.shapes);
+    let face: Vec<sketchface_core::Shape> = rig.shapes.iter().zip(&face_shapes).filter(|(_, k)| **k).map(|(s, _)| s.clone()).collect();
+    let moved = sketchface_core::units::animated_vertices(n, &face);
+    let reach = face.iter().map(|s| s.stats().max_displacement).fold(0.0, f64::max);
+    let near = surface::grow(rig, &in_part, &moved, 2.0 * reach);
+    let own = surface::visible_behind(rig, &in_part, &framing, false);
+    let written: Vec<bool> = (0..n).map(|v| skin_mask[v] || (near[v] && own[v])).collect();
+    let skin: Vec<u32> = (0..n as u32).filter(|&v| written[v as usize]).collect();
 
     let mut notes = Vec::new();
     let mut found: Vec<FoundChain> = Vec::new();
@@ -132,7 +182,7 @@ pub fn init_rig(rig: &Rig) -> Result<RigInit> {
     let all: Vec<Vec3> = walked.iter().flatten().map(|&v| p[v as usize]).collect();
     let mut camera = surface::front_camera(&all, 0.6);
     camera.projection = Projection::Perspective { fov_y_degrees: 25.0 };
-    Ok(RigInit { skin, chains: kept, walked, camera, notes })
+    Ok(RigInit { skin, chains: kept, walked, camera, notes, blends: propose_blends(rig) })
 }
 
 /// Runs `[a, b)` covering a sorted vertex list.
@@ -168,9 +218,20 @@ pub fn script(init: &RigInit, rig: &Rig, rig_path: &str, neutral: Option<&str>) 
         rig.shapes.len(),
         rig.unit
     );
-    match neutral {
-        Some(nm) => s += &format!("fn rig() {{ rig(\"{}\", \"{}\") }}\n", esc(rig_path), esc(nm)),
-        None => s += &format!("fn rig() {{ rig(\"{}\") }}\n", esc(rig_path)),
+    let call = match neutral {
+        Some(nm) => format!("rig(\"{}\", \"{}\")", esc(rig_path), esc(nm)),
+        None => format!("rig(\"{}\")", esc(rig_path)),
+    };
+    if init.blends.is_empty() {
+        s += &format!("fn rig() {{ {call} }}\n");
+    } else {
+        s += "// Shapes left out of F1: blends of the basic shapes (least squares over\n// their deltas; residual relative to the shape). Delete a name to let F1 use it.\n";
+        for b in &init.blends {
+            let mix: Vec<String> = b.of.iter().map(|(n, w)| format!("{w:.2} {n}")).collect();
+            s += &format!("//   {}: {} (residual {:.1} %)\n", b.name, mix.join(" + "), 100.0 * b.residual);
+        }
+        let names: Vec<String> = init.blends.iter().map(|b| format!("\"{}\"", esc(&b.name))).collect();
+        s += &format!("fn rig() {{ let r = {call}; r.shapes = #{{ exclude: [{}] }}; r }}\n", names.join(", "));
     }
     let c = &init.camera;
     let fov = match c.projection {
@@ -210,7 +271,10 @@ pub fn script(init: &RigInit, rig: &Rig, rig_path: &str, neutral: Option<&str>) 
         }
     }
     for n in &init.notes {
-        s += &format!("// note: {n}\n");
+        // Every line a comment: a note may span lines (an error's `fix:`).
+        for (k, line) in n.lines().enumerate() {
+            s += &format!("// {}{}\n", if k == 0 { "note: " } else { "      " }, line.trim_start());
+        }
     }
     s
 }

@@ -89,6 +89,27 @@ pub fn action(stem: &str) -> Option<Action> {
     }
 }
 
+/// Stems (lower case, side removed) of the shapes rig standards define:
+/// ARKit's 52 (ICT-FaceKit's are the same, with `_L`/`_R`), and common
+/// extras (`mouthWide`, `browUp`).
+const STANDARD_STEMS: &[&str] = &[
+    "eyeblink", "eyelookdown", "eyelookin", "eyelookout", "eyelookup", "eyesquint", "eyewide", "jawforward", "jawleft", "jawright",
+    "jawopen", "mouthclose", "mouthfunnel", "mouthpucker", "mouthleft", "mouthright", "mouthsmile", "mouthfrown", "mouthdimple",
+    "mouthstretch", "mouthrolllower", "mouthrollupper", "mouthshruglower", "mouthshrugupper", "mouthpress", "mouthlowerdown",
+    "mouthupperup", "browdown", "browinnerup", "browouterup", "cheekpuff", "cheeksquint", "nosesneer", "tongueout", "mouthwide",
+    "browup", "pupildilate", "cheekraiser",
+];
+
+/// Whether a shape's name is one a rig standard defines (ARKit, ICT,
+/// FACS action units, the actions [`action`] knows): a basic shape, not a
+/// blend made for a runtime (visemes, VRM presets).
+pub fn is_standard(name: &str) -> bool {
+    let (stem, _) = split_side(name);
+    STANDARD_STEMS.contains(&stem.as_str())
+        || action(&stem).is_some()
+        || (stem.len() >= 3 && stem.starts_with("au") && stem[2..].chars().all(|c| c.is_ascii_digit()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -64,12 +64,19 @@ pub fn skin_part(labels: &[u32], motion: &[f64]) -> u32 {
 /// hidden islands (under 0.2 % of the part: a vertex deep in a crease) are
 /// counted as seen, so they make no false holes.
 pub fn visible(rig: &Rig, part: &[bool], front: &Camera) -> Vec<bool> {
+    visible_behind(rig, part, front, true)
+}
+
+/// [`visible`], with every part in the way (`all`) or only `part` itself
+/// (what hair, a fringe or a hat would hide is then seen).
+pub fn visible_behind(rig: &Rig, part: &[bool], front: &Camera, all: bool) -> Vec<bool> {
     let p = &rig.neutral.positions;
     let n = p.len();
     let verts: Vec<u32> = (0..n as u32).filter(|&v| part[v as usize]).collect();
     // Everything occludes (an eyeball hides the eye socket behind it), but
     // only the part's own vertices are asked about.
-    let Ok(surface) = Surface::new(p, rig.neutral.topology.triangles(), None) else {
+    let surface = if all { Surface::new(p, rig.neutral.topology.triangles(), None) } else { Surface::new(p, rig.neutral.topology.triangles(), Some(&verts)) };
+    let Ok(surface) = surface else {
         return vec![false; n];
     };
     let (lo, hi) = sketchface_core::mesh::bounds(&verts.iter().map(|&v| p[v as usize]).collect::<Vec<_>>());
@@ -209,6 +216,39 @@ pub fn boundary_loops(rig: &Rig, inside: &[bool]) -> Vec<Vec<u32>> {
         }
     }
     loops
+}
+
+/// The vertices of `part` within `margin` (along mesh edges) of a vertex
+/// in `seeds`.
+pub fn grow(rig: &Rig, part: &[bool], seeds: &[bool], margin: f64) -> Vec<bool> {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    let p = &rig.neutral.positions;
+    let n = p.len();
+    let (off, nb) = rig.method_topology().vertex_neighbors();
+    let mut dist = vec![f64::INFINITY; n];
+    let mut heap = BinaryHeap::new();
+    for v in 0..n {
+        if seeds[v] && part[v] {
+            dist[v] = 0.0;
+            heap.push(Reverse((0u64, v as u32)));
+        }
+    }
+    while let Some(Reverse((d, v))) = heap.pop() {
+        let d = f64::from_bits(d);
+        if d > dist[v as usize] {
+            continue;
+        }
+        for &w in &nb[off[v as usize] as usize..off[v as usize + 1] as usize] {
+            let nd = d + (p[w as usize] - p[v as usize]).norm();
+            if part[w as usize] && nd <= margin && nd < dist[w as usize] {
+                dist[w as usize] = nd;
+                // Non-negative floats order as their bits.
+                heap.push(Reverse((nd.to_bits(), w)));
+            }
+        }
+    }
+    dist.iter().map(|d| d.is_finite()).collect()
 }
 
 /// A front view (looking toward -z, y up) of the points, 25 degree

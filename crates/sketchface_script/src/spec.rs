@@ -21,6 +21,9 @@ pub struct RigSpec {
     /// Set by `ict_rig()`: the path is the host's data folder.
     #[serde(default)]
     pub data: bool,
+    /// The shapes F1 may use (a job's own `shapes` wins).
+    #[serde(default)]
+    pub shapes: Option<sketchface_core::ShapeSelection>,
 }
 
 /// A camera: a preset (`builtin`, `ict`, `front`) or a look-at.
@@ -158,6 +161,10 @@ pub struct RegionSpec {
 pub struct JobSpec {
     pub rig: RigSpec,
     pub camera: CameraSpec,
+    /// The shapes F1 may use: `#{ only: [..], exclude: ["viseme_*"] }`
+    /// (names or glob patterns); default the rig script's, else all.
+    #[serde(default)]
+    pub shapes: Option<sketchface_core::ShapeSelection>,
     #[serde(default)]
     pub lifting_surface: Option<VertexSpec>,
     #[serde(default)]
@@ -415,6 +422,19 @@ pub fn build_job(
     }
     if let Some(x) = spec.sparsity {
         f1 = f1.with("sparsity", ParamValue::Number(x));
+    }
+    // Shapes F1 may not use are held at 0 (bounds 0..0).
+    if let Some(sel) = spec.shapes.as_ref().or(spec.rig.shapes.as_ref()).filter(|s| !s.is_all()) {
+        let keep = sel.resolve(&rig, &script.display().to_string())?;
+        if spec.bounded == Some(false) {
+            return Err(Error::invalid(
+                script.display().to_string(),
+                "`shapes` leaves shapes out, but `bounded: false` solves F1 without bounds",
+                "drop `bounded: false`, or the `shapes` selection",
+            ));
+        }
+        let held: Vec<String> = rig.shapes.iter().zip(&keep).filter(|(_, k)| !**k).map(|(s, _)| format!("{}=0..0", s.name)).collect();
+        f1 = f1.with("bounds", ParamValue::Text(held.join(", ")));
     }
     job.f1_params = f1;
     if let Some(n) = spec.refine {

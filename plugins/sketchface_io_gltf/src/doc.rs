@@ -234,6 +234,16 @@ impl Doc {
         v
     }
 
+    /// Whether the file is a GLB with a binary chunk.
+    pub fn has_blob(&self) -> bool {
+        self.blob.is_some()
+    }
+
+    /// The bytes of buffer `k` (loaded on first use).
+    pub fn buffer_bytes(&self, k: usize) -> Result<Rc<Vec<u8>>> {
+        self.buffer(k)
+    }
+
     fn buffer(&self, k: usize) -> Result<Rc<Vec<u8>>> {
         if let Some(b) = self.buffers.borrow().get(&k) {
             return Ok(b.clone());
@@ -643,7 +653,7 @@ fn component(b: &[u8], ty: u32, normalized: bool) -> f32 {
     }
 }
 
-fn percent_decode(s: &str) -> String {
+pub(crate) fn percent_decode(s: &str) -> String {
     let b = s.as_bytes();
     let mut out = Vec::with_capacity(b.len());
     let mut i = 0;

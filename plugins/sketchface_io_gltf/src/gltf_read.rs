@@ -36,7 +36,6 @@ struct SketchfaceExtras {
 
 /// How one drawn primitive's local vertices map into the rig.
 pub(crate) struct Piece {
-    pub node: usize,
     pub mesh: usize,
     pub prim: usize,
     /// Its first vertex in the rig.
@@ -78,7 +77,9 @@ pub(crate) struct Read {
 /// has morph targets; [`Error::NonFinite`] for NaN or infinite positions.
 pub fn read_gltf(path: &Path, options: &RigReadOptions) -> Result<Rig> {
     let doc = Doc::read(path)?;
-    read_doc(&doc, options).map(|r| r.rig)
+    let mut rig = read_doc(&doc, options)?.rig;
+    rig.source = Some(path.to_owned());
+    Ok(rig)
 }
 
 fn upper3(m: &Mat4) -> Matrix3<f64> {
@@ -331,7 +332,7 @@ pub(crate) fn read_doc(doc: &Doc, options: &RigReadOptions) -> Result<Read> {
                     }
                 }
             }
-            pieces.push(Piece { node, mesh: mi, prim: pi, first: base, count: count as u32, linear });
+            pieces.push(Piece { mesh: mi, prim: pi, first: base, count: count as u32, linear });
         }
         if let Some(s) = mesh.extras.as_ref().and_then(|e| e.get("sketchface")) {
             if let Ok(s) = serde_json::from_value::<SketchfaceExtras>(s.clone()) {

@@ -13,6 +13,7 @@
 //! a rig round-trips. Every file written passes the Khronos glTF Validator.
 
 pub mod doc;
+mod gltf_merge;
 pub mod gltf_read;
 mod gltf_write;
 pub mod vrm;
@@ -24,6 +25,7 @@ use sketchface_core::io::extension;
 use sketchface_core::progress::Progress;
 use sketchface_core::{IoMode, Mesh, MeshIo, Registry, Result, Rig, RigReadOptions};
 
+pub use gltf_merge::glb_into_source;
 pub use gltf_read::read_gltf;
 pub use gltf_write::{glb_bytes, glb_bytes_with, write_glb};
 
@@ -35,6 +37,13 @@ pub fn plugin(registry: &mut Registry) {
 /// The glTF reader and `.glb` writer.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct GltfIo;
+
+impl GltfIo {
+    /// Whether this plugin reads `path` (by its extension).
+    pub fn handles_read(&self, path: &Path) -> bool {
+        self.handles(path, IoMode::Read)
+    }
+}
 
 impl MeshIo for GltfIo {
     fn id(&self) -> &'static str {
