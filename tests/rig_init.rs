@@ -6,15 +6,12 @@
 
 mod support;
 
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 use sketchface::core::progress::NoProgress;
-use sketchface::core::{Camera, LandmarkSet, Rig, RigReadOptions, Stroke, Vec2, Vec3};
+use sketchface::core::{Camera, LandmarkSet, Rig, RigReadOptions, Vec2, Vec3};
 
 
-use support::jobs::{REGIONS, chains, load, recover, rig_init, rigs, write_job};
+use support::jobs::{REGIONS, chains, recover, rig_init, write_job};
 
 fn point_segment_3d(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
     let ab = b - a;

@@ -158,6 +158,8 @@ fn blender_avatar(dir: &Path) -> Option<std::path::PathBuf> {
     support::blender_script("blender_avatar.py", &[objs.as_os_str(), out.as_os_str()]).then_some(out)
 }
 
+const REGIONS_FOUND: [&str; 5] = ["mouth", "eye_l", "eye_r", "brow_l", "brow_r"];
+
 /// Known expressions under the avatar's ARKit names.
 const EXPRESSIONS: [(&str, &[(&str, f64)]); 5] = [
     ("smile", &[("mouthSmileLeft", 0.8), ("mouthSmileRight", 0.8), ("jawOpen", 0.2)]),
@@ -174,13 +176,33 @@ fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
     let packed = dir.path().join("packed").join("avatar.glb");
     std::fs::create_dir(packed.parent().unwrap()).unwrap();
     support::run_tool("gltfpack", &[OsStr::new("-i"), avatar.as_os_str(), OsStr::new("-o"), packed.as_os_str(), OsStr::new("-cc")]);
-    for file in [&avatar, &packed] {
+    // As VRoid/UniVRM write a VRM 0.x: Fcl_ names in the primitives'
+    // extras, presets binding them.
+    let vrm = dir.path().join("vrm").join("avatar.vrm");
+    std::fs::create_dir(vrm.parent().unwrap()).unwrap();
+    let out = std::process::Command::new("python3")
+        .arg(support::root().join("tests/support/make_vrm.py"))
+        .args([avatar.as_os_str(), vrm.as_os_str()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let fcl: std::collections::BTreeMap<String, String> = serde_json::from_str(
+        String::from_utf8_lossy(&out.stdout).lines().find_map(|l| l.strip_prefix("SKETCHFACE_NAMES ")).expect("the name map"),
+    )
+    .unwrap();
+    for file in [&avatar, &packed, &vrm] {
+        let is_vrm = file == &vrm;
+        let name_of = |n: &str| -> String { if is_vrm { fcl.get(n).cloned().unwrap_or_else(|| n.to_owned()) } else { n.to_owned() } };
         let here = file.parent().unwrap();
         let rig = read(file, None);
         // The face is found without the body, hair or eyes: a 26 cm head.
         let size = rig.face_size() * 100.0;
         assert!((size - 26.2).abs() < 0.5, "{}: face size {size} cm", file.display());
-        support::jobs::rig_init(here, "avatar.glb", &[]);
+        let script = support::jobs::rig_init(here, file.file_name().unwrap().to_str().unwrap(), &[]);
+        if !is_vrm {
+            assert!(script.contains("exclude: [\"viseme_aa\", \"viseme_O\", \"viseme_PP\", \"viseme_I\", \"viseme_SS\"]"), "{script}");
+        }
+        assert!(REGIONS_FOUND.iter().all(|r| script.contains(&format!("fn {r}() {{ "))), "{}: a chain is missing:\n{script}", file.display());
         let job = support::jobs::write_job(here, "found", "rig_found");
         let moved: Vec<u32> = {
             let keep = sketchface::core::units::face_shapes(&rig.neutral, &rig.shapes);
@@ -189,7 +211,9 @@ fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
             (0..rig.vertex_count() as u32).filter(|&v| m[v as usize]).collect()
         };
         for (name, weights) in EXPRESSIONS {
-            let (err, neutral) = support::jobs::recover_against_neutral(&job, weights, &moved);
+            let named: Vec<(String, f64)> = weights.iter().map(|(n, w)| (name_of(n), *w)).collect();
+            let weights: Vec<(&str, f64)> = named.iter().map(|(n, w)| (n.as_str(), *w)).collect();
+            let (err, neutral) = support::jobs::recover_against_neutral(&job, &weights, &moved);
             eprintln!("{}: {name}: {:.3} mm (neutral {:.3} mm)", file.display(), err * 1000.0, neutral * 1000.0);
             assert!(err * 1000.0 <= 1.0 && err < neutral, "{}: {name} comes back {err} m from the truth (neutral {neutral})", file.display());
         }
@@ -211,6 +235,14 @@ fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
             .map(|v| (rig.neutral.positions[v] + sketch.delta(v) - result_positions[v]).norm())
             .fold(0.0, f64::max);
         assert!(worst < 1e-6, "{}: the sketch target is {worst} m from result.obj", glb.display());
+        if is_vrm {
+            // The VRM keeps its extension and gains a `sketch` group.
+            let bytes = std::fs::read(&glb).unwrap();
+            let text = String::from_utf8_lossy(&bytes[20..20 + u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize]).into_owned();
+            let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+            let groups = json.pointer("/extensions/VRM/blendShapeMaster/blendShapeGroups").and_then(|g| g.as_array()).expect("VRM groups kept");
+            assert!(groups.iter().any(|g| g["name"] == "sketch") && groups.iter().any(|g| g["presetName"] == "blink_l"), "{groups:?}");
+        }
         // Blender's importer does not decode meshopt (it refuses the
         // compressed source as well): the uncompressed avatar is imported.
         let blender = if file == &avatar { support::blender_import(&glb) } else { None };
@@ -225,7 +257,9 @@ fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
         }
         // Strokes past the shapes' reach are never refused.
         for (name, weights) in [("brows raised 2x", &[("browOuterUpLeft", 2.0), ("browOuterUpRight", 2.0)][..]), ("jaw dropped 1.5x", &[("jawOpen", 1.5)][..])] {
-            let (err, neutral) = support::jobs::recover_against_neutral(&job, weights, &moved);
+            let named: Vec<(String, f64)> = weights.iter().map(|(n, w)| (name_of(n), *w)).collect();
+            let weights: Vec<(&str, f64)> = named.iter().map(|(n, w)| (n.as_str(), *w)).collect();
+            let (err, neutral) = support::jobs::recover_against_neutral(&job, &weights, &moved);
             eprintln!("{}: {name}: {:.3} mm (neutral {:.3} mm)", file.display(), err * 1000.0, neutral * 1000.0);
         }
     }

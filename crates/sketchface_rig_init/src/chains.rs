@@ -23,6 +23,8 @@ pub struct FoundChain {
     pub corners: Vec<u32>,
     /// How it was found, for the script's comment.
     pub how: String,
+    /// Whether it walks on the skin (else on the whole mesh).
+    pub on_skin: bool,
 }
 
 /// A shape of the rig by what it does, with the side it acts on.
@@ -36,14 +38,28 @@ pub struct Cue<'a> {
 
 /// The rig's shapes with a recognised action.
 pub fn cues(rig: &Rig) -> Vec<Cue<'_>> {
-    rig.shapes
+    let mut cues: Vec<Cue<'_>> = rig
+        .shapes
         .iter()
         .enumerate()
         .filter_map(|(k, s)| {
             let (stem, side) = crate::names::split_side(&s.name);
             crate::names::action(&stem).map(|action| Cue { name: &s.name, shape: k, action, side })
         })
-        .collect()
+        .collect();
+    // VRM presets where no ARKit, ICT, Blender or FACS name tells the same.
+    let vrm: Vec<Cue<'_>> = rig
+        .shapes
+        .iter()
+        .enumerate()
+        .filter_map(|(k, s)| {
+            let (stem, side) = crate::names::split_side(&s.name);
+            crate::names::vrm_action(&stem).map(|action| Cue { name: &s.name, shape: k, action, side })
+        })
+        .filter(|c| !cues.iter().any(|d| d.action == c.action))
+        .collect();
+    cues.extend(vrm);
+    cues
 }
 
 /// The face's frame: the face looks toward +z with y up, so the
@@ -218,7 +234,7 @@ pub fn eye(scene: &Scene<'_>, side: Side) -> Option<FoundChain> {
             // The lid's edge moves most in a blink, so an eye opening's
             // boundary passes through (or next to) the blink's peak.
             if let Some(lp) = near.filter(|l| scene.distance_to_loop(&p, l) <= 2.0 * scene.mean_edge(l)) {
-                return Some(FoundChain {
+                return Some(FoundChain { on_skin: true,
                     region,
                     picks: thin_loop(lp),
                     closed: true,
@@ -236,7 +252,7 @@ pub fn eye(scene: &Scene<'_>, side: Side) -> Option<FoundChain> {
     }
     // No blink shape: the largest hole on that side above the face's middle.
     let lp = on_side(0).into_iter().chain(on_side(1)).max_by(|a, b| scene.loop_diameter(a).total_cmp(&scene.loop_diameter(b)))?;
-    Some(FoundChain {
+    Some(FoundChain { on_skin: true,
         region,
         picks: thin_loop(lp),
         closed: true,
@@ -296,7 +312,7 @@ fn eye_from_blink(scene: &Scene<'_>, side: Side, name: &str, max: f64) -> Option
         let mut picks = upper.clone();
         picks.extend(low);
         if picks.len() >= 3 && walk(&picks, true).is_ok() {
-            return Some(FoundChain {
+            return Some(FoundChain { on_skin: true,
                 region: String::new(),
                 picks,
                 closed: true,
@@ -380,7 +396,7 @@ pub fn mouth(scene: &Scene<'_>) -> Option<FoundChain> {
                 picks.insert(before, *c);
             }
         }
-        return Some(FoundChain { region: "mouth".into(), picks, closed: true, corners, how: format!("{how}; {how_corners}") });
+        return Some(FoundChain { on_skin: true, region: "mouth".into(), picks, closed: true, corners, how: format!("{how}; {how_corners}") });
     }
     // No hole: the lip line a jaw shape opens (the lower lip's upper edge and
     // the upper lip's lower edge above it).
@@ -441,7 +457,7 @@ pub fn mouth(scene: &Scene<'_>) -> Option<FoundChain> {
     // Corners: the line's ends across the face.
     let by_x = |a: &u32, b: &u32| scene.pos(*a).x.total_cmp(&scene.pos(*b).x);
     let corners = vec![picks.iter().copied().max_by(by_x)?, picks.iter().copied().min_by(by_x)?];
-    Some(FoundChain {
+    Some(FoundChain { on_skin: true,
         region: "mouth".into(),
         picks,
         closed: true,
@@ -493,5 +509,5 @@ pub fn brow(scene: &Scene<'_>, side: Side, eye: Option<&FoundChain>) -> Option<F
         }
     };
     let picks = vec![a, b];
-    Some(FoundChain { region, picks, closed: false, corners: Vec::new(), how: format!("the brow {how}") })
+    Some(FoundChain { on_skin: true, region, picks, closed: false, corners: Vec::new(), how: format!("the brow {how}") })
 }

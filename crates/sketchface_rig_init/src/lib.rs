@@ -154,8 +154,16 @@ pub fn init_rig(rig: &Rig) -> Result<RigInit> {
     let mut kept = Vec::new();
     for mut c in found {
         let walk = |picks: &[u32]| sketchface_geometry::chain::walk_chain(rig.method_topology(), p, picks, c.closed, Some(&skin));
-        match walk(&c.picks) {
-            Ok(w) => {
+        // Off the skin if it must (lips that meet, lids that close: the
+        // chain's line may be hidden from the front), written without it.
+        let anywhere = |picks: &[u32]| sketchface_geometry::chain::walk_chain(rig.method_topology(), p, picks, c.closed, None);
+        let first = walk(&c.picks).map(|w| (w, true)).or_else(|e| anywhere(&c.picks).map(|w| (w, false)).map_err(|_| e));
+        match first {
+            Ok((w, on_skin)) => {
+                // Written as every vertex of the straightened walk.
+                let w = straighten(rig, &w, c.closed, &c.corners);
+                c.picks = w.clone();
+                c.on_skin = on_skin;
                 walked.push(w);
                 kept.push(c);
             }
@@ -183,6 +191,40 @@ pub fn init_rig(rig: &Rig) -> Result<RigInit> {
     let mut camera = surface::front_camera(&all, 0.6);
     camera.projection = Projection::Perspective { fov_y_degrees: 25.0 };
     Ok(RigInit { skin, chains: kept, walked, camera, notes, blends: propose_blends(rig) })
+}
+
+/// A walked chain without its turn-backs: where the walk steps out and back
+/// (a one-edge zigzag across a triangle strip, consecutive landmarks
+/// turning by more than 90 degrees), the vertex in the step is dropped when
+/// its two neighbours share an edge, so the chain still runs along mesh
+/// edges (never a vertex of `keep`: the mouth corners). Repeated until
+/// none is left.
+pub fn straighten(rig: &Rig, walked: &[u32], closed: bool, keep: &[u32]) -> Vec<u32> {
+    let topo = rig.method_topology();
+    let (off, nb) = topo.vertex_neighbors();
+    let adjacent = |a: u32, b: u32| nb[off[a as usize] as usize..off[a as usize + 1] as usize].contains(&b);
+    let p = &rig.neutral.positions;
+    let mut w = walked.to_vec();
+    let min = if closed { 3 } else { 2 };
+    loop {
+        let n = w.len();
+        if n <= min {
+            break;
+        }
+        let inner = if closed { 0..n } else { 1..n - 1 };
+        let found = inner.into_iter().find(|&i| {
+            let (a, b, c) = (w[(i + n - 1) % n], w[i], w[(i + 1) % n]);
+            let (u, v) = (p[a as usize] - p[b as usize], p[c as usize] - p[b as usize]);
+            u.dot(&v) > 0.0 && adjacent(a, c) && !keep.contains(&b)
+        });
+        match found {
+            Some(i) => {
+                w.remove(i);
+            }
+            None => break,
+        }
+    }
+    w
 }
 
 /// Runs `[a, b)` covering a sorted vertex list.
@@ -265,7 +307,11 @@ pub fn script(init: &RigInit, rig: &Rig, rig_path: &str, neutral: Option<&str>) 
                 } else {
                     format!("chain([{}], {})", list(&c.picks), c.closed)
                 };
-                s += &format!("fn {name}() {{ on_skin({body}) }}\n");
+                if c.on_skin {
+                    s += &format!("fn {name}() {{ on_skin({body}) }}\n");
+                } else {
+                    s += &format!("// (it runs off the skin seen from the front: walked on the whole mesh)\nfn {name}() {{ {body} }}\n");
+                }
             }
             None => s += &format!("// {name}: not found; write it as `fn {name}() {{ on_skin(chain([..picks..], closed)) }}`.\n"),
         }

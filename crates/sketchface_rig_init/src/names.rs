@@ -89,6 +89,19 @@ pub fn action(stem: &str) -> Option<Action> {
     }
 }
 
+/// What a VRM preset (0.x or 1.0) does, where it tells a chain: `a`/`aa`
+/// opens the jaw, `joy`/`happy` smiles, `surprised` raises the brows,
+/// `angry` lowers them (blinks are named as blinks already).
+pub fn vrm_action(stem: &str) -> Option<Action> {
+    match stem {
+        "a" | "aa" => Some(Action::JawOpen),
+        "joy" | "happy" => Some(Action::Smile),
+        "surprised" | "surprise" => Some(Action::BrowUp),
+        "angry" => Some(Action::BrowDown),
+        _ => None,
+    }
+}
+
 /// Stems (lower case, side removed) of the shapes rig standards define:
 /// ARKit's 52 (ICT-FaceKit's are the same, with `_L`/`_R`), and common
 /// extras (`mouthWide`, `browUp`).
@@ -105,7 +118,10 @@ const STANDARD_STEMS: &[&str] = &[
 /// blend made for a runtime (visemes, VRM presets).
 pub fn is_standard(name: &str) -> bool {
     let (stem, _) = split_side(name);
+    // `jawLeft`, `mouthRight`: the side is the motion, not a side of the face.
+    let whole: String = name.chars().filter(char::is_ascii_alphanumeric).collect::<String>().to_ascii_lowercase();
     STANDARD_STEMS.contains(&stem.as_str())
+        || STANDARD_STEMS.contains(&whole.as_str())
         || action(&stem).is_some()
         || (stem.len() >= 3 && stem.starts_with("au") && stem[2..].chars().all(|c| c.is_ascii_digit()))
 }
@@ -142,5 +158,9 @@ mod tests {
         assert_eq!(action("browup"), Some(Action::BrowUp));
         assert_eq!(action("jawforward"), None);
         assert_eq!(action("eyelookup"), None);
+        assert_eq!(vrm_action(&split_side("aa").0), Some(Action::JawOpen));
+        assert_eq!(vrm_action(&split_side("Surprised").0), Some(Action::BrowUp));
+        assert!(is_standard("jawRight") && is_standard("mouthLeft"));
+        assert!(is_standard("mouthSmileLeft") && is_standard("AU45_L") && !is_standard("viseme_aa") && !is_standard("Fcl_MTH_A"));
     }
 }

@@ -23,7 +23,7 @@ use serde_json::{Map, Value};
 use sketchface_core::{Error, Result};
 
 /// Extensions this reader decodes.
-pub const DECODED: &[&str] = &["KHR_mesh_quantization", "EXT_meshopt_compression", "KHR_meshopt_compression"];
+pub const DECODED: &[&str] = &["KHR_mesh_quantization", "EXT_meshopt_compression", "KHR_meshopt_compression", "VRM", "VRMC_vrm"];
 
 /// Extensions that carry geometry this reader cannot decode: required, they
 /// are an error naming the way to a readable file.
@@ -175,6 +175,9 @@ pub struct Doc {
     blob: Option<Vec<u8>>,
     buffers: RefCell<HashMap<usize, Rc<Vec<u8>>>>,
     views: RefCell<HashMap<usize, Rc<Vec<u8>>>>,
+    /// The file's size: an accessor with no data of its own (zeros, or
+    /// sparse) may not ask for more elements than a few per byte.
+    file_len: usize,
 }
 
 /// Column-major 4x4 (glTF's order).
@@ -207,7 +210,7 @@ impl Doc {
                 "export the rig as glTF 2.0 (.glb or .gltf); the file may be truncated or not glTF at all",
             )
         })?;
-        let doc = Self { path: path.to_owned(), root, blob, buffers: RefCell::default(), views: RefCell::default() };
+        let doc = Self { path: path.to_owned(), root, blob, buffers: RefCell::default(), views: RefCell::default(), file_len: bytes.len() };
         for ext in &doc.root.extensions_required {
             if let Some((_, fix)) = UNSUPPORTED_GEOMETRY.iter().find(|(n, _)| n == ext) {
                 return Err(Error::parse(
@@ -419,26 +422,36 @@ impl Doc {
         }
         let n = a.count as usize;
         let size = component_size(a.component_type).ok_or_else(|| self.err(format!("{what}: accessor {k} has component type {}", a.component_type)))?;
-        let mut out = vec![0f32; n * width];
-        if let Some(view) = a.buffer_view {
-            let (data, base, stride) = self.view(view)?;
-            // MAT4 columns are 4, 8 or 16 bytes: never padded (only MAT2
-            // and MAT3 of small components are).
-            let elem = width * size;
-            let stride = stride.filter(|&s| s > 0).unwrap_or(elem);
-            let start = base as u64 + a.byte_offset;
-            let last_end = if n == 0 { start } else { start + (n as u64 - 1) * stride as u64 + elem as u64 };
-            let limit = if self.views.borrow().contains_key(&view) {
-                data.len() as u64
-            } else {
-                let v = &self.root.buffer_views[view];
-                v.byte_offset + v.byte_length
-            };
-            if last_end > limit {
-                return Err(self.err(format!("{what}: accessor {k} ({n} elements) runs past its buffer view {view}")));
+        if a.buffer_view.is_none() && n * width > (4 * self.file_len).max(1 << 16) {
+            return Err(self.err(format!("{what}: accessor {k} asks for {n} elements with no data of its own")));
+        }
+        // The data must be there before anything is allocated for it.
+        // MAT4 columns are 4, 8 or 16 bytes: never padded (only MAT2 and
+        // MAT3 of small components are).
+        let elem = width * size;
+        let source = match a.buffer_view {
+            Some(view) => {
+                let (data, base, stride) = self.view(view)?;
+                let stride = stride.filter(|&s| s > 0).unwrap_or(elem);
+                let start = (base as u64).saturating_add(a.byte_offset);
+                let last_end = if n == 0 { start } else { start.saturating_add((n as u64 - 1).saturating_mul(stride as u64)).saturating_add(elem as u64) };
+                let limit = if self.views.borrow().contains_key(&view) {
+                    data.len() as u64
+                } else {
+                    let v = &self.root.buffer_views[view];
+                    v.byte_offset.saturating_add(v.byte_length)
+                };
+                if last_end > limit {
+                    return Err(self.err(format!("{what}: accessor {k} ({n} elements) runs past its buffer view {view}")));
+                }
+                Some((data, start as usize, stride))
             }
+            None => None,
+        };
+        let mut out = vec![0f32; n * width];
+        if let Some((data, start, stride)) = source {
             for i in 0..n {
-                let e = start as usize + i * stride;
+                let e = start + i * stride;
                 for c in 0..width {
                     let off = e + c * size;
                     out[i * width + c] = component(&data[off..off + size], a.component_type, a.normalized);
@@ -446,16 +459,17 @@ impl Doc {
             }
         }
         if let Some(s) = &a.sparse {
-            if s.count > a.count {
+            if s.count > a.count || s.count as usize > self.file_len {
                 return Err(self.err(format!("{what}: accessor {k}'s sparse count {} exceeds its count {}", s.count, a.count)));
             }
             let idx = self.indices_raw(s.indices.buffer_view, s.indices.byte_offset, s.indices.component_type, s.count as usize, what)?;
             let (data, base, _) = self.view(s.values.buffer_view)?;
-            let start = base + s.values.byte_offset as usize;
-            let need = start as u64 + s.count * (width * size) as u64;
+            let start64 = (base as u64).saturating_add(s.values.byte_offset);
+            let need = start64.saturating_add(s.count.saturating_mul((width * size) as u64));
             if need > data.len() as u64 {
                 return Err(self.err(format!("{what}: accessor {k}'s sparse values run past their buffer view")));
             }
+            let start = start64 as usize;
             for (j, &i) in idx.iter().enumerate() {
                 if i as usize >= n {
                     return Err(self.err(format!("{what}: accessor {k}'s sparse index {i} is out of range ({n} elements)")));
@@ -504,8 +518,8 @@ impl Doc {
         }
         let (data, base, stride) = self.view(view)?;
         let stride = stride.filter(|&s| s > 0).unwrap_or(size);
-        let start = base as u64 + offset;
-        let end = if count == 0 { start } else { start + (count as u64 - 1) * stride as u64 + size as u64 };
+        let start = (base as u64).saturating_add(offset);
+        let end = if count == 0 { start } else { start.saturating_add((count as u64 - 1).saturating_mul(stride as u64)).saturating_add(size as u64) };
         if end > data.len() as u64 {
             return Err(self.err(format!("{what}: {count} indices run past buffer view {view}")));
         }
