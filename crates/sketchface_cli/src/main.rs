@@ -295,6 +295,9 @@ struct Info {
     not_face_shapes: Vec<String>,
     /// What the reader noticed (extensions not needed, names it gave).
     notes: Vec<String>,
+    /// Shapes that are exact blends of others (F1's animator prior prefers
+    /// the others), with their mix.
+    blends: std::collections::BTreeMap<String, String>,
 }
 
 #[derive(Serialize)]
@@ -330,6 +333,14 @@ fn info(rig: &Rig) -> Info {
             rig.shapes.iter().zip(keep).filter(|(_, k)| !k).map(|(s, _)| s.name.clone()).collect()
         },
         notes: rig.notes.clone(),
+        blends: rig
+            .exact_blends()
+            .iter()
+            .map(|b| {
+                let mix: Vec<String> = b.of.iter().take(4).map(|&(k, w)| format!("{w:.2} {}", rig.shapes[k].name)).collect();
+                (rig.shapes[b.shape].name.clone(), mix.join(" + "))
+            })
+            .collect(),
     }
 }
 
@@ -396,6 +407,9 @@ fn print_info(i: &Info) -> std::io::Result<()> {
     }
     if !i.not_face_shapes.is_empty() {
         writeln!(o, "not face   {} (move no vertex of the face's part: no say in the face size or scale)", i.not_face_shapes.join(", "))?;
+    }
+    for (name, mix) in &i.blends {
+        writeln!(o, "blend      {name} = {mix} (exact: F1's animator prior prefers the basic shapes)")?;
     }
     for n in &i.notes {
         writeln!(o, "note       {n}")?;

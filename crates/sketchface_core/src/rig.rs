@@ -235,6 +235,8 @@ pub struct Rig {
     /// The file the rig was read from, where a result can be written back
     /// into it (glTF); `None` for other rigs and transformed ones.
     pub source: Option<std::path::PathBuf>,
+    /// [`Rig::exact_blends`], found on first use.
+    exact_blends: std::sync::OnceLock<Arc<Vec<crate::selection::Blend>>>,
 }
 
 impl Rig {
@@ -285,7 +287,14 @@ impl Rig {
         let length_scale = crate::units::length_scale(&neutral, &shapes);
         let unit = LengthUnit::guess(crate::units::face_size(&neutral, &shapes));
         let weld = Weld::find(&neutral, &shapes).map(Arc::new);
-        Ok(Self { name, neutral, shapes, landmarks, groups, unit, unit_source: UnitSource::Guessed, length_scale, weld, parts: Vec::new(), notes: Vec::new(), source: None })
+        Ok(Self { name, neutral, shapes, landmarks, groups, unit, unit_source: UnitSource::Guessed, length_scale, weld, parts: Vec::new(), notes: Vec::new(), source: None, exact_blends: Default::default() })
+    }
+
+    /// The shapes that are exact blends of others (within 1 % by least
+    /// squares, the most local shapes kept as the basis: a VRM `blink` of
+    /// `blink_l` and `blink_r`, visemes made from ARKit shapes), found once.
+    pub fn exact_blends(&self) -> &[crate::selection::Blend] {
+        self.exact_blends.get_or_init(|| Arc::new(crate::selection::blends(self, &[], 0.01)))
     }
 
     /// The copies of vertices the exporter split (see [`crate::weld`]).

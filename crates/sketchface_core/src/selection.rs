@@ -79,7 +79,8 @@ pub struct Blend {
     pub shape: usize,
     /// `|delta - best combination of the basis| / |delta|`.
     pub residual: f64,
-    /// The basis shapes with the largest coefficients, with them.
+    /// The basis shapes and their coefficients, largest first (those
+    /// above 1e-6 in magnitude).
     pub of: Vec<(usize, f64)>,
 }
 
@@ -131,9 +132,8 @@ pub fn blends(rig: &Rig, basic: &[bool], tolerance: f64) -> Vec<Blend> {
                 let explained = rhs.dot(&c);
                 let residual = ((g[(s, s)] - explained).max(0.0) / g[(s, s)]).sqrt();
                 if residual <= tolerance {
-                    let mut of: Vec<(usize, f64)> = basis.iter().copied().zip(c.iter().copied()).filter(|(_, w)| w.abs() > 0.05).collect();
+                    let mut of: Vec<(usize, f64)> = basis.iter().copied().zip(c.iter().copied()).filter(|(_, w)| w.abs() > 1e-6).collect();
                     of.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
-                    of.truncate(4);
                     out.push(Blend { shape: s, residual, of });
                     continue;
                 }

@@ -125,6 +125,26 @@ pub fn lift(caches: &mut Caches, job: &Job, regions: &[RegionJob]) -> Result<Lif
         let lifted = sketchface_lift::lift(&r.name, &surface, &job.camera, &pixels, closed, Some(plane))?;
         let misses = lifted.hit.iter().filter(|&&h| !h).count();
         if misses == lifted.hit.len() {
+            // Off the surface but near the region (raised brows above a
+            // fringe, a jaw dropped below the chin) lands on the plane; far
+            // from it (a stroke in the image's corner) it is a mistake.
+            let seen: Vec<sketchface_core::Vec2> = current.iter().map(|q| job.camera.project(q).0).collect();
+            let (lo, hi) = seen.iter().fold((seen[0], seen[0]), |(lo, hi), q| (lo.inf(q), hi.sup(q)));
+            let reach = 2.0 * (hi - lo).norm().max(1.0);
+            let gap = pixels
+                .iter()
+                .map(|q| (q - q.sup(&lo).inf(&hi)).norm())
+                .fold(f64::INFINITY, f64::min);
+            if gap > reach {
+                return Err(Error::invalid(
+                    format!("stroke for region `{}`", r.name),
+                    format!(
+                        "none of its {} points lies over the face, and it is {gap:.0} px from the region's landmarks on screen",
+                        pixels.len()
+                    ),
+                    "draw the stroke over the face in the reference render (the job's camera and image size)",
+                ));
+            }
             notes.push(format!(
                 "no point of the stroke lies over the lifting surface: its {misses} points are lifted onto the plane through the region's landmarks (facing the camera), and matched on the image"
             ));

@@ -68,7 +68,7 @@ pub fn propose_blends(rig: &Rig) -> Vec<ProposedBlend> {
         out.push(ProposedBlend {
             name: rig.shapes[b.shape].name.clone(),
             residual: b.residual,
-            of: b.of.iter().map(|&(k, w)| (rig.shapes[k].name.clone(), w)).collect(),
+            of: b.of.iter().filter(|(_, w)| w.abs() > 0.05).take(4).map(|&(k, w)| (rig.shapes[k].name.clone(), w)).collect(),
         });
     }
     out.sort_by_key(|b| rig.shape_index(&b.name));

@@ -386,14 +386,28 @@ impl Dmb {
 /// see pays without lowering the data term. Only shapes bounded below at
 /// zero or above pay (for them `|w_k| = w_k`); a shape allowed below zero
 /// keeps the plain prior, which a linear cost cannot express.
+///
+/// A shape that is an exact blend of others ([`Rig::exact_blends`]: a
+/// viseme made of ARKit shapes, a VRM `blink` of `blink_l` and `blink_r`)
+/// pays a quarter more than its basic shapes together would for the same
+/// motion, so where both explain a stroke the basic shapes win.
 fn motion_cost(rig: &Rig, options: &DmbOptions) -> DVector<f64> {
     let n = rig.shapes.len();
     let scale = rig.length_scale();
-    DVector::from_fn(n, |k, _| {
+    let mut cost = DVector::from_fn(n, |k, _| {
         let bounded_below = options.bounds.as_ref().is_some_and(|(lo, _)| lo[k] >= 0.0);
         if options.sparsity == 0.0 || !bounded_below {
             return 0.0;
         }
         options.sparsity * scale * rig.shapes[k].stats().max_displacement
-    })
+    });
+    if options.sparsity > 0.0 {
+        for b in rig.exact_blends() {
+            if cost[b.shape] > 0.0 {
+                let basic: f64 = b.of.iter().map(|&(j, c)| c.abs() * options.sparsity * scale * rig.shapes[j].stats().max_displacement).sum();
+                cost[b.shape] = cost[b.shape].max(1.25 * basic);
+            }
+        }
+    }
+    cost
 }

@@ -143,3 +143,24 @@ fn the_deformer_returns_the_blended_mesh_and_its_weights() {
     assert!(worst < 1e-6, "{worst}");
     assert_eq!(w.len(), rig.shapes.len());
 }
+
+/// A shape that is a blend of two others (`both` = `left` + `right`): with
+/// the animator prior, a stroke both explain is fitted with the basic two.
+#[test]
+fn the_prior_prefers_basic_shapes_to_their_blend() {
+    use sketchface_core::{Mesh, Shape, Topology};
+    let t = Arc::new(Topology::from_triangles("t", 4, &[[0, 1, 2], [0, 2, 3]]).unwrap());
+    let p = vec![Vec3::zeros(), Vec3::x(), Vec3::new(1.0, 1.0, 0.0), Vec3::y()];
+    let m = Mesh::new("t", p, t).unwrap();
+    let left = Shape::from_sparse("left", vec![0], vec![[0.0, 0.0, 1.0]]).unwrap();
+    let right = Shape::from_sparse("right", vec![1], vec![[0.0, 0.0, 1.0]]).unwrap();
+    let both = Shape::from_sparse("both", vec![0, 1], vec![[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]).unwrap();
+    let rig = Rig::new("t", m, vec![left, right, both], Default::default(), Default::default()).unwrap();
+    assert_eq!(rig.exact_blends().iter().map(|b| b.shape).collect::<Vec<_>>(), [2]);
+    let lm = [0, 1, 2, 3];
+    let t = targets(&rig, &lm, &[1.0, 1.0, 0.0]);
+    let o = DmbOptions { alpha: 0.01, bounds: Some((vec![0.0; 3], vec![1.0; 3])), sparsity: 0.2 };
+    let w = Dmb::new(&rig, &lm, o).unwrap().solve(&t, None).unwrap().weights;
+    // The basic two carry it (shrunk alike by the prior's cost of motion).
+    assert!(w[2] < 1e-9 && w[0] > 0.5 && (w[0] - w[1]).abs() < 1e-9, "{w:?}");
+}
