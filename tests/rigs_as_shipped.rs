@@ -264,3 +264,38 @@ fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
         }
     }
 }
+
+#[test]
+fn lips_that_meet_onboard_and_open() {
+    // The built-in head with its mouth bag removed and the lips touching
+    // along one line of coincident vertices (no opening to see).
+    let dir = tempfile::tempdir().unwrap();
+    let objs = dir.path().join("head-obj");
+    sketchface::save_rig(&sketchface::default_registry(), &sketchface::builtin_rig().unwrap(), &objs, &NoProgress).unwrap();
+    let closed = dir.path().join("closed");
+    let out = std::process::Command::new("python3")
+        .arg(support::root().join("tests/support/close_lips.py"))
+        .args([objs.as_os_str(), closed.as_os_str()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let script = support::jobs::rig_init(dir.path(), "closed", &[]);
+    assert!(REGIONS_FOUND.iter().all(|r| script.contains(&format!("fn {r}() {{ "))), "a chain is missing:\n{script}");
+    assert!(script.lines().all(|l| l.trim().is_empty() || l.starts_with("//") || l.starts_with("fn ")), "a line that is not a comment or a function:\n{script}");
+    let job = support::jobs::write_job(dir.path(), "found", "rig_found");
+    let rig = read(&closed, None);
+    let moved: Vec<u32> = {
+        let m = sketchface::core::units::animated_vertices(rig.vertex_count(), &rig.shapes);
+        (0..rig.vertex_count() as u32).filter(|&v| m[v as usize]).collect()
+    };
+    for (name, weights) in [
+        ("smile", &[("mouthSmile_L", 0.8), ("mouthSmile_R", 0.8), ("jawOpen", 0.2)][..]),
+        ("open", &[("jawOpen", 0.7)][..]),
+        ("pucker", &[("mouthPucker", 0.8)][..]),
+    ] {
+        let (err, neutral) = support::jobs::recover_against_neutral(&job, weights, &moved);
+        eprintln!("lips that meet: {name}: {err:.4} cm (neutral {neutral:.4} cm)");
+        // 1.0 mm on a 30 cm head: 0.087 cm on this 26 cm one.
+        assert!(err <= 0.087 && err < neutral, "{name}: {err} cm from the truth (neutral {neutral})");
+    }
+}

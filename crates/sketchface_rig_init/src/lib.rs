@@ -193,9 +193,10 @@ pub fn init_rig(rig: &Rig) -> Result<RigInit> {
     Ok(RigInit { skin, chains: kept, walked, camera, notes, blends: propose_blends(rig) })
 }
 
-/// A walked chain without its turn-backs: where the walk steps out and back
-/// (a one-edge zigzag across a triangle strip, consecutive landmarks
-/// turning by more than 90 degrees), the vertex in the step is dropped when
+/// A walked chain without its turn-backs and stair steps: where the walk
+/// steps out and back or squarely sideways (a one-edge zigzag across a
+/// triangle strip, consecutive landmarks turning by about 80 degrees or
+/// more), the vertex in the step is dropped when
 /// its two neighbours share an edge, so the chain still runs along mesh
 /// edges (never a vertex of `keep`: the mouth corners). Repeated until
 /// none is left.
@@ -215,7 +216,9 @@ pub fn straighten(rig: &Rig, walked: &[u32], closed: bool, keep: &[u32]) -> Vec<
         let found = inner.into_iter().find(|&i| {
             let (a, b, c) = (w[(i + n - 1) % n], w[i], w[(i + 1) % n]);
             let (u, v) = (p[a as usize] - p[b as usize], p[c as usize] - p[b as usize]);
-            u.dot(&v) > 0.0 && adjacent(a, c) && !keep.contains(&b)
+            // Out and back (under 90 degrees) or a square stair step (up to
+            // about 100): either way the two neighbours share an edge.
+            u.dot(&v) > -0.2 * u.norm() * v.norm() && adjacent(a, c) && !keep.contains(&b)
         });
         match found {
             Some(i) => {
