@@ -11,6 +11,39 @@ use std::sync::atomic::AtomicBool;
 use sketchface::core::RigReadOptions;
 use sketchface::core::progress::NoProgress;
 
+/// Per truth example: the face error (cm, mean over the ROI against the
+/// expression the strokes were drawn from) and the triangles F2 folds
+/// against F1, as measured (BENCHMARKS.md, "Beyond the blendshapes"). A
+/// run may come within 1.3x of the error and at most the folds.
+const MEASURED: [(&str, f64, usize); 26] = [
+    ("ict-open-mouth", 0.0402, 0),
+    ("ict-smile", 0.0379, 2),
+    ("ict-surprised", 0.0282, 2),
+    ("truth-00", 0.0136, 0),
+    ("truth-01", 0.0055, 0),
+    ("truth-02", 0.0204, 0),
+    ("truth-03", 0.0169, 0),
+    ("truth-04", 0.0515, 1),
+    ("truth-05", 0.0307, 2),
+    ("truth-06", 0.0572, 1),
+    ("truth-07", 0.0340, 0),
+    ("truth-08", 0.0315, 0),
+    ("truth-09", 0.0962, 1),
+    ("truth-10", 0.0340, 0),
+    ("truth-11", 0.0169, 0),
+    ("truth-12", 0.2271, 10),
+    ("truth-13", 0.0840, 4),
+    ("truth-14", 0.1164, 0),
+    ("truth-15", 0.1833, 2),
+    ("truth-16", 0.0527, 0),
+    ("truth-17", 0.0934, 0),
+    ("truth-18", 0.4392, 1),
+    ("truth-19", 0.2343, 2),
+    ("truth-20", 0.0055, 0),
+    ("truth-21", 0.2601, 7),
+    ("truth-22", 0.2130, 99),
+];
+
 #[test]
 fn every_example_runs_and_meets_its_strokes() {
     let root = support::root().join("examples");
@@ -53,6 +86,9 @@ fn every_example_runs_and_meets_its_strokes() {
         if truth.is_file() {
             let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&truth).unwrap()).unwrap();
             let map: std::collections::BTreeMap<String, f64> = serde_json::from_value(v["weights"].clone()).unwrap();
+            // Strokes scaled about their centres: past the rig's reach, the
+            // expression before scaling only a reference.
+            let scaled = v["stroke_scale"].as_f64().is_some_and(|s| s != 1.0);
             let expected = job.rig.evaluate(&job.rig.weights_from_map(&map).unwrap());
             let roi = job.roi.clone().unwrap();
             let (mean, max) = sketchface::eval::error_3d(&r.positions, &expected, Some(&roi));
@@ -62,10 +98,20 @@ fn every_example_runs_and_meets_its_strokes() {
                 "{}: mean 3D error over the ROI {mean:.4} cm (max {max:.3}); F1 alone {f1_mean:.4} cm; neutral {neutral_mean:.4} cm",
                 path.display()
             );
-            if map.values().any(|&w| w > 1.0) {
-                // Drawn beyond what the shapes span (weights 1.3-1.8): the
-                // face cannot follow in 3D. Measured 0.08-0.23 cm against the
-                // neutral's 0.23-0.70 (BENCHMARKS.md). It must come nearer.
+            let name = path.parent().and_then(|d| d.file_name()).unwrap().to_string_lossy().into_owned();
+            let (_, error, folds) = MEASURED.iter().find(|m| m.0 == name).unwrap_or_else(|| panic!("{name}: no measured bound"));
+            assert!(mean <= 1.3 * error, "{name}: face error {mean} cm against {error} measured");
+            assert!(
+                r.distortion.flipped_triangles <= *folds,
+                "{name}: F2 folded {} triangles, {folds} measured",
+                r.distortion.flipped_triangles
+            );
+            if scaled {
+                // Nothing to come near in 3D: the bounds above hold it.
+            } else if map.values().any(|&w| w > 1.0) {
+                // Drawn beyond what the shapes span (weights 1.3-2): the
+                // face cannot follow in 3D. It must come nearer than the
+                // neutral.
                 assert!(mean < 0.75 * neutral_mean, "{}: {mean} against the neutral's {neutral_mean}", path.display());
             } else {
                 // Measured 0.006-0.096 cm, mean 0.034 (BENCHMARKS.md); F2

@@ -6,10 +6,8 @@
 
 mod support;
 
-
 use sketchface::core::progress::NoProgress;
 use sketchface::core::{Camera, LandmarkSet, Rig, RigReadOptions, Vec2, Vec3};
-
 
 use support::jobs::{REGIONS, chains, recover, rig_init, write_job};
 

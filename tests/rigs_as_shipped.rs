@@ -141,7 +141,8 @@ fn compressed_glb_reads_as_its_source_and_runs_the_same_job() {
             dw = dw.max((base.weights[k] - r.weights[rig.shape_index(&s.name).unwrap()]).abs());
         }
         let dp = (0..builtin.vertex_count()).map(|v| (base.positions[v] - r.positions[map[v].0]).norm()).fold(0.0, f64::max);
-        let mean = (0..builtin.vertex_count()).map(|v| (base.positions[v] - r.positions[map[v].0]).norm()).sum::<f64>() / builtin.vertex_count() as f64;
+        let mean = (0..builtin.vertex_count()).map(|v| (base.positions[v] - r.positions[map[v].0]).norm()).sum::<f64>()
+            / builtin.vertex_count() as f64;
         report.push(format!("{name}: vertex {worst:.2e} delta {worst_delta:.2e} weights {dw:.2e} result max {dp:.2e} mean {mean:.2e} cm"));
         assert!(dw <= 0.01, "{name}: weights {dw} apart");
         assert!(mean <= step, "{name}: the result is {mean} cm from the source's on average (step {step})");
@@ -202,7 +203,11 @@ fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
         if !is_vrm {
             assert!(script.contains("exclude: [\"viseme_aa\", \"viseme_O\", \"viseme_PP\", \"viseme_I\", \"viseme_SS\"]"), "{script}");
         }
-        assert!(REGIONS_FOUND.iter().all(|r| script.contains(&format!("fn {r}() {{ "))), "{}: a chain is missing:\n{script}", file.display());
+        assert!(
+            REGIONS_FOUND.iter().all(|r| script.contains(&format!("fn {r}() {{ "))),
+            "{}: a chain is missing:\n{script}",
+            file.display()
+        );
         let job = support::jobs::write_job(here, "found", "rig_found");
         let moved: Vec<u32> = {
             let keep = sketchface::core::units::face_shapes(&rig.neutral, &rig.shapes);
@@ -215,7 +220,11 @@ fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
             let weights: Vec<(&str, f64)> = named.iter().map(|(n, w)| (n.as_str(), *w)).collect();
             let (err, neutral) = support::jobs::recover_against_neutral(&job, &weights, &moved);
             eprintln!("{}: {name}: {:.3} mm (neutral {:.3} mm)", file.display(), err * 1000.0, neutral * 1000.0);
-            assert!(err * 1000.0 <= 1.0 && err < neutral, "{}: {name} comes back {err} m from the truth (neutral {neutral})", file.display());
+            assert!(
+                err * 1000.0 <= 1.0 && err < neutral,
+                "{}: {name} comes back {err} m from the truth (neutral {neutral})",
+                file.display()
+            );
         }
         // The result back into the file: the avatar with a `sketch` target
         // on the head, its armature, skins and materials kept.
@@ -231,16 +240,17 @@ fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
         assert!(back.parts.iter().all(|p| p.skinned), "skins kept: {:?}", back.parts);
         let sketch = &back.shapes[back.shape_index("sketch").expect("a sketch target")];
         let result_positions = sketchface_io_obj::read_obj(&out_dir.join("result.obj")).unwrap().mesh.positions;
-        let worst = (0..rig.vertex_count())
-            .map(|v| (rig.neutral.positions[v] + sketch.delta(v) - result_positions[v]).norm())
-            .fold(0.0, f64::max);
+        let worst =
+            (0..rig.vertex_count()).map(|v| (rig.neutral.positions[v] + sketch.delta(v) - result_positions[v]).norm()).fold(0.0, f64::max);
         assert!(worst < 1e-6, "{}: the sketch target is {worst} m from result.obj", glb.display());
         if is_vrm {
             // The VRM keeps its extension and gains a `sketch` group.
             let bytes = std::fs::read(&glb).unwrap();
-            let text = String::from_utf8_lossy(&bytes[20..20 + u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize]).into_owned();
+            let text =
+                String::from_utf8_lossy(&bytes[20..20 + u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize]).into_owned();
             let json: serde_json::Value = serde_json::from_str(&text).unwrap();
-            let groups = json.pointer("/extensions/VRM/blendShapeMaster/blendShapeGroups").and_then(|g| g.as_array()).expect("VRM groups kept");
+            let groups =
+                json.pointer("/extensions/VRM/blendShapeMaster/blendShapeGroups").and_then(|g| g.as_array()).expect("VRM groups kept");
             assert!(groups.iter().any(|g| g["name"] == "sketch") && groups.iter().any(|g| g["presetName"] == "blink_l"), "{groups:?}");
         }
         // Blender's importer does not decode meshopt (it refuses the
@@ -249,14 +259,19 @@ fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
         if let Some(meshes) = blender {
             // Every mesh with shapes has the key; the head's moves.
             assert_eq!(meshes.iter().filter(|m| m.shape_keys.iter().any(|k| k == "sketch")).count(), 2, "head and hair");
-            let head = meshes.iter().max_by(|a, b| a.motion.get("sketch").unwrap_or(&0.0).total_cmp(b.motion.get("sketch").unwrap_or(&0.0))).unwrap();
+            let head = meshes
+                .iter()
+                .max_by(|a, b| a.motion.get("sketch").unwrap_or(&0.0).total_cmp(b.motion.get("sketch").unwrap_or(&0.0)))
+                .unwrap();
             assert!(head.armature, "Blender imports the armature");
             let want = (0..rig.vertex_count()).map(|v| sketch.delta(v).norm()).fold(0.0, f64::max);
             let got = head.motion["sketch"];
             assert!((got - want).abs() <= 1e-3 * want + 1e-7, "Blender moves the sketch key by {got} m, the result by {want} m");
         }
         // Strokes past the shapes' reach are never refused.
-        for (name, weights) in [("brows raised 2x", &[("browOuterUpLeft", 2.0), ("browOuterUpRight", 2.0)][..]), ("jaw dropped 1.5x", &[("jawOpen", 1.5)][..])] {
+        for (name, weights) in
+            [("brows raised 2x", &[("browOuterUpLeft", 2.0), ("browOuterUpRight", 2.0)][..]), ("jaw dropped 1.5x", &[("jawOpen", 1.5)][..])]
+        {
             let named: Vec<(String, f64)> = weights.iter().map(|(n, w)| (name_of(n), *w)).collect();
             let weights: Vec<(&str, f64)> = named.iter().map(|(n, w)| (n.as_str(), *w)).collect();
             let (err, neutral) = support::jobs::recover_against_neutral(&job, &weights, &moved);
@@ -281,7 +296,10 @@ fn lips_that_meet_onboard_and_open() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let script = support::jobs::rig_init(dir.path(), "closed", &[]);
     assert!(REGIONS_FOUND.iter().all(|r| script.contains(&format!("fn {r}() {{ "))), "a chain is missing:\n{script}");
-    assert!(script.lines().all(|l| l.trim().is_empty() || l.starts_with("//") || l.starts_with("fn ")), "a line that is not a comment or a function:\n{script}");
+    assert!(
+        script.lines().all(|l| l.trim().is_empty() || l.starts_with("//") || l.starts_with("fn ")),
+        "a line that is not a comment or a function:\n{script}"
+    );
     let job = support::jobs::write_job(dir.path(), "found", "rig_found");
     let rig = read(&closed, None);
     let moved: Vec<u32> = {

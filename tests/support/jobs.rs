@@ -90,10 +90,10 @@ pub fn recover_against_neutral(job: &Path, weights: &[(&str, f64)], measure: &[u
     let err = recover(job, weights, measure);
     let loaded = load(job);
     let path = &loaded.spec.rig.path;
-    let path = if path == "builtin" || loaded.spec.rig.data { path.clone() } else { job.parent().unwrap().join(path).display().to_string() };
+    let path =
+        if path == "builtin" || loaded.spec.rig.data { path.clone() } else { job.parent().unwrap().join(path).display().to_string() };
     let rig = rigs()(&path, loaded.spec.rig.neutral.as_deref()).unwrap();
     let map: std::collections::BTreeMap<String, f64> = weights.iter().map(|(k, v)| ((*k).to_owned(), *v)).collect();
     let posed = rig.evaluate(&rig.weights_from_map(&map).unwrap());
     (err, sketchface::eval::error_3d(&rig.neutral.positions, &posed, Some(measure)).0)
 }
-

@@ -81,7 +81,12 @@ pub fn npm_tool(bin: &str) -> PathBuf {
 /// Runs an npm tool, panicking with its output when it fails.
 pub fn run_tool(bin: &str, args: &[&std::ffi::OsStr]) {
     let out = Command::new(npm_tool(bin)).args(args).output().unwrap_or_else(|e| panic!("cannot run {bin}: {e}"));
-    assert!(out.status.success(), "{bin} {args:?} failed:\n{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{bin} {args:?} failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 /// Validation summary of one file.
@@ -140,7 +145,10 @@ pub struct BlenderMesh {
 /// install bpy`). `None`, said loudly, where bpy is not installed.
 pub fn blender_import(path: &Path) -> Option<Vec<BlenderMesh>> {
     if !bpy_installed() {
-        let msg = format!("Blender's glTF importer is not installed (`pip install bpy` for Python 3.11); {} was not checked in Blender", path.display());
+        let msg = format!(
+            "Blender's glTF importer is not installed (`pip install bpy` for Python 3.11); {} was not checked in Blender",
+            path.display()
+        );
         if std::env::var("CI").is_ok_and(|v| v == "true") {
             panic!("{msg}");
         }

@@ -10,7 +10,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
     let rig = sketchface::load_rig(&sketchface::default_registry(), &dir, &opts, &NoProgress)?;
     // ICT's 68 landmarks from 17 on (brows, eyes, nose, mouth).
-    let cons: Vec<u32> = vec![268, 493, 1914, 2044, 1401, 3615, 4240, 4114, 2734, 2509, 978, 4527, 4942, 4857, 1140, 2075, 1147, 4269, 3360, 1507, 1542, 1537, 1528, 1518, 1511, 3742, 3751, 3756, 3721, 3725, 3732, 5708, 5695, 2081, 0, 4275, 6200, 6213, 6346, 6461, 5518, 5957, 5841, 5702, 5711, 5533, 6216, 6207, 6470, 5517, 5966];
+    let cons: Vec<u32> = vec![
+        268, 493, 1914, 2044, 1401, 3615, 4240, 4114, 2734, 2509, 978, 4527, 4942, 4857, 1140, 2075, 1147, 4269, 3360, 1507, 1542, 1537,
+        1528, 1518, 1511, 3742, 3751, 3756, 3721, 3725, 3732, 5708, 5695, 2081, 0, 4275, 6200, 6213, 6346, 6461, 5518, 5957, 5841, 5702,
+        5711, 5533, 6216, 6207, 6470, 5517, 5966,
+    ];
     let face: Vec<u32> = (0..9409).collect();
     let p = &rig.neutral.positions;
     let mut s = 1u64;
@@ -31,13 +35,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let o = trimmed.solve(p, &targets)?;
             let solve = t.elapsed();
             let diff = o.iter().zip(&out).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
-            println!("reach {reach:4.1} falloffs, {precision:?}: {} free, prepare {prep:.1?}, solve {solve:.1?}, largest difference from the whole ROI {diff:.2e} cm", trimmed.partition().free.len());
+            println!(
+                "reach {reach:4.1} falloffs, {precision:?}: {} free, prepare {prep:.1?}, solve {solve:.1?}, largest difference from the whole ROI {diff:.2e} cm",
+                trimmed.partition().free.len()
+            );
         }
     }
     let moved: Vec<f64> = out.iter().zip(p).map(|(a, b)| (a - b).norm()).collect();
     let largest = moved.iter().copied().fold(0.0, f64::max);
-    let dist: Vec<f64> =
-        p.iter().map(|x| cons.iter().map(|&c| (p[c as usize] - x).norm()).fold(f64::INFINITY, f64::min)).collect();
+    let dist: Vec<f64> = p.iter().map(|x| cons.iter().map(|&c| (p[c as usize] - x).norm()).fold(f64::INFINITY, f64::min)).collect();
     println!("largest move {largest:.4} cm; largest move beyond a distance from every landmark, relative:");
     for d in [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0] {
         let beyond = (0..9409).filter(|&i| dist[i] > d).map(|i| moved[i]).fold(0.0, f64::max);

@@ -5,8 +5,12 @@
 //! distance to the true weight vector), how far the landmarks' final
 //! targets lie from where the truth puts them on screen (px), the chains'
 //! mean distance to their strokes (px), the triangles F2 folds relative to
-//! F1 (in brackets those whose corners are all landmarks), and the
-//! correspondence time (ms). An `oracle` column fits F1 to the true 2D
+//! F1 (in brackets those whose corners are all landmarks), the largest
+//! relative edge-length change against F1, the smoothness (95th percentile /
+//! largest change of the discrete mean curvature, 1/cm: F1's own against
+//! the neutral, and F2's against F1; F2 should bend the face no more than
+//! F1 did), the correspondence time (ms) and F2's time (ms:
+//! prepare + solve of a cold run; the solve of a second, warm run). An `oracle` column fits F1 to the true 2D
 //! positions of the chain vertices (what a perfect correspondence would
 //! give). With `FOLDS=1` in the environment, each all-landmark fold is
 //! printed with its screen area and normal under F1 and in the result.
@@ -17,7 +21,7 @@
 //! correspondence strategy), `beta`, `rounds`, `stride`, `seeds` (the
 //! strategy's), `prior`, `sparsity`, `alpha` (F1), `deform.lse` keys
 //! prefixed `f2.` (`f2.refine`, `f2.falloff`, `f2.rim`, ...), `settle`
-//! (true/false), `search` (screen/lifted) and `samples`. Without variants:
+//! (true/false), `search` (screen/lifted), `samples` and `deformer`. Without variants:
 //! `default` (the job as written).
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -33,6 +37,9 @@ struct Variant {
 }
 
 fn value(v: &str) -> ParamValue {
+    if let Ok(b) = v.parse::<bool>() {
+        return ParamValue::Bool(b);
+    }
     v.parse::<f64>().map_or_else(|_| ParamValue::Text(v.to_owned()), ParamValue::Number)
 }
 
@@ -41,6 +48,7 @@ fn apply(job: &Job, v: &Variant) -> Job {
     for (k, val) in &v.settings {
         match k.as_str() {
             "strategy" => job.strategy = val.clone(),
+            "deformer" => job.deformer = val.clone(),
             "settle" => job.settle = val == "true",
             "search" => job.search_on_screen = val == "screen",
             "samples" => job.samples = val.parse().unwrap_or(job.samples),
@@ -100,7 +108,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     print!("| example | neutral |");
     for v in &variants {
         print!(
-            " {0} oracle F1 | {0} F1 | {0} result | {0} weights err | {0} target px off | {0} chain px | {0} folds (at landmarks) | {0} corr ms |",
+            " {0} oracle F1 | {0} F1 | {0} result | {0} weights err | {0} target px off | {0} chain px | {0} folds (at landmarks) | {0} max edge | {0} curv F1 vs neutral | {0} curv F2 vs F1 | {0} corr ms | {0} F2 cold / warm ms |",
             v.name
         );
     }
@@ -122,7 +130,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         let job = sketchface_script::build_job(&mut loaded, &registry, &mut rigs)?;
         let truth = job.truth.clone().ok_or(format!("{path}: no truth.json"))?;
-        let exaggerated = truth.iter().any(|&w| w > 1.0);
+        // Past the rig's reach: weights beyond 1, or strokes scaled.
+        let truth_file = std::path::Path::new(path).parent().unwrap_or(std::path::Path::new(".")).join("truth.json");
+        let scaled = std::fs::read(&truth_file)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .and_then(|v| v["stroke_scale"].as_f64())
+            .is_some_and(|s| s != 1.0);
+        let exaggerated = scaled || truth.iter().any(|&w| w > 1.0);
         if !exaggerated {
             in_span += 1;
         }
@@ -130,7 +145,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut row = format!("| {name} |");
         for (k, v) in variants.iter().enumerate() {
             let job = apply(&job, v);
-            let r = Session::new(sketchface::default_registry()).run(&job, &NoProgress)?;
+            let mut session = Session::new(sketchface::default_registry());
+            let r = session.run(&job, &NoProgress)?;
+            let cold = r.timings.f2_prepare_ms + r.timings.f2_solve_ms;
+            let warm = session.run(&job, &NoProgress)?.timings.f2_solve_ms;
+            let topo = &job.rig.neutral.topology;
+            let roi = job.roi.as_deref();
+            let chains: Vec<u32> = job.regions.iter().flat_map(|g| g.chain.vertices.iter().copied()).collect();
+            let curv_f1 = sketchface::eval::curvature_change(topo, &job.rig.neutral.positions, &r.f1_positions, roi, &chains);
+            let curv = sketchface::eval::curvature_change(topo, &r.f1_positions, &r.positions, roi, &chains);
+            let by_region: Vec<String> = r.folds_by_region(&job).iter().map(|(n, c)| format!("{n} {c}")).collect();
             let [n, f1, res] = sketchface_pipeline::report::face_errors(&job, &r).ok_or("no face error")?;
             if k == 0 {
                 row += &format!(" {n:.4} |");
@@ -179,7 +203,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
             }
             row += &format!(
-                " {of:.4} | {f1:.4} | {res:.4} | {we:.3} | {off:.2} | {px:.3} | {folds} ({pinned}) | {:.0} |",
+                " {of:.4} | {f1:.4} | {res:.4} | {we:.3} | {off:.2} | {px:.3} | {folds} ({pinned}) {} | {:.2} | {:.3} / {:.2} | {:.3} / {:.2} | {:.0} | {cold:.0} / {warm:.1} |",
+                by_region.join(", "),
+                r.distortion.max_relative_edge_change,
+                curv_f1.p95,
+                curv_f1.max,
+                curv.p95,
+                curv.max,
                 r.timings.correspond_ms
             );
             if !exaggerated {

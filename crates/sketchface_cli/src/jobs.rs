@@ -34,6 +34,9 @@ pub fn run(job: &Path, out: Option<PathBuf>) -> Result<()> {
     let out = out.unwrap_or_else(|| default_out(job));
     sketchface_pipeline::write_outputs(&j, &r, &out).with_context(|| format!("writing {}", out.display()))?;
     print_table(&[(job.display().to_string(), r.clone())]);
+    if let Some(w) = r.fold_warning(&j) {
+        eprintln!("{w}");
+    }
     println!("wrote {} in {:.0} ms", out.display(), r.timings.total_ms);
     Ok(())
 }
@@ -133,7 +136,7 @@ pub fn watch(jobs: &[PathBuf], out: Option<PathBuf>, runs: Option<u64>) -> Resul
                 let landmarks = outcome.result.regions.iter().map(|r| r.result.landmark_sq_px.sqrt()).fold(0.0, f64::max);
                 let chains = outcome.result.regions.iter().map(|r| r.result.chain_to_stroke_max_px).fold(0.0, f64::max);
                 println!(
-                    "[{}] ok: {:?} in {:.0} ms (reload {:.0}, run {:.0}, write {:.0}, report.png {:.0} ms after the other outputs); landmarks within {:.3} px of their stroke points, chain polylines within {:.2} px of the strokes; outputs in {}",
+                    "[{}] ok: {:?} in {:.0} ms (reload {:.0}, run {:.0}, write {:.0}, report.png {:.0} ms after the other outputs); landmarks within {:.3} px of their stroke points, chain polylines within {:.2} px of the strokes; outputs in {}{}",
                     names[*job],
                     outcome.redo,
                     l.total_ms,
@@ -143,7 +146,8 @@ pub fn watch(jobs: &[PathBuf], out: Option<PathBuf>, runs: Option<u64>) -> Resul
                     l.png_ms,
                     landmarks,
                     chains,
-                    outcome.out_dir.as_ref().map_or_else(|| "-".into(), |d| d.display().to_string())
+                    outcome.out_dir.as_ref().map_or_else(|| "-".into(), |d| d.display().to_string()),
+                    outcome.result.fold_warning(&outcome.job).map_or_else(String::new, |w| format!("; {w}"))
                 );
                 true
             }

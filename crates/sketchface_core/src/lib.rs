@@ -28,10 +28,10 @@ pub mod params;
 pub mod progress;
 pub mod registry;
 pub mod rig;
+pub mod selection;
 pub mod sketch;
 pub mod testing;
 pub mod tidy;
-pub mod selection;
 pub mod units;
 pub mod weld;
 
@@ -45,8 +45,8 @@ pub use params::{ParamValue, Params};
 pub use progress::{Progress, ProgressEvent};
 pub use registry::{Plugin, Registry};
 pub use rig::{LandmarkSet, Rig, RigPart, Shape, ShapeStats};
-pub use sketch::{SketchSource, Stroke};
 pub use selection::ShapeSelection;
+pub use sketch::{SketchSource, Stroke};
 pub use units::{LengthUnit, UnitSource};
 
 /// 3D vector of `f64`, the precision every solver works in.

@@ -287,7 +287,21 @@ impl Rig {
         let length_scale = crate::units::length_scale(&neutral, &shapes);
         let unit = LengthUnit::guess(crate::units::face_size(&neutral, &shapes));
         let weld = Weld::find(&neutral, &shapes).map(Arc::new);
-        Ok(Self { name, neutral, shapes, landmarks, groups, unit, unit_source: UnitSource::Guessed, length_scale, weld, parts: Vec::new(), notes: Vec::new(), source: None, exact_blends: Default::default() })
+        Ok(Self {
+            name,
+            neutral,
+            shapes,
+            landmarks,
+            groups,
+            unit,
+            unit_source: UnitSource::Guessed,
+            length_scale,
+            weld,
+            parts: Vec::new(),
+            notes: Vec::new(),
+            source: None,
+            exact_blends: Default::default(),
+        })
     }
 
     /// The shapes that are exact blends of others (within 1 % by least

@@ -161,8 +161,14 @@ mod tests {
         let b = [[0.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]];
         let mix = [[0.5, 0.0, 0.0], [0.0, 1.4, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]];
         let other = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]];
-        Rig::new("r", m, vec![s("jawOpen", a), s("mouthSmile", b), s("viseme_aa", mix), s("viseme_O", other)], BTreeMap::new(), BTreeMap::new())
-            .unwrap()
+        Rig::new(
+            "r",
+            m,
+            vec![s("jawOpen", a), s("mouthSmile", b), s("viseme_aa", mix), s("viseme_O", other)],
+            BTreeMap::new(),
+            BTreeMap::new(),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -174,7 +180,8 @@ mod tests {
         assert_eq!(sel.resolve(&r, "job").unwrap(), [true, false, false, true]);
         let e = ShapeSelection { only: None, exclude: vec!["mouthSmil".into()] }.resolve(&r, "job.rhai").unwrap_err().to_string();
         assert!(e.contains("job.rhai") && e.contains("`mouthSmil` matches no shape") && e.contains("nearest is `mouthSmile`"), "{e}");
-        let e = ShapeSelection { only: Some(vec!["jawOpen".into()]), exclude: vec!["jaw*".into()] }.resolve(&r, "j").unwrap_err().to_string();
+        let e =
+            ShapeSelection { only: Some(vec!["jawOpen".into()]), exclude: vec!["jaw*".into()] }.resolve(&r, "j").unwrap_err().to_string();
         assert!(e.contains("leaves no shape"), "{e}");
     }
 

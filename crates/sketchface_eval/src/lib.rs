@@ -88,6 +88,9 @@ pub struct Distortion {
     pub flipped_triangles: usize,
     /// Triangles inside the region.
     pub triangles: usize,
+    /// The flipped triangles (indices into [`Topology::triangles`]).
+    #[serde(skip)]
+    pub folded: Vec<u32>,
 }
 
 /// Distortion of `result` against `reference` (#V each) over the faces
@@ -128,14 +131,129 @@ pub fn distortion(topology: &Topology, reference: &[Vec3], result: &[Vec3], roi:
         count += 1;
     }
     let normal = |p: &[Vec3], t: &[u32; 3]| (p[t[1] as usize] - p[t[0] as usize]).cross(&(p[t[2] as usize] - p[t[0] as usize]));
-    let tris: Vec<&[u32; 3]> = topology.triangles().iter().filter(|t| t.iter().all(|&v| inside[v as usize])).collect();
-    let flipped = tris.iter().filter(|t| normal(reference, t).dot(&normal(result, t)) < 0.0).count();
+    let mut triangles = 0usize;
+    let mut folded = Vec::new();
+    for (k, t) in topology.triangles().iter().enumerate() {
+        if !t.iter().all(|&v| inside[v as usize]) {
+            continue;
+        }
+        triangles += 1;
+        if normal(reference, t).dot(&normal(result, t)) < 0.0 {
+            folded.push(k as u32);
+        }
+    }
     Distortion {
         mean_relative_edge_change: if count > 0 { sum / count as f64 } else { 0.0 },
         max_relative_edge_change: max,
-        flipped_triangles: flipped,
-        triangles: tris.len(),
+        flipped_triangles: folded.len(),
+        triangles,
+        folded,
     }
+}
+
+/// Discrete mean curvature per vertex (Meyer et al. 2003): the cotangent
+/// Laplacian's component along the area-weighted normal over twice the
+/// vertex's barycentric area, in inverse length units. Vertices on the
+/// mesh's boundary, or without area, get `NaN`.
+pub fn mean_curvature(topology: &Topology, positions: &[Vec3]) -> Vec<f64> {
+    let n = positions.len();
+    let mut lap = vec![Vec3::zeros(); n];
+    let mut normal = vec![Vec3::zeros(); n];
+    let mut area = vec![0.0f64; n];
+    let mut edge_faces: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
+    for t in topology.triangles() {
+        if t.iter().any(|&v| v as usize >= n) {
+            continue;
+        }
+        let p = t.map(|v| positions[v as usize]);
+        let nrm = (p[1] - p[0]).cross(&(p[2] - p[0]));
+        let a = 0.5 * nrm.norm();
+        for k in 0..3 {
+            let (i, j, o) = (k, (k + 1) % 3, (k + 2) % 3);
+            // The angle at `o` faces the edge (i, j).
+            let (u, w) = (p[i] - p[o], p[j] - p[o]);
+            let cot = u.dot(&w) / u.cross(&w).norm().max(1e-300);
+            let d = (p[i] - p[j]) * (0.5 * cot);
+            lap[t[i] as usize] += d;
+            lap[t[j] as usize] -= d;
+            normal[t[k] as usize] += nrm;
+            area[t[k] as usize] += a / 3.0;
+            let e = (t[i].min(t[j]), t[i].max(t[j]));
+            *edge_faces.entry(e).or_insert(0) += 1;
+        }
+    }
+    let mut boundary = vec![false; n];
+    for (&(a, b), &count) in &edge_faces {
+        if count != 2 {
+            boundary[a as usize] = true;
+            boundary[b as usize] = true;
+        }
+    }
+    (0..n)
+        .map(|v| {
+            let nv = normal[v].norm();
+            if boundary[v] || area[v] <= 0.0 || nv <= 0.0 {
+                return f64::NAN;
+            }
+            lap[v].dot(&(normal[v] / nv)) / (2.0 * area[v])
+        })
+        .collect()
+}
+
+/// How much a mesh's mean curvature changed against a reference: the 95th
+/// percentile and the largest `|H(result) - H(reference)|` over the vertices
+/// of `roi` (all when `None`) whose every triangle lies in `roi`, in inverse
+/// length units. The smoothness measure of a deformation: a correction
+/// squeezed into a narrow band, or folded, shows as large changes.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct CurvatureChange {
+    pub p95: f64,
+    pub max: f64,
+}
+
+/// [`CurvatureChange`] of `result` against `reference`, leaving out the
+/// vertices of `skip` (the landmarks, whose place the strokes decide).
+pub fn curvature_change(topology: &Topology, reference: &[Vec3], result: &[Vec3], roi: Option<&[u32]>, skip: &[u32]) -> CurvatureChange {
+    let n = reference.len();
+    let mut inside = match roi {
+        Some(r) => {
+            let mut k = vec![false; n];
+            for &v in r {
+                if let Some(s) = k.get_mut(v as usize) {
+                    *s = true;
+                }
+            }
+            k
+        }
+        None => vec![true; n],
+    };
+    // A vertex with a triangle outside the ROI sits on its rim.
+    let mut rim = vec![false; n];
+    for t in topology.triangles() {
+        if !t.iter().all(|&v| inside.get(v as usize).copied().unwrap_or(false)) {
+            for &v in t {
+                if let Some(r) = rim.get_mut(v as usize) {
+                    *r = true;
+                }
+            }
+        }
+    }
+    for (i, r) in inside.iter_mut().zip(&rim) {
+        *i &= !r;
+    }
+    for &v in skip {
+        if let Some(i) = inside.get_mut(v as usize) {
+            *i = false;
+        }
+    }
+    let (h0, h1) = (mean_curvature(topology, reference), mean_curvature(topology, result));
+    let mut d: Vec<f64> = (0..n).filter(|&v| inside[v]).map(|v| (h1[v] - h0[v]).abs()).filter(|x| x.is_finite()).collect();
+    if d.is_empty() {
+        return CurvatureChange::default();
+    }
+    d.sort_unstable_by(f64::total_cmp);
+    let k = ((0.95 * d.len() as f64).ceil() as usize).clamp(1, d.len()) - 1;
+    CurvatureChange { p95: d[k], max: d[d.len() - 1] }
 }
 
 /// Mean and largest distance between two meshes' vertices (over `subset`,
@@ -151,6 +269,43 @@ pub fn error_3d(a: &[Vec3], b: &[Vec3], subset: Option<&[u32]>) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mean_curvature_of_a_sphere_is_its_inverse_radius() {
+        // An icosphere-like UV sphere of radius 2: H = 1/2 away from the poles.
+        let (rings, segs, r) = (40usize, 80usize, 2.0);
+        let mut pos = vec![Vec3::new(0.0, 0.0, r)];
+        for i in 1..rings {
+            let th = std::f64::consts::PI * i as f64 / rings as f64;
+            for j in 0..segs {
+                let ph = 2.0 * std::f64::consts::PI * j as f64 / segs as f64;
+                pos.push(Vec3::new(r * th.sin() * ph.cos(), r * th.sin() * ph.sin(), r * th.cos()));
+            }
+        }
+        pos.push(Vec3::new(0.0, 0.0, -r));
+        let id = |i: usize, j: usize| (1 + (i - 1) * segs + j % segs) as u32;
+        let south = (pos.len() - 1) as u32;
+        let mut faces = Vec::new();
+        for j in 0..segs {
+            faces.push([0, id(1, j), id(1, j + 1)]);
+            faces.push([south, id(rings - 1, j + 1), id(rings - 1, j)]);
+        }
+        for i in 1..rings - 1 {
+            for j in 0..segs {
+                faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        let topo = Topology::from_triangles("sphere", pos.len(), &faces).unwrap();
+        let h = mean_curvature(&topo, &pos);
+        let mid = id(rings / 2, 0) as usize;
+        assert!((h[mid].abs() - 0.5).abs() < 0.01, "H at the equator {}", h[mid]);
+        // Doubling the radius halves it; the change is then 0.25 everywhere.
+        let big: Vec<Vec3> = pos.iter().map(|p| p * 2.0).collect();
+        let c = curvature_change(&topo, &pos, &big, None, &[]);
+        assert!((c.p95 - 0.25).abs() < 0.02 && c.max < 0.3, "{c:?}");
+        assert_eq!(curvature_change(&topo, &pos, &pos, None, &[]), CurvatureChange { p95: 0.0, max: 0.0 });
+    }
 
     #[test]
     fn metrics_are_zero_on_the_truth_and_grow_when_perturbed() {

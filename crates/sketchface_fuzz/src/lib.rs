@@ -131,8 +131,22 @@ impl Rng {
 
 /// Interesting byte strings for numbers and structure in text formats.
 const TEXT_TOKENS: [&[u8]; 16] = [
-    b"0", b"-1", b"1e308", b"-1e308", b"NaN", b"inf", b"4294967295", b"18446744073709551616", b"\n", b" ", b"\"", b"[", b"]", b"{",
-    b"}", b",",
+    b"0",
+    b"-1",
+    b"1e308",
+    b"-1e308",
+    b"NaN",
+    b"inf",
+    b"4294967295",
+    b"18446744073709551616",
+    b"\n",
+    b" ",
+    b"\"",
+    b"[",
+    b"]",
+    b"{",
+    b"}",
+    b",",
 ];
 
 /// One mutation of `input`: bit flips, byte changes, deletions,
@@ -162,8 +176,11 @@ pub fn mutate(rng: &mut Rng, input: &[u8], seeds: &[Vec<u8>], dictionary: &[&[u8
                 out.splice(at..at, piece);
             }
             4 | 5 => {
-                let token: &[u8] =
-                    if !dictionary.is_empty() && rng.below(2) == 0 { dictionary[rng.below(dictionary.len())] } else { TEXT_TOKENS[rng.below(16)] };
+                let token: &[u8] = if !dictionary.is_empty() && rng.below(2) == 0 {
+                    dictionary[rng.below(dictionary.len())]
+                } else {
+                    TEXT_TOKENS[rng.below(16)]
+                };
                 let at = rng.below(len + 1);
                 out.splice(at..at, token.iter().copied());
             }

@@ -41,9 +41,7 @@ pub fn obj() -> Target {
         name: "obj",
         seeds: vec![SMALL_OBJ.to_vec(), b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf -1 -2 -3\n".to_vec()],
         dictionary: vec![b"v ", b"vt ", b"vn ", b"f ", b"o ", b"g ", b"s off", b"usemtl x", b"mtllib a.mtl", b"/", b"//", b"-4", b"\\\n"],
-        run: Box::new(|bytes, scratch| {
-            sketchface_io_obj::read_obj(&scratch.file("m.obj", bytes)).is_ok()
-        }),
+        run: Box::new(|bytes, scratch| sketchface_io_obj::read_obj(&scratch.file("m.obj", bytes)).is_ok()),
     }
 }
 
@@ -74,10 +72,17 @@ pub fn gltf() -> Target {
     Target {
         name: "gltf",
         seeds: seed.into_iter().collect(),
-        dictionary: vec![b"glTF", b"JSON", b"BIN\0", b"\"accessors\"", b"\"bufferView\"", b"\"count\":", b"\"targets\"", b"\"byteOffset\":"],
-        run: Box::new(|bytes, scratch| {
-            sketchface_io_gltf::read_gltf(&scratch.file("r.glb", bytes), &RigReadOptions::default()).is_ok()
-        }),
+        dictionary: vec![
+            b"glTF",
+            b"JSON",
+            b"BIN\0",
+            b"\"accessors\"",
+            b"\"bufferView\"",
+            b"\"count\":",
+            b"\"targets\"",
+            b"\"byteOffset\":",
+        ],
+        run: Box::new(|bytes, scratch| sketchface_io_gltf::read_gltf(&scratch.file("r.glb", bytes), &RigReadOptions::default()).is_ok()),
     }
 }
 
@@ -96,7 +101,22 @@ pub fn svg() -> Target {
     Target {
         name: "svg",
         seeds: vec![read("examples/builtin-surprise/strokes.svg"), inkscape.to_vec()],
-        dictionary: vec![b"<path d=\"", b"<g>", b"</g>", b"transform=\"matrix(", b" id=\"", b" data-region=\"", b"<title>", b"inkscape:label=\"", b"M", b"c", b"z", b"<!--", b"&amp;", b"<![CDATA["],
+        dictionary: vec![
+            b"<path d=\"",
+            b"<g>",
+            b"</g>",
+            b"transform=\"matrix(",
+            b" id=\"",
+            b" data-region=\"",
+            b"<title>",
+            b"inkscape:label=\"",
+            b"M",
+            b"c",
+            b"z",
+            b"<!--",
+            b"&amp;",
+            b"<![CDATA[",
+        ],
         run: strokes_of("s.svg"),
     }
 }
@@ -119,7 +139,16 @@ pub fn rig_json() -> Target {
     Target {
         name: "rig-json",
         seeds: vec![seed.to_vec()],
-        dictionary: vec![b"\"landmarks\":", b"\"groups\":", b"\"unit\":", b"\"m\"", b"\"mm\"", b"\"vertices\":", b"\"closed\":", b"\"neutral\":"],
+        dictionary: vec![
+            b"\"landmarks\":",
+            b"\"groups\":",
+            b"\"unit\":",
+            b"\"m\"",
+            b"\"mm\"",
+            b"\"vertices\":",
+            b"\"closed\":",
+            b"\"neutral\":",
+        ],
         run: Box::new(move |bytes, scratch| {
             let dir = scratch.path().join("rig");
             let _ = std::fs::create_dir_all(&dir);
@@ -177,8 +206,14 @@ impl<'a> Arbitrary<'a> for Scene {
     fn arbitrary(u: &mut Unstructured<'a>) -> arbitrary::Result<Self> {
         // Sizes first, from the front of the bytes, so that most inputs
         // make a mesh of a few dozen vertices and faces.
-        let (nv, nf, ns, np, nm, nk) =
-            (u.int_in_range(0..=64)?, u.int_in_range(0..=96)?, u.int_in_range(0..=16)?, u.int_in_range(0..=8)?, u.int_in_range(0..=8)?, u.int_in_range(0..=32)?);
+        let (nv, nf, ns, np, nm, nk) = (
+            u.int_in_range(0..=64)?,
+            u.int_in_range(0..=96)?,
+            u.int_in_range(0..=16)?,
+            u.int_in_range(0..=8)?,
+            u.int_in_range(0..=8)?,
+            u.int_in_range(0..=32)?,
+        );
         let list = |k: usize, u: &mut Unstructured<'a>| -> arbitrary::Result<Vec<u8>> { (0..k).map(|_| u.arbitrary()).collect() };
         let picks = list(np, u)?;
         Ok(Self {
@@ -206,9 +241,8 @@ pub fn geometry() -> Target {
             let candidates: Vec<Vec<u8>> = (0..64).map(|_| (0..2048).map(|_| rng.next() as u8).collect()).collect();
             // Those that make a valid rig first (the search starts near
             // meshes the solvers run on), then a few that do not.
-            let (mut seeds, rest): (Vec<Vec<u8>>, Vec<Vec<u8>>) = candidates
-                .into_iter()
-                .partition(|b| Scene::arbitrary(&mut Unstructured::new(b)).is_ok_and(|scene| run_scene(&scene)));
+            let (mut seeds, rest): (Vec<Vec<u8>>, Vec<Vec<u8>>) =
+                candidates.into_iter().partition(|b| Scene::arbitrary(&mut Unstructured::new(b)).is_ok_and(|scene| run_scene(&scene)));
             seeds.truncate(8);
             seeds.extend(rest.into_iter().take(2));
             seeds
@@ -228,7 +262,8 @@ fn run_scene(s: &Scene) -> bool {
         return false;
     }
     let unit = 10f64.powi(i32::from(s.scale % 7) - 3);
-    let positions: Vec<Vec3> = s.vertices[..n].iter().map(|&(x, y, z)| Vec3::new(f64::from(x), f64::from(y), f64::from(z)) * unit).collect();
+    let positions: Vec<Vec3> =
+        s.vertices[..n].iter().map(|&(x, y, z)| Vec3::new(f64::from(x), f64::from(y), f64::from(z)) * unit).collect();
     let mut sizes = Vec::new();
     let mut indices = Vec::new();
     for &(a, b, c, d) in s.faces.iter().take(96) {
@@ -282,7 +317,8 @@ fn run_scene(s: &Scene) -> bool {
         return true;
     };
     let Ok(surface) = sketchface_lift::Surface::new(&positions, rig.method_topology().triangles(), None) else { return true };
-    let pixels: Vec<Vec2> = s.stroke.iter().take(32).map(|&(x, y)| Vec2::new(f64::from(x) / 64.0 + 128.0, f64::from(y) / 64.0 + 128.0)).collect();
+    let pixels: Vec<Vec2> =
+        s.stroke.iter().take(32).map(|&(x, y)| Vec2::new(f64::from(x) / 64.0 + 128.0, f64::from(y) / 64.0 + 128.0)).collect();
     let plane = sketchface_lift::fallback_plane(&camera, &positions);
     let _ = sketchface_lift::lift("fuzz", &surface, &camera, &pixels, s.closed, Some(plane));
     true

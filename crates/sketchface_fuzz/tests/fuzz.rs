@@ -13,7 +13,14 @@ fn every_target_survives_its_budget() {
         let r = sketchface_fuzz::fuzz(&target, execs, 7);
         eprintln!("{}: {} executions in {:.1} s, slowest {:.1} ms", r.target, r.execs, r.seconds, r.slowest_ms);
         let first = r.panics.first().map(|(w, i)| format!("{w} on {:?}", String::from_utf8_lossy(&i[..i.len().min(300)])));
-        assert!(r.clean(), "{}: {} panics (first: {first:?}), {} hangs, {} huge allocations", r.target, r.panics.len(), r.hangs.len(), r.huge.len());
+        assert!(
+            r.clean(),
+            "{}: {} panics (first: {first:?}), {} hangs, {} huge allocations",
+            r.target,
+            r.panics.len(),
+            r.hangs.len(),
+            r.huge.len()
+        );
     }
 }
 
@@ -33,7 +40,10 @@ fn the_mutator_changes_inputs_and_repeats_from_its_seed() {
 fn every_targets_first_seed_is_accepted() {
     let scratch = sketchface_fuzz::Scratch::new();
     for target in sketchface_fuzz::targets::all() {
-        assert!((target.run)(&target.seeds[0], &scratch), "{}: the first seed is refused, so the search starts far from valid input", target.name);
+        assert!(
+            (target.run)(&target.seeds[0], &scratch),
+            "{}: the first seed is refused, so the search starts far from valid input",
+            target.name
+        );
     }
 }
-

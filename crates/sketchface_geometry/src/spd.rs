@@ -149,7 +149,15 @@ fn factor_numeric<T: faer::traits::ComplexField<Real = T> + faer::traits::RealFi
     let mut mem =
         MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<T>(Par::Seq, Default::default())).map_err(|e| not_spd(owner, e))?;
     symbolic
-        .factorize_numeric_llt(&mut values, matrix.as_ref(), Side::Lower, Default::default(), Par::Seq, MemStack::new(&mut mem), Default::default())
+        .factorize_numeric_llt(
+            &mut values,
+            matrix.as_ref(),
+            Side::Lower,
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut mem),
+            Default::default(),
+        )
         .map_err(|e| not_spd(owner, e))?;
     Ok(values)
 }

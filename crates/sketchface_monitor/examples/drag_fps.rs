@@ -115,9 +115,10 @@ impl eframe::App for Drag {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let job = std::env::args().nth(1).map(PathBuf::from).unwrap_or_else(|| {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/ict-surprised/job.rhai")
-    });
+    let job = std::env::args()
+        .nth(1)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/ict-surprised/job.rhai"));
     let out = tempfile::tempdir()?;
     let monitor = Monitor::start(vec![(job, out.path().join("out"))], LiveOptions { write_outputs: false, ..Default::default() })?;
     // SKETCHFACE_GPU=1 or 0 forces the face's drawing; by default the

@@ -175,7 +175,8 @@ impl Monitor {
             if ui.button("Reset view").clicked() {
                 self.orbit = Orbit::default();
             }
-            ui.checkbox(&mut self.gpu, "GPU").on_hover_text("draw the face as triangles on the GPU (off: the software renderer of report.png)");
+            ui.checkbox(&mut self.gpu, "GPU")
+                .on_hover_text("draw the face as triangles on the GPU (off: the software renderer of report.png)");
             let (frame, render) = self.frame_times();
             ui.label(format!("frame {frame:.1} ms, last render {render:.1} ms"));
         });
@@ -325,6 +326,9 @@ impl Monitor {
                 d.flipped_triangles,
                 d.triangles
             ));
+            if let Some(w) = o.result.fold_warning(&o.job) {
+                ui.colored_label(egui::Color32::from_rgb(255, 90, 90), w);
+            }
         } else {
             ui.label("no result yet");
         }

@@ -174,6 +174,48 @@ pub struct JobResult {
     pub f2_cached: bool,
 }
 
+impl JobResult {
+    /// Per region, the triangles F2 folded against F1 nearest to it (by
+    /// the distance from the triangle's centre to the region's chain, on
+    /// F1's mesh); regions without folds left out.
+    pub fn folds_by_region(&self, job: &Job) -> Vec<(String, usize)> {
+        let tris = job.rig.neutral.topology.triangles();
+        let p = &self.f1_positions;
+        let mut counts = vec![0usize; job.regions.len()];
+        for &t in &self.distortion.folded {
+            let Some(tri) = tris.get(t as usize) else { continue };
+            let centre = tri.iter().map(|&v| p[v as usize]).sum::<Vec3>() / 3.0;
+            let nearest = job
+                .regions
+                .iter()
+                .map(|r| r.chain.vertices.iter().map(|&v| (p[v as usize] - centre).norm_squared()).fold(f64::INFINITY, f64::min))
+                .enumerate()
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(k, _)| k);
+            if let Some(k) = nearest {
+                counts[k] += 1;
+            }
+        }
+        job.regions.iter().zip(counts).filter(|(_, c)| *c > 0).map(|(r, c)| (r.name.clone(), c)).collect()
+    }
+
+    /// A warning when F2 folded triangles against F1, naming the regions
+    /// nearest the folds; `None` when it folded none.
+    pub fn fold_warning(&self, job: &Job) -> Option<String> {
+        let by = self.folds_by_region(job);
+        if by.is_empty() {
+            return None;
+        }
+        let total: usize = by.iter().map(|(_, c)| c).sum();
+        let list: Vec<String> = by.iter().map(|(n, c)| format!("{c} near {n}")).collect();
+        Some(format!(
+            "warning: F2 folded {total} triangle{} against F1 ({}); report.png marks them in red. Redraw the stroke nearer what the face can do, or try `deformer: \"deform.arap\"`",
+            if total == 1 { "" } else { "s" },
+            list.join(", ")
+        ))
+    }
+}
+
 /// Reusable state between runs of the same rig.
 pub struct Session {
     registry: Registry,

@@ -3,7 +3,8 @@
 //! each panel labelled, the F1 and final panels with every region's
 //! paper's error (the sum of squared pixel distances of its landmarks to
 //! their stroke points), and, when the job knows the expression the
-//! strokes were drawn from (`truth.json`), each mesh's face error.
+//! strokes were drawn from (`truth.json`), each mesh's face error; the
+//! triangles F2 folded against F1 are outlined in red on the final panel.
 
 use image::RgbImage;
 use sketchface_core::{Vec2, Vec3};
@@ -22,11 +23,17 @@ struct NeutralCache {
 
 static NEUTRAL: std::sync::Mutex<Option<NeutralCache>> = std::sync::Mutex::new(None);
 
-fn panel(job: &Job, positions: &[Vec3], neutral: bool) -> RgbImage {
+/// The job's camera at the panel's size, and the scale from the job's pixels.
+fn panel_camera(job: &Job) -> (sketchface_core::Camera, f64) {
     let mut cam = job.camera.clone();
     let scale = PANEL as f64 / cam.height.max(1) as f64;
     cam.width = ((cam.width as f64) * scale).round().max(1.0) as u32;
     cam.height = PANEL;
+    (cam, scale)
+}
+
+fn panel(job: &Job, positions: &[Vec3], neutral: bool) -> RgbImage {
+    let (cam, scale) = panel_camera(job);
     let cached = neutral
         .then(|| {
             NEUTRAL.lock().ok().and_then(|c| {
@@ -84,6 +91,16 @@ pub fn render(job: &Job, result: &JobResult) -> RgbImage {
     for (k, p) in panels.iter().enumerate() {
         image::imageops::replace(&mut out, p, (k as u32 * (w + 4)) as i64, 0);
     }
+    // The folds F2 made against F1, in red on the final panel.
+    let (fold_cam, _) = panel_camera(job);
+    let x0 = 2.0 * f64::from(w + 4);
+    let tris = job.rig.neutral.topology.triangles();
+    for &t in &result.distortion.folded {
+        let Some(tri) = tris.get(t as usize) else { continue };
+        let q: Vec<Vec2> = tri.iter().map(|&v| fold_cam.project(&result.positions[v as usize]).0 + Vec2::new(x0, 0.0)).collect();
+        sketchface_render::draw_polyline(&mut out, &q, true, 1.5, [255, 30, 30]);
+        sketchface_render::draw_disc(&mut out, (q[0] + q[1] + q[2]) / 3.0, 2.5, [255, 30, 30]);
+    }
     let errors = face_errors(job, result);
     let unit = job.rig.unit;
     for (k, title) in ["neutral", "F1 only (blendshapes)", "final (F1 + F2)"].into_iter().enumerate() {
@@ -99,6 +116,10 @@ pub fn render(job: &Job, result: &JobResult) -> RgbImage {
                 .iter()
                 .map(|r| format!("{:7} {:>10.2} px²", r.name, if k == 1 { r.f1.landmark_sq_px } else { r.result.landmark_sq_px }))
                 .collect();
+            let mut lines = lines;
+            if k == 2 && result.distortion.flipped_triangles > 0 {
+                lines.push(format!("{} folded (red)", result.distortion.flipped_triangles));
+            }
             let h = 16.0 * lines.len() as f64 + 8.0;
             sketchface_render::draw_text(&mut out, Vec2::new(x, PANEL as f64 - h - 4.0), &lines.join("\n"), 13.0, [235, 235, 235]);
         }

@@ -131,10 +131,7 @@ pub fn lift(caches: &mut Caches, job: &Job, regions: &[RegionJob]) -> Result<Lif
             let seen: Vec<sketchface_core::Vec2> = current.iter().map(|q| job.camera.project(q).0).collect();
             let (lo, hi) = seen.iter().fold((seen[0], seen[0]), |(lo, hi), q| (lo.inf(q), hi.sup(q)));
             let reach = 2.0 * (hi - lo).norm().max(1.0);
-            let gap = pixels
-                .iter()
-                .map(|q| (q - q.sup(&lo).inf(&hi)).norm())
-                .fold(f64::INFINITY, f64::min);
+            let gap = pixels.iter().map(|q| (q - q.sup(&lo).inf(&hi)).norm()).fold(f64::INFINITY, f64::min);
             if gap > reach {
                 return Err(Error::invalid(
                     format!("stroke for region `{}`", r.name),
@@ -149,7 +146,10 @@ pub fn lift(caches: &mut Caches, job: &Job, regions: &[RegionJob]) -> Result<Lif
                 "no point of the stroke lies over the lifting surface: its {misses} points are lifted onto the plane through the region's landmarks (facing the camera), and matched on the image"
             ));
         } else if 2 * misses > lifted.hit.len() {
-            notes.push(format!("{misses} of {} stroke points miss the lifting surface: they are lifted onto the plane through the region's landmarks", lifted.hit.len()));
+            notes.push(format!(
+                "{misses} of {} stroke points miss the lifting surface: they are lifted onto the plane through the region's landmarks",
+                lifted.hit.len()
+            ));
         }
         drawn.push((stroke, notes));
         strokes.push(lifted);

@@ -173,3 +173,39 @@ fn a_run_writes_its_set_only_while_it_holds_the_folders_lock() {
         assert!(out.join(f).is_file(), "{f} missing after the lock was released");
     }
 }
+
+#[test]
+fn folds_are_named_by_region_and_marked_red_in_the_report() {
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let job = demo::demo_job(Arc::clone(&rig), sketchface_rig_builtin::builtin_camera());
+    let mut r = Session::new(registry()).run(&job, &NoProgress).unwrap();
+    // Say F2 folded the triangle at the mouth's first landmark and two at
+    // the left brow's: the warning names both regions with their counts.
+    let tris = rig.neutral.topology.triangles();
+    let at = |v: u32| tris.iter().position(|t| t.contains(&v)).unwrap() as u32;
+    let mouth = job.regions.iter().find(|g| g.name == "mouth").unwrap().chain.vertices[0];
+    let brow = &job.regions.iter().find(|g| g.name == "brow_l").unwrap().chain.vertices;
+    let (b0, b1) = (at(brow[1]), tris.iter().rposition(|t| t.contains(&brow[2])).unwrap() as u32);
+    assert_ne!(b0, b1);
+    r.distortion.folded = vec![at(mouth), b0, b1];
+    r.distortion.flipped_triangles = 3;
+    // In the job's region order.
+    let mut by = r.folds_by_region(&job);
+    let order = |n: &str| job.regions.iter().position(|g| g.name == n).unwrap();
+    assert!(by.windows(2).all(|w| order(&w[0].0) < order(&w[1].0)));
+    by.sort();
+    assert_eq!(by, vec![("brow_l".to_owned(), 2), ("mouth".to_owned(), 1)]);
+    let w = r.fold_warning(&job).unwrap();
+    assert!(w.contains("folded 3 triangles") && w.contains("1 near mouth") && w.contains("2 near brow_l"), "{w}");
+    // The final panel (the right third) has the red marks; the others none.
+    let img = report::render(&job, &r);
+    let red = |x0: u32, x1: u32| {
+        (x0..x1).flat_map(|x| (0..img.height()).map(move |y| (x, y))).filter(|&(x, y)| img.get_pixel(x, y).0 == [255, 30, 30]).count()
+    };
+    let third = img.width() / 3;
+    assert!(red(2 * third, img.width()) > 20, "{} red pixels on the final panel", red(2 * third, img.width()));
+    assert_eq!(red(0, 2 * third), 0);
+    // Without folds, no warning.
+    r.distortion.folded.clear();
+    assert!(r.fold_warning(&job).is_none());
+}

@@ -234,7 +234,8 @@ pub fn eye(scene: &Scene<'_>, side: Side) -> Option<FoundChain> {
             // The lid's edge moves most in a blink, so an eye opening's
             // boundary passes through (or next to) the blink's peak.
             if let Some(lp) = near.filter(|l| scene.distance_to_loop(&p, l) <= 2.0 * scene.mean_edge(l)) {
-                return Some(FoundChain { on_skin: true,
+                return Some(FoundChain {
+                    on_skin: true,
                     region,
                     picks: thin_loop(lp),
                     closed: true,
@@ -252,7 +253,8 @@ pub fn eye(scene: &Scene<'_>, side: Side) -> Option<FoundChain> {
     }
     // No blink shape: the largest hole on that side above the face's middle.
     let lp = on_side(0).into_iter().chain(on_side(1)).max_by(|a, b| scene.loop_diameter(a).total_cmp(&scene.loop_diameter(b)))?;
-    Some(FoundChain { on_skin: true,
+    Some(FoundChain {
+        on_skin: true,
         region,
         picks: thin_loop(lp),
         closed: true,
@@ -312,7 +314,8 @@ fn eye_from_blink(scene: &Scene<'_>, side: Side, name: &str, max: f64) -> Option
         let mut picks = upper.clone();
         picks.extend(low);
         if picks.len() >= 3 && walk(&picks, true).is_ok() {
-            return Some(FoundChain { on_skin: true,
+            return Some(FoundChain {
+                on_skin: true,
                 region: String::new(),
                 picks,
                 closed: true,
@@ -396,7 +399,14 @@ pub fn mouth(scene: &Scene<'_>) -> Option<FoundChain> {
                 picks.insert(before, *c);
             }
         }
-        return Some(FoundChain { on_skin: true, region: "mouth".into(), picks, closed: true, corners, how: format!("{how}; {how_corners}") });
+        return Some(FoundChain {
+            on_skin: true,
+            region: "mouth".into(),
+            picks,
+            closed: true,
+            corners,
+            how: format!("{how}; {how_corners}"),
+        });
     }
     // No hole: the lip line a jaw shape opens (the lower lip's upper edge and
     // the upper lip's lower edge above it).
@@ -457,7 +467,8 @@ pub fn mouth(scene: &Scene<'_>) -> Option<FoundChain> {
     // Corners: the line's ends across the face.
     let by_x = |a: &u32, b: &u32| scene.pos(*a).x.total_cmp(&scene.pos(*b).x);
     let corners = vec![picks.iter().copied().max_by(by_x)?, picks.iter().copied().min_by(by_x)?];
-    Some(FoundChain { on_skin: true,
+    Some(FoundChain {
+        on_skin: true,
         region: "mouth".into(),
         picks,
         closed: true,

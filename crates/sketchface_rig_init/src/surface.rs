@@ -75,7 +75,11 @@ pub fn visible_behind(rig: &Rig, part: &[bool], front: &Camera, all: bool) -> Ve
     let verts: Vec<u32> = (0..n as u32).filter(|&v| part[v as usize]).collect();
     // Everything occludes (an eyeball hides the eye socket behind it), but
     // only the part's own vertices are asked about.
-    let surface = if all { Surface::new(p, rig.neutral.topology.triangles(), None) } else { Surface::new(p, rig.neutral.topology.triangles(), Some(&verts)) };
+    let surface = if all {
+        Surface::new(p, rig.neutral.topology.triangles(), None)
+    } else {
+        Surface::new(p, rig.neutral.topology.triangles(), Some(&verts))
+    };
     let Ok(surface) = surface else {
         return vec![false; n];
     };

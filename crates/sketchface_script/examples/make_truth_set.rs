@@ -3,7 +3,11 @@
 //! draw them: each stroke from a random start point, in a random
 //! direction, with 0.5 px of jitter. Six mouth-only jobs (2-4 mouth shapes),
 //! six five-region jobs, and four exaggerated ones (weights 1.3-1.8, beyond
-//! what the shapes span). Weights 0.3-1. Deterministic (fixed seeds).
+//! what the shapes span). Weights 0.3-1. Then seven past the rig's reach one
+//! way each ([`BEYOND`]: brows 1.5x and 2x, a jaw beyond jawOpen, a mouth
+//! wider than the smile, eyes wider than eyeWide, every stroke of a
+//! five-region job scaled 1.3x and 0.7x about its centre; `stroke_scale` in
+//! their truth.json). Deterministic (fixed seeds).
 //! `cargo run --release -p sketchface_script --example make_truth_set`
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -40,31 +44,77 @@ fn pick<'a>(from: &[&'a str], n: usize, r: &mut impl FnMut() -> f64) -> Vec<&'a 
     out
 }
 
+/// How an example beyond the rig's reach is made: explicit weights, or a
+/// random in-span expression whose strokes are scaled about their centres.
+struct Beyond {
+    what: &'static str,
+    five: bool,
+    weights: &'static [(&'static str, f64)],
+    stroke_scale: f64,
+}
+
+/// Examples 16-22: past what the shapes reach, one way each (issue 19).
+const BEYOND: [Beyond; 7] = [
+    Beyond {
+        what: "brows raised 1.5x beyond their shapes",
+        five: true,
+        weights: &[("browInnerUp_L", 1.5), ("browInnerUp_R", 1.5), ("browOuterUp_L", 1.5), ("browOuterUp_R", 1.5)],
+        stroke_scale: 1.0,
+    },
+    Beyond {
+        what: "brows raised 2x beyond their shapes",
+        five: true,
+        weights: &[("browInnerUp_L", 2.0), ("browInnerUp_R", 2.0), ("browOuterUp_L", 2.0), ("browOuterUp_R", 2.0)],
+        stroke_scale: 1.0,
+    },
+    Beyond { what: "a jaw dropped beyond jawOpen", five: false, weights: &[("jawOpen", 1.6)], stroke_scale: 1.0 },
+    Beyond {
+        what: "a mouth wider than the smile",
+        five: false,
+        weights: &[("mouthSmile_L", 1.7), ("mouthSmile_R", 1.7), ("mouthStretch_L", 1.3), ("mouthStretch_R", 1.3)],
+        stroke_scale: 1.0,
+    },
+    Beyond { what: "eyes wider than eyeWide", five: true, weights: &[("eyeWide_L", 1.9), ("eyeWide_R", 1.9)], stroke_scale: 1.0 },
+    Beyond { what: "a five-region expression with every stroke scaled 1.3x", five: true, weights: &[], stroke_scale: 1.3 },
+    Beyond { what: "a five-region expression with every stroke scaled 0.7x", five: true, weights: &[], stroke_scale: 0.7 },
+];
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples");
-    for k in 0..16 {
+    for k in 0..16 + BEYOND.len() {
         let name = format!("truth-{k:02}");
-        let five = k >= 6;
-        let exaggerated = k >= 12;
+        let beyond = k.checked_sub(16).map(|b| &BEYOND[b]);
+        let five = beyond.map_or(k >= 6, |b| b.five);
+        let exaggerated = (12..16).contains(&k);
         let seq = pseudo_random(64, 0.0, 1.0, 1000 + k as u64);
         let mut i = 0;
         let mut r = move || {
             i += 1;
             seq[i % seq.len()]
         };
-        let mut shapes = pick(&MOUTH, 2 + (r() * 3.0) as usize, &mut r);
-        if five {
-            shapes.extend(pick(&EYES, 1 + (r() * 2.0) as usize, &mut r));
-            shapes.extend(pick(&BROWS, 1 + (r() * 2.0) as usize, &mut r));
-        }
-        let (lo, hi) = if exaggerated { (1.3, 1.8) } else { (0.3, 1.0) };
-        let weights: std::collections::BTreeMap<String, f64> =
-            shapes.iter().map(|s| ((*s).to_owned(), ((lo + (hi - lo) * r()) * 100.0).round() / 100.0)).collect();
+        let weights: std::collections::BTreeMap<String, f64> = match beyond {
+            Some(b) if !b.weights.is_empty() => b.weights.iter().map(|(s, w)| ((*s).to_owned(), *w)).collect(),
+            _ => {
+                let mut shapes = pick(&MOUTH, 2 + (r() * 3.0) as usize, &mut r);
+                if five {
+                    shapes.extend(pick(&EYES, 1 + (r() * 2.0) as usize, &mut r));
+                    shapes.extend(pick(&BROWS, 1 + (r() * 2.0) as usize, &mut r));
+                }
+                let (lo, hi) = if exaggerated { (1.3, 1.8) } else { (0.3, 1.0) };
+                shapes.iter().map(|s| ((*s).to_owned(), ((lo + (hi - lo) * r()) * 100.0).round() / 100.0)).collect()
+            }
+        };
+        let stroke_scale = beyond.map_or(1.0, |b| b.stroke_scale);
         let dir = root.join(&name);
         std::fs::create_dir_all(&dir)?;
         let regions: Vec<&str> = if five { vec!["mouth", "eye_l", "eye_r", "brow_l", "brow_r"] } else { vec!["mouth"] };
         let list: Vec<String> = regions.iter().map(|r| format!("        #{{ name: \"{r}\", landmarks: rig::{r}() }},")).collect();
-        let what = if exaggerated { "an exaggerated expression (weights beyond 1)" } else { "a known expression" };
+        let what = match beyond {
+            Some(b) => format!("{} (past the rig's reach)", b.what),
+            None if exaggerated => "an exaggerated expression (weights beyond 1)".to_owned(),
+            None => "a known expression".to_owned(),
+        };
+        let what = if stroke_scale != 1.0 { format!("{what}; truth.json holds the expression before scaling") } else { what };
         let job = format!(
             "// Truth example {k}: strokes drawn from {what} in truth.json, from a random\n// start, in a random direction, with 0.5 px jitter\n// (crates/sketchface_script/examples/make_truth_set.rs).\nimport \"rigs/ict\" as rig;\n#{{\n    rig: rig::rig(), camera: rig::camera(),\n    lifting_surface: rig::skin(), roi: rig::roi(),\n    strokes: \"strokes.svg\",\n    regions: [\n{}\n    ],\n}}\n",
             list.join("\n")
@@ -82,6 +132,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|(region, set)| {
                 let px: Vec<Vec2> = set.vertices.iter().map(|&v| camera.project(&posed[v as usize]).0).collect();
                 let mut pts = sketchface_core::sketch::resample(&px, set.closed, 64);
+                if stroke_scale != 1.0 {
+                    let centre = pts.iter().sum::<Vec2>() / pts.len() as f64;
+                    for p in &mut pts {
+                        *p = centre + (*p - centre) * stroke_scale;
+                    }
+                }
                 if set.closed {
                     let start = (r() * pts.len() as f64) as usize % pts.len();
                     pts.rotate_left(start);
@@ -96,7 +152,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             })
             .collect();
         std::fs::write(dir.join("strokes.svg"), sketchface_pipeline::demo::strokes_svg(&camera, &strokes))?;
-        std::fs::write(dir.join("truth.json"), serde_json::to_string_pretty(&serde_json::json!({ "weights": weights }))?)?;
+        let truth = if stroke_scale != 1.0 {
+            serde_json::json!({ "weights": weights, "stroke_scale": stroke_scale })
+        } else {
+            serde_json::json!({ "weights": weights })
+        };
+        std::fs::write(dir.join("truth.json"), serde_json::to_string_pretty(&truth)?)?;
         println!("{name}: {weights:?}");
     }
     Ok(())

@@ -200,6 +200,11 @@ pub struct JobSpec {
     /// scale (`deform.lse`'s `falloff`, default 0.4; 0: no limit).
     #[serde(default)]
     pub falloff: Option<f64>,
+    /// How far F2's reach follows the correction (`deform.lse`'s `spread`,
+    /// default 2: a falloff of at least twice the largest correction of
+    /// each group of landmarks; 0: `falloff` everywhere).
+    #[serde(default)]
+    pub spread: Option<f64>,
     #[serde(default)]
     pub depth: Option<String>,
     #[serde(default)]
@@ -442,6 +447,9 @@ pub fn build_job(
     }
     if let Some(f) = spec.falloff {
         job.deformer_params = job.deformer_params.with("falloff", ParamValue::Number(f));
+    }
+    if let Some(f) = spec.spread {
+        job.deformer_params = job.deformer_params.with("spread", ParamValue::Number(f));
     }
     if let Some(l) = &spec.laplacian {
         job.deformer_params = job.deformer_params.with("laplacian", ParamValue::Text(l.clone()));

@@ -404,7 +404,8 @@ fn motion_cost(rig: &Rig, options: &DmbOptions) -> DVector<f64> {
     if options.sparsity > 0.0 {
         for b in rig.exact_blends() {
             if cost[b.shape] > 0.0 {
-                let basic: f64 = b.of.iter().map(|&(j, c)| c.abs() * options.sparsity * scale * rig.shapes[j].stats().max_displacement).sum();
+                let basic: f64 =
+                    b.of.iter().map(|&(j, c)| c.abs() * options.sparsity * scale * rig.shapes[j].stats().max_displacement).sum();
                 cost[b.shape] = cost[b.shape].max(1.25 * basic);
             }
         }

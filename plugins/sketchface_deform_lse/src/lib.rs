@@ -8,7 +8,10 @@
 //! `transforms` (true; false is plain Laplacian editing, for comparison only),
 //! `precision` (`auto` | `f64` | `f32`, default auto: the factor in single
 //! precision where it solves the system to 1e-3, else double), `reach` (8
-//! falloffs: how far from the landmarks F2 solves; 0: the whole ROI).
+//! falloffs: how far from the landmarks F2 solves; 0: the whole ROI),
+//! `spread` (2: F2's reach follows the correction; each group of landmarks
+//! gets a falloff of at least `spread` times the largest correction it
+//! carries, see [`Adaptive`]; 0: `falloff` everywhere).
 
 pub mod lse;
 
@@ -41,7 +44,10 @@ impl LseOptions {
     /// [`sketchface_core::Error::Invalid`] for unknown parameters or values.
     pub fn from_params(params: &Params) -> Result<Self> {
         const OWNER: &str = "deform.lse";
-        params.check_known(OWNER, &["laplacian", "transforms", "regularization", "refine", "falloff", "rim", "precision", "reach"])?;
+        params.check_known(
+            OWNER,
+            &["laplacian", "transforms", "regularization", "refine", "falloff", "rim", "precision", "reach", "spread"],
+        )?;
         let d = Self::default();
         let regularization = params.number(OWNER, "regularization", d.regularization)?;
         if regularization < 0.0 {
@@ -88,6 +94,7 @@ impl LseOptions {
             ));
         }
         Ok(Self {
+            falloff_field: None,
             reach,
             precision,
             rim,
@@ -125,22 +132,178 @@ impl Deformer for LseDeformer {
 
     fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>> {
         let mut options = LseOptions::from_params(setup.params)?;
+        let spread = spread_param(setup.params)?;
         // The parameter is unit-free: multiples of the rig's length scale.
         options.falloff *= setup.rig.length_scale();
         // On the welded surface: split copies follow their representative.
         let roi = setup.method_roi();
-        let lse =
-            Lse::new(setup.rig.method_topology(), &setup.rig.neutral.positions, &setup.method_constrained(), roi.as_deref(), &options)?;
-        Ok(Box::new(PreparedLse(lse, std::sync::Arc::clone(setup.rig))))
+        let constrained = setup.method_constrained();
+        let lse = Lse::new(setup.rig.method_topology(), &setup.rig.neutral.positions, &constrained, roi.as_deref(), &options)?;
+        let adaptive = (spread > 0.0 && options.falloff > 0.0).then(|| Adaptive::new(setup.rig, constrained, roi, options, spread));
+        Ok(Box::new(PreparedLse { base: Arc::new(lse), adaptive, rig: Arc::clone(setup.rig) }))
     }
 }
 
-struct PreparedLse(Lse, std::sync::Arc<sketchface_core::Rig>);
+/// `spread`'s default: each group of landmarks gets a falloff of at least
+/// twice the largest correction it carries (BENCHMARKS.md, issue 19).
+pub const DEFAULT_SPREAD: f64 = 2.0;
+
+fn spread_param(params: &Params) -> Result<f64> {
+    let spread = params.number("deform.lse", "spread", DEFAULT_SPREAD)?;
+    if spread.is_nan() || spread < 0.0 || !spread.is_finite() {
+        return Err(sketchface_core::Error::invalid(
+            "deform.lse",
+            format!("spread is {spread}"),
+            format!("use zero (the falloff everywhere) or a positive factor (default {DEFAULT_SPREAD})"),
+        ));
+    }
+    Ok(spread)
+}
+
+/// F2's reach following the correction it carries.
+///
+/// A correction `c` screened over a falloff `f` bends the surface by about
+/// `c / f`: squeezed into a narrow band, a large correction (a stroke past
+/// what the shapes reach) folds triangles and ripples the forehead, while a
+/// wide band would blur small in-span corrections that should stay local.
+/// So the landmarks are grouped (those within two falloffs of each other:
+/// a chain, or a region's chains), and each group `g` carrying a largest
+/// correction `c_g` (target minus F1 position) gets the falloff
+/// `f_g = falloff * 2^k`, the smallest such at least `spread * c_g` (`k`
+/// at most [`MAX_LEVEL`]). A free vertex takes the largest `f_g` among the
+/// groups within four of their falloffs (the correction has decayed about
+/// a thousandfold there), else the base falloff. Levels are powers of two
+/// so a dragged stroke meets few distinct systems: each is prepared once,
+/// when first needed, and kept ([`CACHED`] of them).
+pub struct Adaptive {
+    rig: Arc<sketchface_core::Rig>,
+    constrained: Vec<u32>,
+    roi: Option<Vec<u32>>,
+    options: LseOptions,
+    spread: f64,
+    /// Per group, indices into `constrained`.
+    groups: Vec<Vec<usize>>,
+    cache: std::sync::Mutex<Vec<(Vec<u8>, Arc<Lse>)>>,
+}
+
+/// The largest level: a falloff of `falloff * 2^5` (12.8 length scales at
+/// the default, the size of a face).
+pub const MAX_LEVEL: u8 = 5;
+/// Prepared systems kept per constrained set.
+pub const CACHED: usize = 6;
+
+impl Adaptive {
+    fn new(rig: &Arc<sketchface_core::Rig>, constrained: Vec<u32>, roi: Option<Vec<u32>>, options: LseOptions, spread: f64) -> Self {
+        let groups = group_landmarks(&rig.neutral.positions, &constrained, 2.0 * options.falloff);
+        Self { rig: Arc::clone(rig), constrained, roi, options, spread, groups, cache: std::sync::Mutex::new(Vec::new()) }
+    }
+
+    /// The level of each group for these targets (all 0: the base system).
+    pub fn levels(&self, input: &[Vec3], targets: &[Vec3]) -> Vec<u8> {
+        self.groups
+            .iter()
+            .map(|g| {
+                let c = g.iter().map(|&k| (targets[k] - input[self.constrained[k] as usize]).norm()).fold(0.0f64, f64::max);
+                let want = self.spread * c / self.options.falloff;
+                let mut level = 0u8;
+                while level < MAX_LEVEL && f64::from(1u32 << level) < want {
+                    level += 1;
+                }
+                level
+            })
+            .collect()
+    }
+
+    /// The per-vertex falloff of `levels` (#V, length units).
+    pub fn field(&self, levels: &[u8]) -> Vec<f64> {
+        let rest = &self.rig.neutral.positions;
+        let base = self.options.falloff;
+        let mut field = vec![base; rest.len()];
+        for (g, &level) in self.groups.iter().zip(levels) {
+            if level == 0 {
+                continue;
+            }
+            let f = base * f64::from(1u32 << level);
+            let members: Vec<Vec3> = g.iter().map(|&k| rest[self.constrained[k] as usize]).collect();
+            let reach2 = (4.0 * f).powi(2);
+            for (p, out) in rest.iter().zip(field.iter_mut()) {
+                if *out < f && members.iter().any(|m| (m - p).norm_squared() <= reach2) {
+                    *out = f;
+                }
+            }
+        }
+        field
+    }
+
+    /// The system for these targets: prepared on first use, then kept.
+    fn system(&self, input: &[Vec3], targets: &[Vec3]) -> Result<Option<Arc<Lse>>> {
+        let levels = self.levels(input, targets);
+        if levels.iter().all(|&l| l == 0) {
+            return Ok(None);
+        }
+        let mut cache = self.cache.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some(k) = cache.iter().position(|(key, _)| *key == levels) {
+            let hit = cache.remove(k);
+            let lse = Arc::clone(&hit.1);
+            cache.push(hit);
+            return Ok(Some(lse));
+        }
+        let mut options = self.options.clone();
+        options.falloff_field = Some(self.field(&levels).into());
+        let lse =
+            Arc::new(Lse::new(self.rig.method_topology(), &self.rig.neutral.positions, &self.constrained, self.roi.as_deref(), &options)?);
+        if cache.len() >= CACHED {
+            cache.remove(0);
+        }
+        cache.push((levels, Arc::clone(&lse)));
+        Ok(Some(lse))
+    }
+}
+
+/// Groups of landmarks (indices into `constrained`): single linkage at
+/// `gap` (straight-line distance on `rest`).
+fn group_landmarks(rest: &[Vec3], constrained: &[u32], gap: f64) -> Vec<Vec<usize>> {
+    let m = constrained.len();
+    let mut parent: Vec<usize> = (0..m).collect();
+    fn root(parent: &mut [usize], mut a: usize) -> usize {
+        while parent[a] != a {
+            parent[a] = parent[parent[a]];
+            a = parent[a];
+        }
+        a
+    }
+    let gap2 = gap * gap;
+    for a in 0..m {
+        for b in a + 1..m {
+            if (rest[constrained[a] as usize] - rest[constrained[b] as usize]).norm_squared() <= gap2 {
+                let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+                parent[ra] = rb;
+            }
+        }
+    }
+    let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+    for k in 0..m {
+        let r = root(&mut parent, k);
+        groups.entry(r).or_default().push(k);
+    }
+    groups.into_values().collect()
+}
+
+struct PreparedLse {
+    base: Arc<Lse>,
+    adaptive: Option<Adaptive>,
+    rig: Arc<sketchface_core::Rig>,
+}
 
 impl PreparedDeform for PreparedLse {
     fn solve(&self, input: &[Vec3], targets: &[Vec3], _start_weights: Option<&[f64]>) -> Result<DeformResult> {
-        let mut positions = self.0.solve(input, targets)?;
-        self.1.spread_to_copies(&mut positions);
+        // A wrong count or a non-finite value is the base system's error.
+        let system = match &self.adaptive {
+            Some(a) if targets.len() == a.constrained.len() && input.len() == self.rig.vertex_count() => a.system(input, targets)?,
+            _ => None,
+        };
+        let mut positions = system.as_ref().unwrap_or(&self.base).solve(input, targets)?;
+        self.rig.spread_to_copies(&mut positions);
         Ok(DeformResult { positions, weights: None })
     }
 }

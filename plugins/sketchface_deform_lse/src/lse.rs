@@ -61,6 +61,10 @@ pub struct LseOptions {
     /// Laplacian, so a screen of strength `mu` fades over `h mu^(-1/4)`).
     /// The larger of this and `regularization` applies.
     pub falloff: f64,
+    /// A falloff per vertex (#V, length units), in place of `falloff`
+    /// where given: F2's reach following the correction (see
+    /// [`crate::Adaptive`]). `reach` then counts local falloffs.
+    pub falloff_field: Option<std::sync::Arc<[f64]>>,
     /// Weight of the energy rows at and next to the constrained vertices
     /// (1: every row alike). Heavier rims keep the one-rings around the
     /// landmarks (the lip's and lid's edges) closer to a similarity of
@@ -83,7 +87,17 @@ pub struct LseOptions {
 
 impl Default for LseOptions {
     fn default() -> Self {
-        Self { laplacian: LaplacianKind::Cotangent, transforms: true, regularization: 1e-4, refine: 0, falloff: 0.0, rim: 1.0, precision: Precision::F64, reach: DEFAULT_REACH }
+        Self {
+            laplacian: LaplacianKind::Cotangent,
+            transforms: true,
+            regularization: 1e-4,
+            refine: 0,
+            falloff: 0.0,
+            falloff_field: None,
+            rim: 1.0,
+            precision: Precision::F64,
+            reach: DEFAULT_REACH,
+        }
     }
 }
 
@@ -92,7 +106,17 @@ pub const DEFAULT_REACH: f64 = 8.0;
 
 /// The vertices within `limit` of a constrained vertex along the edges of
 /// `neighbors` (Dijkstra, stopped at `limit`), restricted to `in_roi`.
-fn within_reach(constrained: &[u32], in_roi: &[bool], neighbors: (&[u32], &[u32]), rest: &[Vec3], limit: f64) -> Vec<u32> {
+///
+/// With `field` (a falloff per vertex), an edge counts its length over the
+/// mean of its ends' falloffs, and `limit` is in falloffs.
+fn within_reach(
+    constrained: &[u32],
+    in_roi: &[bool],
+    neighbors: (&[u32], &[u32]),
+    rest: &[Vec3],
+    limit: f64,
+    field: Option<&[f64]>,
+) -> Vec<u32> {
     use std::cmp::Reverse;
     let (offsets, adjacent) = neighbors;
     let mut dist = vec![f64::INFINITY; in_roi.len()];
@@ -111,7 +135,8 @@ fn within_reach(constrained: &[u32], in_roi: &[bool], neighbors: (&[u32], &[u32]
             if !in_roi[u as usize] {
                 continue;
             }
-            let du = d + (rest[u as usize] - rest[v as usize]).norm();
+            let length = (rest[u as usize] - rest[v as usize]).norm();
+            let du = d + field.map_or(length, |f| 2.0 * length / (f[u as usize] + f[v as usize]));
             if du <= limit && du < dist[u as usize] {
                 dist[u as usize] = du;
                 heap.push(Reverse((du.to_bits(), u)));
@@ -201,8 +226,8 @@ fn lse_block(ring: &[u32], coef: &[f64], fit: Option<&[f64]>, rest: &[Vec3]) -> 
 
 /// Per free vertex, `(h_i / falloff)^4` (empty when `falloff` is 0): see
 /// [`LseOptions::falloff`].
-fn falloff_screen(partition: &Partition, lap: &Laplacian, rest: &[Vec3], falloff: f64) -> Vec<f64> {
-    if falloff.is_nan() || falloff <= 0.0 {
+fn falloff_screen(partition: &Partition, lap: &Laplacian, rest: &[Vec3], falloff: f64, field: Option<&[f64]>) -> Vec<f64> {
+    if field.is_none() && (falloff.is_nan() || falloff <= 0.0) {
         return Vec::new();
     }
     partition
@@ -211,7 +236,7 @@ fn falloff_screen(partition: &Partition, lap: &Laplacian, rest: &[Vec3], falloff
         .map(|&u| {
             let (nb, _) = lap.row(u as usize);
             let h = nb.iter().map(|&j| (rest[j as usize] - rest[u as usize]).norm()).sum::<f64>() / nb.len().max(1) as f64;
-            (h / falloff).powi(4)
+            (h / field.map_or(falloff, |f| f[u as usize])).powi(4)
         })
         .collect()
 }
@@ -418,10 +443,20 @@ impl Lse {
         } else {
             0.0
         };
-        let limit = options.reach * options.falloff;
+        let field = options.falloff_field.as_deref();
+        if let Some(f) = field {
+            if f.len() != n || f.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+                return Err(Error::invalid(
+                    OWNER,
+                    format!("a falloff field of {} values for {n} vertices", f.len()),
+                    "give one positive falloff per vertex",
+                ));
+            }
+        }
+        let limit = if field.is_some() { options.reach } else { options.reach * options.falloff };
         let mut partition = whole;
         if limit > 0.0 && limit.is_finite() {
-            let near = within_reach(&partition.constrained, &partition.in_roi, (&lap.offsets, &lap.neighbors), rest, limit);
+            let near = within_reach(&partition.constrained, &partition.in_roi, (&lap.offsets, &lap.neighbors), rest, limit, field);
             if near.len() < partition.in_roi.iter().filter(|&&r| r).count() {
                 partition = Partition::new(OWNER, n, constrained, Some(&near), (&lap.offsets, &lap.neighbors), require_anchors)?;
                 let keep: Vec<bool> = lrows.iter().map(|(ring, _)| partition.in_roi[ring[0] as usize]).collect();
@@ -435,7 +470,7 @@ impl Lse {
                 }
             }
         }
-        let screen = falloff_screen(&partition, &lap, rest, options.falloff);
+        let screen = falloff_screen(&partition, &lap, rest, options.falloff, field);
         let (solver, cross) = assemble(OWNER, &blocks, 3, &partition, options.regularization, &screen, mean, options.precision)?;
         drop(blocks);
         let refinement = if options.transforms && options.refine > 0 {

@@ -161,3 +161,65 @@ fn cutting_the_system_to_its_reach_and_single_precision_change_the_answer_by_lit
         }
     }
 }
+
+/// Folded triangles and the largest relative edge change of `out` against `input`.
+fn folds_and_stretch(rig: &sketchface_core::Rig, input: &[Vec3], out: &[Vec3], roi: &[u32]) -> (usize, f64) {
+    let inside: std::collections::HashSet<u32> = roi.iter().copied().collect();
+    let mut folds = 0;
+    let mut stretch = 0.0f64;
+    for t in rig.neutral.topology.triangles().iter().filter(|t| t.iter().all(|v| inside.contains(v))) {
+        let n = |p: &[Vec3]| (p[t[1] as usize] - p[t[0] as usize]).cross(&(p[t[2] as usize] - p[t[0] as usize]));
+        folds += usize::from(n(input).dot(&n(out)) < 0.0);
+        for k in 0..3 {
+            let (a, b) = (t[k] as usize, t[(k + 1) % 3] as usize);
+            let l0 = (input[a] - input[b]).norm();
+            stretch = stretch.max(((out[a] - out[b]).norm() - l0).abs() / l0);
+        }
+    }
+    (folds, stretch)
+}
+
+#[test]
+fn reach_follows_the_correction_small_ones_stay_local_large_ones_spread() {
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let mut constrained = Vec::new();
+    for name in ["mouth", "eye_l", "eye_r", "brow_r"] {
+        constrained.extend(&rig.landmarks[name].vertices);
+    }
+    let brow = rig.landmarks["brow_l"].vertices.clone();
+    constrained.extend(&brow);
+    let roi = rig.groups["face"].clone();
+    let p = &rig.neutral.positions;
+    let prepare = |spread: f64| {
+        let params = sketchface_core::Params::new().with("spread", sketchface_core::ParamValue::Number(spread));
+        LseDeformer
+            .prepare(&sketchface_core::DeformSetup { rig: &rig, constrained: &constrained, roi: Some(&roi), params: &params })
+            .unwrap()
+    };
+    let (adaptive, fixed) = (prepare(DEFAULT_SPREAD), prepare(0.0));
+    let l = rig.length_scale();
+    // A small correction (a tenth of the falloff) is the base system's: the same answer.
+    let small: Vec<Vec3> = constrained.iter().map(|&v| p[v as usize] + Vec3::new(0.0, 0.01 * l, 0.0)).collect();
+    let (a, f) = (adaptive.solve(p, &small, None).unwrap().positions, fixed.solve(p, &small, None).unwrap().positions);
+    assert!(a.iter().zip(&f).all(|(x, y)| x == y), "a small correction must not change the system");
+    // One brow raised by one and a half length scales past F1 (the eyes,
+    // the mouth and the other brow held): the brow's correction spreads
+    // (no fold where a fixed falloff folds 33, a fifth of the stretch), and
+    // every constraint lands exactly.
+    let big: Vec<Vec3> =
+        constrained.iter().map(|&v| p[v as usize] + Vec3::new(0.0, if brow.contains(&v) { 1.5 * l } else { 0.01 * l }, 0.0)).collect();
+    let (a, f) = (adaptive.solve(p, &big, None).unwrap().positions, fixed.solve(p, &big, None).unwrap().positions);
+    for (k, &v) in constrained.iter().enumerate() {
+        assert!((a[v as usize] - big[k]).norm() < 1e-9 * l, "constraint {v}");
+    }
+    let ((fa, sa), (ff, sf)) = (folds_and_stretch(&rig, p, &a, &roi), folds_and_stretch(&rig, p, &f, &roi));
+    eprintln!(
+        "brow raised 1.5 length scales: spread {DEFAULT_SPREAD}: {fa} folds, stretch {sa:.2}; fixed falloff: {ff} folds, stretch {sf:.2}"
+    );
+    assert!(fa == 0 && ff > 10 && sa * 3.0 < sf, "spread: {fa} folds, stretch {sa}; fixed: {ff} folds, stretch {sf}");
+    let eye = rig.landmarks["eye_r"].vertices[0] as usize;
+    assert!((a[eye] - p[eye]).norm() < 0.05 * 3.0 * l, "the other side's eye barely moves");
+    // Solving again reuses the system it prepared.
+    let again = adaptive.solve(p, &big, None).unwrap().positions;
+    assert!(again.iter().zip(&a).all(|(x, y)| x == y));
+}

@@ -196,7 +196,12 @@ impl Doc {
         }
         let (json, blob): (Cow<[u8]>, Option<Vec<u8>>) = if bytes.starts_with(b"glTF") {
             let glb = gltf::binary::Glb::from_slice(bytes).map_err(|e| {
-                Error::parse(path, None, format!("not a readable glTF 2.0 file (binary container: {e})"), "the file is truncated or not a .glb: export it again")
+                Error::parse(
+                    path,
+                    None,
+                    format!("not a readable glTF 2.0 file (binary container: {e})"),
+                    "the file is truncated or not a .glb: export it again",
+                )
             })?;
             (Cow::Owned(glb.json.into_owned()), glb.bin.map(Cow::into_owned))
         } else {
@@ -225,7 +230,12 @@ impl Doc {
     }
 
     fn err(&self, what: impl Into<String>) -> Error {
-        Error::parse(&self.path, None, what.into(), "the file is corrupt or truncated: export it again (or check it with the Khronos glTF Validator)")
+        Error::parse(
+            &self.path,
+            None,
+            what.into(),
+            "the file is corrupt or truncated: export it again (or check it with the Khronos glTF Validator)",
+        )
     }
 
     /// The extensions the file uses that the reader has no need of (a line
@@ -256,7 +266,9 @@ impl Doc {
             None => match (&self.blob, k) {
                 (Some(blob), 0) => blob.clone(),
                 _ if b.extensions.get("EXT_meshopt_compression").or(b.extensions.get("KHR_meshopt_compression")).is_some() => {
-                    return Err(self.err(format!("buffer {k} is a meshopt fallback with no data, and a view that is not compressed reads it")));
+                    return Err(
+                        self.err(format!("buffer {k} is a meshopt fallback with no data, and a view that is not compressed reads it"))
+                    );
                 }
                 _ => return Err(self.err(format!("buffer {k} has no uri and is not the GLB's binary chunk"))),
             },
@@ -337,7 +349,9 @@ impl Doc {
         }
         let src = &src[m.byte_offset as usize..(m.byte_offset + m.byte_length) as usize];
         let size = m.count.checked_mul(m.byte_stride).filter(|&s| s <= MAX_ELEMENTS * 16 && m.count <= MAX_ELEMENTS);
-        let Some(size) = size else { return Err(self.err(format!("buffer view {k}: {} elements of {} bytes is too large", m.count, m.byte_stride))) };
+        let Some(size) = size else {
+            return Err(self.err(format!("buffer view {k}: {} elements of {} bytes is too large", m.count, m.byte_stride)));
+        };
         let (count, stride) = (m.count as usize, m.byte_stride as usize);
         if stride == 0 {
             return Err(self.err(format!("buffer view {k}: meshopt byteStride is 0")));
@@ -421,7 +435,8 @@ impl Doc {
             return Err(self.err(format!("{what}: accessor {k} declares {} elements", a.count)));
         }
         let n = a.count as usize;
-        let size = component_size(a.component_type).ok_or_else(|| self.err(format!("{what}: accessor {k} has component type {}", a.component_type)))?;
+        let size = component_size(a.component_type)
+            .ok_or_else(|| self.err(format!("{what}: accessor {k} has component type {}", a.component_type)))?;
         if a.buffer_view.is_none() && n * width > (4 * self.file_len).max(1 << 16) {
             return Err(self.err(format!("{what}: accessor {k} asks for {n} elements with no data of its own")));
         }
@@ -434,7 +449,11 @@ impl Doc {
                 let (data, base, stride) = self.view(view)?;
                 let stride = stride.filter(|&s| s > 0).unwrap_or(elem);
                 let start = (base as u64).saturating_add(a.byte_offset);
-                let last_end = if n == 0 { start } else { start.saturating_add((n as u64 - 1).saturating_mul(stride as u64)).saturating_add(elem as u64) };
+                let last_end = if n == 0 {
+                    start
+                } else {
+                    start.saturating_add((n as u64 - 1).saturating_mul(stride as u64)).saturating_add(elem as u64)
+                };
                 let limit = if self.views.borrow().contains_key(&view) {
                     data.len() as u64
                 } else {
@@ -481,7 +500,12 @@ impl Doc {
             }
         }
         if let Some(bad) = out.iter().find(|x| !x.is_finite()) {
-            return Err(Error::parse(&self.path, None, format!("{what}: accessor {k} holds {bad}"), "every coordinate must be a finite number: export again"));
+            return Err(Error::parse(
+                &self.path,
+                None,
+                format!("{what}: accessor {k} holds {bad}"),
+                "every coordinate must be a finite number: export again",
+            ));
         }
         Ok(out)
     }
@@ -519,7 +543,11 @@ impl Doc {
         let (data, base, stride) = self.view(view)?;
         let stride = stride.filter(|&s| s > 0).unwrap_or(size);
         let start = (base as u64).saturating_add(offset);
-        let end = if count == 0 { start } else { start.saturating_add((count as u64 - 1).saturating_mul(stride as u64)).saturating_add(size as u64) };
+        let end = if count == 0 {
+            start
+        } else {
+            start.saturating_add((count as u64 - 1).saturating_mul(stride as u64)).saturating_add(size as u64)
+        };
         if end > data.len() as u64 {
             return Err(self.err(format!("{what}: {count} indices run past buffer view {view}")));
         }

@@ -76,7 +76,10 @@ pub fn glb_into_source(rig: &Rig, extra: &[Shape]) -> Result<Option<Vec<u8>>> {
             // with empty ones (glTF wants the same count in a mesh).
             for _ in prim.targets.len()..first {
                 let acc = push_deltas(&mut root, &mut bin, &vec![[0f32; 3]; count], None);
-                root["meshes"][mi]["primitives"][pi]["targets"].as_array_mut().ok_or_else(|| bad(path, "targets"))?.push(json!({"POSITION": acc}));
+                root["meshes"][mi]["primitives"][pi]["targets"]
+                    .as_array_mut()
+                    .ok_or_else(|| bad(path, "targets"))?
+                    .push(json!({"POSITION": acc}));
             }
             for shape in extra {
                 let mut local = vec![[0f32; 3]; count];
@@ -256,7 +259,14 @@ fn embed_buffers(doc: &Doc, root: &mut Value, path: &Path) -> Result<Vec<u8>> {
 
 /// Animation channels that drive the weights of a node whose mesh grew:
 /// each keyframe's output gets `added` zeros (a new float accessor).
-fn grow_animated_weights(doc: &Doc, root: &mut Value, bin: &mut Vec<u8>, nodes: &[(usize, usize)], added: usize, path: &Path) -> Result<()> {
+fn grow_animated_weights(
+    doc: &Doc,
+    root: &mut Value,
+    bin: &mut Vec<u8>,
+    nodes: &[(usize, usize)],
+    added: usize,
+    path: &Path,
+) -> Result<()> {
     let Some(anims) = root.get("animations").and_then(Value::as_array).cloned() else { return Ok(()) };
     for (a, anim) in anims.iter().enumerate() {
         let channels = anim.get("channels").and_then(Value::as_array).cloned().unwrap_or_default();
@@ -312,7 +322,9 @@ fn add_vrm(root: &mut Value, new_index: &[(usize, usize)], nodes: &[(usize, usiz
         if let Some(ex) = root.pointer_mut("/extensions/VRMC_vrm/expressions") {
             let binds: Vec<Value> = nodes
                 .iter()
-                .filter_map(|&(n, m)| new_index.iter().find(|(mm, _)| *mm == m).map(|&(_, first)| json!({"node": n, "index": first + k, "weight": 1.0})))
+                .filter_map(|&(n, m)| {
+                    new_index.iter().find(|(mm, _)| *mm == m).map(|&(_, first)| json!({"node": n, "index": first + k, "weight": 1.0}))
+                })
                 .collect();
             if !ex.get("custom").is_some_and(Value::is_object) {
                 ex["custom"] = json!({});

@@ -164,9 +164,20 @@ fn target_names(doc: &Doc, mesh: usize, label: &str) -> Result<Vec<String>> {
 }
 
 /// Per vertex, its skin's blended matrix at rest.
-fn skin_matrices(doc: &Doc, node: usize, prim: &crate::doc::Primitive, world: &[Mat4], count: usize, where_: &str) -> Result<Option<Vec<Mat4>>> {
+fn skin_matrices(
+    doc: &Doc,
+    node: usize,
+    prim: &crate::doc::Primitive,
+    world: &[Mat4],
+    count: usize,
+    where_: &str,
+) -> Result<Option<Vec<Mat4>>> {
     let Some(s) = doc.root.nodes[node].skin else { return Ok(None) };
-    let skin = doc.root.skins.get(s).ok_or_else(|| Error::parse(&doc.path, None, format!("{where_}: skin {s} is not in the file"), "export the avatar again"))?;
+    let skin = doc
+        .root
+        .skins
+        .get(s)
+        .ok_or_else(|| Error::parse(&doc.path, None, format!("{where_}: skin {s} is not in the file"), "export the avatar again"))?;
     let ibm = match skin.inverse_bind_matrices {
         Some(a) => doc.floats(a, 16, &format!("skin {s} inverse bind matrices"))?,
         None => Mat4::identity().as_slice().iter().map(|&x| x as f32).cycle().take(16 * skin.joints.len()).collect(),
@@ -193,7 +204,12 @@ fn skin_matrices(doc: &Doc, node: usize, prim: &crate::doc::Primitive, world: &[
         let js = doc.floats(ja, 4, &format!("{where_} JOINTS_{set}"))?;
         let ws = doc.floats(wa, 4, &format!("{where_} WEIGHTS_{set}"))?;
         if js.len() < 4 * count || ws.len() < 4 * count {
-            return Err(Error::parse(&doc.path, None, format!("{where_}: JOINTS_{set}/WEIGHTS_{set} have fewer entries than vertices"), "export the avatar again"));
+            return Err(Error::parse(
+                &doc.path,
+                None,
+                format!("{where_}: JOINTS_{set}/WEIGHTS_{set} have fewer entries than vertices"),
+                "export the avatar again",
+            ));
         }
         for v in 0..count {
             for c in 0..4 {
@@ -203,7 +219,12 @@ fn skin_matrices(doc: &Doc, node: usize, prim: &crate::doc::Primitive, world: &[
                 }
                 let j = js[4 * v + c] as usize;
                 let jm = joint.get(j).ok_or_else(|| {
-                    Error::parse(&doc.path, None, format!("{where_}: vertex {v} names joint {j}; the skin has {}", joint.len()), "export the avatar again")
+                    Error::parse(
+                        &doc.path,
+                        None,
+                        format!("{where_}: vertex {v} names joint {j}; the skin has {}", joint.len()),
+                        "export the avatar again",
+                    )
                 })?;
                 m[v] += jm * w;
                 total[v] += w;
@@ -238,7 +259,12 @@ pub(crate) fn read_doc(doc: &Doc, options: &RigReadOptions) -> Result<Read> {
     for node in doc.drawn_nodes() {
         let Some(mi) = doc.root.nodes[node].mesh else { continue };
         let Some(mesh) = doc.root.meshes.get(mi) else {
-            return Err(Error::parse(path, None, format!("node {node} draws mesh {mi}, which is not in the file"), "export the file again"));
+            return Err(Error::parse(
+                path,
+                None,
+                format!("node {node} draws mesh {mi}, which is not in the file"),
+                "export the file again",
+            ));
         };
         mesh_count += 1;
         let label = mesh.name.clone().or_else(|| doc.root.nodes[node].name.clone()).unwrap_or_else(|| format!("mesh{mi}"));
@@ -274,7 +300,12 @@ pub(crate) fn read_doc(doc: &Doc, options: &RigReadOptions) -> Result<Read> {
                 None => (0..count as u32).collect(),
             };
             if let Some(bad) = idx.iter().find(|&&i| i as usize >= count) {
-                return Err(Error::parse(path, None, format!("{where_}: index {bad} out of range ({count} vertices)"), "the file is corrupt: export it again"));
+                return Err(Error::parse(
+                    path,
+                    None,
+                    format!("{where_}: index {bad} out of range ({count} vertices)"),
+                    "the file is corrupt: export it again",
+                ));
             }
             match prim.mode.unwrap_or(4) {
                 4 => triangles.extend(idx.chunks_exact(3).map(|t| [base + t[0], base + t[1], base + t[2]])),
@@ -340,13 +371,7 @@ pub(crate) fn read_doc(doc: &Doc, options: &RigReadOptions) -> Result<Read> {
             }
         }
         names_of[mi] = names.clone();
-        parts.push(RigPart {
-            name: label,
-            first: part_first,
-            count: positions.len() as u32 - part_first,
-            skinned,
-            shapes: names.len(),
-        });
+        parts.push(RigPart { name: label, first: part_first, count: positions.len() as u32 - part_first, skinned, shapes: names.len() });
     }
     if mesh_count == 0 {
         return Err(Error::parse(path, None, "the file has no mesh", "export the face mesh with its morph targets"));

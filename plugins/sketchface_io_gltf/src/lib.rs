@@ -135,18 +135,23 @@ mod zero_shape {
     /// accessor without data, which this project's own reader refused.
     #[test]
     fn a_shape_that_moves_nothing_round_trips() {
-        use std::sync::Arc;
         use sketchface_core::{Mesh, Rig, Shape, Topology, Vec3};
+        use std::sync::Arc;
         let t = Arc::new(Topology::from_polygons("t", 3, &[3], vec![0, 1, 2], None).unwrap());
         let p = vec![Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0)];
-        let shapes = vec![Shape::from_sparse("still", vec![], vec![]).unwrap(), Shape::from_sparse("up", vec![2], vec![[0.0, 0.0, 1.0]]).unwrap()];
+        let shapes =
+            vec![Shape::from_sparse("still", vec![], vec![]).unwrap(), Shape::from_sparse("up", vec![2], vec![[0.0, 0.0, 1.0]]).unwrap()];
         let rig = Rig::new("t", Mesh::new("t", p, t).unwrap(), shapes, Default::default(), Default::default()).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("r.glb");
         std::fs::write(&path, crate::glb_bytes(&rig).unwrap()).unwrap();
         let back = crate::read_gltf(&path, &sketchface_core::RigReadOptions::default()).unwrap();
         assert_eq!(back.shapes.len(), 2);
-        assert!(back.shapes.iter().any(|s| s.name == "still" && s.indices().is_empty()), "{:?}", back.shapes.iter().map(|s| &s.name).collect::<Vec<_>>());
+        assert!(
+            back.shapes.iter().any(|s| s.name == "still" && s.indices().is_empty()),
+            "{:?}",
+            back.shapes.iter().map(|s| &s.name).collect::<Vec<_>>()
+        );
     }
 }
 #[cfg(test)]

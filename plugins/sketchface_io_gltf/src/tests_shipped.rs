@@ -197,8 +197,11 @@ fn names_come_from_the_mesh_then_the_primitives_then_the_accessors_and_clashes_a
         }
         p
     };
-    let file = |name: &str, mesh: Value| b.write(dir.path(), name, json!({"scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}], "meshes": [mesh]}));
-    let read = |p: std::path::PathBuf| read_gltf(&p, &RigReadOptions::default()).map(|r| r.shape_names().iter().map(|s| s.to_string()).collect::<Vec<String>>());
+    let file =
+        |name: &str, mesh: Value| b.write(dir.path(), name, json!({"scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}], "meshes": [mesh]}));
+    let read = |p: std::path::PathBuf| {
+        read_gltf(&p, &RigReadOptions::default()).map(|r| r.shape_names().iter().map(|s| s.to_string()).collect::<Vec<String>>())
+    };
     let mesh_level = file("a.gltf", json!({"extras": {"targetNames": ["fromMesh"]}, "primitives": [prim(Some(json!(["fromPrim"])))]}));
     assert_eq!(read(mesh_level).unwrap(), ["fromMesh"]);
     let prim_level = file("b.gltf", json!({"primitives": [prim(Some(json!(["fromPrim"]))), prim(None), prim(Some(json!(["fromPrim"])))]}));
@@ -231,7 +234,8 @@ fn a_skinned_mesh_is_read_in_its_skins_rest_pose() {
     // (a huge scale) must be ignored, as the spec says.
     let cm: Vec<f32> = QUAD.concat().iter().map(|c| c * 100.0).collect();
     let pv = b.view(&f32s(&cm), None);
-    let pos_cm = b.accessor(json!({"bufferView": pv, "componentType": 5126, "count": 4, "type": "VEC3", "min": [0,0,0], "max": [100,100,0]}));
+    let pos_cm =
+        b.accessor(json!({"bufferView": pv, "componentType": 5126, "count": 4, "type": "VEC3", "min": [0,0,0], "max": [100,100,0]}));
     let _ = pos;
     let jv = b.view(&[0u8, 0, 0, 0].repeat(4), None);
     let joints = b.accessor(json!({"bufferView": jv, "componentType": 5121, "count": 4, "type": "VEC4"}));
@@ -270,7 +274,11 @@ fn vrm_groups_name_their_targets_and_blends_become_shapes() {
         {"name": "Surprised", "presetName": "unknown", "binds": [{"mesh": 0, "index": 0, "weight": 50}, {"mesh": 0, "index": 1, "weight": 100}]},
         {"name": "Neutral", "presetName": "neutral", "binds": []}
     ]}});
-    let path = b.write(dir.path(), "avatar.gltf", json!({"extensionsUsed": ["VRM"], "extensions": {"VRM": vrm0}, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}], "meshes": mesh}));
+    let path = b.write(
+        dir.path(),
+        "avatar.gltf",
+        json!({"extensionsUsed": ["VRM"], "extensions": {"VRM": vrm0}, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}], "meshes": mesh}),
+    );
     // A .vrm is a glb: read as one (here the JSON form, renamed).
     let vrm = dir.path().join("avatar.vrm");
     std::fs::copy(&path, &vrm).unwrap();

@@ -78,7 +78,12 @@ fn groups(doc: &Doc) -> Vec<Group> {
 
 /// Names and adds the groups' shapes (see the module docs). `names_of`
 /// gives each mesh's target names; `shapes` are (name, sparse deltas).
-pub(crate) fn apply(doc: &Doc, names_of: &[Vec<String>], shapes: &mut Vec<(String, Vec<(u32, [f32; 3])>)>, notes: &mut Vec<String>) -> Result<()> {
+pub(crate) fn apply(
+    doc: &Doc,
+    names_of: &[Vec<String>],
+    shapes: &mut Vec<(String, Vec<(u32, [f32; 3])>)>,
+    notes: &mut Vec<String>,
+) -> Result<()> {
     let groups = groups(doc);
     if groups.is_empty() {
         return Ok(());
@@ -91,7 +96,10 @@ pub(crate) fn apply(doc: &Doc, names_of: &[Vec<String>], shapes: &mut Vec<(Strin
         let mut binds: Vec<(usize, f64)> = Vec::new();
         for &(mesh, index, w) in &g.binds {
             let Some(k) = names_of.get(mesh).and_then(|n| n.get(index)).and_then(|n| original.get(n)) else {
-                notes.push(format!("VRM group `{}`: binds target {index} of mesh {mesh}, which is not drawn or does not exist; left out", g.name));
+                notes.push(format!(
+                    "VRM group `{}`: binds target {index} of mesh {mesh}, which is not drawn or does not exist; left out",
+                    g.name
+                ));
                 continue;
             };
             if !w.is_finite() || w == 0.0 {

@@ -185,7 +185,9 @@ fn walk<'a>(group: &'a usvg::Group, inherited: Inherited<'a>, names: &'a HashMap
     let own = |id: &'a str| -> (Option<&'a str>, Option<&'a str>) {
         let n = names.get(id);
         let region = n.and_then(|n| n.region.as_deref());
-        let name = n.and_then(|n| n.label.as_deref()).or((!id.is_empty() && !id.starts_with("sketchface-region-") && !generated_id(id)).then_some(id));
+        let name = n
+            .and_then(|n| n.label.as_deref())
+            .or((!id.is_empty() && !id.starts_with("sketchface-region-") && !generated_id(id)).then_some(id));
         (region, name)
     };
     let (region, name) = own(group.id());
@@ -392,7 +394,9 @@ mod tests {
         assert_eq!(s[0].points[0], Vec2::new(400.0, 600.0));
         assert_eq!(s[5].points, vec![Vec2::new(380.0, 300.0), Vec2::new(420.0, 290.0), Vec2::new(460.0, 300.0)]);
         // data-region outranks every name; an element's own name its group's.
-        let svg = INKSCAPE_SVG.replace("id=\"path4\"", "id=\"path4\" data-region=\"brow_r\"").replace("id=\"g3\"", "id=\"g3\" data-region=\"mouth\"");
+        let svg = INKSCAPE_SVG
+            .replace("id=\"path4\"", "id=\"path4\" data-region=\"brow_r\"")
+            .replace("id=\"g3\"", "id=\"g3\" data-region=\"mouth\"");
         let s = read(&svg).unwrap();
         assert_eq!(s[2].region, "brow_r");
         assert!(generated_id("path5-6") && generated_id("layer12") && generated_id("g3"));

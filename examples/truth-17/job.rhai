@@ -1,0 +1,16 @@
+// Truth example 17: strokes drawn from brows raised 2x beyond their shapes (past the rig's reach) in truth.json, from a random
+// start, in a random direction, with 0.5 px jitter
+// (crates/sketchface_script/examples/make_truth_set.rs).
+import "rigs/ict" as rig;
+#{
+    rig: rig::rig(), camera: rig::camera(),
+    lifting_surface: rig::skin(), roi: rig::roi(),
+    strokes: "strokes.svg",
+    regions: [
+        #{ name: "mouth", landmarks: rig::mouth() },
+        #{ name: "eye_l", landmarks: rig::eye_l() },
+        #{ name: "eye_r", landmarks: rig::eye_r() },
+        #{ name: "brow_l", landmarks: rig::brow_l() },
+        #{ name: "brow_r", landmarks: rig::brow_r() },
+    ],
+}
