@@ -528,6 +528,9 @@ fn run(cli: Cli) -> Result<()> {
                     r.name, r.f1.landmark_sq_px, r.result.landmark_sq_px, r.result.chain_to_stroke_mean_px
                 );
             }
+            if let Some(w) = result.fold_warning(&job) {
+                eprintln!("{w}");
+            }
             println!(
                 "wrote {} (report.png: neutral | F1 only | final); {:.0} ms: lift {:.1}, correspond {:.1}, F1 {:.1}, F2 prepare {:.1} + solve {:.1}",
                 out.display(),
