@@ -171,8 +171,8 @@ fn spread_param(params: &Params) -> Result<f64> {
 /// correction `c_g` (target minus F1 position) gets the falloff
 /// `f_g = falloff * 2^k`, the smallest such at least `spread * c_g` (`k`
 /// at most [`MAX_LEVEL`]). A free vertex takes the largest `f_g` among the
-/// groups within four of their falloffs (the correction has decayed about
-/// a thousandfold there), else the base falloff. Levels are powers of two
+/// groups within [`INFLUENCE`] of their falloffs, else the base falloff,
+/// and such a system solves within [`WIDE_REACH`] local falloffs. Levels are powers of two
 /// so a dragged stroke meets few distinct systems: each is prepared once,
 /// when first needed, and kept ([`CACHED`] of them).
 pub struct Adaptive {
@@ -185,6 +185,17 @@ pub struct Adaptive {
     groups: Vec<Vec<usize>>,
     cache: std::sync::Mutex<Vec<(Vec<u8>, Arc<Lse>)>>,
 }
+
+/// How far a group's falloff holds, in its falloffs: beyond, the base
+/// falloff (the correction has decayed about thirtyfold at 2.5; 4 cost a
+/// fifth more solve time on truth-17 for no fold less, ARCHITECTURE.md).
+pub const INFLUENCE: f64 = 2.5;
+
+/// How far a system with groups above level 0 solves, in local falloffs
+/// (where the base system solves [`LseOptions::reach`], 8): its wide
+/// falloffs make 8 of them span the face; at 5 the correction is about
+/// 1e-4 of its largest.
+pub const WIDE_REACH: f64 = 5.0;
 
 /// The largest level: a falloff of `falloff * 2^5` (12.8 length scales at
 /// the default, the size of a face).
@@ -225,7 +236,7 @@ impl Adaptive {
             }
             let f = base * f64::from(1u32 << level);
             let members: Vec<Vec3> = g.iter().map(|&k| rest[self.constrained[k] as usize]).collect();
-            let reach2 = (4.0 * f).powi(2);
+            let reach2 = (INFLUENCE * f).powi(2);
             for (p, out) in rest.iter().zip(field.iter_mut()) {
                 if *out < f && members.iter().any(|m| (m - p).norm_squared() <= reach2) {
                     *out = f;
@@ -250,6 +261,9 @@ impl Adaptive {
         }
         let mut options = self.options.clone();
         options.falloff_field = Some(self.field(&levels).into());
+        if options.reach > 0.0 {
+            options.reach = options.reach.min(WIDE_REACH);
+        }
         let lse =
             Arc::new(Lse::new(self.rig.method_topology(), &self.rig.neutral.positions, &self.constrained, self.roi.as_deref(), &options)?);
         if cache.len() >= CACHED {
