@@ -26,6 +26,21 @@ pub struct RigSpec {
     pub shapes: Option<sketchface_core::ShapeSelection>,
 }
 
+/// A number written either way in a script (`falloff: 0` is an integer to
+/// Rhai, `falloff: 0.4` a float).
+fn opt_number<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Option<f64>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Number {
+        Float(f64),
+        Int(i64),
+    }
+    Ok(Option::<Number>::deserialize(d)?.map(|n| match n {
+        Number::Float(x) => x,
+        Number::Int(i) => i as f64,
+    }))
+}
+
 /// A camera: a preset (`builtin`, `ict`, `front`) or a look-at.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(untagged)]
@@ -175,17 +190,17 @@ pub struct JobSpec {
     pub strokes: Option<String>,
     #[serde(default)]
     pub strategy: Option<String>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_number")]
     pub beta: Option<f64>,
     #[serde(default)]
     pub spacing: Option<String>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_number")]
     pub alpha: Option<f64>,
     /// F1's prior: `animator` or `plain` (the paper's alpha alone).
     #[serde(default)]
     pub prior: Option<String>,
     /// The animator prior's cost of motion (`deform.dmb`'s `sparsity`).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_number")]
     pub sparsity: Option<f64>,
     #[serde(default)]
     pub bounded: Option<bool>,
@@ -198,12 +213,12 @@ pub struct JobSpec {
     pub refine: Option<u32>,
     /// How far F2's correction reaches, in multiples of the rig's length
     /// scale (`deform.lse`'s `falloff`, default 0.4; 0: no limit).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_number")]
     pub falloff: Option<f64>,
     /// How far F2's reach follows the correction (`deform.lse`'s `spread`,
     /// default 2: a falloff of at least twice the largest correction of
     /// each group of landmarks; 0: `falloff` everywhere).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "opt_number")]
     pub spread: Option<f64>,
     #[serde(default)]
     pub depth: Option<String>,

@@ -44,6 +44,33 @@ fn a_job_script_imports_its_rig_script_and_builds_a_job() {
 }
 
 #[test]
+fn numbers_may_be_written_as_integers() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "s.json", STROKES);
+    let p = write(
+        dir.path(),
+        "job.rhai",
+        r#"
+        import "rigs/builtin" as rig;
+        #{ rig: rig::rig(), camera: rig::camera(), strokes: "s.json",
+           regions: [ #{ name: "brow_l", landmarks: rig::brow_l() } ],
+           alpha: 1, beta: 0, sparsity: 2, falloff: 1, spread: 0 }
+    "#,
+    );
+    let mut loaded = load(&p).unwrap();
+    let registry = sketchface::default_registry();
+    let job = build_job(&mut loaded, &registry, &mut |_: &str, _: Option<&str>| Ok(Arc::new(sketchface::builtin_rig()?))).unwrap();
+    let number = |params: &sketchface_core::Params, key: &str| params.number("test", key, f64::NAN).unwrap();
+    assert_eq!(number(&job.deformer_params, "falloff"), 1.0);
+    assert_eq!(number(&job.deformer_params, "spread"), 0.0);
+    assert_eq!(number(&job.f1_params, "alpha"), 1.0);
+    assert_eq!(number(&job.f1_params, "sparsity"), 2.0);
+    // A number that is neither is still refused.
+    let bad = write(dir.path(), "bad.rhai", &std::fs::read_to_string(&p).unwrap().replace("spread: 0", "spread: \"wide\""));
+    assert!(load(&bad).is_err());
+}
+
+#[test]
 fn broken_scripts_give_file_line_and_column() {
     let dir = tempfile::tempdir().unwrap();
     let cases = [
