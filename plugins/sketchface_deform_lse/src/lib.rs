@@ -187,15 +187,15 @@ pub struct Adaptive {
 }
 
 /// How far a group's falloff holds, in its falloffs: beyond, the base
-/// falloff (the correction has decayed about thirtyfold at 2.5; 4 cost a
-/// fifth more solve time on truth-17 for no fold less, ARCHITECTURE.md).
-pub const INFLUENCE: f64 = 2.5;
+/// falloff (the correction has decayed to about a tenth at 1.5; 4 cost 1.7
+/// times the solve time on truth-17 for no fold less, ARCHITECTURE.md).
+pub const INFLUENCE: f64 = 1.5;
 
 /// How far a system with groups above level 0 solves, in local falloffs
 /// (where the base system solves [`LseOptions::reach`], 8): its wide
-/// falloffs make 8 of them span the face; at 5 the correction is about
-/// 1e-4 of its largest.
-pub const WIDE_REACH: f64 = 5.0;
+/// falloffs make 8 of them span the face; at 4 the correction is about
+/// 1e-3 of its largest.
+pub const WIDE_REACH: f64 = 4.0;
 
 /// The largest level: a falloff of `falloff * 2^5` (12.8 length scales at
 /// the default, the size of a face).
