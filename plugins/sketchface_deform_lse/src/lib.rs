@@ -248,6 +248,11 @@ impl Adaptive {
 
     /// The system for these targets: prepared on first use, then kept.
     fn system(&self, input: &[Vec3], targets: &[Vec3]) -> Result<Option<Arc<Lse>>> {
+        // A non-finite target is the base system's error, found before any
+        // wide system is prepared for it.
+        if targets.iter().chain(self.constrained.iter().map(|&v| &input[v as usize])).any(|p| !p.iter().all(|c| c.is_finite())) {
+            return Ok(None);
+        }
         let levels = self.levels(input, targets);
         if levels.iter().all(|&l| l == 0) {
             return Ok(None);

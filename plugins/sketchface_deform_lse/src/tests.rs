@@ -222,4 +222,9 @@ fn reach_follows_the_correction_small_ones_stay_local_large_ones_spread() {
     // Solving again reuses the system it prepared.
     let again = adaptive.solve(p, &big, None).unwrap().positions;
     assert!(again.iter().zip(&a).all(|(x, y)| x == y));
+    // A non-finite target is refused as without `spread`.
+    let mut bad = big.clone();
+    bad[3] = Vec3::new(f64::INFINITY, 0.0, 0.0);
+    let e = adaptive.solve(p, &bad, None).unwrap_err().to_string();
+    assert!(e.contains("is not finite"), "{e}");
 }
