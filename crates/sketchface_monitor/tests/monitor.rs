@@ -56,6 +56,11 @@ fn jobs_states_and_errors_appear() {
     h.get_by_label_contains("correspond");
     h.get_by_label("mouth");
     h.get_by_label_contains("triangles flipped");
+    // Its F2 folds one triangle at the left eye: the warning says where.
+    let folds = h.state().status()[0].last.as_ref().map_or(0, |o| o.result.distortion.flipped_triangles);
+    assert!(folds > 0, "builtin-surprise folds a triangle near eye_l");
+    h.get_by_label_contains(&format!("F2 folded {folds} triangle"));
+    h.get_by_label_contains("near eye_l");
 
     // Fixing the script clears the error.
     std::fs::write(&bad, &text).unwrap();
