@@ -77,6 +77,19 @@ pub fn region_metrics(
     }
 }
 
+/// Per vertex (`n`), whether it is in `roi` (every vertex when `None`;
+/// indices out of range ignored).
+fn roi_mask(n: usize, roi: Option<&[u32]>) -> Vec<bool> {
+    let Some(r) = roi else { return vec![true; n] };
+    let mut k = vec![false; n];
+    for &v in r {
+        if let Some(s) = k.get_mut(v as usize) {
+            *s = true;
+        }
+    }
+    k
+}
+
 /// Mesh distortion against a reference.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Distortion {
@@ -96,18 +109,7 @@ pub struct Distortion {
 /// Distortion of `result` against `reference` (#V each) over the faces
 /// whose vertices all lie in `roi` (all faces when `None`).
 pub fn distortion(topology: &Topology, reference: &[Vec3], result: &[Vec3], roi: Option<&[u32]>) -> Distortion {
-    let inside: Vec<bool> = match roi {
-        Some(r) => {
-            let mut k = vec![false; reference.len()];
-            for &v in r {
-                if let Some(s) = k.get_mut(v as usize) {
-                    *s = true;
-                }
-            }
-            k
-        }
-        None => vec![true; reference.len()],
-    };
+    let inside = roi_mask(reference.len(), roi);
     let mut edges: Vec<(u32, u32)> = Vec::new();
     for f in topology.faces().filter(|f| f.iter().all(|&v| inside[v as usize])) {
         for k in 0..f.len() {
@@ -215,18 +217,7 @@ pub struct CurvatureChange {
 /// vertices of `skip` (the landmarks, whose place the strokes decide).
 pub fn curvature_change(topology: &Topology, reference: &[Vec3], result: &[Vec3], roi: Option<&[u32]>, skip: &[u32]) -> CurvatureChange {
     let n = reference.len();
-    let mut inside = match roi {
-        Some(r) => {
-            let mut k = vec![false; n];
-            for &v in r {
-                if let Some(s) = k.get_mut(v as usize) {
-                    *s = true;
-                }
-            }
-            k
-        }
-        None => vec![true; n],
-    };
+    let mut inside = roi_mask(n, roi);
     // A vertex with a triangle outside the ROI sits on its rim.
     let mut rim = vec![false; n];
     for t in topology.triangles() {

@@ -15,13 +15,17 @@ fn load(path: &Path) -> Result<LoadedJob> {
 
 const STROKES: &str = r#"{"strokes": [{"region": "brow_l", "points": [[560, 380], [600, 370], [640, 380]]}]}"#;
 
-#[test]
-fn a_job_script_imports_its_rig_script_and_builds_a_job() {
+/// A folder with [`STROKES`] as `s.json` and `script` as `job.rhai`.
+fn job_folder(script: &str) -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().unwrap();
     write(dir.path(), "s.json", STROKES);
-    let p = write(
-        dir.path(),
-        "job.rhai",
+    let p = write(dir.path(), "job.rhai", script);
+    (dir, p)
+}
+
+#[test]
+fn a_job_script_imports_its_rig_script_and_builds_a_job() {
+    let (_dir, p) = job_folder(
         r#"
         import "rigs/builtin" as rig;
         #{ rig: rig::rig(), camera: rig::camera(), lifting_surface: rig::skin(), roi: rig::roi(),
@@ -45,11 +49,7 @@ fn a_job_script_imports_its_rig_script_and_builds_a_job() {
 
 #[test]
 fn numbers_may_be_written_as_integers() {
-    let dir = tempfile::tempdir().unwrap();
-    write(dir.path(), "s.json", STROKES);
-    let p = write(
-        dir.path(),
-        "job.rhai",
+    let (dir, p) = job_folder(
         r#"
         import "rigs/builtin" as rig;
         #{ rig: rig::rig(), camera: rig::camera(), strokes: "s.json",
