@@ -30,6 +30,26 @@ pub trait SketchSource: Send + Sync {
     /// # Errors
     /// Any [`crate::Error`] naming the file and element.
     fn read(&self, path: &Path) -> Result<Vec<Stroke>>;
+
+    /// The file's new content with each of `strokes` in place of its
+    /// region's strokes (a region the file has no stroke for is added) and
+    /// everything else in the file kept as it was: other regions, other
+    /// elements and keys, the file's own layout. `old` is the file's content
+    /// now, `None` for a new file over an image of `image` (width, height)
+    /// pixels. Nothing is written: the caller writes the bytes (atomically).
+    ///
+    /// # Errors
+    /// [`crate::Error::Parse`] when `old` cannot be read as this format;
+    /// [`crate::Error::Invalid`] when the format cannot hold the strokes (the
+    /// default: a source that only reads).
+    fn write(&self, path: &Path, old: Option<&[u8]>, strokes: &[Stroke], image: (u32, u32)) -> Result<Vec<u8>> {
+        let _ = (old, strokes, image);
+        Err(crate::Error::invalid(
+            path.display().to_string(),
+            format!("the `{}` stroke reader cannot write strokes", self.id()),
+            "use an .svg or .json stroke file for regions drawn in the monitor",
+        ))
+    }
 }
 
 impl Stroke {

@@ -36,7 +36,7 @@ use sketchface_core::{Error, Progress, ProgressEvent, Result, Rig, RigReadOption
 
 pub use job::{Latency, LiveJob, Outcome, Overrides, Redo, canonical, default_out_dir};
 pub use picks::save_region_picks;
-pub use strokes::save_region_stroke;
+pub use strokes::{HISTORY, history, history_dir, save_region_stroke};
 
 /// Rigs loaded so far, by path and neutral, shared by every job.
 pub struct Rigs {
@@ -161,6 +161,8 @@ type Sink = Arc<dyn Fn(&LiveEvent) + Send + Sync>;
 
 /// Jobs kept up to date by a worker thread. Dropping it stops the thread.
 pub struct Live {
+    /// Writes strokes back (each stroke file's own format).
+    registry: sketchface_core::Registry,
     tx: Sender<Command>,
     status: Arc<Mutex<Vec<JobStatus>>>,
     thread: Option<JoinHandle<()>>,
@@ -216,7 +218,7 @@ impl Live {
             .name("sketchface-live".into())
             .spawn(move || worker.run(rx))
             .map_err(|e| Error::invalid("watch", format!("cannot start the worker thread: {e}"), "check the system's limits"))?;
-        Ok(Self { tx, status, thread: Some(thread) })
+        Ok(Self { registry: sketchface::default_registry(), tx, status, thread: Some(thread) })
     }
 
     /// Every job's status now.
@@ -245,19 +247,21 @@ impl Live {
     }
 
     /// Writes a region's stroke (pixels of the job's camera) into the file
-    /// it reads strokes from; the watcher then re-runs the job.
+    /// it reads strokes from, in place ([`save_region_stroke`]: the rest of
+    /// the file is kept, the old file goes to [`history_dir`]); the watcher
+    /// then re-runs the job. Returns the file and the region's stroke it
+    /// held before.
     ///
     /// # Errors
     /// When the job has not loaded yet, the region has no stroke file, or
     /// the file cannot be written.
-    pub fn save_stroke(&self, job: usize, stroke: Stroke) -> Result<PathBuf> {
+    pub fn save_stroke(&self, job: usize, stroke: Stroke) -> Result<(PathBuf, Option<Stroke>)> {
         let status = self.status();
         let s = status.get(job).ok_or_else(|| Error::invalid("monitor", format!("no job {job}"), "report this bug"))?;
         let last = s.last.as_ref().ok_or_else(|| {
             Error::invalid(s.path.display().to_string(), "the job has not run yet", "fix the job first: its strokes' file is not known")
         })?;
-        let current: Vec<Stroke> = last.job.regions.iter().map(|r| r.stroke.clone()).collect();
-        save_region_stroke(&s.stroke_files, &current, &last.job.camera, stroke)
+        save_region_stroke(&self.registry, &s.stroke_files, &last.job.camera, stroke)
     }
 
     /// Writes `picks` as region `region`'s chain into the script that

@@ -189,8 +189,22 @@ fn the_watcher_reruns_each_job_once_per_save_and_survives_broken_edits() {
         p.y -= 5.0;
     }
     let region = stroke.region.clone();
-    let file = live.save_stroke(0, stroke.clone()).unwrap();
+    let before = std::fs::read_to_string(&strokes_a).unwrap();
+    let old_stroke = live.status()[0].last.as_ref().unwrap().job.regions[0].stroke.clone();
+    let (file, was) = live.save_stroke(0, stroke.clone()).unwrap();
     assert_eq!(canonical(&file), canonical(&strokes_a));
+    assert_eq!(was.as_ref().map(|s| s.points.len()), Some(old_stroke.points.len()));
+    assert!(was.unwrap().points.iter().zip(&old_stroke.points).all(|(a, b)| (a - b).norm() < 1e-9));
+    // Edited in place: every other line is the same bytes; the file as it
+    // was is in the history.
+    let after = std::fs::read_to_string(&strokes_a).unwrap();
+    let changed: Vec<&str> = before.lines().filter(|l| !after.lines().any(|m| m == *l)).collect();
+    assert_eq!(changed.len(), 1, "{changed:?}");
+    assert!(changed[0].contains(&format!("id=\"{region}\"")), "{changed:?}");
+    let kept = crate::history(&strokes_a);
+    assert_eq!(kept.len(), 1);
+    assert_eq!(std::fs::read_to_string(&kept[0]).unwrap(), before);
+    assert!(kept[0].starts_with(strokes_a.parent().unwrap().join(".sketchface-history").join("strokes.svg")));
     let e = wait_for(&rx, "the drawn stroke's run", |e| matches!(e, LiveEvent::Finished { job: 0, .. }));
     let LiveEvent::Finished { outcome, .. } = e else { unreachable!() };
     let got = &outcome.job.regions.iter().find(|r| r.name == region).unwrap().stroke;

@@ -83,6 +83,17 @@ pub struct Monitor {
     pub hovered: Option<u32>,
     /// Vertices picked per region, in order (Pick tool), until saved.
     pub picks: std::collections::BTreeMap<String, Vec<u32>>,
+    /// Strokes saved from the monitor, per job, newest last: what Undo
+    /// restores; what it undid, for Redo.
+    undo: Vec<Vec<Edit>>,
+    redo: Vec<Vec<Edit>>,
+}
+
+/// A stroke saved from the monitor: the region's stroke before and after.
+#[derive(Clone)]
+struct Edit {
+    before: Stroke,
+    after: Stroke,
 }
 
 impl Monitor {
@@ -119,6 +130,8 @@ impl Monitor {
             orbiting: false,
             hovered: None,
             picks: std::collections::BTreeMap::new(),
+            undo: vec![Vec::new(); n],
+            redo: vec![Vec::new(); n],
         })
     }
 
@@ -148,6 +161,16 @@ impl Monitor {
             ui.ctx().request_repaint_after(Duration::from_millis(50));
         }
         self.selected = self.selected.min(status.len().saturating_sub(1));
+        // Ctrl+Shift+Z before Ctrl+Z: the shorter shortcut would take both.
+        let (redo, undo) = ui.input_mut(|i| {
+            let redo = i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND | egui::Modifiers::SHIFT, egui::Key::Z));
+            (redo, !redo && i.consume_shortcut(&egui::KeyboardShortcut::new(egui::Modifiers::COMMAND, egui::Key::Z)))
+        });
+        if redo {
+            self.redo_stroke();
+        } else if undo {
+            self.undo_stroke();
+        }
         egui::Panel::top("toolbar").show(ui, |ui| self.toolbar(ui));
         egui::Panel::left("jobs").default_size(300.0).show(ui, |ui| self.jobs_panel(ui, &status));
         egui::Panel::right("parameters").default_size(300.0).show(ui, |ui| self.side_panel(ui, &status));
@@ -269,6 +292,15 @@ impl Monitor {
             }
         });
         self.region = Some(region.clone());
+        ui.horizontal(|ui| {
+            let (can_undo, can_redo) = (!self.undo[self.selected].is_empty(), !self.redo[self.selected].is_empty());
+            if ui.add_enabled(can_undo, egui::Button::new("Undo stroke")).on_hover_text("Ctrl+Z").clicked() {
+                self.undo_stroke();
+            }
+            if ui.add_enabled(can_redo, egui::Button::new("Redo stroke")).on_hover_text("Ctrl+Shift+Z").clicked() {
+                self.redo_stroke();
+            }
+        });
 
         ui.separator();
         ui.heading("Pick a chain");
@@ -535,15 +567,65 @@ impl Monitor {
 
     /// Saves the stroke just drawn to its region's file.
     fn finish_stroke(&mut self, s: &JobStatus) {
+        // (`s.last` may be a preview of this very stroke: what it replaces
+        // is read from the file as it is saved.)
         let Some(stroke) = self.stroke_so_far(s) else {
             self.drawing.clear();
             return;
         };
         self.drawing.clear();
         let region = stroke.region.clone();
-        self.message = Some(match self.live.save_stroke(self.selected, stroke) {
-            Ok(file) => format!("saved `{region}` to {}", file.display()),
+        self.message = Some(match self.live.save_stroke(self.selected, stroke.clone()) {
+            Ok((file, before)) => {
+                // A region that had no stroke cannot go back to none.
+                if let Some(before) = before {
+                    self.undo[self.selected].push(Edit { before, after: stroke });
+                    self.redo[self.selected].clear();
+                }
+                format!("saved `{region}` to {}", file.display())
+            }
             Err(e) => format!("not saved: {e}"),
+        });
+    }
+
+    /// Puts back the stroke the last saved one replaced (Ctrl+Z), saved the
+    /// same way (the job runs again).
+    pub fn undo_stroke(&mut self) {
+        let job = self.selected;
+        let Some(edit) = self.undo.get_mut(job).and_then(Vec::pop) else {
+            self.message = Some("nothing to undo".into());
+            return;
+        };
+        let region = edit.before.region.clone();
+        self.message = Some(match self.live.save_stroke(job, edit.before.clone()) {
+            Ok((file, _)) => {
+                self.redo[job].push(edit);
+                format!("undid `{region}`'s stroke in {}", file.display())
+            }
+            Err(e) => {
+                self.undo[job].push(edit);
+                format!("not undone: {e}")
+            }
+        });
+    }
+
+    /// Saves again the stroke the last undo took back (Ctrl+Shift+Z).
+    pub fn redo_stroke(&mut self) {
+        let job = self.selected;
+        let Some(edit) = self.redo.get_mut(job).and_then(Vec::pop) else {
+            self.message = Some("nothing to redo".into());
+            return;
+        };
+        let region = edit.after.region.clone();
+        self.message = Some(match self.live.save_stroke(job, edit.after.clone()) {
+            Ok((file, _)) => {
+                self.undo[job].push(edit);
+                format!("redid `{region}`'s stroke in {}", file.display())
+            }
+            Err(e) => {
+                self.redo[job].push(edit);
+                format!("not redone: {e}")
+            }
         });
     }
 }

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use egui_kittest::Harness;
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 use sketchface_live::{LiveOptions, Phase};
 use sketchface_monitor::{Monitor, Tool};
 
@@ -148,6 +148,36 @@ fn a_drawn_stroke_writes_the_regions_file_and_the_result_updates() {
     };
     let moved = y_of(&first) - y_of(&second);
     assert!(moved > 0.5 * dy, "landmarks moved {moved} px, the stroke {dy} px");
+
+    // Ctrl+Z puts the old stroke back into the file and the job runs with it.
+    let same = |a: &sketchface_core::Stroke, b: &sketchface_core::Stroke| {
+        a.points.len() == b.points.len() && a.points.iter().zip(&b.points).all(|(p, q)| (p - q).norm() < 1e-3)
+    };
+    let runs = h.state().status()[0].runs;
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    h.step();
+    h.get_by_label_contains("undid `mouth`");
+    step_until(&mut h, "the run after undo", |m| m.status()[0].runs > runs && m.status()[0].phase == Phase::Ready);
+    let undone = h.state().status()[0].last.clone().unwrap();
+    assert!(same(&undone.job.regions[mouth].stroke, old), "undo did not restore the stroke");
+    assert_eq!(undone.result.weights, first.result.weights);
+    // The file is the one before drawing, but for the numbers' spelling.
+    let svg_now = std::fs::read_to_string(&svg).unwrap();
+    for line in before_svg.lines().filter(|l| !l.contains("id=\"mouth\"")) {
+        assert!(svg_now.contains(line), "{line} lost");
+    }
+    // Ctrl+Shift+Z saves the drawn one again; with nothing left, the button is off.
+    let runs = h.state().status()[0].runs;
+    h.key_press_modifiers(egui::Modifiers::COMMAND | egui::Modifiers::SHIFT, egui::Key::Z);
+    h.step();
+    h.get_by_label_contains("redid `mouth`");
+    step_until(&mut h, "the run after redo", |m| m.status()[0].runs > runs && m.status()[0].phase == Phase::Ready);
+    let redone = h.state().status()[0].last.clone().unwrap();
+    assert!(same(&redone.job.regions[mouth].stroke, new));
+    assert!(h.get_by_label("Redo stroke").accesskit_node().is_disabled());
+    // The history kept every version the monitor replaced.
+    assert_eq!(sketchface_live::history(&svg).len(), 3);
+    assert_eq!(std::fs::read_to_string(&sketchface_live::history(&svg)[0]).unwrap(), before_svg);
 }
 
 #[test]

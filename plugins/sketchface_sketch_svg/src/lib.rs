@@ -21,6 +21,8 @@ use std::sync::Arc;
 
 use sketchface_core::{Error, Registry, Result, SketchSource, Stroke, Vec2};
 
+mod edit;
+
 /// Registers `sketch.svg`.
 pub fn plugin(registry: &mut Registry) {
     registry.register_sketch_source(Arc::new(SvgStrokes));
@@ -108,11 +110,23 @@ struct Names {
 
 const INKSCAPE: &str = "http://www.inkscape.org/namespaces/inkscape";
 
-/// Collects the names elements carry by element id (`data-region`,
-/// `inkscape:label`, `<title>`), giving ids to named elements that had
-/// none (so usvg keeps them findable).
-fn region_attributes(text: &str, path: &Path) -> Result<(String, HashMap<String, Names>)> {
-    let doc = usvg::roxmltree::Document::parse(text).map_err(|e| {
+/// What [`region_attributes`] finds: the text usvg is given (ids inserted),
+/// the names elements carry by id, and where each element with an id (its
+/// own or an inserted one) lies in the original text.
+struct Attributed {
+    text: String,
+    names: HashMap<String, Names>,
+    elements: HashMap<String, std::ops::Range<usize>>,
+}
+
+/// The tags usvg turns into paths: the elements a stroke can come from.
+const DRAWN: [&str; 7] = ["path", "polyline", "polygon", "line", "rect", "circle", "ellipse"];
+
+const SVG: &str = "http://www.w3.org/2000/svg";
+
+/// Parses `text` as XML, naming the file and line when it is not.
+fn parse_xml<'a>(text: &'a str, path: &Path) -> Result<usvg::roxmltree::Document<'a>> {
+    usvg::roxmltree::Document::parse(text).map_err(|e| {
         if matches!(e, usvg::roxmltree::Error::UnexpectedEndOfStream | usvg::roxmltree::Error::UnclosedRootNode) {
             // No position in the error: the file stops at its last line.
             let last = text.lines().count().max(1);
@@ -125,8 +139,17 @@ fn region_attributes(text: &str, path: &Path) -> Result<(String, HashMap<String,
         }
         let pos = e.pos();
         Error::parse(path, Some(pos.row as usize), format!("not a well-formed SVG: {e}"), "save the drawing again as plain or Inkscape SVG")
-    })?;
+    })
+}
+
+/// Collects the names elements carry by element id (`data-region`,
+/// `inkscape:label`, `<title>`), giving ids to named elements that had
+/// none (so usvg keeps them findable), and with `every_drawn` to every
+/// drawn element (so a writer can find the element a stroke came from).
+fn region_attributes(text: &str, path: &Path, every_drawn: bool) -> Result<Attributed> {
+    let doc = parse_xml(text, path)?;
     let mut names = HashMap::new();
+    let mut elements = HashMap::new();
     // Insert ids where a named element has none; positions from the end.
     let mut inserts: Vec<(usize, String)> = Vec::new();
     let mut fresh = 0usize;
@@ -135,7 +158,11 @@ fn region_attributes(text: &str, path: &Path) -> Result<(String, HashMap<String,
         let region = node.attribute("data-region").and_then(clean);
         let title = node.children().find(|c| c.has_tag_name("title")).and_then(|t| t.text()).and_then(clean);
         let label = node.attribute((INKSCAPE, "label")).and_then(clean).or(title);
-        if region.is_none() && label.is_none() {
+        let drawn = node.tag_name().namespace() == Some(SVG) && DRAWN.contains(&node.tag_name().name());
+        if let Some(id) = node.attribute("id") {
+            elements.entry(id.to_owned()).or_insert(node.range());
+        }
+        if region.is_none() && label.is_none() && !(every_drawn && drawn) {
             continue;
         }
         let id = match node.attribute("id") {
@@ -147,17 +174,20 @@ fn region_attributes(text: &str, path: &Path) -> Result<(String, HashMap<String,
                 let start = node.range().start;
                 let name_len = text[start + 1..].find(|c: char| c.is_whitespace() || c == '/' || c == '>').unwrap_or(0);
                 inserts.push((start + 1 + name_len, format!(" id=\"{id}\"")));
+                elements.insert(id.clone(), node.range());
                 id
             }
         };
-        names.insert(id, Names { region, label });
+        if region.is_some() || label.is_some() {
+            names.insert(id, Names { region, label });
+        }
     }
     let mut out = text.to_owned();
     inserts.sort_by_key(|i| std::cmp::Reverse(i.0));
     for (at, s) in inserts {
         out.insert_str(at, &s);
     }
-    Ok((out, names))
+    Ok(Attributed { text: out, names, elements })
 }
 
 /// Whether an id is one an editor made up (Inkscape's `path1234`,
@@ -181,7 +211,15 @@ struct Inherited<'a> {
 /// An element's region, strongest first: its own `data-region`, an
 /// enclosing group's `data-region`, its own label or title, its own id
 /// (unless generated), the nearest enclosing group's label, title or id.
-fn walk<'a>(group: &'a usvg::Group, inherited: Inherited<'a>, names: &'a HashMap<String, Names>, out: &mut Vec<Stroke>) {
+/// A stroke as read, with the element it came from and that element's
+/// transform to pixels.
+struct Found {
+    stroke: Stroke,
+    element: String,
+    transform: Map,
+}
+
+fn walk<'a>(group: &'a usvg::Group, inherited: Inherited<'a>, names: &'a HashMap<String, Names>, out: &mut Vec<Found>) {
     let own = |id: &'a str| -> (Option<&'a str>, Option<&'a str>) {
         let n = names.get(id);
         let region = n.and_then(|n| n.region.as_deref());
@@ -201,12 +239,28 @@ fn walk<'a>(group: &'a usvg::Group, inherited: Inherited<'a>, names: &'a HashMap
                 let t = p.abs_transform();
                 let map = (t.sx as f64, t.ky as f64, t.kx as f64, t.sy as f64, t.tx as f64, t.ty as f64);
                 for (points, closed) in flatten(p.data(), &map) {
-                    out.push(Stroke { region: region.to_owned(), points, closed });
+                    out.push(Found { stroke: Stroke { region: region.to_owned(), points, closed }, element: p.id().to_owned(), transform: map });
                 }
             }
             _ => {}
         }
     }
+}
+
+/// Every stroke of an SVG text, in document order, with the elements they
+/// come from (`every_drawn`: every drawn element gets an id, see
+/// [`region_attributes`]) and where those elements lie in `text`.
+fn strokes_of(text: &str, path: &Path, every_drawn: bool) -> Result<(Vec<Found>, HashMap<String, std::ops::Range<usize>>)> {
+    let a = region_attributes(text, path, every_drawn)?;
+    let mut options = usvg::Options::default();
+    // The render the artist drew over is embedded or linked: never load it.
+    options.image_href_resolver =
+        usvg::ImageHrefResolver { resolve_data: Box::new(|_, _, _| None), resolve_string: Box::new(|_, _| None) };
+    let tree = usvg::Tree::from_data(a.text.as_bytes(), &options)
+        .map_err(|e| Error::parse(path, None, format!("not a usable SVG: {e}"), "save the drawing again as plain or Inkscape SVG"))?;
+    let mut found = Vec::new();
+    walk(tree.root(), Inherited::default(), &a.names, &mut found);
+    Ok((found, a.elements))
 }
 
 impl SketchSource for SvgStrokes {
@@ -215,7 +269,7 @@ impl SketchSource for SvgStrokes {
     }
 
     fn description(&self) -> &'static str {
-        "SVG drawn over a render (Inkscape): paths, polylines, polygons; region from data-region or id"
+        "SVG drawn over a render (Inkscape): paths and shapes named by data-region, label, title, id or layer; edited in place"
     }
 
     fn extensions(&self) -> &'static [&'static str] {
@@ -226,15 +280,7 @@ impl SketchSource for SvgStrokes {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, "cannot read", e))?;
         let text = String::from_utf8(bytes)
             .map_err(|_| Error::parse(path, None, "not a text SVG file (not UTF-8)", "save the drawing as plain SVG"))?;
-        let (text, names) = region_attributes(&text, path)?;
-        let mut options = usvg::Options::default();
-        // The render the artist drew over is embedded or linked: never load it.
-        options.image_href_resolver =
-            usvg::ImageHrefResolver { resolve_data: Box::new(|_, _, _| None), resolve_string: Box::new(|_, _| None) };
-        let tree = usvg::Tree::from_data(text.as_bytes(), &options)
-            .map_err(|e| Error::parse(path, None, format!("not a usable SVG: {e}"), "save the drawing again as plain or Inkscape SVG"))?;
-        let mut strokes = Vec::new();
-        walk(tree.root(), Inherited::default(), &names, &mut strokes);
+        let strokes: Vec<Stroke> = strokes_of(&text, path, false)?.0.into_iter().map(|f| f.stroke).collect();
         if strokes.is_empty() {
             return Err(Error::parse(
                 path,
@@ -248,6 +294,20 @@ impl SketchSource for SvgStrokes {
             s.validate(&ctx)?;
         }
         Ok(strokes)
+    }
+
+    /// In place: the element each region's stroke came from gets the new
+    /// geometry in its own coordinates; other regions' elements, layers,
+    /// images, text, editors' attributes and the document's size are the
+    /// same bytes. A region without a stroke gets a `<path>` (its
+    /// `data-region` naming it) at the end of the document.
+    fn write(&self, path: &Path, old: Option<&[u8]>, strokes: &[Stroke], image: (u32, u32)) -> Result<Vec<u8>> {
+        let text = match old {
+            None => return Ok(edit::new_file(image, strokes)?.into_bytes()),
+            Some(bytes) => std::str::from_utf8(bytes)
+                .map_err(|_| Error::parse(path, None, "not a text SVG file (not UTF-8)", "save the drawing as plain SVG"))?,
+        };
+        Ok(edit::edit(text, path, strokes)?.into_bytes())
     }
 }
 
@@ -305,7 +365,7 @@ mod tests {
     /// reference layer with the image, strokes named in the Objects panel
     /// (`inkscape:label`), one by its title, one in a group so named, one
     /// by its id, a layer naming its stroke, and a stroke left unnamed.
-    const INKSCAPE_SVG: &str = r##"<?xml version="1.0" encoding="UTF-8" standalone="no"?>
+    pub(super) const INKSCAPE_SVG: &str = r##"<?xml version="1.0" encoding="UTF-8" standalone="no"?>
 <!-- Created with Inkscape (http://www.inkscape.org/) -->
 <svg
    width="1024"
@@ -401,5 +461,87 @@ mod tests {
         assert_eq!(s[2].region, "brow_r");
         assert!(generated_id("path5-6") && generated_id("layer12") && generated_id("g3"));
         assert!(!generated_id("mouth") && !generated_id("eye_l") && !generated_id("path") && !generated_id("glabella2x"));
+    }
+}
+
+#[cfg(test)]
+mod in_place {
+    use super::*;
+
+    /// Every element of `a` but the regions' saved ones is in `b` with the
+    /// same tag, attributes (namespaced ones too) and text, in order.
+    fn elements(text: &str) -> Vec<(String, Vec<(String, String)>, String)> {
+        let doc = usvg::roxmltree::Document::parse(text).unwrap();
+        doc.descendants()
+            .filter(|n| n.is_element())
+            .map(|n| {
+                let attrs = n.attributes().map(|a| (format!("{}:{}", a.namespace().unwrap_or(""), a.name()), a.value().to_owned())).collect();
+                let tag = format!("{}:{}", n.tag_name().namespace().unwrap_or(""), n.tag_name().name());
+                (tag, attrs, n.text().unwrap_or("").trim().to_owned())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn an_inkscape_drawing_keeps_everything_but_the_saved_strokes() {
+        // Inkscape 1.3's file, with a note in the reference layer.
+        let original = super::tests::INKSCAPE_SVG.replace(
+            "       y=\"0\" />\n  </g>",
+            "       y=\"0\" />\n    <text\n       x=\"20\"\n       y=\"40\"\n       id=\"text1\"><tspan\n         sodipodi:role=\"line\"\n         id=\"tspan1\">smile, but less</tspan></text>\n  </g>",
+        );
+        assert!(original.contains("smile, but less"));
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("strokes.svg");
+        std::fs::write(&path, &original).unwrap();
+        let before = SvgStrokes.read(&path).unwrap();
+        let stroke = |region: &str, y: f64, closed: bool| Stroke {
+            region: region.into(),
+            points: (0..6).map(|k| Vec2::new(380.0 + 20.0 * k as f64, y + (k as f64 - 2.5).powi(2))).collect(),
+            closed,
+        };
+        // Five saves: the mouth twice (open, then closed), eye_l, a region
+        // the file lacks, the mouth again.
+        let saves = [stroke("mouth", 610.0, false), stroke("mouth", 612.0, true), stroke("eye_l", 400.0, false), stroke("jaw", 700.0, false), stroke("mouth", 615.0, false)];
+        for s in &saves {
+            let old = std::fs::read(&path).unwrap();
+            let new = SvgStrokes.write(&path, Some(&old), std::slice::from_ref(s), (1024, 1024)).unwrap();
+            std::fs::write(&path, new).unwrap();
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let after = SvgStrokes.read(&path).unwrap();
+        // The saved regions read back as saved, the others as before.
+        let last = |r: &str| saves.iter().rev().find(|s| s.region == r).unwrap();
+        for r in ["mouth", "eye_l", "jaw"] {
+            let got: Vec<&Stroke> = after.iter().filter(|s| s.region == r).collect();
+            assert_eq!(got.len(), 1, "{r}");
+            assert_eq!(got[0].closed, last(r).closed);
+            assert!(got[0].points.iter().zip(&last(r).points).all(|(a, b)| (a - b).norm() < 1e-3), "{r}");
+        }
+        let others = |v: &[Stroke]| v.iter().filter(|s| !["mouth", "eye_l", "jaw"].contains(&s.region.as_str())).cloned().collect::<Vec<_>>();
+        assert_eq!(others(&before), others(&after));
+        // Element by element: the same but the saved paths' `d`, one path added.
+        let (a, b) = (elements(&original), elements(&text));
+        assert_eq!(b.len(), a.len() + 1);
+        let changed: Vec<usize> = (0..a.len()).filter(|&k| a[k] != b[k]).collect();
+        // path1 (mouth, inkscape:label) and eye_l's path, their `d` only.
+        assert_eq!(changed.len(), 2, "{changed:?}");
+        for &k in &changed {
+            let strip = |e: &(String, Vec<(String, String)>, String)| e.1.iter().filter(|(n, _)| n != ":d").cloned().collect::<Vec<_>>();
+            assert_eq!(strip(&a[k]), strip(&b[k]));
+        }
+        // The added stroke closes the document.
+        assert!(b[a.len()].1.contains(&(":data-region".into(), "jaw".into())));
+        // Namespaces, the size, the viewBox, the image and the comment are kept as bytes.
+        for kept in [
+            "xmlns:inkscape=\"http://www.inkscape.org/namespaces/inkscape\"",
+            "xmlns:sodipodi=\"http://sodipodi.sourceforge.net/DTD/sodipodi-0.dtd\"",
+            "<!-- Created with Inkscape (http://www.inkscape.org/) -->",
+            "   width=\"1024\"\n   height=\"1024\"\n   viewBox=\"0 0 1024 1024\"",
+            "xlink:href=\"render.png\"",
+            "sodipodi:insensitive=\"true\"",
+            "smile, but less",
+        ] {
+            assert!(text.contains(kept), "{kept}");
+        }
     }
 }
