@@ -270,7 +270,7 @@ fn spawn_watch(
     env: &[(&str, &str)],
 ) -> (std::process::Child, std::sync::mpsc::Receiver<String>) {
     use std::io::BufRead;
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_sketchface"))
+    let mut child = support::cli()
         .args(["watch", job.to_str().unwrap(), "--out", out.to_str().unwrap(), "--runs", &runs.to_string()])
         .envs(env.iter().copied())
         .stdout(std::process::Stdio::piped())
@@ -336,7 +336,7 @@ fn a_panic_is_an_error_naming_the_stage_and_input_and_watch_goes_on() {
     std::fs::copy(support::root().join("examples/builtin-surprise/job.rhai"), &job).unwrap();
     std::fs::copy(support::root().join("examples/builtin-surprise/strokes.svg"), &strokes).unwrap();
     // `run`: a non-zero exit and one error, no panic message.
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_sketchface"))
+    let o = support::cli()
         .args(["run", job.to_str().unwrap(), "--out", dir.path().join("out").to_str().unwrap()])
         .env("SKETCHFACE_FAILPOINT", "correspond")
         .output()

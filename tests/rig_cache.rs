@@ -60,6 +60,12 @@ fn an_obj_rig_is_read_from_the_cache_until_its_folder_changes() {
     assert!(!sketchface::rig_cache::enabled());
     assert_eq!(load().name, first.name, "the cache was read while off");
     unsafe { std::env::remove_var("SKETCHFACE_RIG_CACHE") };
+    // A file another build of the readers wrote, even at this build's
+    // place, is not read: it is read afresh (and overwritten).
+    std::fs::write(&again, sketchface::rig_cache::encode_as(&marked, "format 1, readers 0123456789abcdef")).unwrap();
+    assert_eq!(load().name, first.name, "another build's cache was read");
+    assert_eq!(sketchface::rig_cache::decode(&std::fs::read(&again).unwrap()).map(|r| r.name), Some(first.name.clone()));
+    assert!(sketchface::rig_cache::build_id().starts_with(&format!("format {}, readers ", sketchface::rig_cache::READER_FORMAT)));
     // A damaged cache file is ignored.
     std::fs::write(&again, b"not a rig").unwrap();
     assert_eq!(load().name, first.name);

@@ -207,7 +207,7 @@ fn the_own_rig_example_runs_in_its_three_commands() {
         std::fs::copy(example.join(f), dir.path().join(f)).unwrap();
     }
     let run = |args: &[&str]| {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_sketchface")).args(args).current_dir(dir.path()).output().unwrap();
+        let out = support::cli().args(args).current_dir(dir.path()).output().unwrap();
         assert!(out.status.success(), "{args:?}:\n{}", String::from_utf8_lossy(&out.stderr));
         String::from_utf8_lossy(&out.stdout).into_owned()
     };

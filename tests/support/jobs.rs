@@ -14,7 +14,7 @@ use sketchface::core::{Camera, LandmarkSet, Rig, RigReadOptions, Stroke, Vec2};
 pub fn rig_init(dir: &Path, rig: &str, extra: &[&str]) -> String {
     let mut args = vec!["rig", "init", rig, "--out", "rig_found.rhai", "--preview", "preview.png"];
     args.extend_from_slice(extra);
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sketchface")).args(&args).current_dir(dir).output().unwrap();
+    let out = super::cli().args(&args).current_dir(dir).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(out.status.success(), "rig init failed:\n{err}");
     assert!(dir.join("preview.png").is_file());

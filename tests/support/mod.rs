@@ -12,9 +12,24 @@ pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().expect("workspace root")
 }
 
+/// The suite's own prepared-rig cache folder (never the user's), for this
+/// process and every `sketchface` it runs.
+pub fn test_cache() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("rig-cache");
+    sketchface::rig_cache::use_dir(dir.clone());
+    dir
+}
+
+/// The `sketchface` binary, with the suite's rig cache.
+pub fn cli() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_sketchface"));
+    c.env("SKETCHFACE_CACHE_DIR", test_cache());
+    c
+}
+
 /// Runs the `sketchface` binary.
 pub fn sketchface(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sketchface")).args(args).output().expect("run sketchface")
+    cli().args(args).output().expect("run sketchface")
 }
 
 /// Where the ICT-FaceKit rig is: `SKETCHFACE_ICT_DIR`, else
@@ -23,6 +38,7 @@ pub fn sketchface(args: &[&str]) -> Output {
 pub fn ict_dir() -> Option<PathBuf> {
     let dir = std::env::var_os("SKETCHFACE_ICT_DIR").map(PathBuf::from).unwrap_or_else(|| root().join("../shared/data/ict-facekit"));
     if dir.join("generic_neutral_mesh.obj").is_file() {
+        test_cache();
         return Some(dir);
     }
     let msg = format!(

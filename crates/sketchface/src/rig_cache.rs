@@ -6,8 +6,11 @@
 //!   `~/.cache/sketchface`; one `rigs/<key>.rig` per rig and read options.
 //! - When it is stale: the key hashes the folder's canonical path, the name,
 //!   size and modification time of every file in it, the read options and
-//!   this build's version, so any edit, added or removed file, or another
-//!   sketchface makes another key (the old file is just not read again).
+//!   this build ([`build_id`]: [`READER_FORMAT`] and a hash, made by
+//!   `build.rs`, of every source file that decides how a rig is parsed and
+//!   of Cargo.lock), so any edit, added or removed file, or another build of
+//!   the readers makes another key (the old file is just not read again).
+//!   The build is also written into the file and checked when it is read.
 //! - Off: `SKETCHFACE_RIG_CACHE=off` (or `0`, `false`).
 //! - What it holds is exactly the rig as read (positions in `f64`, deltas in
 //!   `f32`, faces, texture coordinates, landmarks, groups, name, unit and
@@ -25,7 +28,26 @@ use std::sync::Arc;
 use sketchface_core::mesh::UvLayout;
 use sketchface_core::{LengthUnit, Mesh, Rig, RigReadOptions, Shape, Topology, UnitSource, Vec3};
 
-const MAGIC: &[u8; 8] = b"SFRIG\x00\x00\x01";
+const MAGIC: &[u8; 8] = b"SFRIG\x00\x00\x02";
+
+/// The layout of a cached rig and what the readers put in it: raise it when
+/// a reader's output changes in a way its sources' hash would not show.
+pub const READER_FORMAT: u32 = 2;
+
+/// This build of the rig readers: [`READER_FORMAT`] and the hash of their
+/// sources.
+pub fn build_id() -> String {
+    format!("format {READER_FORMAT}, readers {}", env!("SKETCHFACE_READER_SOURCES"))
+}
+
+/// Where [`dir`] puts the cache when set (tests: a folder of their own).
+static DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+
+/// Puts this process's cache in `folder`, before any environment variable
+/// (the test suite's own folder); the first call wins.
+pub fn use_dir(folder: PathBuf) {
+    let _ = DIR.set(folder);
+}
 
 /// How many cached rigs are kept.
 pub const KEEP: usize = 8;
@@ -63,6 +85,9 @@ pub fn enabled() -> bool {
 
 /// The cache folder.
 pub fn dir() -> Option<PathBuf> {
+    if let Some(d) = DIR.get() {
+        return Some(d.clone());
+    }
     if let Some(d) = std::env::var_os("SKETCHFACE_CACHE_DIR") {
         return Some(PathBuf::from(d));
     }
@@ -96,7 +121,7 @@ pub fn path_for(folder: &Path, options: &RigReadOptions) -> Option<PathBuf> {
     let canon = folder.canonicalize().ok()?;
     let mut h = Fnv::new();
     h.bytes(MAGIC);
-    h.bytes(env!("CARGO_PKG_VERSION").as_bytes());
+    h.bytes(build_id().as_bytes());
     h.bytes(canon.to_string_lossy().as_bytes());
     h.bytes(format!("{:?}|{:?}|{:?}", options.neutral, options.delta_epsilon.map(f64::to_bits), options.unit).as_bytes());
     let mut files: Vec<(String, u64, u128)> = std::fs::read_dir(&canon)
@@ -143,7 +168,13 @@ impl Writer {
 
 /// The rig as cache bytes.
 pub fn encode(rig: &Rig) -> Vec<u8> {
+    encode_as(rig, &build_id())
+}
+
+/// The rig as cache bytes of build `build` (another build's file, for tests).
+pub fn encode_as(rig: &Rig, build: &str) -> Vec<u8> {
     let mut w = Writer(MAGIC.to_vec());
+    w.text(build);
     w.text(&rig.name);
     w.text(rig.unit.symbol());
     w.text(match rig.unit_source {
@@ -213,10 +244,10 @@ impl Reader<'_> {
 }
 
 /// The rig from cache bytes (`None` for anything not written by
-/// [`encode`] of this version).
+/// [`encode`] of this build).
 pub fn decode(bytes: &[u8]) -> Option<Rig> {
     let mut r = Reader(bytes);
-    if r.take(MAGIC.len())? != MAGIC {
+    if r.take(MAGIC.len())? != MAGIC || r.text()? != build_id() {
         return None;
     }
     let name = r.text()?;
