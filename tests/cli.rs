@@ -261,6 +261,61 @@ fn run_writes_outputs_and_a_failed_run_keeps_them() {
     assert_eq!(v[0]["regions"].as_array().unwrap().len(), 5);
 }
 
+#[test]
+fn two_runs_into_one_folder_leave_one_whole_set() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(support::root().join("examples/builtin-surprise/strokes.svg"), dir.path().join("strokes.svg")).unwrap();
+    let text = std::fs::read_to_string(support::root().join("examples/builtin-surprise/job.rhai")).unwrap();
+    assert!(text.contains("alpha: 0.1"), "the example's alpha");
+    // Two jobs that differ in every output: another alpha.
+    let jobs = [dir.path().join("a.rhai"), dir.path().join("b.rhai")];
+    std::fs::write(&jobs[0], &text).unwrap();
+    std::fs::write(&jobs[1], text.replace("alpha: 0.1", "alpha: 2.0")).unwrap();
+    let files = ["result.obj", "result.glb", "weights.json", "report.png"];
+    let set = |out: &std::path::Path| files.iter().map(|f| std::fs::read(out.join(f)).unwrap()).collect::<Vec<_>>();
+    let alpha = |out: &std::path::Path| {
+        let v: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("report.json")).unwrap()).unwrap();
+        v["parameters"]["f1_params"]["alpha"].as_f64().unwrap()
+    };
+    // Each alone, for what its set is.
+    let alone: Vec<Vec<Vec<u8>>> = jobs
+        .iter()
+        .enumerate()
+        .map(|(k, job)| {
+            let out = dir.path().join(format!("alone{k}"));
+            let o = sketchface(&["run", job.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            set(&out)
+        })
+        .collect();
+    assert!((0..files.len()).all(|f| alone[0][f] != alone[1][f]), "the two jobs' outputs must differ");
+    for round in 0..3 {
+        let out = dir.path().join(format!("shared{round}"));
+        let runs: Vec<std::process::Child> = jobs
+            .iter()
+            .map(|job| {
+                support::cli()
+                    .args(["run", job.to_str().unwrap(), "--out", out.to_str().unwrap()])
+                    .stdout(std::process::Stdio::null())
+                    .stderr(std::process::Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        for r in runs {
+            let o = r.wait_with_output().unwrap();
+            assert!(o.status.success(), "{}", stderr(&o));
+        }
+        // Every file is the same run's: the one whose weights are there.
+        let got = set(&out);
+        let which = alone.iter().position(|a| a[2] == got[2]).expect("weights.json is neither run's");
+        for (f, name) in files.iter().enumerate() {
+            assert!(got[f] == alone[which][f], "round {round}: {name} is from the other run than weights.json");
+        }
+        assert_eq!(alpha(&out), [0.1, 2.0][which], "round {round}: report.json is from the other run");
+    }
+}
+
 /// `sketchface watch JOB --out OUT --runs RUNS` with `env`, and its
 /// stdout's lines as they come.
 fn spawn_watch(
@@ -346,8 +401,12 @@ fn a_panic_is_an_error_naming_the_stage_and_input_and_watch_goes_on() {
     assert!(err.contains("internal error") && err.contains("stage `correspond`") && err.contains("job.rhai"), "{err}");
     assert!(err.contains("please report") && !err.contains("panicked at"), "{err}");
     assert!(!dir.path().join("out/result.obj").exists());
-    // `watch`: the panicking run is reported and the next save runs again.
-    let (mut child, lines) = spawn_watch(&job, &dir.path().join("out"), 2, &[("SKETCHFACE_FAILPOINT", "F2")]);
+    // `watch`: the panicking run is reported and the next save runs again;
+    // once the fault is gone (the failpoint file emptied), the next runs clean.
+    let failpoint = dir.path().join("failpoint");
+    std::fs::write(&failpoint, "F2").unwrap();
+    let fp = failpoint.to_str().unwrap();
+    let (mut child, lines) = spawn_watch(&job, &dir.path().join("out"), 3, &[("SKETCHFACE_FAILPOINT_FILE", fp)]);
     let next = || lines.recv_timeout(std::time::Duration::from_secs(120)).expect("watch printed nothing");
     let first = next();
     assert!(first.contains("FAILED") && first.contains("internal error") && first.contains("stage `F2`"), "{first}");
@@ -357,5 +416,12 @@ fn a_panic_is_an_error_naming_the_stage_and_input_and_watch_goes_on() {
     // The error's own lines (its fix), then the next run's.
     let second = (0..10).map(|_| next()).find(|l| l.contains("FAILED")).expect("watch went on to a second run");
     assert!(second.contains("stage `F2`"), "{second}");
-    let _ = child.wait();
+    std::fs::write(&failpoint, "").unwrap();
+    std::fs::write(dir.path().join("strokes.svg.tmp"), svg.replace("id=\"mouth\"", "id=\"mouth\" class=\"clean\"")).unwrap();
+    std::fs::rename(dir.path().join("strokes.svg.tmp"), &strokes).unwrap();
+    let third = (0..10).map(|_| next()).find(|l| l.contains("ok: ") || l.contains("FAILED")).expect("watch went on to a third run");
+    // (A job that panicked is loaded afresh: a script run.)
+    assert!(third.contains("ok: Script") && third.contains("within 0.000 px"), "the run after the fault was cleared: {third}");
+    assert!(dir.path().join("out/weights.json").is_file(), "the clean run wrote no outputs");
+    assert!(child.wait().unwrap().success());
 }

@@ -317,3 +317,14 @@ fn lips_that_meet_onboard_and_open() {
         assert!(err <= 0.087 && err < neutral, "{name}: {err} cm from the truth (neutral {neutral})");
     }
 }
+
+/// Without bpy a Blender check skips outside CI and fails in CI, so CI
+/// never passes having checked nothing.
+#[test]
+fn a_missing_blender_fails_in_ci() {
+    assert!(!support::needs_bpy("/nonexistent/python3", "nothing", false));
+    let ci = std::panic::catch_unwind(|| support::needs_bpy("/nonexistent/python3", "the avatar was not checked", true));
+    let msg = ci.expect_err("a missing bpy passed in CI");
+    let msg = msg.downcast_ref::<String>().cloned().unwrap_or_default();
+    assert!(msg.contains("pip install bpy") && msg.contains("the avatar was not checked"), "{msg}");
+}

@@ -58,11 +58,14 @@ fn glb_is_written_in_metres_and_read_back_in_the_rigs_own_unit() {
     // As a glTF reader sees it: metres.
     let metres = read(&glb, Some(LengthUnit::Metre));
     let tol = 4.0 * f32::EPSILON as f64;
+    assert_eq!(rig.neutral.positions.len(), metres.neutral.positions.len());
+    assert_eq!(rig.shapes.len(), metres.shapes.len());
     for (p, q) in rig.neutral.positions.iter().zip(&metres.neutral.positions) {
         assert!((p * 0.01 - q).norm() <= tol * p.norm() * 0.01 + 1e-9, "{p} cm became {q} m");
     }
     let (a, b) = (&rig.shapes[0], &metres.shapes[0]);
     assert_eq!(a.indices(), b.indices());
+    assert_eq!(a.deltas().len(), b.deltas().len());
     for (d, e) in a.deltas().iter().zip(b.deltas()) {
         for c in 0..3 {
             assert!(((d[c] as f64) * 0.01 - e[c] as f64).abs() <= tol * (d[c] as f64).abs() * 0.01 + 1e-12);
@@ -71,6 +74,7 @@ fn glb_is_written_in_metres_and_read_back_in_the_rigs_own_unit() {
     // As sketchface reads its own file: back in centimetres, within f32.
     let back = read(&glb, None);
     assert_eq!((back.unit, back.unit_source), (LengthUnit::Centimetre, UnitSource::Declared));
+    assert_eq!(rig.neutral.positions.len(), back.neutral.positions.len());
     for (p, q) in rig.neutral.positions.iter().zip(&back.neutral.positions) {
         assert!((p - q).norm() <= tol * p.norm() + 1e-9, "{p} vs {q}");
     }
@@ -130,6 +134,7 @@ fn result_glb_is_metres_and_result_obj_the_rigs_unit() {
     let posed = glb.shape_positions(k);
     let obj = sketchface_io_obj::read_obj(&dir.path().join("result.obj")).unwrap().mesh;
     let tol = 1e-5 * rig.face_size();
+    assert_eq!((posed.len(), obj.positions.len()), (r.positions.len(), r.positions.len()));
     for ((p, q), o) in r.positions.iter().zip(&posed).zip(&obj.positions) {
         assert!((p * 0.01 - q).norm() <= tol * 0.01, "result {p} cm, glb {q} m");
         assert!((p - o).norm() <= tol, "result {p} cm, obj {o}");
@@ -237,6 +242,7 @@ fn a_rig_split_at_every_corner_is_welded_for_the_method_and_keeps_its_vertices()
     for (v, &r) in w.rep.iter().enumerate() {
         assert_eq!(b.positions[v], b.positions[r as usize], "copy {v} of {r} came apart");
     }
+    assert_eq!(a.regions.len(), b.regions.len());
     for (ra, rb) in a.regions.iter().zip(&b.regions) {
         assert!(rb.result.landmark_sq_px < 1e-3, "{}: {:?}", rb.name, rb.result);
         assert!((ra.f1.landmark_sq_px - rb.f1.landmark_sq_px).abs() < 1e-6 * ra.f1.landmark_sq_px.max(1.0));
@@ -250,6 +256,7 @@ fn a_rig_split_at_every_corner_is_welded_for_the_method_and_keeps_its_vertices()
     // rig init on the split file finds the same chains as on the whole one.
     let pick = |rig: &sketchface::core::Rig| sketchface_rig_init::init_rig(rig).unwrap();
     let (ia, ib) = (pick(&whole), pick(&split));
+    assert_eq!(ia.walked.len(), ib.walked.len());
     for (ca, cb) in ia.walked.iter().zip(&ib.walked) {
         assert_eq!(ca, cb, "rig init walks the same chain on the split rig");
     }

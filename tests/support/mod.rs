@@ -132,9 +132,22 @@ pub fn validate_gltf(path: &Path) -> Validation {
     }
 }
 
-/// Whether Blender's Python module (bpy) can be imported here.
-fn bpy_installed() -> bool {
-    Command::new("python3").args(["-c", "import bpy"]).output().is_ok_and(|o| o.status.success())
+/// Whether Blender's Python module (bpy) can be imported here; without it
+/// a test that needs it fails in CI (`CI=true`, `.ci/run` installs bpy) and
+/// elsewhere skips, saying `what` was not checked.
+fn bpy_installed(what: &str) -> bool {
+    needs_bpy("python3", what, std::env::var("CI").is_ok_and(|v| v == "true"))
+}
+
+/// [`bpy_installed`] with the interpreter and CI given.
+pub fn needs_bpy(python: &str, what: &str, ci: bool) -> bool {
+    if Command::new(python).args(["-c", "import bpy"]).output().is_ok_and(|o| o.status.success()) {
+        return true;
+    }
+    let msg = format!("Blender (bpy) is not installed (`pip install bpy` for Python 3.11): {what}");
+    assert!(!ci, "{msg}");
+    eprintln!("SKIPPED (not in CI): {msg}");
+    false
 }
 
 /// One mesh object as Blender's glTF importer made it.
@@ -160,15 +173,7 @@ pub struct BlenderMesh {
 /// Imports `path` with Blender's own glTF importer (the `bpy` module, `pip
 /// install bpy`). `None`, said loudly, where bpy is not installed.
 pub fn blender_import(path: &Path) -> Option<Vec<BlenderMesh>> {
-    if !bpy_installed() {
-        let msg = format!(
-            "Blender's glTF importer is not installed (`pip install bpy` for Python 3.11); {} was not checked in Blender",
-            path.display()
-        );
-        if std::env::var("CI").is_ok_and(|v| v == "true") {
-            panic!("{msg}");
-        }
-        eprintln!("SKIPPED (not in CI): {msg}");
+    if !bpy_installed(&format!("{} was not checked in Blender's glTF importer", path.display())) {
         return None;
     }
     let script = root().join("tests/support/blender_dims.py");
@@ -184,12 +189,7 @@ pub fn blender_import(path: &Path) -> Option<Vec<BlenderMesh>> {
 /// Runs a bpy script of `tests/support` with arguments. `false`, said
 /// loudly, where bpy is not installed outside CI; in CI a missing bpy fails.
 pub fn blender_script(script: &str, args: &[&std::ffi::OsStr]) -> bool {
-    if !bpy_installed() {
-        let msg = format!("Blender (bpy) is not installed (`pip install bpy` for Python 3.11): {script} was not run");
-        if std::env::var("CI").is_ok_and(|v| v == "true") {
-            panic!("{msg}");
-        }
-        eprintln!("SKIPPED (not in CI): {msg}");
+    if !bpy_installed(&format!("{script} was not run")) {
         return false;
     }
     let run = Command::new("python3").arg(root().join("tests/support").join(script)).args(args).output().expect("run python3");
@@ -199,12 +199,10 @@ pub fn blender_script(script: &str, args: &[&std::ffi::OsStr]) -> bool {
 
 /// Writes `out` with Blender's own glTF exporter from
 /// `tests/support/blender_export.py` (a head with shape keys and an eye
-/// without). `false`, said loudly, where bpy is not installed.
+/// without). `false`, said loudly, where bpy is not installed outside CI;
+/// in CI a missing bpy fails.
 pub fn blender_export(out: &Path) -> bool {
-    if !bpy_installed() {
-        eprintln!(
-            "SKIPPED: Blender (bpy) is not installed (`pip install bpy` for Python 3.11); no file from Blender's exporter was checked"
-        );
+    if !bpy_installed("no file from Blender's exporter was checked") {
         return false;
     }
     let script = root().join("tests/support/blender_export.py");

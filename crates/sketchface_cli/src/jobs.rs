@@ -32,7 +32,8 @@ pub fn run(job: &Path, out: Option<PathBuf>) -> Result<()> {
     let mut session = Session::new(sketchface::default_registry());
     let (j, r) = run_job(job, &mut rigs, &mut session)?;
     let out = out.unwrap_or_else(|| default_out(job));
-    sketchface_pipeline::write_outputs(&j, &r, &out).with_context(|| format!("writing {}", out.display()))?;
+    let waiting = |lock: &Path| eprintln!("waiting for another run to finish writing {} ({})", out.display(), lock.display());
+    sketchface_pipeline::write_outputs_waiting(&j, &r, &out, &waiting).with_context(|| format!("writing {}", out.display()))?;
     print_table(&[(job.display().to_string(), r.clone())]);
     if let Some(w) = r.fold_warning(&j) {
         eprintln!("{w}");

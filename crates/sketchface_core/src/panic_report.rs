@@ -12,17 +12,41 @@ thread_local! {
     static STAGE: RefCell<Option<String>> = const { RefCell::new(None) };
 }
 
+/// The failpoint set in this process ([`set_failpoint`]).
+static FAILPOINT: std::sync::Mutex<Option<String>> = std::sync::Mutex::new(None);
+
+/// Makes every later [`enter`] of `stage` panic in this process (`None`:
+/// none), as `SKETCHFACE_FAILPOINT` does from outside; tests clear it to
+/// see the next run go clean.
+pub fn set_failpoint(stage: Option<&str>) {
+    if let Ok(mut f) = FAILPOINT.lock() {
+        *f = stage.map(str::to_owned);
+    }
+}
+
+/// Whether `stage` is a failpoint now: set in the process, named by
+/// `SKETCHFACE_FAILPOINT`, or written in the file `SKETCHFACE_FAILPOINT_FILE`
+/// names (a running `watch` is cleared by emptying or removing it).
+fn failpoint(stage: &str) -> bool {
+    FAILPOINT.lock().is_ok_and(|f| f.as_deref() == Some(stage))
+        || std::env::var_os("SKETCHFACE_FAILPOINT").is_some_and(|f| f == stage)
+        || std::env::var_os("SKETCHFACE_FAILPOINT_FILE")
+            .and_then(|p| std::fs::read_to_string(p).ok())
+            .is_some_and(|f| f.split_whitespace().any(|s| s == stage))
+}
+
 /// Marks that this thread now works in `stage` (what a panic's report
-/// names). With `SKETCHFACE_FAILPOINT` set to the stage's name, panics
-/// there: how the tests check that a panic reaches the user as an error.
+/// names). At a failpoint ([`set_failpoint`], `SKETCHFACE_FAILPOINT` or
+/// `SKETCHFACE_FAILPOINT_FILE` naming the stage), panics there: how the
+/// tests check that a panic reaches the user as an error.
 ///
 /// # Panics
 /// Only at that failpoint.
 #[track_caller]
 pub fn enter(stage: &str) {
     STAGE.with(|s| *s.borrow_mut() = Some(stage.to_owned()));
-    if std::env::var_os("SKETCHFACE_FAILPOINT").is_some_and(|f| f == stage) {
-        panic!("failpoint `{stage}` (SKETCHFACE_FAILPOINT)");
+    if failpoint(stage) {
+        panic!("failpoint `{stage}`");
     }
 }
 

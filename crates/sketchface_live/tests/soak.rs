@@ -67,6 +67,11 @@ fn watch_survives_many_broken_and_fixed_saves_with_flat_memory() {
     let outputs = ["result.obj", "result.glb", "weights.json", "report.json", "report.png"];
     let read_all = || outputs.iter().map(|f| std::fs::read(out.join(f)).unwrap()).collect::<Vec<_>>();
     let modified = || std::fs::metadata(out.join("weights.json")).and_then(|m| m.modified()).unwrap_or(SystemTime::UNIX_EPOCH);
+    assert!(saves >= 50, "the soak needs at least 50 saves to bound growth per save");
+    // Memory after each save, from the tenth on (the first ones warm the
+    // caches and the allocator).
+    const WARM: usize = 10;
+    let mut samples: Vec<(f64, f64)> = Vec::new();
     let t0 = Instant::now();
     let (mut warm_rss, mut peak_rss) = (0.0f64, 0.0f64);
     let mut offset = 0.0;
@@ -111,17 +116,26 @@ fn watch_survives_many_broken_and_fixed_saves_with_flat_memory() {
             }
         }
         let rss = rss_mb();
-        if k + 1 == saves.min(25) {
+        if k + 1 == WARM {
             warm_rss = rss;
+        }
+        if k + 1 >= WARM {
+            samples.push((k as f64, rss));
         }
         peak_rss = peak_rss.max(rss);
     }
     let end_rss = rss_mb();
+    // Growth per save: the least-squares slope of memory against the save.
+    let n = samples.len() as f64;
+    let (mx, my) = (samples.iter().map(|s| s.0).sum::<f64>() / n, samples.iter().map(|s| s.1).sum::<f64>() / n);
+    let slope = samples.iter().map(|s| (s.0 - mx) * (s.1 - my)).sum::<f64>() / samples.iter().map(|s| (s.0 - mx).powi(2)).sum::<f64>();
     println!(
-        "soak: {saves} saves ({fixed} fixed, {broken} broken) in {:.1} s; memory after {} saves {warm_rss:.1} MB, at the end {end_rss:.1} MB, peak {peak_rss:.1} MB",
+        "soak: {saves} saves ({fixed} fixed, {broken} broken) in {:.1} s; memory after {WARM} saves {warm_rss:.1} MB, at the end {end_rss:.1} MB, peak {peak_rss:.1} MB; growth {:.1} kB per save",
         t0.elapsed().as_secs_f64(),
-        saves.min(25)
+        slope * 1024.0
     );
-    // Flat: what the first saves reached, give or take allocator slack.
-    assert!(end_rss < warm_rss + 32.0, "memory grew from {warm_rss:.1} MB to {end_rss:.1} MB over {saves} saves");
+    // Flat: a leak of 100 kB per save fails (at 50 saves, 4 MB over the
+    // 40 measured), and so does any that adds up to 6 MB.
+    assert!(slope < 0.1, "memory grows {:.0} kB per save ({warm_rss:.1} MB -> {end_rss:.1} MB over {saves} saves)", slope * 1024.0);
+    assert!(end_rss < warm_rss + 6.0, "memory grew from {warm_rss:.1} MB to {end_rss:.1} MB over {saves} saves");
 }

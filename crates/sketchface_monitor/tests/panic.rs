@@ -1,6 +1,7 @@
 //! A panic inside a job's run shows in the monitor as that job's error,
-//! naming the stage and the job, and the monitor goes on. (Its own test
-//! binary: the failpoint is a process-wide environment variable.)
+//! naming the stage and the job, and the monitor goes on: once the fault is
+//! gone the next save runs clean. (Its own test binary: the failpoint is
+//! process-wide.)
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -12,8 +13,7 @@ use sketchface_monitor::Monitor;
 
 #[test]
 fn a_panicking_run_is_the_jobs_error_and_the_monitor_goes_on() {
-    // SAFETY: the only test of this binary, set before any thread starts.
-    unsafe { std::env::set_var("SKETCHFACE_FAILPOINT", "F1") };
+    sketchface_core::panic_report::set_failpoint(Some("F1"));
     let dir = tempfile::tempdir().unwrap();
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/builtin-surprise");
     for f in ["job.rhai", "strokes.svg"] {
@@ -32,8 +32,8 @@ fn a_panicking_run_is_the_jobs_error_and_the_monitor_goes_on() {
     assert!(error.contains("internal error") && error.contains("stage `F1`") && error.contains("job.rhai"), "{error}");
     assert!(error.contains("please report"), "{error}");
     h.get_by_label_contains("internal error");
-    // The monitor still runs the job when its file changes (and the
-    // failpoint fails it again: the variable stays, as threads read it).
+    // The monitor still runs the job when its file changes: with the
+    // failpoint still there it fails again...
     let failures = h.state().status()[0].failures;
     let strokes = dir.path().join("strokes.svg");
     let svg = std::fs::read_to_string(&strokes).unwrap();
@@ -44,4 +44,22 @@ fn a_panicking_run_is_the_jobs_error_and_the_monitor_goes_on() {
         std::thread::sleep(Duration::from_millis(20));
         h.step();
     }
+    // ...and with it cleared, the next save runs clean: the job is ready,
+    // its error gone, its outputs written, the landmarks on the strokes.
+    sketchface_core::panic_report::set_failpoint(None);
+    std::fs::write(&strokes, svg.replace("id=\"mouth\"", "id=\"mouth\" class=\"clean\"")).unwrap();
+    let end = Instant::now() + Duration::from_secs(60);
+    while h.state().status()[0].phase != Phase::Ready {
+        assert!(Instant::now() < end, "no clean run after the failpoint was cleared: {:?}", h.state().status()[0].error);
+        std::thread::sleep(Duration::from_millis(20));
+        h.step();
+    }
+    h.step();
+    let s = &h.state().status()[0];
+    assert_eq!(s.error, None);
+    assert_eq!(s.failures, failures + 1);
+    let o = s.last.as_ref().unwrap();
+    assert!(o.result.regions.iter().all(|r| r.result.landmark_sq_px < 1e-3));
+    assert!(dir.path().join("out/weights.json").is_file());
+    assert!(h.query_by_label_contains("internal error").is_none());
 }

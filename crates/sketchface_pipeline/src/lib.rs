@@ -382,6 +382,16 @@ pub struct OutputTimes {
 /// # Errors
 /// As [`write_outputs`].
 pub fn write_outputs_timed(job: &Job, result: &JobResult, dir: &Path) -> Result<OutputTimes> {
+    write_outputs_waiting(job, result, dir, &|_| {})
+}
+
+/// [`write_outputs_timed`], calling `waiting` (with the lock file) when
+/// another run holds the folder, before waiting for it: `run` says so, and
+/// a test knows the writer is blocked.
+///
+/// # Errors
+/// As [`write_outputs`].
+pub fn write_outputs_waiting(job: &Job, result: &JobResult, dir: &Path, waiting: &dyn Fn(&Path)) -> Result<OutputTimes> {
     let t = Instant::now();
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, "cannot create the output folder", e))?;
     // One run writes the set at a time: two runs into the same folder leave
@@ -393,7 +403,14 @@ pub fn write_outputs_timed(job: &Job, result: &JobResult, dir: &Path) -> Result<
         .write(true)
         .open(&lock_path)
         .map_err(|e| Error::io(&lock_path, "cannot open the output folder's lock", e))?;
-    lock.lock().map_err(|e| Error::io(&lock_path, "cannot lock the output folder", e))?;
+    match lock.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            waiting(&lock_path);
+            lock.lock().map_err(|e| Error::io(&lock_path, "cannot lock the output folder", e))?;
+        }
+        Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(&lock_path, "cannot lock the output folder", e)),
+    }
     {
         let [obj, glb, weights, report] = encode_outputs(job, result)?;
         // Each file is written to a temporary, synced and renamed; the syncs

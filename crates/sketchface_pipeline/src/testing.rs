@@ -10,7 +10,14 @@ use crate::JobResult;
 #[allow(clippy::missing_panics_doc)]
 pub fn assert_same_up_to_scale(a: &JobResult, b: &JobResult, factor: f64, translation: Vec3, size: f64) {
     let map = |p: &Vec3| p * factor + translation;
+    // Lengths first: a result with fewer regions, targets, weights or
+    // vertices must not pass by zipping the shorter.
+    assert_eq!(a.regions.len(), b.regions.len(), "regions at scale {factor}");
+    assert_eq!(a.weights.len(), b.weights.len(), "weights at scale {factor}");
+    assert_eq!((a.f1_positions.len(), a.positions.len()), (b.f1_positions.len(), b.positions.len()), "vertices at scale {factor}");
     for (ra, rb) in a.regions.iter().zip(&b.regions) {
+        assert_eq!(ra.name, rb.name, "regions in order at scale {factor}");
+        assert_eq!(ra.targets.len(), rb.targets.len(), "{}: targets at scale {factor}", ra.name);
         assert_eq!(ra.candidates, rb.candidates, "{}: candidates scored", ra.name);
         for (ta, tb) in ra.targets.iter().zip(&rb.targets) {
             let d = (map(ta) - tb).norm() / (factor * size);

@@ -160,9 +160,17 @@ fn a_run_writes_its_set_only_while_it_holds_the_folders_lock() {
     // Another run holds the folder: this one waits, writing nothing.
     let held = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(out.join(".sketchface.lock")).unwrap();
     held.lock().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
     std::thread::scope(|s| {
-        let writer = s.spawn(|| write_outputs(&job, &a, &out));
-        std::thread::sleep(std::time::Duration::from_millis(300));
+        let writer = s.spawn(|| {
+            let tx = std::sync::Mutex::new(tx);
+            write_outputs_waiting(&job, &a, &out, &|lock| {
+                let _ = tx.lock().map(|t| t.send(lock.to_owned()));
+            })
+        });
+        // The writer says it waits (it found the lock held) before it blocks.
+        let lock = rx.recv_timeout(std::time::Duration::from_secs(60)).expect("the writer never said it waits");
+        assert_eq!(lock, out.join(".sketchface.lock"));
         for f in ["result.obj", "result.glb", "weights.json", "report.json", "report.png"] {
             assert!(!out.join(f).exists(), "{f} written while another run held the folder");
         }
