@@ -106,6 +106,9 @@ pub struct LiveJob {
     script_files: Vec<PathBuf>,
     /// Stroke files (they may not exist yet).
     stroke_files: Vec<PathBuf>,
+    /// The rig's file, or its folder of files (a change there reloads the
+    /// rig and rebuilds the job).
+    rig_files: Vec<PathBuf>,
 }
 
 /// `path` with its folder made canonical (the file itself need not exist),
@@ -143,17 +146,29 @@ impl LiveJob {
             overrides: Overrides::default(),
             script_files: vec![canonical(path)],
             stroke_files: Vec::new(),
+            rig_files: Vec::new(),
         }
     }
 
-    /// Every file whose change should re-run the job.
+    /// Every file whose change should re-run the job (a rig read from a
+    /// folder stands for every file in it).
     pub fn dependencies(&self) -> Vec<PathBuf> {
-        self.script_files.iter().chain(&self.stroke_files).cloned().collect()
+        // (A file in the folder, so that the folder is the one watched.)
+        let rig_dirs = self.rig_files.iter().filter(|p| p.is_dir()).map(|p| p.join(".rig"));
+        self.script_files.iter().chain(&self.stroke_files).chain(&self.rig_files).cloned().chain(rig_dirs).collect()
     }
 
-    /// Whether `changed` (a path as the watcher reports it) matters here.
+    /// Whether `changed` (a path as the watcher reports it) matters here:
+    /// one of its files, a file of its rig's folder, or a folder one of its
+    /// files is in (gone or back).
     pub fn depends_on(&self, changed: &Path) -> bool {
-        self.script_files.iter().chain(&self.stroke_files).any(|p| p == changed)
+        let files = || self.script_files.iter().chain(&self.stroke_files).chain(&self.rig_files);
+        files().any(|p| p == changed || p.parent() == Some(changed)) || self.rig_changed(changed)
+    }
+
+    /// Whether `changed` is the rig's file or a file in the rig's folder.
+    fn rig_changed(&self, changed: &Path) -> bool {
+        self.rig_files.iter().any(|r| r == changed || (r.is_dir() && changed.parent() == Some(r.as_path())))
     }
 
     /// Sets the live parameters (the next update applies them).
@@ -188,7 +203,11 @@ impl LiveJob {
     pub fn update(&mut self, changed: &[PathBuf], rigs: &mut Rigs, progress: &dyn Progress) -> Result<Outcome> {
         let t0 = Instant::now();
         let touches = |list: &[PathBuf]| changed.iter().any(|c| list.contains(c));
-        let redo = if self.job.is_none() || touches(&self.script_files) {
+        // A folder of the job's files that went or came back, or the rig's
+        // files: everything is read again.
+        let folder = changed.iter().any(|c| self.script_files.iter().chain(&self.stroke_files).any(|f| f.parent() == Some(c.as_path())));
+        let rig = changed.iter().any(|c| self.rig_changed(c));
+        let redo = if self.job.is_none() || folder || rig || touches(&self.script_files) {
             Redo::Script
         } else if touches(&self.stroke_files) {
             Redo::Strokes
@@ -266,7 +285,15 @@ impl LiveJob {
         self.script_files = loaded.files.iter().map(|p| canonical(p)).collect();
         self.stroke_files = sketchface_script::stroke_files(&loaded).into_iter().filter_map(|(_, f)| f).map(|f| canonical(&f)).collect();
         self.stroke_files.dedup();
-        let job = sketchface_script::build_job(&mut loaded, &self.registry, &mut |p, n| rigs.get(p, n, progress))?;
+        let mut rig_files = Vec::new();
+        let built = sketchface_script::build_job(&mut loaded, &self.registry, &mut |p, n| {
+            if p != sketchface::BUILTIN {
+                rig_files.push(canonical(Path::new(p)));
+            }
+            rigs.get(p, n, progress)
+        });
+        self.rig_files = rig_files;
+        let job = built?;
         self.loaded = Some(loaded);
         self.job = Some(job);
         Ok(())

@@ -38,10 +38,30 @@ pub use job::{Latency, LiveJob, Outcome, Overrides, Redo, canonical, default_out
 pub use picks::save_region_picks;
 pub use strokes::{HISTORY, history, history_dir, save_region_stroke};
 
-/// Rigs loaded so far, by path and neutral, shared by every job.
+/// Rigs loaded so far, by path and neutral, shared by every job; a rig
+/// whose file (or any file of its folder) changed since is read again.
 pub struct Rigs {
-    rigs: HashMap<(String, Option<String>), Arc<Rig>>,
+    rigs: HashMap<(String, Option<String>), (Arc<Rig>, Stamp)>,
     registry: sketchface_core::Registry,
+}
+
+/// What a rig's files were when it was read: each file's name, size and
+/// modification time.
+type Stamp = Vec<(PathBuf, u64, Option<std::time::SystemTime>)>;
+
+fn stamp(path: &Path) -> Stamp {
+    let one = |p: PathBuf| {
+        let meta = std::fs::metadata(&p).ok();
+        let len = meta.as_ref().map_or(u64::MAX, |m| m.len());
+        (p, len, meta.and_then(|m| m.modified().ok()))
+    };
+    if path.is_dir() {
+        let mut v: Stamp = std::fs::read_dir(path).map(|d| d.flatten().map(|e| one(e.path())).collect()).unwrap_or_default();
+        v.sort();
+        v
+    } else {
+        vec![one(path.to_owned())]
+    }
 }
 
 impl Default for Rigs {
@@ -51,18 +71,22 @@ impl Default for Rigs {
 }
 
 impl Rigs {
-    /// The rig at `path` (or `builtin`), loaded on first use.
+    /// The rig at `path` (or `builtin`), loaded on first use and again
+    /// when its files changed.
     ///
     /// # Errors
     /// The rig readers' errors.
     pub fn get(&mut self, path: &str, neutral: Option<&str>, progress: &dyn Progress) -> Result<Arc<Rig>> {
         let key = (path.to_owned(), neutral.map(str::to_owned));
-        if let Some(r) = self.rigs.get(&key) {
+        let now = if path == sketchface::BUILTIN { Stamp::new() } else { stamp(Path::new(path)) };
+        if let Some((r, was)) = self.rigs.get(&key)
+            && *was == now
+        {
             return Ok(Arc::clone(r));
         }
         let opts = RigReadOptions { neutral: neutral.map(str::to_owned), ..Default::default() };
         let rig = Arc::new(sketchface::load_rig(&self.registry, path, &opts, progress)?);
-        self.rigs.insert(key, Arc::clone(&rig));
+        self.rigs.insert(key, (Arc::clone(&rig), now));
         Ok(rig)
     }
 }
@@ -211,7 +235,8 @@ impl Live {
             status: Arc::clone(&status),
             sink: Arc::new(sink),
             watcher,
-            watched: HashSet::new(),
+            watched: HashMap::new(),
+            moved: Vec::new(),
             options,
         };
         let thread = std::thread::Builder::new()
@@ -297,7 +322,12 @@ struct Worker {
     status: Arc<Mutex<Vec<JobStatus>>>,
     sink: Sink,
     watcher: notify::RecommendedWatcher,
-    watched: HashSet<PathBuf>,
+    /// Folders watched: each one a job's file is in (with its inode when
+    /// watched, to see it deleted and made again), and for a folder that is
+    /// gone, its nearest existing ancestor (`None`), to see it come back.
+    watched: HashMap<PathBuf, Option<u64>>,
+    /// Folders that went or came back, not yet run for.
+    moved: Vec<PathBuf>,
     options: LiveOptions,
 }
 
@@ -383,8 +413,13 @@ impl Worker {
                     Err(RecvTimeoutError::Disconnected) => return,
                 }
             }
-            let mut changed: Vec<PathBuf> = changed.into_iter().collect();
+            // Folders that went or came back count as changes of every
+            // file in them.
+            self.watch_folders();
+            let moved = std::mem::take(&mut self.moved);
+            let mut changed: Vec<PathBuf> = changed.into_iter().chain(moved).collect();
             changed.sort();
+            changed.dedup();
             for i in 0..self.jobs.len() {
                 let mine: Vec<PathBuf> = changed.iter().filter(|p| self.jobs[i].depends_on(p)).cloned().collect();
                 let preview = previews.remove(&i);
@@ -532,21 +567,82 @@ impl Worker {
 
     /// Watches (non-recursively) the folder of every file any job depends
     /// on: editors replace files by renaming, which a watch on the file
-    /// itself would lose.
+    /// itself would lose. A folder that is gone (renamed, deleted) is
+    /// watched for through its nearest existing ancestor; one that came back
+    /// (or was made again: another inode) is watched again. Returns the
+    /// folders that went or came back since the last call are kept in
+    /// `moved`: the jobs in them run again (failing while their files are
+    /// gone, the outputs kept).
     fn watch_folders(&mut self) {
         let folders: HashSet<PathBuf> =
             self.jobs.iter().flat_map(|j| j.dependencies()).filter_map(|p| p.parent().map(Path::to_owned)).collect();
+        let mut moved = Vec::new();
+        let mut ancestors: HashSet<PathBuf> = HashSet::new();
+        let mut folders: Vec<PathBuf> = folders.into_iter().collect();
+        folders.sort();
         for f in folders {
-            if self.watched.contains(&f) {
-                continue;
-            }
-            match self.watcher.watch(&f, notify::RecursiveMode::NonRecursive) {
-                Ok(()) => {
-                    self.watched.insert(f);
+            let now = inode(&f);
+            match (self.watched.get(&f).copied(), now) {
+                // Watched, and the same folder.
+                (Some(Some(was)), Some(is)) if was == is => continue,
+                (Some(Some(_)), None) => {
+                    // Gone: its watch died with it.
+                    let _ = self.watcher.unwatch(&f);
+                    self.watched.remove(&f);
+                    moved.push(f.clone());
                 }
-                Err(e) => (self.sink)(&LiveEvent::WatchError { message: format!("cannot watch {}: {e}", f.display()) }),
+                (Some(_), Some(_)) => {
+                    // Back, or made again.
+                    let _ = self.watcher.unwatch(&f);
+                    self.watched.remove(&f);
+                    moved.push(f.clone());
+                }
+                _ => {}
+            }
+            if now.is_some() {
+                match self.watcher.watch(&f, notify::RecursiveMode::NonRecursive) {
+                    Ok(()) => {
+                        self.watched.insert(f, now);
+                    }
+                    Err(e) => (self.sink)(&LiveEvent::WatchError { message: format!("cannot watch {}: {e}", f.display()) }),
+                }
+            } else if let Some(a) = f.ancestors().skip(1).find(|a| a.is_dir()) {
+                ancestors.insert(a.to_owned());
             }
         }
+        // Ancestors that stand in for a missing folder; drop the ones no
+        // longer needed.
+        for a in &ancestors {
+            if !self.watched.contains_key(a) {
+                match self.watcher.watch(a, notify::RecursiveMode::NonRecursive) {
+                    Ok(()) => {
+                        self.watched.insert(a.clone(), None);
+                    }
+                    Err(e) => (self.sink)(&LiveEvent::WatchError { message: format!("cannot watch {}: {e}", a.display()) }),
+                }
+            }
+        }
+        let stale: Vec<PathBuf> = self.watched.iter().filter(|(p, i)| i.is_none() && !ancestors.contains(*p)).map(|(p, _)| p.clone()).collect();
+        for p in stale {
+            let _ = self.watcher.unwatch(&p);
+            self.watched.remove(&p);
+        }
+        self.moved.extend(moved);
+    }
+}
+
+/// The folder's inode (any stable identity of it), `None` when it is not
+/// a folder now.
+fn inode(dir: &Path) -> Option<u64> {
+    let meta = std::fs::metadata(dir).ok().filter(|m| m.is_dir())?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        Some(meta.ino())
+    }
+    #[cfg(not(unix))]
+    {
+        Some(meta.created().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()).map_or(1, |d| d.as_nanos() as u64))
     }
 }
 

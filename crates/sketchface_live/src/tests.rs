@@ -309,3 +309,123 @@ fn previews_follow_the_pen_drop_what_they_cannot_keep_up_with_and_write_nothing(
     let LiveEvent::Failed { error, .. } = e else { unreachable!() };
     assert!(error.contains("no region `mouht`"), "{error}");
 }
+
+/// `watch` through what editors and file systems do to a job's files: a
+/// stroke file replaced by rename, deleted and made again; the job's folder
+/// renamed away and back, deleted and made again; the rig's file replaced
+/// while a run is going, half-written, then whole. None loses the last good
+/// outputs or stops the watcher.
+#[test]
+fn watch_survives_renames_deletions_and_a_rig_replaced_mid_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let job_dir = dir.path().join("job");
+    let (script, strokes) = example(&job_dir);
+    // The job's own rig file: the built-in head as a glb beside the script.
+    let head = sketchface::builtin_rig().unwrap();
+    let registry = sketchface::default_registry();
+    let glb = job_dir.join("head.glb");
+    sketchface::save_rig(&registry, &head, &glb, &NoProgress).unwrap();
+    let text = std::fs::read_to_string(&script).unwrap();
+    assert!(text.contains("rig: rig::rig()"));
+    std::fs::write(&script, text.replace("rig: rig::rig()", "rig: rig(\"head.glb\")")).unwrap();
+    // The same head moved 0.05 cm along x: another rig to replace it with.
+    let mut moved = head.clone();
+    for p in &mut moved.neutral.positions {
+        p.x += 0.05;
+    }
+    let moved_glb = dir.path().join("moved.glb");
+    sketchface::save_rig(&registry, &moved, &moved_glb, &NoProgress).unwrap();
+    let moved_bytes = std::fs::read(&moved_glb).unwrap();
+
+    let out = dir.path().join("out");
+    let (tx, rx) = mpsc::channel();
+    let live = Live::start(vec![(script.clone(), out.clone())], LiveOptions::default(), move |e| {
+        let _ = tx.send(e.clone());
+    })
+    .unwrap();
+    let done = |e: &LiveEvent| matches!(e, LiveEvent::Finished { .. } | LiveEvent::Failed { .. });
+    let finished = |what: &str| match wait_for(&rx, what, done) {
+        LiveEvent::Finished { outcome, .. } => outcome,
+        LiveEvent::Failed { error, .. } => panic!("{what} failed: {error}"),
+        _ => unreachable!(),
+    };
+    let failed = |what: &str| match wait_for(&rx, what, done) {
+        LiveEvent::Failed { error, .. } => error,
+        _ => panic!("{what} ran"),
+    };
+    let first = finished("the first run");
+    let x0 = first.job.rig.neutral.positions[0].x;
+    let outputs = || ["result.obj", "weights.json", "report.json"].map(|f| std::fs::read(out.join(f)).unwrap());
+    let svg = std::fs::read_to_string(&strokes).unwrap();
+
+    // A stroke file replaced by rename (as editors save).
+    save_by_rename(&strokes, &shift_mouth(&svg, 2.0));
+    assert_eq!(finished("the renamed-over stroke file").redo, Redo::Strokes);
+    let good = outputs();
+
+    // Deleted: the failure names it, the outputs stay; made again: it runs.
+    std::fs::remove_file(&strokes).unwrap();
+    assert!(failed("the deleted stroke file").contains("strokes.svg"));
+    assert!(outputs() == good, "the outputs changed");
+    std::fs::write(&strokes, shift_mouth(&svg, 2.0)).unwrap();
+    finished("the stroke file made again");
+    let good = outputs();
+
+    // The job's folder renamed away: the job fails naming its script, the
+    // outputs stay; renamed back: it runs, and saves are seen again.
+    let away = dir.path().join("job-renamed");
+    std::fs::rename(&job_dir, &away).unwrap();
+    assert!(failed("the renamed folder").contains("job.rhai"));
+    assert!(outputs() == good, "the outputs changed");
+    std::fs::rename(&away, &job_dir).unwrap();
+    finished("the folder renamed back");
+    save_by_rename(&strokes, &shift_mouth(&svg, 3.0));
+    assert_eq!(finished("a save in the folder renamed back").redo, Redo::Strokes);
+
+    // Deleted and made again (another folder at the same path, as a
+    // checkout or a sync does): it runs, and its files are watched.
+    let copy = dir.path().join("job-copy");
+    std::fs::create_dir(&copy).unwrap();
+    for f in ["job.rhai", "strokes.svg", "head.glb"] {
+        std::fs::copy(job_dir.join(f), copy.join(f)).unwrap();
+    }
+    let good = outputs();
+    std::fs::remove_dir_all(&job_dir).unwrap();
+    failed("the deleted folder");
+    assert!(outputs() == good, "the outputs changed");
+    std::fs::rename(&copy, &job_dir).unwrap();
+    finished("the folder made again");
+    save_by_rename(&strokes, &shift_mouth(&svg, 4.0));
+    assert_eq!(finished("a save in the folder made again").redo, Redo::Strokes);
+
+    // The rig's file replaced while a run is going: the job runs again on
+    // the new rig (read afresh, not from the loaded rigs).
+    save_by_rename(&strokes, &shift_mouth(&svg, 5.0));
+    wait_for(&rx, "the run to start", |e| matches!(e, LiveEvent::Started { .. }));
+    let tmp = job_dir.join("head.glb.part");
+    std::fs::write(&tmp, &moved_bytes).unwrap();
+    std::fs::rename(&tmp, &glb).unwrap();
+    let t = Instant::now();
+    let on_new = loop {
+        assert!(t.elapsed() < Duration::from_secs(60), "no run on the replaced rig");
+        match wait_for(&rx, "a run after the rig was replaced", done) {
+            LiveEvent::Finished { outcome, .. } if outcome.redo == Redo::Script => break outcome,
+            LiveEvent::Finished { .. } => {}
+            // The run going when the file was replaced may find, writing
+            // result.glb into the rig's own file, that it changed: an error
+            // that says so, the outputs kept; the next run has the new rig.
+            LiveEvent::Failed { error, .. } => assert!(error.contains("changed since it was read"), "{error}"),
+            _ => unreachable!(),
+        }
+    };
+    let x1 = on_new.job.rig.neutral.positions[0].x;
+    assert!((x1 - x0 - 0.05).abs() < 1e-4, "the rig was not read again: x {x0} -> {x1}");
+    let good = outputs();
+    // Half-written: a failure naming the file, the outputs kept; whole: it runs.
+    std::fs::write(&glb, &moved_bytes[..moved_bytes.len() / 2]).unwrap();
+    assert!(failed("the half-written rig").contains("head.glb"));
+    assert!(outputs() == good, "the outputs changed");
+    std::fs::write(&glb, &moved_bytes).unwrap();
+    finished("the rig written whole");
+    assert_eq!(live.status()[0].error, None);
+}
