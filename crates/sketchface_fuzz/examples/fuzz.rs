@@ -1,7 +1,7 @@
 //! Fuzz for as long as asked:
 //! `cargo run --release -p sketchface_fuzz --example fuzz -- [EXECS] [TARGET...]`
 //! (default 1,000,000 executions of every target). Prints each target's
-//! figures; exits non-zero on any panic, hang or allocation over 1 GiB,
+//! figures; exits non-zero on any panic, hang or allocation over 64 MB,
 //! printing the input that caused it.
 
 #[global_allocator]
@@ -32,6 +32,9 @@ fn main() -> std::process::ExitCode {
             r.slowest_ms,
             r.largest_allocation as f64 / 1e6
         );
+        for (bytes, input) in r.huge.iter().take(2) {
+            println!("  allocation of {:.1} MB on ({} bytes): {:?}", *bytes as f64 / 1e6, input.len(), String::from_utf8_lossy(&input[..input.len().min(600)]));
+        }
         for (what, input) in r.panics.iter().take(3) {
             println!("  panic: {what}\n  input ({} bytes): {:?}", input.len(), String::from_utf8_lossy(&input[..input.len().min(400)]));
         }

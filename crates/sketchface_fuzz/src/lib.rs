@@ -4,9 +4,11 @@
 //! non-manifold, with random chains and strokes) built with `arbitrary`.
 //!
 //! Each execution runs under `catch_unwind`: a panic is a finding, kept
-//! with its input. Executions slower than [`HANG_MS`] count as hangs; the
-//! largest single allocation is tracked by [`TrackingAllocator`] (install
-//! it as the `#[global_allocator]` of the binary that fuzzes).
+//! with its input. A watchdog thread reports an execution slower than
+//! [`HANG_MS`] while it runs and saves its input, and stops the process if
+//! one never returns ([`Options`]); the largest single allocation is
+//! tracked by [`TrackingAllocator`] (install it as the `#[global_allocator]`
+//! of the binary that fuzzes) against [`MAX_ALLOCATION`].
 //!
 //! `tests/fuzz.rs` runs every target for a fixed budget in CI;
 //! `cargo run --release -p sketchface_fuzz --example fuzz -- [EXECS] [TARGET...]`
@@ -17,13 +19,15 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
+pub mod jobs;
 pub mod targets;
 
 /// An execution slower than this is a hang.
 pub const HANG_MS: f64 = 2000.0;
 
-/// The largest single allocation an input may cause.
-pub const MAX_ALLOCATION: usize = 1 << 30;
+/// The largest single allocation an input may cause (64 MB: a reader that
+/// trusts a count in the file is caught long before memory runs out).
+pub const MAX_ALLOCATION: usize = 64 << 20;
 
 static LARGEST: AtomicUsize = AtomicUsize::new(0);
 
@@ -220,32 +224,136 @@ pub struct Report {
     pub execs: u64,
     /// Panics: the message and the input that caused it.
     pub panics: Vec<(String, Vec<u8>)>,
-    /// Executions slower than [`HANG_MS`].
+    /// Executions slower than [`Options::hang_ms`].
     pub hangs: Vec<(f64, Vec<u8>)>,
     pub slowest_ms: f64,
     /// The largest single allocation (0 without [`TrackingAllocator`]).
     pub largest_allocation: usize,
-    /// Inputs over [`MAX_ALLOCATION`].
+    /// Inputs that allocated over [`MAX_ALLOCATION`] at once.
     pub huge: Vec<(usize, Vec<u8>)>,
     pub seconds: f64,
     /// Inputs the code accepted (the rest it refused with an error).
     pub accepted: u64,
+    /// Where the watchdog saved the inputs of executions that hung.
+    pub hang_files: Vec<PathBuf>,
 }
 
 impl Report {
-    /// No panic, no hang, no allocation over 1 GiB.
+    /// No panic, no hang, no allocation over [`MAX_ALLOCATION`].
     pub fn clean(&self) -> bool {
         self.panics.is_empty() && self.hangs.is_empty() && self.huge.is_empty()
     }
 }
 
+/// How a run watches its executions.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// An execution running longer is a hang: reported while it runs, its
+    /// input saved.
+    pub hang_ms: f64,
+    /// An execution running longer than this never returns: the process
+    /// stops (a real endless loop fails CI instead of stalling it).
+    pub abort_ms: f64,
+    /// Where hanging inputs are saved (`hang-<target>-<execution>.bin`).
+    pub out_dir: PathBuf,
+}
+
+impl Default for Options {
+    /// [`HANG_MS`], 60 s, and `SKETCHFACE_FUZZ_OUT` or
+    /// `<temp>/sketchface-fuzz`.
+    fn default() -> Self {
+        let out_dir = std::env::var_os("SKETCHFACE_FUZZ_OUT").map_or_else(|| std::env::temp_dir().join("sketchface-fuzz"), PathBuf::from);
+        Self { hang_ms: HANG_MS, abort_ms: 60_000.0, out_dir }
+    }
+}
+
+/// The execution the watchdog looks at.
+struct Running {
+    k: u64,
+    start: Instant,
+    input: Vec<u8>,
+    busy: bool,
+    reported: bool,
+}
+
+/// Writes straight to the process's stderr (not the test harness's
+/// captured output): a hang is seen as it happens.
+fn say(line: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr().lock(), "{line}");
+}
+
+/// Watches the running execution: past `hang_ms` it saves the input and
+/// says so, once; past `abort_ms` it stops the process.
+fn watchdog(
+    name: &'static str,
+    options: Options,
+    running: std::sync::Arc<std::sync::Mutex<Running>>,
+    saved: std::sync::Arc<std::sync::Mutex<Vec<PathBuf>>>,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+) {
+    let tick = std::time::Duration::from_secs_f64((options.hang_ms / 10.0).clamp(5.0, 100.0) / 1e3);
+    while !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(tick);
+        let Ok(mut r) = running.lock() else { return };
+        if !r.busy {
+            continue;
+        }
+        let ms = r.start.elapsed().as_secs_f64() * 1e3;
+        if ms > options.hang_ms && !r.reported {
+            r.reported = true;
+            let file = options.out_dir.join(format!("hang-{name}-{}.bin", r.k));
+            let kept = std::fs::create_dir_all(&options.out_dir).and_then(|()| std::fs::write(&file, &r.input));
+            match kept {
+                Ok(()) => say(&format!("fuzz: {name}: execution {} has run {ms:.0} ms (a hang); its input is saved at {}", r.k, file.display())),
+                Err(e) => say(&format!("fuzz: {name}: execution {} has run {ms:.0} ms (a hang); its input could not be saved at {}: {e}", r.k, file.display())),
+            }
+            if let Ok(mut s) = saved.lock() {
+                s.push(file);
+            }
+        }
+        if ms > options.abort_ms {
+            say(&format!("fuzz: {name}: execution {} has not returned after {:.0} s: stopping (its input is in {})", r.k, ms / 1e3, options.out_dir.display()));
+            std::process::exit(101);
+        }
+    }
+}
+
+/// Runs `target` for `execs` executions from `seed` with the default
+/// [`Options`].
+pub fn fuzz(target: &Target, execs: u64, seed: u64) -> Report {
+    fuzz_with(target, execs, seed, &Options::default())
+}
+
 /// Runs `target` for `execs` executions from `seed`: each input a mutation
 /// of a seed or of an earlier input (a small pool of recent inputs the code
-/// accepted or rejected quickly keeps the search near valid files).
-pub fn fuzz(target: &Target, execs: u64, seed: u64) -> Report {
+/// accepted or rejected quickly keeps the search near valid files). A
+/// watchdog thread reports a hang while it happens ([`Options`]).
+pub fn fuzz_with(target: &Target, execs: u64, seed: u64, options: &Options) -> Report {
+    use std::sync::{Arc, Mutex, atomic::AtomicBool};
+    let running = Arc::new(Mutex::new(Running { k: 0, start: Instant::now(), input: Vec::new(), busy: false, reported: false }));
+    let saved: Arc<Mutex<Vec<PathBuf>>> = Arc::default();
+    let stop = Arc::new(AtomicBool::new(false));
+    let dog = {
+        let (name, options, running, saved, stop) = (target.name, options.clone(), Arc::clone(&running), Arc::clone(&saved), Arc::clone(&stop));
+        std::thread::Builder::new().name("fuzz-watchdog".into()).spawn(move || watchdog(name, options, running, saved, stop)).ok()
+    };
+    let mut report = fuzz_watched(target, execs, seed, &running, options.hang_ms);
+    stop.store(true, Ordering::Relaxed);
+    if let Some(d) = dog {
+        let _ = d.join();
+    }
+    report.hang_files = saved.lock().map(|s| s.clone()).unwrap_or_default();
+    report
+}
+
+fn fuzz_watched(target: &Target, execs: u64, seed: u64, running: &std::sync::Mutex<Running>, hang_ms: f64) -> Report {
     let scratch = Scratch::new();
     let mut rng = Rng::new(seed ^ (target.name.len() as u64).wrapping_mul(0x9E37_79B9));
     let mut pool: Vec<Vec<u8>> = target.seeds.clone();
+    // Inputs the code accepted: three mutations in four start from one, so
+    // the search stays near valid files however many it refuses.
+    let mut accepted_pool: Vec<Vec<u8>> = Vec::new();
     let mut report = Report { target: target.name, ..Report::default() };
     let t0 = Instant::now();
     take_largest_allocation();
@@ -254,20 +362,36 @@ pub fn fuzz(target: &Target, execs: u64, seed: u64) -> Report {
         let input = if (k as usize) < target.seeds.len() {
             target.seeds[k as usize].clone()
         } else {
-            let base = &pool[rng.below(pool.len())];
+            let base = if !accepted_pool.is_empty() && rng.below(4) != 0 {
+                &accepted_pool[rng.below(accepted_pool.len())]
+            } else {
+                &pool[rng.below(pool.len())]
+            };
             mutate(&mut rng, base, &target.seeds, &target.dictionary)
         };
+        if let Ok(mut r) = running.lock() {
+            *r = Running { k, start: Instant::now(), input: input.clone(), busy: true, reported: false };
+        }
         let t = Instant::now();
         let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| (target.run)(&input, &scratch)));
         let ms = t.elapsed().as_secs_f64() * 1e3;
+        if let Ok(mut r) = running.lock() {
+            r.busy = false;
+        }
         report.execs += 1;
         report.slowest_ms = report.slowest_ms.max(ms);
         let largest = take_largest_allocation();
-        report.largest_allocation = report.largest_allocation.max(largest);
-        if largest > MAX_ALLOCATION {
+        // The seeds' runs warm the process up: faer's matrix kernels keep a
+        // 64 MiB scratch page per thread, made at its first factorisation,
+        // whatever the input. Mutations are measured from then on.
+        let seeding = (k as usize) < target.seeds.len();
+        if !seeding {
+            report.largest_allocation = report.largest_allocation.max(largest);
+        }
+        if largest > MAX_ALLOCATION && !seeding {
             report.huge.push((largest, input.clone()));
         }
-        if ms > HANG_MS {
+        if ms > hang_ms {
             report.hangs.push((ms, input.clone()));
         }
         match outcome {
@@ -281,6 +405,14 @@ pub fn fuzz(target: &Target, execs: u64, seed: u64) -> Report {
                 // Accepted inputs always join the pool, refused ones one
                 // time in eight: the search stays near valid files.
                 report.accepted += u64::from(accepted);
+                if accepted {
+                    if accepted_pool.len() < 256 {
+                        accepted_pool.push(input.clone());
+                    } else {
+                        let i = rng.below(accepted_pool.len());
+                        accepted_pool[i] = input.clone();
+                    }
+                }
                 if !accepted && rng.below(8) != 0 {
                     continue;
                 }

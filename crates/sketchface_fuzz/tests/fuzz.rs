@@ -1,9 +1,27 @@
 //! Every fuzz target for a fixed budget (CI): no panic, no hang, no
-//! allocation over 1 GiB. `SKETCHFACE_FUZZ_EXECS` sets the budget (default
-//! 3,000 a target); the example `fuzz` runs as long as asked.
+//! allocation over 64 MB, and at least a floor of accepted inputs (a target
+//! that refuses everything checks nothing past its parser).
+//! `SKETCHFACE_FUZZ_EXECS` sets the budget (default 3,000 a target); the
+//! example `fuzz` runs as long as asked.
 
 #[global_allocator]
 static ALLOC: sketchface_fuzz::TrackingAllocator = sketchface_fuzz::TrackingAllocator;
+
+/// The fewest accepted inputs per 1,000 executions, per target: about half
+/// of what each accepts at the default budget and seed (measured; see
+/// BENCHMARKS.md "Fuzzing").
+fn floor_per_thousand(target: &str) -> u64 {
+    match target {
+        "geometry" => 450,
+        "gltf" => 200,
+        "svg" => 150,
+        "obj" => 100,
+        "job-svg" => 80,
+        "rig-json" | "job-script" => 40,
+        "stroke-json" | "job-json" => 20,
+        _ => 15,
+    }
+}
 
 #[test]
 fn every_target_survives_its_budget() {
@@ -11,17 +29,55 @@ fn every_target_survives_its_budget() {
     for target in sketchface_fuzz::targets::all() {
         assert!(!target.seeds.is_empty(), "{}: no seeds", target.name);
         let r = sketchface_fuzz::fuzz(&target, execs, 7);
-        eprintln!("{}: {} executions in {:.1} s, slowest {:.1} ms", r.target, r.execs, r.seconds, r.slowest_ms);
+        eprintln!("{}: {} executions ({} accepted) in {:.1} s, slowest {:.1} ms", r.target, r.execs, r.accepted, r.seconds, r.slowest_ms);
         let first = r.panics.first().map(|(w, i)| format!("{w} on {:?}", String::from_utf8_lossy(&i[..i.len().min(300)])));
         assert!(
             r.clean(),
-            "{}: {} panics (first: {first:?}), {} hangs, {} huge allocations",
+            "{}: {} panics (first: {first:?}), {} hangs (saved: {:?}), {} huge allocations",
             r.target,
             r.panics.len(),
             r.hangs.len(),
+            r.hang_files,
             r.huge.len()
         );
+        let floor = floor_per_thousand(r.target) * execs / 1000;
+        assert!(r.accepted >= floor, "{}: only {} of {} inputs accepted (floor {floor})", r.target, r.accepted, r.execs);
     }
+}
+
+/// The watchdog sees a hang while it happens: the hanging execution itself
+/// finds its input saved before it returns.
+#[test]
+fn the_watchdog_reports_a_hang_while_it_runs_with_its_input() {
+    let out = tempfile::tempdir().unwrap();
+    let dir = out.path().to_owned();
+    let target = sketchface_fuzz::Target {
+        name: "sleepy",
+        seeds: vec![b"quick".to_vec(), b"HANG here".to_vec()],
+        dictionary: Vec::new(),
+        run: Box::new(move |bytes, _| {
+            if !bytes.starts_with(b"HANG") {
+                return true;
+            }
+            // Wait (up to 20 s) for the watchdog to save this very input.
+            let end = std::time::Instant::now() + std::time::Duration::from_secs(20);
+            while std::time::Instant::now() < end {
+                let saved = std::fs::read_dir(&dir).into_iter().flatten().flatten().any(|e| std::fs::read(e.path()).is_ok_and(|b| b == bytes));
+                if saved {
+                    return true;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            }
+            false
+        }),
+    };
+    let options = sketchface_fuzz::Options { hang_ms: 100.0, abort_ms: 60_000.0, out_dir: out.path().to_owned() };
+    let r = sketchface_fuzz::fuzz_with(&target, 2, 1, &options);
+    assert_eq!(r.accepted, 2, "the hanging execution never saw its input saved");
+    assert_eq!(r.hangs.len(), 1);
+    assert_eq!(r.hang_files.len(), 1);
+    assert_eq!(std::fs::read(&r.hang_files[0]).unwrap(), b"HANG here");
+    assert!(r.hang_files[0].file_name().unwrap().to_string_lossy().starts_with("hang-sleepy-1"));
 }
 
 #[test]
