@@ -1,17 +1,21 @@
 //! sketchface: turn an artist's 2D strokes into facial expressions on a 3D
 //! blendshape rig.
 //!
-//! This crate is the front door: [`DefaultPlugins`] is the one list that says
-//! what ships, and [`load_rig`] / [`save_rig`] resolve a rig argument (a
-//! path, or the word `builtin`) through the registry.
+//! This crate is the front door: [`App`] carries the plugins every command
+//! uses, [`DefaultPlugins`] is the one list that says what ships, and
+//! [`load_rig`] / [`save_rig`] resolve a rig argument (a path, or the word
+//! `builtin`) through the registry.
 
 use std::path::Path;
 
 use sketchface_core::progress::Progress;
 use sketchface_core::{Error, IoMode, Plugin, Registry, Result, Rig, RigReadOptions};
 
+mod app;
 pub mod rig_cache;
 pub mod subdivide;
+
+pub use app::App;
 
 pub use sketchface_core as core;
 pub use sketchface_correspond as correspond;

@@ -95,6 +95,7 @@ pub fn parse_param(s: &str) -> Result<(String, ParamValue)> {
 /// Runs one deformer and writes `DIR/result.obj` (+ `DIR/weights.json`).
 #[allow(clippy::too_many_arguments)]
 pub fn run(
+    app: &sketchface::App,
     rig: Rig,
     targets: &Path,
     deformer: &str,
@@ -103,7 +104,7 @@ pub fn run(
     params: &[String],
     out: &Path,
 ) -> Result<()> {
-    let registry = sketchface::default_registry();
+    let registry = app.registry();
     let id = if deformer.starts_with("deform.") { deformer.to_owned() } else { format!("deform.{deformer}") };
     let deformer = registry.deformer(&id)?;
     let rig = Arc::new(rig);

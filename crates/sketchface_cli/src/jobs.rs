@@ -5,15 +5,15 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result};
+use sketchface::App;
 use sketchface_live::Rigs;
 use sketchface_pipeline::{Job, JobResult, Session};
 
 /// Loads and runs one job script.
-pub fn run_job(path: &Path, rigs: &mut Rigs, session: &mut Session) -> Result<(Job, JobResult)> {
+pub fn run_job(app: &App, path: &Path, rigs: &mut Rigs, session: &mut Session) -> Result<(Job, JobResult)> {
     let mut loaded = sketchface_script::load_job(path, Arc::new(AtomicBool::new(false)))?;
-    let registry = sketchface::default_registry();
     let bar = crate::progress::Bar::new();
-    let job = sketchface_script::build_job(&mut loaded, &registry, &mut |p, n| rigs.get(p, n, &bar))
+    let job = sketchface_script::build_job(&mut loaded, app.registry(), &mut |p, n| rigs.get(p, n, &bar))
         .with_context(|| format!("building the job {}", path.display()));
     bar.finish();
     let job = job?;
@@ -27,10 +27,10 @@ pub fn run_job(path: &Path, rigs: &mut Rigs, session: &mut Session) -> Result<(J
 use sketchface_live::default_out_dir as default_out;
 
 /// `sketchface run`.
-pub fn run(job: &Path, out: Option<PathBuf>) -> Result<()> {
-    let mut rigs = Rigs::default();
-    let mut session = Session::new(sketchface::default_registry());
-    let (j, r) = run_job(job, &mut rigs, &mut session)?;
+pub fn run(app: &App, job: &Path, out: Option<PathBuf>) -> Result<()> {
+    let mut rigs = Rigs::new(app);
+    let mut session = Session::new(app.registry().clone());
+    let (j, r) = run_job(app, job, &mut rigs, &mut session)?;
     let out = out.unwrap_or_else(|| default_out(job));
     let waiting = |lock: &Path| eprintln!("waiting for another run to finish writing {} ({})", out.display(), lock.display());
     sketchface_pipeline::write_outputs_waiting(&j, &r, &out, &waiting).with_context(|| format!("writing {}", out.display()))?;
@@ -58,13 +58,13 @@ fn print_table(rows: &[(String, JobResult)]) {
 /// face error (mean 3D distance over the ROI to the expression of a
 /// `truth.json` beside the job) of the neutral, F1 alone and the result, and
 /// the triangles F2 folds relative to F1.
-pub fn eval(jobs: &[PathBuf], json: bool) -> Result<()> {
-    let mut rigs = Rigs::default();
-    let mut session = Session::new(sketchface::default_registry());
+pub fn eval(app: &App, jobs: &[PathBuf], json: bool) -> Result<()> {
+    let mut rigs = Rigs::new(app);
+    let mut session = Session::new(app.registry().clone());
     let mut rows = Vec::new();
     let mut faces = Vec::new();
     for j in jobs {
-        let (job, r) = run_job(j, &mut rigs, &mut session)?;
+        let (job, r) = run_job(app, j, &mut rigs, &mut session)?;
         faces.push((sketchface_pipeline::report::face_errors(&job, &r), job.rig.unit));
         rows.push((j.display().to_string(), r));
     }
@@ -112,7 +112,7 @@ pub fn out_dirs(jobs: &[PathBuf], out: Option<PathBuf>) -> Vec<(PathBuf, PathBuf
 /// `sketchface watch`: runs the jobs, then again whenever their files
 /// change, until interrupted (or, with `runs`, after that many finished or
 /// failed runs in all: for tests and benchmarks).
-pub fn watch(jobs: &[PathBuf], out: Option<PathBuf>, runs: Option<u64>) -> Result<()> {
+pub fn watch(app: &App, jobs: &[PathBuf], out: Option<PathBuf>, runs: Option<u64>) -> Result<()> {
     for j in jobs {
         if !j.is_file() {
             anyhow::bail!("{}: no such job script\nfix: name an existing JOB.rhai", j.display());
@@ -122,7 +122,7 @@ pub fn watch(jobs: &[PathBuf], out: Option<PathBuf>, runs: Option<u64>) -> Resul
     let names: Vec<String> = jobs.iter().map(|j| j.display().to_string()).collect();
     let (tx, rx) = std::sync::mpsc::channel::<()>();
     let count = std::sync::atomic::AtomicU64::new(0);
-    let _live = sketchface_live::Live::start(dirs.clone(), sketchface_live::LiveOptions::default(), move |e| {
+    let _live = sketchface_live::Live::start_with(app, dirs.clone(), sketchface_live::LiveOptions::default(), move |e| {
         use sketchface_live::LiveEvent;
         let ended = match e {
             LiveEvent::Started { job, trigger } => {

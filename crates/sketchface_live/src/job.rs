@@ -135,12 +135,17 @@ pub fn default_out_dir(job: &Path) -> PathBuf {
 impl LiveJob {
     /// A job not loaded yet; the first [`LiveJob::update`] loads it.
     pub fn new(path: &Path, out_dir: PathBuf, write_outputs: bool) -> Self {
+        Self::with_app(&sketchface::App::default(), path, out_dir, write_outputs)
+    }
+
+    /// [`LiveJob::new`] on `app`'s plugins.
+    pub fn with_app(app: &sketchface::App, path: &Path, out_dir: PathBuf, write_outputs: bool) -> Self {
         Self {
             path: path.to_owned(),
             out_dir,
             write_outputs,
-            registry: sketchface::default_registry(),
-            session: Session::new(sketchface::default_registry()),
+            registry: app.registry().clone(),
+            session: Session::new(app.registry().clone()),
             loaded: None,
             job: None,
             overrides: Overrides::default(),
@@ -188,7 +193,7 @@ impl LiveJob {
 
     /// Forgets everything prepared (after a panic inside a run).
     pub fn reset(&mut self) {
-        self.session = Session::new(sketchface::default_registry());
+        self.session = Session::new(self.registry.clone());
         self.loaded = None;
         self.job = None;
     }

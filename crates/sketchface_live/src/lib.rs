@@ -65,12 +65,18 @@ fn stamp(path: &Path) -> Stamp {
 }
 
 impl Default for Rigs {
+    /// On [`sketchface::App::default`]'s plugins.
     fn default() -> Self {
-        Self { rigs: HashMap::new(), registry: sketchface::default_registry() }
+        Self::new(&sketchface::App::default())
     }
 }
 
 impl Rigs {
+    /// No rig loaded yet; rigs are read through `app`'s plugins.
+    pub fn new(app: &sketchface::App) -> Self {
+        Self { rigs: HashMap::new(), registry: app.registry().clone() }
+    }
+
     /// The rig at `path` (or `builtin`), loaded on first use and again
     /// when its files changed.
     ///
@@ -202,6 +208,20 @@ impl Live {
     /// start; a job script that does not load is not an error here (it is
     /// reported as that job's failure, and watched for a fix).
     pub fn start(jobs: Vec<(PathBuf, PathBuf)>, options: LiveOptions, sink: impl Fn(&LiveEvent) + Send + Sync + 'static) -> Result<Self> {
+        Self::start_with(&sketchface::App::default(), jobs, options, sink)
+    }
+
+    /// [`Live::start`] on `app`'s plugins: its rig readers, stroke files,
+    /// strategies and deformers serve every job.
+    ///
+    /// # Errors
+    /// As [`Live::start`].
+    pub fn start_with(
+        app: &sketchface::App,
+        jobs: Vec<(PathBuf, PathBuf)>,
+        options: LiveOptions,
+        sink: impl Fn(&LiveEvent) + Send + Sync + 'static,
+    ) -> Result<Self> {
         if jobs.is_empty() {
             return Err(Error::invalid("watch", "no job scripts", "name one or more JOB.rhai files"));
         }
@@ -228,10 +248,10 @@ impl Live {
             })
             .collect();
         let status = Arc::new(Mutex::new(status));
-        let live_jobs: Vec<LiveJob> = jobs.iter().map(|(p, o)| LiveJob::new(p, o.clone(), options.write_outputs)).collect();
+        let live_jobs: Vec<LiveJob> = jobs.iter().map(|(p, o)| LiveJob::with_app(app, p, o.clone(), options.write_outputs)).collect();
         let worker = Worker {
             jobs: live_jobs,
-            rigs: Rigs::default(),
+            rigs: Rigs::new(app),
             status: Arc::clone(&status),
             sink: Arc::new(sink),
             watcher,
@@ -243,7 +263,7 @@ impl Live {
             .name("sketchface-live".into())
             .spawn(move || worker.run(rx))
             .map_err(|e| Error::invalid("watch", format!("cannot start the worker thread: {e}"), "check the system's limits"))?;
-        Ok(Self { registry: sketchface::default_registry(), tx, status, thread: Some(thread) })
+        Ok(Self { registry: app.registry().clone(), tx, status, thread: Some(thread) })
     }
 
     /// Every job's status now.

@@ -429,3 +429,57 @@ fn watch_survives_renames_deletions_and_a_rig_replaced_mid_run() {
     finished("the rig written whole");
     assert_eq!(live.status()[0].error, None);
 }
+
+/// A studio's strategy, counting its searches (what `fast` finds).
+struct Studio(Arc<std::sync::atomic::AtomicUsize>);
+
+impl sketchface_core::CorrespondenceStrategy for Studio {
+    fn id(&self) -> &'static str {
+        "correspond.studio"
+    }
+
+    fn description(&self) -> &'static str {
+        "a studio's own strategy (test): correspond.fast, counted"
+    }
+
+    fn correspond(&self, problem: &sketchface_core::CorrespondenceProblem<'_>) -> Result<sketchface_core::Correspondence> {
+        self.0.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        sketchface::App::default().registry().correspondence("correspond.fast")?.correspond(problem)
+    }
+}
+
+/// A plugin added to the App reaches the live jobs: a job naming the
+/// studio's strategy runs with it, and without the plugin it fails naming
+/// the strategies there are.
+#[test]
+fn a_plugin_added_to_the_app_reaches_the_live_jobs() {
+    let dir = tempfile::tempdir().unwrap();
+    let (script, _) = example(dir.path());
+    let text = std::fs::read_to_string(&script).unwrap();
+    std::fs::write(&script, text.replace("strategy: \"correspond.fast\"", "strategy: \"correspond.studio\"")).unwrap();
+    let count = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let counted = Arc::clone(&count);
+    let app = sketchface::App::default().add_plugin(move |r: &mut sketchface_core::Registry| {
+        r.register_correspondence(Arc::new(Studio(Arc::clone(&counted))));
+    });
+    let done = |e: &LiveEvent| matches!(e, LiveEvent::Finished { .. } | LiveEvent::Failed { .. });
+    let (tx, rx) = mpsc::channel();
+    let live = Live::start_with(&app, vec![(script.clone(), dir.path().join("out"))], LiveOptions::default(), move |e| {
+        let _ = tx.send(e.clone());
+    })
+    .unwrap();
+    let LiveEvent::Finished { outcome, .. } = wait_for(&rx, "the run with the studio's strategy", done) else {
+        panic!("failed: {:?}", live.status()[0].error)
+    };
+    assert_eq!(outcome.job.strategy, "correspond.studio");
+    assert!(count.load(std::sync::atomic::Ordering::SeqCst) >= outcome.job.regions.len(), "the studio's strategy never ran");
+    drop(live);
+    // The shipped plugins alone do not have it.
+    let (tx, rx) = mpsc::channel();
+    let _live = Live::start(vec![(script, dir.path().join("out2"))], LiveOptions::default(), move |e| {
+        let _ = tx.send(e.clone());
+    })
+    .unwrap();
+    let LiveEvent::Failed { error, .. } = wait_for(&rx, "the run without the plugin", done) else { panic!("ran without the plugin") };
+    assert!(error.contains("correspond.studio") && error.contains("correspond.fast"), "{error}");
+}

@@ -73,14 +73,15 @@ pub fn software_opengl(cc: &eframe::CreationContext<'_>) -> bool {
     ["llvmpipe", "softpipe", "swiftshader", "software"].iter().any(|s| renderer.contains(s))
 }
 
-/// Opens the monitor on `jobs` (script, output folder). With `screenshot`,
+/// Opens the monitor on `jobs` (script, output folder), run with `plugins`
+/// (the command line's [`sketchface::App`]). With `screenshot`,
 /// saves a PNG of the window once every job has run, then quits.
 ///
 /// # Errors
 /// When the jobs cannot start, no display is available, or the screenshot
 /// cannot be written.
-pub fn run_native(jobs: Vec<(PathBuf, PathBuf)>, screenshot: Option<PathBuf>) -> Result<()> {
-    let monitor = Monitor::start(jobs, LiveOptions::default())?;
+pub fn run_native(plugins: &sketchface::App, jobs: Vec<(PathBuf, PathBuf)>, screenshot: Option<PathBuf>) -> Result<()> {
+    let monitor = Monitor::start_with(plugins, jobs, LiveOptions::default())?;
     let saved = Arc::new(std::sync::Mutex::new(None));
     let app = App {
         monitor,
