@@ -413,13 +413,15 @@ pub fn build_job(
     job.lifting_surface = spec.lifting_surface.as_ref().map(|v| vertices(v, &rig, &script, "lifting_surface")).transpose()?;
     job.roi = spec.roi.as_ref().map(|v| vertices(v, &rig, &script, "roi")).transpose()?;
     if let Some(s) = &spec.strategy {
-        job.strategy = if s.starts_with("correspond.") { s.clone() } else { format!("correspond.{s}") };
+        // The id as registered (a studio's `studio.even`), else the short
+        // form of a shipped one (`fast` for `correspond.fast`).
+        job.strategy = if registry.correspondence(s).is_ok() || s.starts_with("correspond.") { s.clone() } else { format!("correspond.{s}") };
         registry
             .correspondence(&job.strategy)
             .map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use a registered strategy"))?;
     }
     if let Some(d) = &spec.deformer {
-        job.deformer = if d.starts_with("deform.") { d.clone() } else { format!("deform.{d}") };
+        job.deformer = if registry.deformer(d).is_ok() || d.starts_with("deform.") { d.clone() } else { format!("deform.{d}") };
         registry
             .deformer(&job.deformer)
             .map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use a registered deformer"))?;
