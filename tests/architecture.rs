@@ -10,7 +10,7 @@ const PIPELINE: &str = "sketchface_pipeline";
 const FACADE: &str = "sketchface";
 const SERVICES: [&str; 2] = ["sketchface_script", "sketchface_rig_init"];
 /// In order: each may use the ones before it.
-const APPS: [&str; 4] = ["sketchface_live", "sketchface_monitor", "sketchface_cli", "sketchface_fuzz"];
+const APPS: [&str; 5] = ["sketchface_live", "sketchface_monitor", "sketchface_cli", "sketchface_fuzz", "sketchface_tools"];
 const GUI: [&str; 5] = ["egui", "eframe", "egui_kittest", "winit", "glow"];
 
 /// Breaches known and planned away (issue 21, item 3): listed so that a

@@ -13,7 +13,6 @@ use sketchface_core::{Error, IoMode, Plugin, Registry, Result, Rig, RigReadOptio
 
 mod app;
 pub mod rig_cache;
-pub mod subdivide;
 
 pub use app::App;
 

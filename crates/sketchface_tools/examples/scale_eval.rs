@@ -1,6 +1,6 @@
 //! The `eval` rows of job scripts with their rig scaled by 0.01, 1 and 100
 //! and moved: the method is unit-free, so the rows are the same.
-//! `cargo run --release -p sketchface --example scale_eval -- examples/*/job.rhai`
+//! `cargo run --release -p sketchface_tools --example scale_eval -- examples/*/job.rhai`
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 

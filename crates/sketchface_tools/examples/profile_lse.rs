@@ -1,5 +1,5 @@
 //! Times the parts of F2 on ICT (development aid):
-//! `cargo run --release -p sketchface --example profile_lse`.
+//! `cargo run --release -p sketchface_tools --example profile_lse`.
 use std::time::Instant;
 
 use sketchface::core::progress::NoProgress;

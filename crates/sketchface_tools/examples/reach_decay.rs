@@ -1,5 +1,5 @@
 //! How far F2's correction reaches on ICT (development aid):
-//! `cargo run --release -p sketchface --example reach_decay`.
+//! `cargo run --release -p sketchface_tools --example reach_decay`.
 use sketchface::core::progress::NoProgress;
 use sketchface::core::{RigReadOptions, Vec3};
 use sketchface_deform_lse::{Lse, LseOptions};

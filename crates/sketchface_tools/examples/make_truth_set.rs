@@ -8,7 +8,7 @@
 //! wider than the smile, eyes wider than eyeWide, every stroke of a
 //! five-region job scaled 1.3x and 0.7x about its centre; `stroke_scale` in
 //! their truth.json). Deterministic (fixed seeds).
-//! `cargo run --release -p sketchface_script --example make_truth_set`
+//! `cargo run --release -p sketchface_tools --example make_truth_set`
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 

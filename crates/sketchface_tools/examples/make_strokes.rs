@@ -1,7 +1,7 @@
 //! Draws a job's strokes from a known expression: poses the job's rig with
 //! the given weights, projects each region's chain with the job's camera and
 //! writes `strokes.svg` and `truth.json` (the weights) beside the job.
-//! `cargo run --release -p sketchface_script --example make_strokes -- examples/ict-smile/job.rhai mouthSmile_L=0.8 ...`
+//! `cargo run --release -p sketchface_tools --example make_strokes -- examples/ict-smile/job.rhai mouthSmile_L=0.8 ...`
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 

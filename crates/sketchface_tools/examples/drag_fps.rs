@@ -2,7 +2,7 @@
 //! real window (eframe, OpenGL through glow): on a machine without a GPU,
 //! under Xvfb with Mesa's software OpenGL.
 //!
-//! `xvfb-run -a -s "-screen 0 1600x1000x24" cargo run --release -p sketchface_monitor --example drag_fps [JOB.rhai]`
+//! `xvfb-run -a -s "-screen 0 1600x1000x24" cargo run --release -p sketchface_tools --example drag_fps [JOB.rhai]`
 //! (default: examples/ict-surprised). Once the job has run, the mouth's
 //! stroke is traced 8 pixels higher with synthetic pointer events, one
 //! point a frame, for 4 s; then it prints the rates and quits.

@@ -15,7 +15,7 @@
 //! give). With `FOLDS=1` in the environment, each all-landmark fold is
 //! printed with its screen area and normal under F1 and in the result.
 //!
-//! `cargo run --release -p sketchface --example truth_table -- [VARIANT ..] -- examples/truth-*/job.rhai`
+//! `cargo run --release -p sketchface_tools --example truth_table -- [VARIANT ..] -- examples/truth-*/job.rhai`
 //!
 //! A variant is `name:key=value,key=value`; keys `strategy` (a
 //! correspondence strategy), `beta`, `rounds`, `stride`, `seeds` (the

@@ -4,7 +4,7 @@
 //! memory, never written. Prints, per level, each stage's time of a cold
 //! run and the run's peak memory, then the growth exponents between levels.
 //!
-//! `cargo run --release -p sketchface --example production_rigs -- 0 1 2`
+//! `cargo run --release -p sketchface_tools --example production_rigs -- 0 1 2`
 //! (the levels; ICT must be at ../shared/data/ict-facekit or
 //! SKETCHFACE_ICT_DIR).
 use std::sync::Arc;
@@ -37,7 +37,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let t = Instant::now();
         let (mut rig, mut area) = (ict.clone(), 9409usize);
         for _ in 0..level {
-            let (r, a) = sketchface::subdivide::midpoints(&rig, area)?;
+            let (r, a) = sketchface_tools::subdivide::midpoints(&rig, area)?;
             (rig, area) = (r, a);
         }
         let generate = t.elapsed();
