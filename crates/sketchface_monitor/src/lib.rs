@@ -600,40 +600,32 @@ impl Monitor {
     /// Puts back the stroke the last saved one replaced (Ctrl+Z), saved the
     /// same way (the job runs again).
     pub fn undo_stroke(&mut self) {
-        let job = self.selected;
-        let Some(edit) = self.undo.get_mut(job).and_then(Vec::pop) else {
-            self.message = Some("nothing to undo".into());
-            return;
-        };
-        let region = edit.before.region.clone();
-        self.message = Some(match self.live.save_stroke(job, edit.before.clone()) {
-            Ok((file, _)) => {
-                self.redo[job].push(edit);
-                format!("undid `{region}`'s stroke in {}", file.display())
-            }
-            Err(e) => {
-                self.undo[job].push(edit);
-                format!("not undone: {e}")
-            }
-        });
+        self.replay(true);
     }
 
     /// Saves again the stroke the last undo took back (Ctrl+Shift+Z).
     pub fn redo_stroke(&mut self) {
+        self.replay(false);
+    }
+
+    /// Undo (`back`) or redo: the edit moves to the other list once saved.
+    fn replay(&mut self, back: bool) {
         let job = self.selected;
-        let Some(edit) = self.redo.get_mut(job).and_then(Vec::pop) else {
-            self.message = Some("nothing to redo".into());
+        let (from, to) = if back { (&mut self.undo, &mut self.redo) } else { (&mut self.redo, &mut self.undo) };
+        let Some(edit) = from.get_mut(job).and_then(Vec::pop) else {
+            self.message = Some(format!("nothing to {}", if back { "undo" } else { "redo" }));
             return;
         };
-        let region = edit.after.region.clone();
-        self.message = Some(match self.live.save_stroke(job, edit.after.clone()) {
+        let stroke = if back { edit.before.clone() } else { edit.after.clone() };
+        let region = stroke.region.clone();
+        self.message = Some(match self.live.save_stroke(job, stroke) {
             Ok((file, _)) => {
-                self.undo[job].push(edit);
-                format!("redid `{region}`'s stroke in {}", file.display())
+                to[job].push(edit);
+                format!("{} `{region}`'s stroke in {}", if back { "undid" } else { "redid" }, file.display())
             }
             Err(e) => {
-                self.redo[job].push(edit);
-                format!("not redone: {e}")
+                from[job].push(edit);
+                format!("not {}: {e}", if back { "undone" } else { "redone" })
             }
         });
     }
