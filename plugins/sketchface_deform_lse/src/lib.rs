@@ -188,7 +188,7 @@ pub struct Adaptive {
 
 /// How far a group's falloff holds, in its falloffs: beyond, the base
 /// falloff (the correction has decayed to about a tenth at 1.5; 4 cost 1.7
-/// times the solve time on truth-17 for no fold less, ARCHITECTURE.md).
+/// times the solve time on truth-17 for no fold less, docs/decisions.md).
 pub const INFLUENCE: f64 = 1.5;
 
 /// How far a system with groups above level 0 solves, in local falloffs
