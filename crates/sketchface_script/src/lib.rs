@@ -106,9 +106,20 @@ pub fn load_job(path: &Path, cancel: Arc<AtomicBool>) -> Result<LoadedJob> {
     ast.set_source(path.display().to_string());
     let value: rhai::Dynamic = engine.eval_ast(&ast).map_err(|e| script_error(path, &e))?;
     let spec: JobSpec = rhai::serde::from_dynamic(&value).map_err(|e| {
+        let text = e.to_string().replace('\n', " ");
+        if let Some((key, nearest, known)) = unknown_key(&text) {
+            return Error::invalid(
+                path.display().to_string(),
+                format!("unknown key `{key}` in the job{}", nearest.as_ref().map_or(String::new(), |n| format!(" (did you mean `{n}`?)"))),
+                match nearest {
+                    Some(n) => format!("write `{n}`; the keys there are {known}"),
+                    None => format!("use one of the keys there: {known} (see scripts/README.md)"),
+                },
+            );
+        }
         Error::invalid(
             path.display().to_string(),
-            format!("the script's value is not a job: {}", e.to_string().replace('\n', " ")),
+            format!("the script's value is not a job: {text}"),
             "end the script with a map #{ rig: .., camera: .., regions: [..], .. } (see scripts/README.md)",
         )
     })?;
@@ -117,6 +128,23 @@ pub fn load_job(path: &Path, cancel: Arc<AtomicBool>) -> Result<LoadedJob> {
         files.extend(list.iter().cloned());
     }
     Ok(LoadedJob { path: path.to_owned(), spec, files })
+}
+
+/// From serde's "unknown field `x`, expected one of `a`, `b`": the key, the
+/// known key nearest it (a misspelling: at most two letters or a third
+/// of them off), and the known keys as written.
+fn unknown_key(message: &str) -> Option<(String, Option<String>, String)> {
+    let rest = &message[message.find("unknown field `")? + "unknown field `".len()..];
+    let key = &rest[..rest.find('`')?];
+    let known_text = rest.split_once("expected one of ").or_else(|| rest.split_once("expected "))?.1.trim();
+    let known: Vec<&str> = known_text.split(',').map(|k| k.trim().trim_matches('`')).filter(|k| !k.is_empty()).collect();
+    let nearest = known
+        .iter()
+        .map(|k| (strsim::levenshtein(&key.to_lowercase(), &k.to_lowercase()), *k))
+        .min()
+        .filter(|(d, _)| *d <= (key.chars().count() / 3).max(2))
+        .map(|(_, k)| k.to_owned());
+    Some((key.to_owned(), nearest, known_text.to_owned()))
 }
 
 #[cfg(test)]

@@ -210,3 +210,23 @@ fn a_stroke_file_shared_with_other_jobs_is_a_note_not_an_error() {
     let notes = &job.regions[0].notes;
     assert!(notes.iter().any(|n| n.contains("region `mouth`") && n.contains("not used")), "{notes:?}");
 }
+
+#[test]
+fn a_misspelt_key_names_the_nearest() {
+    let job = |extra: &str| {
+        format!(
+            r#"#{{ rig: builtin_rig(), camera: camera_preset("builtin"), strokes: "s.json",
+               regions: [ #{{ name: "brow_l", landmarks: landmarks("brow_l"){extra} }} ], alpha: 0.1 }}"#
+        )
+    };
+    let (_dir, p) = job_folder(&job("").replace("alpha: 0.1", "falof: 0.2"));
+    let e = load(&p).unwrap_err().to_string();
+    assert!(e.contains("unknown key `falof`") && e.contains("did you mean `falloff`?") && e.contains("job.rhai"), "{e}");
+    // Inside a region, too; a key far from every known one gets the list.
+    let (_dir, p) = job_folder(&job(", partail: true"));
+    let e = load(&p).unwrap_err().to_string();
+    assert!(e.contains("unknown key `partail`") && e.contains("`partial`"), "{e}");
+    let (_dir, p) = job_folder(&job("").replace("alpha: 0.1", "zzzzzzzz: 1"));
+    let e = load(&p).unwrap_err().to_string();
+    assert!(e.contains("unknown key `zzzzzzzz`") && !e.contains("did you mean") && e.contains("`falloff`"), "{e}");
+}
