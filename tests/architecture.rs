@@ -8,15 +8,15 @@ const LIBRARIES: [&str; 6] =
     ["sketchface_geometry", "sketchface_lift", "sketchface_correspond", "sketchface_eval", "sketchface_render", "sketchface_rig_builtin"];
 const PIPELINE: &str = "sketchface_pipeline";
 const FACADE: &str = "sketchface";
-const SERVICES: [&str; 2] = ["sketchface_script", "sketchface_rig_init"];
+const SERVICES: [&str; 3] = ["sketchface_script", "sketchface_rig_init", "sketchface_outputs"];
 /// In order: each may use the ones before it.
 const APPS: [&str; 5] = ["sketchface_live", "sketchface_monitor", "sketchface_cli", "sketchface_fuzz", "sketchface_tools"];
 const GUI: [&str; 5] = ["egui", "eframe", "egui_kittest", "winit", "glow"];
 
-/// Breaches known and planned away (issue 21, item 3): listed so that a
-/// new one fails, and so that the fix has to remove them here too.
-const KNOWN: [(&str, &str); 3] =
-    [(PIPELINE, "sketchface_deform_dmb"), (PIPELINE, "sketchface_io_gltf"), (PIPELINE, "sketchface_io_obj")];
+/// Breaches known and planned away (issue 21, item 3: F1 behind the
+/// registry): listed so that a new one fails, and so that the fix has to
+/// remove it here too.
+const KNOWN: [(&str, &str); 1] = [(PIPELINE, "sketchface_deform_dmb")];
 
 /// Each workspace package: whether it is a plugin, and its normal
 /// dependencies.

@@ -81,7 +81,7 @@ fn every_example_runs_and_meets_its_strokes() {
             );
         }
         let tmp = tempfile::tempdir().unwrap();
-        sketchface_pipeline::write_outputs(&job, &r, tmp.path()).unwrap();
+        sketchface_outputs::write_outputs(&sketchface::default_registry(), &job, &r, tmp.path()).unwrap();
         let truth = path.parent().unwrap().join("truth.json");
         if truth.is_file() {
             let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&truth).unwrap()).unwrap();

@@ -128,7 +128,7 @@ fn result_glb_is_metres_and_result_obj_the_rigs_unit() {
     let job = sketchface_pipeline::demo::demo_job(rig.clone(), sketchface::builtin_camera());
     let r = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    sketchface_pipeline::write_outputs(&job, &r, dir.path()).unwrap();
+    sketchface_outputs::write_outputs(&sketchface::default_registry(), &job, &r, dir.path()).unwrap();
     let glb = read(&dir.path().join("result.glb"), Some(LengthUnit::Metre));
     let k = glb.shape_index("sketch").expect("the result as morph target `sketch`");
     let posed = glb.shape_positions(k);
@@ -250,7 +250,7 @@ fn a_rig_split_at_every_corner_is_welded_for_the_method_and_keeps_its_vertices()
     // Outputs keep the file's vertices and order.
     let out = dir.path().join("out");
     let job = sketchface_pipeline::demo::demo_job(split.clone(), sketchface::builtin_camera());
-    sketchface_pipeline::write_outputs(&job, &b, &out).unwrap();
+    sketchface_outputs::write_outputs(&sketchface::default_registry(), &job, &b, &out).unwrap();
     let obj = sketchface_io_obj::read_obj(&out.join("result.obj")).unwrap().mesh;
     assert_eq!(obj.vertex_count(), split.vertex_count());
     // rig init on the split file finds the same chains as on the whole one.

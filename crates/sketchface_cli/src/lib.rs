@@ -524,7 +524,7 @@ fn run(cli: Cli, app: &App) -> Result<()> {
             let result = session.run(&job, &bar);
             bar.finish();
             let result = result.context("running the demo job")?;
-            sketchface_pipeline::write_outputs(&job, &result, &out).with_context(|| format!("writing {}", out.display()))?;
+            sketchface_outputs::write_outputs(app.registry(), &job, &result, &out).with_context(|| format!("writing {}", out.display()))?;
             let strokes: Vec<_> = job.regions.iter().map(|r| r.stroke.clone()).collect();
             sketchface_core::atomic::write_bytes_atomic(
                 &out.join("strokes.svg"),

@@ -67,6 +67,36 @@ pub trait MeshIo: Send + Sync {
     /// # Errors
     /// Any [`crate::Error`] naming the file.
     fn write_mesh(&self, name: &str, mesh: &Mesh, path: &Path) -> Result<()>;
+
+    /// The bytes [`MeshIo::write_mesh`] would write (outputs are made in
+    /// memory, then written atomically together).
+    ///
+    /// # Errors
+    /// [`crate::Error::Invalid`] by default: a plugin that only writes files.
+    fn mesh_bytes(&self, name: &str, mesh: &Mesh) -> Result<Vec<u8>> {
+        let _ = mesh;
+        Err(crate::Error::invalid(
+            format!("writing `{name}`"),
+            format!("the `{}` mesh writer cannot make a mesh in memory", self.id()),
+            "write the mesh with `write_mesh`",
+        ))
+    }
+
+    /// The rig as this format's file with `extra` shapes added: for a rig
+    /// read from a file of this format, that file with them added (its
+    /// scene, skins and materials kept), else the rig written afresh.
+    ///
+    /// # Errors
+    /// [`crate::Error::Invalid`] by default: a format that cannot add
+    /// shapes; a changed or unreadable source file.
+    fn rig_bytes_with(&self, rig: &Rig, extra: &[crate::Shape]) -> Result<Vec<u8>> {
+        let _ = extra;
+        Err(crate::Error::invalid(
+            format!("writing rig `{}`", rig.name),
+            format!("the `{}` writer cannot add shapes to a rig in memory", self.id()),
+            "use a format that can (io.gltf)",
+        ))
+    }
 }
 
 /// The lower-cased extension of a path, if any.

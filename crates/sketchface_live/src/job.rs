@@ -232,7 +232,7 @@ impl LiveJob {
         let run_ms = ms(t);
         let (out_dir, times) = if self.write_outputs {
             progress.event(sketchface_core::ProgressEvent::Stage { name: "outputs".into() });
-            (Some(self.out_dir.clone()), sketchface_pipeline::write_outputs_timed(&job, &result, &self.out_dir)?)
+            (Some(self.out_dir.clone()), sketchface_outputs::write_outputs_timed(&self.registry, &job, &result, &self.out_dir)?)
         } else {
             (None, Default::default())
         };

@@ -1,6 +1,6 @@
 //! The method as a product: a [`Job`] (rig, camera, regions with their
-//! strokes, strategies) runs through lift -> correspond -> F1 -> F2, and
-//! [`write_outputs`] writes what a studio uses. A [`Session`] keeps what can
+//! strokes, strategies) runs through lift -> correspond -> F1 -> F2 into a
+//! [`JobResult`] (`sketchface_outputs` writes it). A [`Session`] keeps what can
 //! be reused between runs (the lifting BVH, the prepared F2 factorisation),
 //! so a changed stroke re-runs only what depends on it.
 //!
@@ -16,7 +16,6 @@ pub mod stages;
 pub mod testing;
 
 use std::collections::HashMap;
-use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -334,157 +333,6 @@ impl Session {
 fn stage(progress: &dyn Progress, name: &str) {
     progress.event(ProgressEvent::Stage { name: name.into() });
     sketchface_core::panic_report::enter(name);
-}
-
-/// Report of a run, as `report.json`.
-#[derive(Serialize)]
-struct Report<'a> {
-    regions: &'a [RegionResult],
-    distortion: &'a Distortion,
-    timings: &'a Timings,
-    f2_cached: bool,
-    parameters: serde_json::Value,
-    /// Mean 3D distance to the expression the strokes were drawn from
-    /// (`truth.json`), for the neutral, F1 alone and the result.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    face_error: Option<serde_json::Value>,
-    report_png: &'static str,
-}
-
-/// Writes `result.obj`, `result.glb` (the rig with the result as a new morph
-/// target `sketch`), `weights.json`, `report.json` and `report.png` into
-/// `dir`. The four data files are made in memory, then each is written
-/// atomically; report.png (rendered meanwhile) follows them, also
-/// atomically. A failure while making the data files leaves all earlier
-/// outputs in place, and no file is ever half-written. The folder is locked
-/// (`.sketchface.lock`, an advisory lock) while the set is written, so two
-/// runs writing it at once leave one run's set whole.
-///
-/// # Errors
-/// [`Error::Io`] when the folder or a file cannot be written.
-pub fn write_outputs(job: &Job, result: &JobResult, dir: &Path) -> Result<()> {
-    write_outputs_timed(job, result, dir).map(|_| ())
-}
-
-/// How long [`write_outputs_timed`] took.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct OutputTimes {
-    /// Until result.obj, result.glb, weights.json and report.json were
-    /// written.
-    pub core_ms: f64,
-    /// From then until report.png was written.
-    pub png_ms: f64,
-}
-
-/// [`write_outputs`], the four data files first and report.png after them
-/// (its three renders take longest), with the time each part took.
-///
-/// # Errors
-/// As [`write_outputs`].
-pub fn write_outputs_timed(job: &Job, result: &JobResult, dir: &Path) -> Result<OutputTimes> {
-    write_outputs_waiting(job, result, dir, &|_| {})
-}
-
-/// [`write_outputs_timed`], calling `waiting` (with the lock file) when
-/// another run holds the folder, before waiting for it: `run` says so, and
-/// a test knows the writer is blocked.
-///
-/// # Errors
-/// As [`write_outputs`].
-pub fn write_outputs_waiting(job: &Job, result: &JobResult, dir: &Path, waiting: &dyn Fn(&Path)) -> Result<OutputTimes> {
-    let t = Instant::now();
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, "cannot create the output folder", e))?;
-    // One run writes the set at a time: two runs into the same folder leave
-    // one run's five files, never a mix.
-    let lock_path = dir.join(".sketchface.lock");
-    let lock = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&lock_path)
-        .map_err(|e| Error::io(&lock_path, "cannot open the output folder's lock", e))?;
-    match lock.try_lock() {
-        Ok(()) => {}
-        Err(std::fs::TryLockError::WouldBlock) => {
-            waiting(&lock_path);
-            lock.lock().map_err(|e| Error::io(&lock_path, "cannot lock the output folder", e))?;
-        }
-        Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(&lock_path, "cannot lock the output folder", e)),
-    }
-    {
-        let [obj, glb, weights, report] = encode_outputs(job, result)?;
-        // Each file is written to a temporary, synced and renamed; the syncs
-        // wait on the disk, so the four go at once.
-        let files = [("result.obj", &obj), ("result.glb", &glb), ("weights.json", &weights), ("report.json", &report)];
-        std::thread::scope(|w| {
-            let writes: Vec<_> = files
-                .iter()
-                .map(|(file, bytes)| w.spawn(move || sketchface_core::atomic::write_bytes_atomic(&dir.join(file), bytes)))
-                .collect();
-            writes.into_iter().try_for_each(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-        })?;
-        let core_ms = ms(t);
-        // Then the report's renders (one thread a panel), with the cores
-        // to themselves.
-        let t = Instant::now();
-        let png = sketchface_render::png_bytes(&report::render(job, result))?;
-        sketchface_core::atomic::write_bytes_atomic(&dir.join("report.png"), &png)?;
-        Ok(OutputTimes { core_ms, png_ms: ms(t) })
-    }
-}
-
-fn encode_outputs(job: &Job, result: &JobResult) -> Result<[Vec<u8>; 4]> {
-    let rig = &job.rig;
-    // result.obj beside the rest (result.glb is the other large one): the
-    // two cores each take one.
-    std::thread::scope(|s| {
-        let obj = s.spawn(|| sketchface_io_obj::obj_bytes("result", &result.positions, &rig.neutral.topology));
-        let mut name = "sketch".to_owned();
-        while rig.shape_index(&name).is_some() {
-            name.push('_');
-        }
-        let sketch = sketchface_core::Shape::from_target(
-            name,
-            &rig.neutral.positions,
-            &result.positions,
-            sketchface_core::rig::default_delta_epsilon(&rig.neutral),
-        );
-        // A glTF rig's own file with the result as one more target on each
-        // mesh with shapes (nodes, skins, materials kept); else the rig with
-        // the result as one more shape, without copying the rig.
-        let glb = match sketchface_io_gltf::glb_into_source(rig, std::slice::from_ref(&sketch))? {
-            Some(glb) => glb,
-            None => sketchface_io_gltf::glb_bytes_with(rig, std::slice::from_ref(&sketch))?,
-        };
-        let weights: std::collections::BTreeMap<&str, f64> =
-            rig.shapes.iter().zip(&result.weights).map(|(s, &w)| (s.name.as_str(), w)).collect();
-        let json = |v: &serde_json::Value| {
-            serde_json::to_vec_pretty(v).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))
-        };
-        let weights = json(&serde_json::json!({ "weights": weights }))?;
-        let parameters = serde_json::json!({
-            "strategy": job.strategy, "strategy_params": job.strategy_params,
-            "f1_params": job.f1_params, "deformer": job.deformer, "deformer_params": job.deformer_params,
-            "depth": format!("{:?}", job.depth).to_lowercase(), "samples": job.samples,
-            "camera": job.camera,
-            "unit": rig.unit, "length_scale": rig.length_scale(),
-        });
-        let face_error = report::face_errors(job, result)
-        .map(|[n, f, r]| serde_json::json!({ "neutral": n, "f1": f, "result": r, "unit": rig.unit, "over": if job.roi.is_some() { "roi" } else { "all vertices" } }));
-        let report = Report {
-            regions: &result.regions,
-            distortion: &result.distortion,
-            timings: &result.timings,
-            f2_cached: result.f2_cached,
-            parameters,
-            face_error,
-            report_png: "neutral | F1 only | final, strokes in orange, landmark chains in cyan; labelled, with each region's paper's error and the face error against truth.json",
-        };
-        let value = serde_json::to_value(&report).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))?;
-        let report = json(&value)?;
-        let obj = obj.join().unwrap_or_else(|p| std::panic::resume_unwind(p))?;
-        Ok([obj, glb, weights, report])
-    })
 }
 
 #[cfg(test)]

@@ -42,17 +42,6 @@ fn the_demo_lands_every_landmark_on_its_stroke_and_beats_f1_alone() {
     }
     let r2 = session.run(&job2, &NoProgress).unwrap();
     assert!(r2.f2_cached);
-    let dir = tempfile::tempdir().unwrap();
-    write_outputs(&job, &r, dir.path()).unwrap();
-    if let Some(keep) = std::env::var_os("SKETCHFACE_KEEP_DEMO") {
-        write_outputs(&job, &r, std::path::Path::new(&keep)).unwrap();
-    }
-    for f in ["result.obj", "result.glb", "weights.json", "report.json", "report.png"] {
-        assert!(dir.path().join(f).is_file(), "{f}");
-    }
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("report.json")).unwrap()).unwrap();
-    assert_eq!(report["regions"].as_array().unwrap().len(), 5);
-    assert!(report.get("face_error").is_none(), "no truth, no face error");
     // With the expression known, the report measures the face against it:
     // the truth itself has no error, and the neutral the truth's own.
     let mut known = job.clone();
@@ -62,12 +51,7 @@ fn the_demo_lands_every_landmark_on_its_stroke_and_beats_f1_alone() {
     let truth_pos = rig.evaluate(&r.weights);
     let neutral_err = sketchface_eval::error_3d(&rig.neutral.positions, &truth_pos, known.roi.as_deref()).0;
     assert!((e[0] - neutral_err).abs() < 1e-12 && e[0] > 0.0);
-    write_outputs(&known, &r, dir.path()).unwrap();
-    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("report.json")).unwrap()).unwrap();
-    assert_eq!(report["face_error"]["f1"].as_f64().unwrap(), e[1]);
-    assert_eq!(report["face_error"]["unit"], "cm");
-    let obj = sketchface_io_obj::read_obj(&dir.path().join("result.obj")).unwrap().mesh;
-    assert_eq!(obj.vertex_count(), rig.vertex_count());
+    assert!(report::face_errors(&job, &r).is_none(), "no truth, no face error");
 }
 
 #[test]
@@ -149,41 +133,7 @@ fn a_second_search_runs_only_where_the_held_targets_moved() {
 }
 
 #[test]
-fn a_run_writes_its_set_only_while_it_holds_the_folders_lock() {
-    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
-    let job = demo::demo_job(Arc::clone(&rig), sketchface_rig_builtin::builtin_camera());
-    let mut session = Session::new(registry());
-    let a = session.run(&job, &NoProgress).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("out");
-    std::fs::create_dir_all(&out).unwrap();
-    // Another run holds the folder: this one waits, writing nothing.
-    let held = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(out.join(".sketchface.lock")).unwrap();
-    held.lock().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::scope(|s| {
-        let writer = s.spawn(|| {
-            let tx = std::sync::Mutex::new(tx);
-            write_outputs_waiting(&job, &a, &out, &|lock| {
-                let _ = tx.lock().map(|t| t.send(lock.to_owned()));
-            })
-        });
-        // The writer says it waits (it found the lock held) before it blocks.
-        let lock = rx.recv_timeout(std::time::Duration::from_secs(60)).expect("the writer never said it waits");
-        assert_eq!(lock, out.join(".sketchface.lock"));
-        for f in ["result.obj", "result.glb", "weights.json", "report.json", "report.png"] {
-            assert!(!out.join(f).exists(), "{f} written while another run held the folder");
-        }
-        held.unlock().unwrap();
-        writer.join().unwrap().unwrap();
-    });
-    for f in ["result.obj", "result.glb", "weights.json", "report.json", "report.png"] {
-        assert!(out.join(f).is_file(), "{f} missing after the lock was released");
-    }
-}
-
-#[test]
-fn folds_are_named_by_region_and_marked_red_in_the_report() {
+fn folds_are_named_by_region() {
     let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
     let job = demo::demo_job(Arc::clone(&rig), sketchface_rig_builtin::builtin_camera());
     let mut r = Session::new(registry()).run(&job, &NoProgress).unwrap();
@@ -205,14 +155,6 @@ fn folds_are_named_by_region_and_marked_red_in_the_report() {
     assert_eq!(by, vec![("brow_l".to_owned(), 2), ("mouth".to_owned(), 1)]);
     let w = r.fold_warning(&job).unwrap();
     assert!(w.contains("folded 3 triangles") && w.contains("1 near mouth") && w.contains("2 near brow_l"), "{w}");
-    // The final panel (the right third) has the red marks; the others none.
-    let img = report::render(&job, &r);
-    let red = |x0: u32, x1: u32| {
-        (x0..x1).flat_map(|x| (0..img.height()).map(move |y| (x, y))).filter(|&(x, y)| img.get_pixel(x, y).0 == [255, 30, 30]).count()
-    };
-    let third = img.width() / 3;
-    assert!(red(2 * third, img.width()) > 20, "{} red pixels on the final panel", red(2 * third, img.width()));
-    assert_eq!(red(0, 2 * third), 0);
     // Without folds, no warning.
     r.distortion.folded.clear();
     assert!(r.fold_warning(&job).is_none());

@@ -78,6 +78,18 @@ impl MeshIo for GltfIo {
         let rig = Rig::new(name, mesh.clone(), Vec::new(), Default::default(), Default::default())?;
         write_glb(&rig, path)
     }
+
+    fn mesh_bytes(&self, name: &str, mesh: &Mesh) -> Result<Vec<u8>> {
+        let rig = Rig::new(name, mesh.clone(), Vec::new(), Default::default(), Default::default())?;
+        glb_bytes(&rig)
+    }
+
+    fn rig_bytes_with(&self, rig: &Rig, extra: &[sketchface_core::Shape]) -> Result<Vec<u8>> {
+        match glb_into_source(rig, extra)? {
+            Some(glb) => Ok(glb),
+            None => glb_bytes_with(rig, extra),
+        }
+    }
 }
 
 #[cfg(test)]

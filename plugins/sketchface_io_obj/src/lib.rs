@@ -148,6 +148,10 @@ impl MeshIo for ObjIo {
     fn write_mesh(&self, name: &str, mesh: &Mesh, path: &Path) -> Result<()> {
         write_obj(path, name, &mesh.positions, &mesh.topology)
     }
+
+    fn mesh_bytes(&self, name: &str, mesh: &Mesh) -> Result<Vec<u8>> {
+        obj_bytes(name, &mesh.positions, &mesh.topology)
+    }
 }
 
 /// Reads a rig folder (see the crate docs).
