@@ -18,7 +18,9 @@ fn main() -> std::process::ExitCode {
         if !names.is_empty() && !names.iter().any(|n| n == target.name) {
             continue;
         }
-        let r = sketchface_fuzz::fuzz(&target, execs, seed);
+        // A line every 100,000 executions: a long run stopped early still says what it did.
+        let options = sketchface_fuzz::Options { progress_every: 100_000, ..Default::default() };
+        let r = sketchface_fuzz::fuzz_with(&target, execs, seed, &options);
         println!(
             "{}: {} executions ({} accepted) in {:.1} s ({:.0} a second), {} panics, {} hangs (> {} ms; slowest {:.1} ms), largest allocation {:.1} MB",
             r.target,

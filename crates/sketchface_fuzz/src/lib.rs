@@ -256,6 +256,9 @@ pub struct Options {
     pub abort_ms: f64,
     /// Where hanging inputs are saved (`hang-<target>-<execution>.bin`).
     pub out_dir: PathBuf,
+    /// Every this many executions, a line of figures so far on stderr
+    /// (0: none), so a long run that is stopped still says what it did.
+    pub progress_every: u64,
 }
 
 impl Default for Options {
@@ -263,7 +266,7 @@ impl Default for Options {
     /// `<temp>/sketchface-fuzz`.
     fn default() -> Self {
         let out_dir = std::env::var_os("SKETCHFACE_FUZZ_OUT").map_or_else(|| std::env::temp_dir().join("sketchface-fuzz"), PathBuf::from);
-        Self { hang_ms: HANG_MS, abort_ms: 60_000.0, out_dir }
+        Self { hang_ms: HANG_MS, abort_ms: 60_000.0, out_dir, progress_every: 0 }
     }
 }
 
@@ -338,7 +341,7 @@ pub fn fuzz_with(target: &Target, execs: u64, seed: u64, options: &Options) -> R
         let (name, options, running, saved, stop) = (target.name, options.clone(), Arc::clone(&running), Arc::clone(&saved), Arc::clone(&stop));
         std::thread::Builder::new().name("fuzz-watchdog".into()).spawn(move || watchdog(name, options, running, saved, stop)).ok()
     };
-    let mut report = fuzz_watched(target, execs, seed, &running, options.hang_ms);
+    let mut report = fuzz_watched(target, execs, seed, &running, options);
     stop.store(true, Ordering::Relaxed);
     if let Some(d) = dog {
         let _ = d.join();
@@ -347,7 +350,8 @@ pub fn fuzz_with(target: &Target, execs: u64, seed: u64, options: &Options) -> R
     report
 }
 
-fn fuzz_watched(target: &Target, execs: u64, seed: u64, running: &std::sync::Mutex<Running>, hang_ms: f64) -> Report {
+fn fuzz_watched(target: &Target, execs: u64, seed: u64, running: &std::sync::Mutex<Running>, options: &Options) -> Report {
+    let hang_ms = options.hang_ms;
     let scratch = Scratch::new();
     let mut rng = Rng::new(seed ^ (target.name.len() as u64).wrapping_mul(0x9E37_79B9));
     let mut pool: Vec<Vec<u8>> = target.seeds.clone();
@@ -379,6 +383,18 @@ fn fuzz_watched(target: &Target, execs: u64, seed: u64, running: &std::sync::Mut
             r.busy = false;
         }
         report.execs += 1;
+        if options.progress_every > 0 && report.execs % options.progress_every == 0 {
+            say(&format!(
+                "fuzz: {}: {} executions ({} accepted) in {:.0} s, {} panics, {} hangs, slowest {:.1} ms",
+                target.name,
+                report.execs,
+                report.accepted,
+                t0.elapsed().as_secs_f64(),
+                report.panics.len(),
+                report.hangs.len(),
+                report.slowest_ms
+            ));
+        }
         report.slowest_ms = report.slowest_ms.max(ms);
         let largest = take_largest_allocation();
         // The seeds' runs warm the process up: faer's matrix kernels keep a

@@ -71,7 +71,7 @@ fn the_watchdog_reports_a_hang_while_it_runs_with_its_input() {
             false
         }),
     };
-    let options = sketchface_fuzz::Options { hang_ms: 100.0, abort_ms: 60_000.0, out_dir: out.path().to_owned() };
+    let options = sketchface_fuzz::Options { hang_ms: 100.0, abort_ms: 60_000.0, out_dir: out.path().to_owned(), progress_every: 0 };
     let r = sketchface_fuzz::fuzz_with(&target, 2, 1, &options);
     assert_eq!(r.accepted, 2, "the hanging execution never saw its input saved");
     assert_eq!(r.hangs.len(), 1);
