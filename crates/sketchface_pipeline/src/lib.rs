@@ -26,6 +26,10 @@ use sketchface_eval::{Distortion, RegionMetrics};
 use sketchface_lift::DepthMode;
 
 /// One region of a job: its landmark chain and the artist's stroke.
+/// The most stroke samples a job may ask for (the default is 240; a
+/// stroke's pixels are rarely more than a few thousand).
+pub const MAX_SAMPLES: usize = 20_000;
+
 #[derive(Clone, Debug)]
 pub struct RegionJob {
     pub name: String,
@@ -255,8 +259,14 @@ impl Session {
             }
         }
         job.camera.validate()?;
-        if job.samples < 4 {
-            return Err(Error::invalid("job", format!("{} samples per stroke", job.samples), "use at least 4 (default 240)"));
+        // (A stroke of billions of samples is a typo, and would exhaust
+        // memory before anything could say so: found by fuzzing.)
+        if !(4..=MAX_SAMPLES).contains(&job.samples) {
+            return Err(Error::invalid(
+                "job",
+                format!("{} samples per stroke", job.samples),
+                format!("use 4 to {MAX_SAMPLES} (default 240)"),
+            ));
         }
         Ok(())
     }

@@ -72,6 +72,12 @@ fn bad_jobs_are_explained() {
     let mut strategy = job.clone();
     strategy.strategy = "correspond.magic".into();
     assert!(session.run(&strategy, &NoProgress).err().unwrap().to_string().contains("unknown correspondence strategy"));
+    // Found by fuzzing job scripts: `samples: 4294967295` asked for 64 GB
+    // and aborted the process; it is an error naming the bound.
+    let mut huge = job.clone();
+    huge.samples = u32::MAX as usize;
+    let e = session.run(&huge, &NoProgress).err().unwrap().to_string();
+    assert!(e.contains("4294967295 samples per stroke") && e.contains(&format!("4 to {MAX_SAMPLES}")), "{e}");
     let mut empty = job;
     empty.regions.clear();
     assert!(session.run(&empty, &NoProgress).err().unwrap().to_string().contains("no regions"));
