@@ -109,6 +109,9 @@ pub struct LiveJob {
     /// The rig's file, or its folder of files (a change there reloads the
     /// rig and rebuilds the job).
     rig_files: Vec<PathBuf>,
+    /// Which of `rig_files` are folders (decided when the rig is loaded, not
+    /// on every file event).
+    rig_is_dir: Vec<bool>,
 }
 
 /// `path` with its folder made canonical (the file itself need not exist),
@@ -152,6 +155,7 @@ impl LiveJob {
             script_files: vec![canonical(path)],
             stroke_files: Vec::new(),
             rig_files: Vec::new(),
+            rig_is_dir: Vec::new(),
         }
     }
 
@@ -159,7 +163,7 @@ impl LiveJob {
     /// folder stands for every file in it).
     pub fn dependencies(&self) -> Vec<PathBuf> {
         // (A file in the folder, so that the folder is the one watched.)
-        let rig_dirs = self.rig_files.iter().filter(|p| p.is_dir()).map(|p| p.join(".rig"));
+        let rig_dirs = self.rig_files.iter().zip(&self.rig_is_dir).filter(|(_, d)| **d).map(|(p, _)| p.join(".rig"));
         self.script_files.iter().chain(&self.stroke_files).chain(&self.rig_files).cloned().chain(rig_dirs).collect()
     }
 
@@ -173,7 +177,7 @@ impl LiveJob {
 
     /// Whether `changed` is the rig's file or a file in the rig's folder.
     fn rig_changed(&self, changed: &Path) -> bool {
-        self.rig_files.iter().any(|r| r == changed || (r.is_dir() && changed.parent() == Some(r.as_path())))
+        self.rig_files.iter().zip(&self.rig_is_dir).any(|(r, &dir)| r == changed || (dir && changed.parent() == Some(r.as_path())))
     }
 
     /// Sets the live parameters (the next update applies them).
@@ -297,6 +301,7 @@ impl LiveJob {
             }
             rigs.get(p, n, progress)
         });
+        self.rig_is_dir = rig_files.iter().map(|p| p.is_dir()).collect();
         self.rig_files = rig_files;
         let job = built?;
         self.loaded = Some(loaded);
