@@ -13,10 +13,10 @@ const SERVICES: [&str; 3] = ["sketchface_script", "sketchface_rig_init", "sketch
 const APPS: [&str; 5] = ["sketchface_live", "sketchface_monitor", "sketchface_cli", "sketchface_fuzz", "sketchface_tools"];
 const GUI: [&str; 5] = ["egui", "eframe", "egui_kittest", "winit", "glow"];
 
-/// Breaches known and planned away (issue 21, item 3: F1 behind the
-/// registry): listed so that a new one fails, and so that the fix has to
-/// remove it here too.
-const KNOWN: [(&str, &str); 1] = [(PIPELINE, "sketchface_deform_dmb")];
+/// Breaches known and planned away: listed so that a new one fails, and so
+/// that the fix has to remove it here too. (None today: the pipeline's F1
+/// went behind the registry, issue 21.)
+const KNOWN: [(&str, &str); 0] = [];
 
 /// Each workspace package: whether it is a plugin, and its normal
 /// dependencies.
@@ -108,12 +108,13 @@ fn every_dependency_keeps_to_the_layers() {
 }
 
 /// The rules catch what they claim: a plugin on another plugin, a library
-/// on the pipeline, the facade on an app.
+/// or the pipeline on a plugin or the pipeline, the facade on an app.
 #[test]
 fn the_rules_refuse_what_they_should() {
     let plugins: BTreeSet<String> = ["sketchface_deform_lse".to_string(), "sketchface_io_obj".to_string()].into();
     assert!(!allowed("sketchface_deform_lse", true, &plugins).contains("sketchface_io_obj"));
     assert!(!allowed("sketchface_geometry", false, &plugins).contains(PIPELINE));
+    assert!(!allowed(PIPELINE, false, &plugins).contains("sketchface_io_obj"));
     assert!(!allowed(FACADE, false, &plugins).contains("sketchface_live"));
     assert!(!allowed("sketchface_live", false, &plugins).contains("sketchface_monitor"));
     assert!(allowed("sketchface_monitor", false, &plugins).contains("sketchface_live"));

@@ -29,7 +29,8 @@ pub use sketchface_rig_builtin::{BUILTIN, builtin_camera, builtin_rig};
 /// |---|---|
 /// | `io.obj` | `sketchface_io_obj` |
 /// | `io.gltf` | `sketchface_io_gltf` |
-/// | `deform.dmb` | `sketchface_deform_dmb` (F1) |
+/// | `fit.dmb` | `sketchface_deform_dmb` (F1, the landmark fit) |
+/// | `deform.dmb` | `sketchface_deform_dmb` (F1 in F2's place) |
 /// | `deform.lse` | `sketchface_deform_lse` (F2) |
 /// | `deform.arap` | `sketchface_deform_arap` |
 /// | `sketch.svg` | `sketchface_sketch_svg` |

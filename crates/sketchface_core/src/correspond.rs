@@ -40,6 +40,29 @@ pub struct LinearFit {
     pub upper: Vec<f64>,
 }
 
+impl LinearFit {
+    /// The fit over only some of its landmarks (`picked`, indices into its
+    /// landmarks, in the order wanted): the same prior, the data term of
+    /// those landmarks alone, as the quadratic `(H, g)` of the weights for
+    /// `targets` (one per picked landmark), so the fit is the box QP
+    /// `min ½ wᵀHw − gᵀw` within `lower..upper`. A fit whose form this
+    /// is: `H = DᵀD + R` with `R` its prior's Hessian, and
+    /// `H w = Dᵀ(P − b0) + c` with `c` the prior's constant part, which
+    /// `g0` gives (`c = H g0 + Dᵀ b0`, as `G = H⁻¹Dᵀ`).
+    pub fn restricted(&self, picked: &[usize], targets: &[Vec3]) -> (nalgebra::DMatrix<f64>, nalgebra::DVector<f64>) {
+        let dt = self.d.transpose();
+        let mut h = &self.h - &dt * &self.d;
+        let mut g = &self.h * &self.g0 + &dt * &self.b0;
+        for (&k, t) in picked.iter().zip(targets) {
+            let block = self.d.rows(3 * k, 3);
+            h += block.transpose() * block;
+            let base = Vec3::new(self.b0[3 * k], self.b0[3 * k + 1], self.b0[3 * k + 2]);
+            g += block.transpose() * (t - base);
+        }
+        (h, g)
+    }
+}
+
 /// F1 as the correspondence search sees it: targets for the chain's
 /// landmarks in, fitted landmark positions out.
 pub trait LandmarkFit: Send + Sync {

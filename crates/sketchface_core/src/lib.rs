@@ -7,6 +7,7 @@
 //! | [`MeshIo`] | reads and writes rigs and meshes (OBJ folders, glTF) | `io.obj`, `io.gltf` |
 //! | [`SketchSource`] | reads an artist's 2D strokes (SVG, JSON) | `sketch.svg`, `sketch.json` |
 //! | [`CorrespondenceStrategy`] | decides which stroke point each landmark goes to | `correspond.*` |
+//! | [`Fit`] | the method's F1: blendshape weights whose landmarks reach targets (points, rays, the image plane) | `fit.*` |
 //! | [`Deformer`] | moves the mesh so landmarks reach targets (prepare once, solve many) | `deform.*` |
 //!
 //! Plugins register under stable string ids in a [`Registry`]; see
@@ -21,6 +22,7 @@ pub mod camera;
 pub mod correspond;
 pub mod deform;
 pub mod error;
+pub mod fit;
 pub mod io;
 pub mod mesh;
 pub mod panic_report;
@@ -39,6 +41,7 @@ pub use camera::{Camera, Projection, Ray, ScreenPlane};
 pub use correspond::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, LandmarkFit, LiftedStroke, LinearFit};
 pub use deform::{DeformResult, DeformSetup, Deformer, PreparedDeform};
 pub use error::{Error, Result};
+pub use fit::{Fit, FitSetup, FitTargets, PreparedFit};
 pub use io::{IoMode, MeshIo, RigReadOptions};
 pub use mesh::{Mesh, Topology};
 pub use params::{ParamValue, Params};

@@ -14,6 +14,7 @@ use std::sync::Arc;
 use crate::correspond::CorrespondenceStrategy;
 use crate::deform::Deformer;
 use crate::error::{Error, Result};
+use crate::fit::Fit;
 use crate::io::{IoMode, MeshIo};
 use crate::sketch::SketchSource;
 
@@ -36,6 +37,7 @@ pub struct Registry {
     sketch: BTreeMap<String, Arc<dyn SketchSource>>,
     correspond: BTreeMap<String, Arc<dyn CorrespondenceStrategy>>,
     deform: BTreeMap<String, Arc<dyn Deformer>>,
+    fit: BTreeMap<String, Arc<dyn Fit>>,
 }
 
 fn lookup<T: ?Sized>(map: &BTreeMap<String, Arc<T>>, kind: &'static str, id: &str) -> Result<Arc<T>> {
@@ -75,6 +77,12 @@ impl Registry {
     /// Registers a deformer under its id.
     pub fn register_deformer(&mut self, d: Arc<dyn Deformer>) -> &mut Self {
         self.deform.insert(d.id().to_owned(), d);
+        self
+    }
+
+    /// Registers a landmark fit (F1) under its id.
+    pub fn register_fit(&mut self, f: Arc<dyn Fit>) -> &mut Self {
+        self.fit.insert(f.id().to_owned(), f);
         self
     }
 
@@ -134,6 +142,14 @@ impl Registry {
         lookup(&self.deform, "deformer", id)
     }
 
+    /// The landmark fit (F1) with this id.
+    ///
+    /// # Errors
+    /// [`Error::UnknownPlugin`].
+    pub fn fit(&self, id: &str) -> Result<Arc<dyn Fit>> {
+        lookup(&self.fit, "landmark fit", id)
+    }
+
     /// `(id, description)` of every registered implementation, by kind.
     pub fn listing(&self) -> Vec<(&'static str, String, String)> {
         let mut out = Vec::new();
@@ -149,12 +165,20 @@ impl Registry {
         for d in self.deform.values() {
             out.push(("deformer", d.id().to_owned(), d.description().to_owned()));
         }
+        for f in self.fit.values() {
+            out.push(("fit", f.id().to_owned(), f.description().to_owned()));
+        }
         out
     }
 
     /// Ids of the registered deformers.
     pub fn deformer_ids(&self) -> Vec<String> {
         self.deform.keys().cloned().collect()
+    }
+
+    /// Ids of the registered landmark fits.
+    pub fn fit_ids(&self) -> Vec<String> {
+        self.fit.keys().cloned().collect()
     }
 
     /// Ids of the registered correspondence strategies.

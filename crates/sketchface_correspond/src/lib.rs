@@ -608,7 +608,11 @@ pub fn fast_search(
 ) -> Result<(Candidate, f64, usize)> {
     let owner = "correspond.fast";
     let Some(lin) = problem.fit.linear() else {
-        return Err(Error::invalid(owner, "the F1 fit has no affine form", "use correspond.exhaustive with this fit"));
+        return Err(Error::invalid(
+            owner,
+            "the job's landmark fit gives no affine form (`PreparedFit::linear`), which this search bounds candidates with",
+            "use `strategy: \"correspond.exhaustive\"` or `\"correspond.dp\"` with this fit: they fit every candidate exactly",
+        ));
     };
     let svd = lin.d.clone().svd(true, false);
     let u = svd.u.as_ref().ok_or_else(|| Error::invalid(owner, "SVD failed", "report this bug"))?;

@@ -21,7 +21,6 @@ use std::time::Instant;
 
 use serde::Serialize;
 use sketchface_core::{Camera, Error, LandmarkSet, Params, Progress, ProgressEvent, Registry, Result, Rig, Stroke, Vec3};
-use sketchface_deform_dmb::DmbOptions;
 use sketchface_eval::{Distortion, RegionMetrics};
 use sketchface_lift::DepthMode;
 
@@ -57,7 +56,8 @@ pub struct Job {
     /// Correspondence strategy id and parameters.
     pub strategy: String,
     pub strategy_params: Params,
-    /// F1 (`deform.dmb`) parameters.
+    /// F1: the landmark fit's id (`fit.dmb`) and parameters.
+    pub fit: String,
     pub f1_params: Params,
     /// F2 deformer id and parameters.
     pub deformer: String,
@@ -83,7 +83,7 @@ pub struct Job {
 }
 
 impl Job {
-    /// A job with the defaults: `correspond.refine`, `deform.lse`, rays, 240
+    /// A job with the defaults: `correspond.refine`, `fit.dmb`, `deform.lse`, rays, 240
     /// samples per stroke, no regions yet.
     pub fn new(rig: Arc<Rig>, camera: Camera) -> Self {
         Self {
@@ -94,6 +94,7 @@ impl Job {
             roi: None,
             strategy: "correspond.refine".into(),
             strategy_params: Params::new(),
+            fit: "fit.dmb".into(),
             f1_params: Params::new(),
             deformer: "deform.lse".into(),
             deformer_params: Params::new(),
@@ -283,7 +284,8 @@ impl Session {
         let t_total = Instant::now();
         Self::check(job)?;
         // Partial strokes cut their regions to what they cover.
-        let (eff, still) = partial::effective_regions(job)?;
+        let fit = self.registry.fit(&job.fit)?;
+        let (eff, still) = partial::effective_regions(job, fit.as_ref())?;
         self.caches.use_rig(&job.rig);
         progress.event(ProgressEvent::Start { task: "sketch job".into(), total: 5 });
         let mut timings = Timings::default();
@@ -300,16 +302,15 @@ impl Session {
         stage(progress, "correspond");
         let t = Instant::now();
         let landmarks = stages::Landmarks::new(&eff, &still);
-        let options = DmbOptions::from_params(&job.rig, &job.f1_params)?;
-        let fit = stages::search_fit(&mut self.caches, job, &landmarks, &options)?;
+        let search = stages::search_fit(&mut self.caches, fit.as_ref(), job, &landmarks)?;
         let strategy = self.registry.correspondence(&job.strategy)?;
-        let assignment = stages::correspond(strategy.as_ref(), job, &eff, &landmarks, &fit, &lifted, progress)?;
+        let assignment = stages::correspond(strategy.as_ref(), job, &eff, &landmarks, &search, &lifted, progress)?;
         timings.correspond_ms = ms(t);
         progress.event(ProgressEvent::Advance { by: 1 });
 
         stage(progress, "F1");
         let t = Instant::now();
-        let f1 = stages::f1(job, &eff, &landmarks, options, &fit, &lifted, &assignment)?;
+        let f1 = stages::f1(job, fit.as_ref(), &eff, &landmarks, &search, &lifted, &assignment)?;
         timings.f1_ms = ms(t);
         progress.event(ProgressEvent::Advance { by: 1 });
 

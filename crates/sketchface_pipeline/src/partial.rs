@@ -2,10 +2,8 @@
 //! only the outer half of a brow) constrains the part of the chain it
 //! covers; the rest follows F1, or stays where it is seen.
 
-use nalgebra::DMatrix;
 use sketchface_core::box_qp::solve_box_qp;
-use sketchface_core::{Error, LandmarkSet, Result, ScreenPlane, Vec2, Vec3};
-use sketchface_deform_dmb::{Dmb, DmbOptions};
+use sketchface_core::{Error, Fit, FitSetup, FitTargets, LandmarkSet, Result, ScreenPlane, Vec2, Vec3};
 
 use crate::{Job, RegionJob};
 
@@ -21,7 +19,7 @@ use crate::{Job, RegionJob};
 /// # Errors
 /// [`Error::Invalid`] naming the region when the stroke has fewer than two
 /// points or both its ends are nearest the same landmark.
-pub fn covered(job: &Job, region: &RegionJob) -> Result<(LandmarkSet, Vec<u32>, String)> {
+pub fn covered(job: &Job, fit: &dyn Fit, region: &RegionJob) -> Result<(LandmarkSet, Vec<u32>, String)> {
     let (camera, neutral) = (&job.camera, &job.rig.neutral.positions);
     let ctx = || format!("region `{}`", region.name);
     let chain = &region.chain;
@@ -75,7 +73,7 @@ pub fn covered(job: &Job, region: &RegionJob) -> Result<(LandmarkSet, Vec<u32>, 
     // The guess is by place on the neutral face; a feature drawn open or
     // moved shifts it by a few landmarks. Settle the ends where F1 fits
     // the stroke best.
-    let (a, b) = best_extent(job, region, a, b, step)?;
+    let (a, b) = best_extent(job, fit, region, a, b, step)?;
     let way = walk(a, b, step, m);
     let vertices: Vec<u32> = way.iter().map(|&i| chain.vertices[i]).collect();
     let rest: Vec<u32> = chain.vertices.iter().copied().filter(|v| !vertices.contains(v)).collect();
@@ -104,11 +102,11 @@ fn walk(a: usize, b: usize, step: isize, m: usize) -> Vec<usize> {
 /// guess `(a0, b0)` (walking `step` from `a` to `b`): the part whose F1 fit,
 /// with its ends at the stroke's ends and the landmarks between spread by
 /// the chain's own spacing, leaves the lowest eq. 2 energy per landmark.
-/// F1 is the job's (prior, bounds) over this region alone, seen on the
-/// image plane; a part that takes in landmarks of another stretch of the
-/// feature (the lower lip's for an upper-lip stroke) cannot be fitted and
-/// scores worse.
-fn best_extent(job: &Job, region: &RegionJob, a0: usize, b0: usize, step: isize) -> Result<(usize, usize)> {
+/// F1 is the job's (its fit, prior, bounds) over this region alone, seen
+/// on the image plane; a part that takes in landmarks of another stretch of
+/// the feature (the lower lip's for an upper-lip stroke) cannot be fitted
+/// and scores worse. A fit without an affine form keeps the guess.
+fn best_extent(job: &Job, fit: &dyn Fit, region: &RegionJob, a0: usize, b0: usize, step: isize) -> Result<(usize, usize)> {
     let rig = &job.rig;
     let chain = &region.chain;
     let m = chain.vertices.len();
@@ -116,14 +114,10 @@ fn best_extent(job: &Job, region: &RegionJob, a0: usize, b0: usize, step: isize)
     let depth = chain.vertices.iter().map(|&v| job.camera.project(&p0[v as usize]).1).sum::<f64>() / m as f64;
     let plane = ScreenPlane::new(&job.camera, depth);
     let maps: Vec<_> = chain.vertices.iter().map(|&v| plane.linearised(&p0[v as usize])).collect();
-    let options = DmbOptions::from_params(rig, &job.f1_params)?;
-    let dmb = Dmb::with_maps(rig, &chain.vertices, &maps, options.clone())?;
-    let (dt, stacked, alpha, cost) = dmb.parts();
-    let n = dt.nrows();
+    let setup = FitSetup { rig, landmarks: &chain.vertices, targets: FitTargets::Maps(&maps), params: &job.f1_params };
+    let Some(lin) = fit.prepare(&setup)?.linear() else { return Ok((a0, b0)) };
     let beta = job.strategy_params.number("", "beta", 0.01).unwrap_or(0.01) * rig.length_scale().powi(2);
-    let blocks: Vec<DMatrix<f64>> = (0..m).map(|k| dt.columns(3 * k, 3).into_owned()).collect();
-    let grams: Vec<DMatrix<f64>> = blocks.iter().map(|g| g * g.transpose()).collect();
-    let base: Vec<Vec3> = (0..m).map(|k| Vec3::new(stacked[3 * k], stacked[3 * k + 1], stacked[3 * k + 2])).collect();
+    let base: Vec<Vec3> = (0..m).map(|k| Vec3::new(lin.b0[3 * k], lin.b0[3 * k + 1], lin.b0[3 * k + 2])).collect();
     let stroke: Vec<Vec3> = region.stroke.points.iter().map(|q| plane.point(q)).collect();
     let (arc, total) = sketchface_core::sketch::arc_lengths(&stroke, false);
     let at = |u: f64| -> Vec3 {
@@ -132,7 +126,6 @@ fn best_extent(job: &Job, region: &RegionJob, a0: usize, b0: usize, step: isize)
         let t = if s1 > s0 { ((u - s0) / (s1 - s0)).clamp(0.0, 1.0) } else { 0.0 };
         stroke[k - 1] + (stroke[k] - stroke[k - 1]) * t
     };
-    let (lower, upper) = options.bounds.clone().unwrap_or_else(|| (vec![f64::NEG_INFINITY; n], vec![f64::INFINITY; n]));
     let radius = (m / 8).max(3) as isize;
     let wrap = |i: isize| -> Option<usize> {
         if chain.closed { Some(i.rem_euclid(m as isize) as usize) } else { (0..m as isize).contains(&i).then_some(i as usize) }
@@ -168,21 +161,16 @@ fn best_extent(job: &Job, region: &RegionJob, a0: usize, b0: usize, step: isize)
             }
             let span = cum[cum.len() - 1].max(1e-300);
             let targets: Vec<Vec3> = cum.iter().map(|c| at(c / span * total)).collect();
-            let mut h = DMatrix::identity(n, n) * alpha;
-            let mut g = -cost.clone();
-            for (j, &k) in way.iter().enumerate() {
-                h += &grams[k];
-                g += &blocks[k] * (targets[j] - base[k]);
-            }
+            let (h, g) = lin.restricted(&way, &targets);
             let Some(chol) = h.clone().cholesky() else { continue };
             let mut w = chol.solve(&g);
-            if (0..n).any(|i| w[i] < lower[i] || w[i] > upper[i]) {
-                match solve_box_qp(&h, &g, &lower, &upper, &w) {
+            if (0..w.len()).any(|i| w[i] < lin.lower[i] || w[i] > lin.upper[i]) {
+                match solve_box_qp(&h, &g, &lin.lower, &lin.upper, &w) {
                     Some(s) => w = s.w,
                     None => continue,
                 }
             }
-            let fitted: Vec<Vec3> = way.iter().map(|&k| base[k] + blocks[k].transpose() * &w).collect();
+            let fitted: Vec<Vec3> = way.iter().map(|&k| base[k] + lin.d.rows(3 * k, 3) * &w).collect();
             let e = sketchface_correspond::energy(&targets, &fitted, false, beta) / len as f64;
             if e < best.0 {
                 best = (e, a, b);
@@ -195,7 +183,7 @@ fn best_extent(job: &Job, region: &RegionJob, a0: usize, b0: usize, step: isize)
 /// The regions as the method sees them (partial ones cut to what their
 /// strokes cover) and the landmarks held where they are seen (what partial
 /// strokes leave, when the rest stays).
-pub fn effective_regions(job: &Job) -> Result<(Vec<RegionJob>, Vec<u32>)> {
+pub fn effective_regions(job: &Job, fit: &dyn Fit) -> Result<(Vec<RegionJob>, Vec<u32>)> {
     let mut regions = Vec::with_capacity(job.regions.len());
     let mut still = Vec::new();
     for r in &job.regions {
@@ -203,7 +191,7 @@ pub fn effective_regions(job: &Job) -> Result<(Vec<RegionJob>, Vec<u32>)> {
             regions.push(r.clone());
             continue;
         }
-        let (chain, rest, note) = covered(job, r)?;
+        let (chain, rest, note) = covered(job, fit, r)?;
         let mut e = r.clone();
         e.chain = chain;
         e.stroke.closed = false;

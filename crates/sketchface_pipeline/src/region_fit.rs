@@ -4,13 +4,12 @@ use std::sync::{Arc, Mutex};
 
 use nalgebra::DVector;
 use sketchface_core::box_qp::FactorCache;
-use sketchface_core::{LandmarkFit, LinearFit, Result, Vec3};
-use sketchface_deform_dmb::Dmb;
+use sketchface_core::{LandmarkFit, LinearFit, PreparedFit, Result, Vec3};
 
 /// The joint F1, seen from one region: its targets vary, the others' stay.
 pub struct RegionFit<'a> {
-    joint: &'a Dmb,
-    lin: &'a LinearFit,
+    joint: &'a dyn PreparedFit,
+    lin: Option<&'a LinearFit>,
     offset: usize,
     count: usize,
     all: Vec<Vec3>,
@@ -23,7 +22,7 @@ impl<'a> RegionFit<'a> {
     /// Region landmarks `offset..offset + count` of the joint set; `all`
     /// holds every landmark's current target.
     /// `factors` caches factorisations of the joint Hessian's free blocks.
-    pub fn new(joint: &'a Dmb, lin: &'a LinearFit, offset: usize, count: usize, all: &[Vec3], factors: Arc<Mutex<FactorCache>>) -> Self {
+    pub fn new(joint: &'a dyn PreparedFit, lin: Option<&'a LinearFit>, offset: usize, count: usize, all: &[Vec3], factors: Arc<Mutex<FactorCache>>) -> Self {
         Self { joint, lin, offset, count, all: all.to_vec(), last: std::sync::Mutex::new(None), factors }
     }
 }
@@ -37,7 +36,7 @@ impl LandmarkFit for RegionFit<'_> {
         let mut all = self.all.clone();
         all[self.offset..self.offset + self.count].copy_from_slice(targets);
         let start = self.last.lock().ok().and_then(|l| l.clone());
-        let w = self.joint.solve_from(&all, None, start.as_deref())?.weights;
+        let w = self.joint.solve(&all, start.as_deref())?;
         if let Ok(mut l) = self.last.lock() {
             *l = Some(w.clone());
         }
@@ -45,10 +44,11 @@ impl LandmarkFit for RegionFit<'_> {
     }
 
     fn factor_cache(&self) -> Option<Arc<Mutex<FactorCache>>> {
-        Some(self.factors.clone())
+        self.lin.is_some().then(|| self.factors.clone())
     }
 
     fn linear(&self) -> Option<LinearFit> {
+        let lin = self.lin?;
         let (r0, r1) = (3 * self.offset, 3 * (self.offset + self.count));
         let m3 = 3 * self.all.len();
         // The held regions' part folds into the constant.
@@ -56,15 +56,15 @@ impl LandmarkFit for RegionFit<'_> {
         for r in r0..r1 {
             held[r] = 0.0;
         }
-        let g0 = &self.lin.g0 + &self.lin.g * held;
+        let g0 = &lin.g0 + &lin.g * held;
         Some(LinearFit {
-            g: self.lin.g.columns(r0, r1 - r0).into_owned(),
+            g: lin.g.columns(r0, r1 - r0).into_owned(),
             g0,
-            d: self.lin.d.rows(r0, r1 - r0).into_owned(),
-            b0: self.lin.b0.rows(r0, r1 - r0).into_owned(),
-            h: self.lin.h.clone(),
-            lower: self.lin.lower.clone(),
-            upper: self.lin.upper.clone(),
+            d: lin.d.rows(r0, r1 - r0).into_owned(),
+            b0: lin.b0.rows(r0, r1 - r0).into_owned(),
+            h: lin.h.clone(),
+            lower: lin.lower.clone(),
+            upper: lin.upper.clone(),
         })
     }
 }

@@ -16,10 +16,9 @@ use std::time::Instant;
 
 use sketchface_core::box_qp::FactorCache;
 use sketchface_core::{
-    Correspondence, CorrespondenceProblem, CorrespondenceStrategy, DeformSetup, Error, LiftedStroke, LinearFit, PreparedDeform, Progress,
-    Registry, Result, Rig, ScreenPlane, Stroke, Vec2, Vec3,
+    Correspondence, CorrespondenceProblem, CorrespondenceStrategy, DeformSetup, Error, Fit, FitSetup, FitTargets, LiftedStroke, LinearFit,
+    PreparedDeform, PreparedFit, Progress, Registry, Result, Rig, ScreenPlane, Stroke, Vec2, Vec3,
 };
-use sketchface_deform_dmb::{Dmb, DmbOptions};
 use sketchface_eval::Distortion;
 use sketchface_lift::{DepthMode, Surface};
 
@@ -37,12 +36,13 @@ pub struct SurfaceKey {
     subset: Option<Vec<u32>>,
 }
 
-/// What the search's F1 depends on: the rig, the landmarks, F1's
-/// parameters and the image plane the search runs on.
+/// What the search's F1 depends on: the rig, the landmarks, the fit and
+/// its parameters, and the image plane the search runs on.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SearchKey {
     rig: usize,
     landmarks: Vec<u32>,
+    fit: String,
     f1_params: String,
     plane: Option<ScreenPlane>,
 }
@@ -186,14 +186,14 @@ impl Landmarks {
     }
 }
 
-/// The search's F1 over every landmark: its affine form and the free-set
-/// factorisations its exact re-scoring reuses, and the image plane it runs
-/// on (with F1 deciding depth).
+/// The search's F1 over every landmark: its affine form (when the fit has
+/// one) and the free-set factorisations its exact re-scoring reuses, and
+/// the image plane it runs on (with F1 deciding depth).
 #[derive(Clone)]
 pub struct SearchFit {
     pub plane: Option<ScreenPlane>,
-    pub joint: Arc<Dmb>,
-    pub lin: Arc<LinearFit>,
+    pub joint: Arc<dyn PreparedFit>,
+    pub lin: Option<Arc<LinearFit>>,
     pub factors: Arc<Mutex<FactorCache>>,
 }
 
@@ -213,7 +213,7 @@ impl SearchFit {
 ///
 /// # Errors
 /// When F1 cannot be prepared for these landmarks.
-pub fn search_fit(caches: &mut Caches, job: &Job, landmarks: &Landmarks, options: &DmbOptions) -> Result<SearchFit> {
+pub fn search_fit(caches: &mut Caches, fit: &dyn Fit, job: &Job, landmarks: &Landmarks) -> Result<SearchFit> {
     let rig = &job.rig;
     let p0 = &rig.neutral.positions;
     let all = &landmarks.all;
@@ -224,26 +224,23 @@ pub fn search_fit(caches: &mut Caches, job: &Job, landmarks: &Landmarks, options
     let key = SearchKey {
         rig: caches.rig_key(),
         landmarks: all.clone(),
+        fit: fit.id().to_owned(),
         f1_params: serde_json::to_string(&job.f1_params).unwrap_or_default(),
         plane: plane.clone(),
     };
-    if let Some((k, fit)) = &caches.search
+    if let Some((k, found)) = &caches.search
         && *k == key
     {
-        return Ok(fit.clone());
+        return Ok(found.clone());
     }
-    let joint = Arc::new(match &plane {
-        Some(p) => {
-            let maps: Vec<_> = all.iter().map(|&v| p.linearised(&p0[v as usize])).collect();
-            Dmb::with_maps(rig, all, &maps, options.clone())?
-        }
-        None => Dmb::new(rig, all, options.clone())?,
-    });
-    let lin = Arc::new(joint.linear_fit(None));
+    let maps: Vec<_> = plane.as_ref().map(|p| all.iter().map(|&v| p.linearised(&p0[v as usize])).collect()).unwrap_or_default();
+    let targets = if plane.is_some() { FitTargets::Maps(&maps) } else { FitTargets::Points };
+    let joint: Arc<dyn PreparedFit> = Arc::from(fit.prepare(&FitSetup { rig, landmarks: all, targets, params: &job.f1_params })?);
+    let lin = joint.linear().map(Arc::new);
     let factors = Arc::new(Mutex::new(FactorCache::new(FACTOR_CACHE_CAPACITY)));
-    let fit = SearchFit { plane, joint, lin, factors };
-    caches.search = Some((key, fit.clone()));
-    Ok(fit)
+    let found = SearchFit { plane, joint, lin, factors };
+    caches.search = Some((key, found.clone()));
+    Ok(found)
 }
 
 /// Which stroke point each landmark goes to.
@@ -301,7 +298,8 @@ pub fn correspond(
             }
             seen_at[k] = targets.clone();
             let n = r.chain.vertices.len();
-            let region_fit = RegionFit::new(&fit.joint, &fit.lin, landmarks.offsets[k], n, &targets, fit.factors.clone());
+            let region_fit =
+                RegionFit::new(fit.joint.as_ref(), fit.lin.as_deref(), landmarks.offsets[k], n, &targets, fit.factors.clone());
             let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
             let problem = CorrespondenceProblem {
                 region: &r.name,
@@ -346,11 +344,12 @@ pub struct F1 {
 ///
 /// # Errors
 /// When F1 fails (non-finite targets) or a surface cannot be built.
+#[allow(clippy::too_many_arguments)]
 pub fn f1(
     job: &Job,
+    f: &dyn Fit,
     regions: &[RegionJob],
     landmarks: &Landmarks,
-    options: DmbOptions,
     fit: &SearchFit,
     lifted: &Lifted,
     assignment: &Assignment,
@@ -364,8 +363,9 @@ pub fn f1(
             let rays_of =
                 |px: &[Vec2]| -> (Vec<Vec3>, Vec<Vec3>) { px.iter().map(|q| job.camera.ray(q)).map(|r| (r.origin, r.direction)).unzip() };
             let (origins, dirs) = rays_of(&pixels);
-            let rays = Dmb::with_rays(rig, all, &origins, &dirs, options)?;
-            let w = rays.solve(&vec![Vec3::zeros(); all.len()], None)?.weights;
+            let targets = FitTargets::Rays { origins: &origins, directions: &dirs };
+            let rays = f.prepare(&FitSetup { rig, landmarks: all, targets, params: &job.f1_params })?;
+            let w = rays.solve(&vec![Vec3::zeros(); all.len()], None)?;
             let tmp = rig.evaluate(&w);
             if job.settle {
                 for (k, r) in regions.iter().enumerate() {
@@ -382,16 +382,16 @@ pub fn f1(
                 all.iter().enumerate().map(|(k, &v)| origins[k] + dirs[k] * (tmp[v as usize] - origins[k]).dot(&dirs[k])).collect();
             (w, pinned)
         }
-        DepthMode::Neutral => (fit.joint.solve(targets, None)?.weights, targets.clone()),
+        DepthMode::Neutral => (fit.joint.solve(targets, None)?, targets.clone()),
         DepthMode::Relift => {
-            let mut w = fit.joint.solve(targets, None)?.weights;
+            let mut w = fit.joint.solve(targets, None)?;
             let mut t3 = targets.clone();
             for _ in 0..2 {
                 let tmp = rig.evaluate(&w);
                 let lifting = job.lifting_surface.as_ref().map(|s| rig.representatives(s));
                 let s = Surface::new(&tmp, rig.method_topology().triangles(), lifting.as_deref())?;
                 t3 = t3.iter().map(|p| s.cast(&job.camera.ray(&job.camera.project(p).0)).map_or(*p, |h| h.point)).collect();
-                w = fit.joint.solve(&t3, None)?.weights;
+                w = fit.joint.solve(&t3, None)?;
             }
             (w, t3)
         }

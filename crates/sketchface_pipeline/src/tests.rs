@@ -10,6 +10,7 @@ fn registry() -> Registry {
     r.add_plugin(sketchface_correspond_exhaustive::plugin);
     r.add_plugin(sketchface_correspond_refine::plugin);
     r.add_plugin(sketchface_deform_lse::plugin);
+    r.add_plugin(sketchface_deform_dmb::plugin);
     r
 }
 
@@ -164,4 +165,85 @@ fn folds_are_named_by_region() {
     // Without folds, no warning.
     r.distortion.folded.clear();
     assert!(r.fold_warning(&job).is_none());
+}
+
+/// A fit the registry hands the pipeline: `fit.dmb` underneath, its affine
+/// form hidden (so every candidate is fitted exactly), counting what it was
+/// prepared for.
+struct Exact {
+    prepared: std::sync::Mutex<Vec<&'static str>>,
+}
+
+impl sketchface_core::Fit for Exact {
+    fn id(&self) -> &'static str {
+        "test.exact"
+    }
+    fn description(&self) -> &'static str {
+        "fit.dmb without its affine form"
+    }
+    fn prepare(&self, setup: &sketchface_core::FitSetup<'_>) -> Result<Box<dyn sketchface_core::PreparedFit>> {
+        use sketchface_core::FitTargets;
+        let kind = match setup.targets {
+            FitTargets::Points => "points",
+            FitTargets::Rays { .. } => "rays",
+            FitTargets::Maps(_) => "maps",
+        };
+        self.prepared.lock().unwrap().push(kind);
+        Ok(Box::new(Hidden(sketchface_core::Fit::prepare(&sketchface_deform_dmb::DmbFit, setup)?)))
+    }
+}
+
+struct Hidden(Box<dyn sketchface_core::PreparedFit>);
+
+impl sketchface_core::PreparedFit for Hidden {
+    fn landmark_count(&self) -> usize {
+        self.0.landmark_count()
+    }
+    fn solve(&self, targets: &[Vec3], start: Option<&[f64]>) -> Result<Vec<f64>> {
+        self.0.solve(targets, start)
+    }
+    fn landmark_positions(&self, weights: &[f64]) -> Vec<Vec3> {
+        self.0.landmark_positions(weights)
+    }
+}
+
+#[test]
+fn the_fit_comes_from_the_registry_for_the_search_and_for_f1() {
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let job = demo::demo_job(Arc::clone(&rig), sketchface_rig_builtin::builtin_camera());
+    let exact = Arc::new(Exact { prepared: std::sync::Mutex::new(Vec::new()) });
+    let mut r = registry();
+    r.register_fit(exact.clone());
+    let mut session = Session::new(r);
+    // Two regions (one searched with the other held), searched exhaustively.
+    let mut job = job;
+    job.regions.truncate(2);
+    job.strategy = "correspond.exhaustive".into();
+    let default = session.run(&job, &NoProgress).unwrap();
+    assert!(exact.prepared.lock().unwrap().is_empty(), "the default job uses fit.dmb");
+    let mut own = job.clone();
+    own.fit = "test.exact".into();
+    let got = session.run(&own, &NoProgress).unwrap();
+    // The search on the image plane, then F1 on the rays.
+    assert_eq!(*exact.prepared.lock().unwrap(), ["maps", "rays"]);
+    // The exhaustive search fits every candidate exactly either way: the
+    // same answer, with or without the affine form.
+    let dw = default.weights.iter().zip(&got.weights).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert_eq!(default.weights.len(), got.weights.len());
+    assert!(dw < 1e-7, "weights differ by {dw}");
+    // The fast search bounds candidates with the affine form: without it,
+    // a clear error that names the strategies that need none.
+    own.strategy = "correspond.fast".into();
+    let e = session.run(&own, &NoProgress).err().unwrap().to_string();
+    assert!(e.contains("no affine form") && e.contains("correspond.exhaustive"), "{e}");
+    // F1's parameters reach it: a stiffer prior moves the weights.
+    own.strategy = job.strategy.clone();
+    own.f1_params = own.f1_params.clone().with("alpha", sketchface_core::ParamValue::Number(10.0));
+    let stiff = session.run(&own, &NoProgress).unwrap();
+    let dw = default.weights.iter().zip(&stiff.weights).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(dw > 1e-3, "alpha 10 changed nothing");
+    // An unknown fit names the known ones.
+    own.fit = "fit.magic".into();
+    let e = session.run(&own, &NoProgress).err().unwrap().to_string();
+    assert!(e.contains("unknown landmark fit `fit.magic`") && e.contains("fit.dmb") && e.contains("test.exact"), "{e}");
 }

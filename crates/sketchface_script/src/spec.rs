@@ -194,6 +194,9 @@ pub struct JobSpec {
     pub beta: Option<f64>,
     #[serde(default)]
     pub spacing: Option<String>,
+    /// F1, the landmark fit: a registered id (default `fit.dmb`).
+    #[serde(default)]
+    pub fit: Option<String>,
     #[serde(default, deserialize_with = "opt_number")]
     pub alpha: Option<f64>,
     /// F1's prior: `animator` or `plain` (the paper's alpha alone).
@@ -425,6 +428,10 @@ pub fn build_job(
         registry
             .deformer(&job.deformer)
             .map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use a registered deformer"))?;
+    }
+    if let Some(f) = &spec.fit {
+        job.fit = if registry.fit(f).is_ok() || f.starts_with("fit.") { f.clone() } else { format!("fit.{f}") };
+        registry.fit(&job.fit).map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use a registered landmark fit"))?;
     }
     if let Some(b) = spec.beta {
         job.strategy_params = job.strategy_params.with("beta", ParamValue::Number(b));

@@ -1,6 +1,8 @@
-//! Deformer plugin `deform.dmb`: the method's F1, Direct-Manipulation
-//! Blendshapes (Lewis & Anjyo 2010), with weights kept in their bounds by an
-//! exact box-constrained least-squares solve.
+//! The method's F1, Direct-Manipulation Blendshapes (Lewis & Anjyo 2010),
+//! with weights kept in their bounds by an exact box-constrained
+//! least-squares solve: the landmark fit `fit.dmb` (what the pipeline's F1
+//! is), and the deformer `deform.dmb` (F1 in F2's place: the blendshape
+//! pose alone, for comparison).
 //!
 //! Parameters: `alpha` (0.1), `bounded` (true), `lower`/`upper` (0/1),
 //! `bounds` (per shape, `"jawOpen=0..0.6, ..."`), `prior` (`animator`, the
@@ -15,13 +17,58 @@ pub mod dmb;
 use std::sync::Arc;
 
 use sketchface_core::correspond::LandmarkFit;
-use sketchface_core::{DeformResult, DeformSetup, Deformer, PreparedDeform, Registry, Result, Rig, Vec3};
+use sketchface_core::{
+    DeformResult, DeformSetup, Deformer, Fit, FitSetup, FitTargets, PreparedDeform, PreparedFit, Registry, Result, Rig, Vec3,
+};
 
 pub use dmb::{Dmb, DmbOptions, DmbSolution};
 
-/// Registers `deform.dmb`.
+/// Registers `fit.dmb` and `deform.dmb`.
 pub fn plugin(registry: &mut Registry) {
+    registry.register_fit(Arc::new(DmbFit));
     registry.register_deformer(Arc::new(DmbDeformer));
+}
+
+/// The `fit.dmb` factory: F1 for points, rays or the image plane.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DmbFit;
+
+impl Fit for DmbFit {
+    fn id(&self) -> &'static str {
+        "fit.dmb"
+    }
+
+    fn description(&self) -> &'static str {
+        "F1: Direct-Manipulation Blendshapes (Lewis & Anjyo 2010) with the animator prior, weights in their bounds solved exactly"
+    }
+
+    fn prepare(&self, setup: &FitSetup<'_>) -> Result<Box<dyn PreparedFit>> {
+        let options = DmbOptions::from_params(setup.rig, setup.params)?;
+        let (rig, landmarks) = (setup.rig.as_ref(), setup.landmarks);
+        Ok(Box::new(match setup.targets {
+            FitTargets::Points => Dmb::new(rig, landmarks, options)?,
+            FitTargets::Rays { origins, directions } => Dmb::with_rays(rig, landmarks, origins, directions, options)?,
+            FitTargets::Maps(maps) => Dmb::with_maps(rig, landmarks, maps, options)?,
+        }))
+    }
+}
+
+impl PreparedFit for Dmb {
+    fn landmark_count(&self) -> usize {
+        self.landmarks().len()
+    }
+
+    fn solve(&self, targets: &[Vec3], start: Option<&[f64]>) -> Result<Vec<f64>> {
+        Ok(self.solve_from(targets, None, start)?.weights)
+    }
+
+    fn landmark_positions(&self, weights: &[f64]) -> Vec<Vec3> {
+        Dmb::landmark_positions(self, weights)
+    }
+
+    fn linear(&self) -> Option<sketchface_core::LinearFit> {
+        Some(self.linear_fit(None))
+    }
 }
 
 /// The `deform.dmb` factory.
