@@ -190,7 +190,7 @@ fn deform_rejects_bad_input_clearly() {
         (vec!["--targets", t, "--deformer", "lse", "--roi", "5..5"], "range 5..5 is empty"),
         (vec!["--targets", t, "--deformer", "lse", "--roi", "nose"], "nose"),
         (vec!["--targets", t, "--deformer", "smooth"], "unknown deformer `deform.smooth`"),
-        (vec!["--targets", t, "--deformer", "lse", "--param", "laplacian=mean"], "unknown Laplacian `mean`"),
+        (vec!["--targets", t, "--deformer", "lse", "--param", "laplacian=mean"], "`laplacian` is `mean`"),
         (vec!["--targets", t, "--deformer", "dmb", "--param", "aplha=1"], "unknown parameter `aplha`"),
     ];
     for (extra, want) in cases {
@@ -424,4 +424,31 @@ fn a_panic_is_an_error_naming_the_stage_and_input_and_watch_goes_on() {
     assert!(third.contains("ok: Script") && third.contains("within 0.000 px"), "the run after the fault was cleared: {third}");
     assert!(dir.path().join("out/weights.json").is_file(), "the clean run wrote no outputs");
     assert!(child.wait().unwrap().success());
+}
+
+/// The plugins' parameter declarations reach every place that shows them:
+/// `plugins --json`, `script-defs`, and scripts/README.md's table (which
+/// must be what `plugins --markdown` prints: regenerate it with that).
+#[test]
+fn parameters_are_documented_from_the_plugins_declarations() {
+    let o = sketchface(&["plugins", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let all: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let find = |id: &str| all.as_array().unwrap().iter().find(|p| p["id"] == id).cloned().unwrap_or_else(|| panic!("{id} not listed"));
+    let lse = find("deform.lse");
+    let names: Vec<&str> = lse["params"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap()).collect();
+    for n in ["laplacian", "regularization", "refine", "falloff", "spread", "reach", "rim", "transforms", "precision"] {
+        assert!(names.contains(&n), "deform.lse's `{n}` missing: {names:?}");
+    }
+    let falloff = lse["params"].as_array().unwrap().iter().find(|p| p["name"] == "falloff").unwrap();
+    assert_eq!((falloff["kind"].as_str(), falloff["default"].as_f64(), falloff["min"].as_f64()), (Some("number"), Some(0.4), Some(0.0)));
+    assert_eq!(find("fit.dmb")["params"][0]["name"], "alpha");
+    assert_eq!(find("correspond.refine")["params"].as_array().unwrap().len(), 5);
+    let defs = stdout(&sketchface(&["script-defs"]));
+    assert!(defs.contains("deformer `deform.lse`") && defs.contains("//   reach: 0 to 1000"), "{defs}");
+    let md = stdout(&sketchface(&["plugins", "--markdown"]));
+    let readme = std::fs::read_to_string(support::root().join("scripts/README.md")).unwrap();
+    let (begin, end) = ("<!-- parameters: begin (sketchface plugins --markdown) -->\n", "<!-- parameters: end -->");
+    let table = readme.split_once(begin).and_then(|(_, rest)| rest.split_once(end)).map(|(t, _)| t).expect("scripts/README.md's markers");
+    assert_eq!(table, md, "scripts/README.md's parameter table is stale: replace it with `sketchface plugins --markdown`");
 }

@@ -165,7 +165,7 @@ fn strokes_that_do_not_fit_the_chain_are_rejected() {
         })
         .unwrap_err()
         .to_string();
-    assert!(e.contains("beta is -1"), "{e}");
+    assert!(e.contains("`beta` is -1"), "{e}");
 }
 
 #[test]

@@ -218,8 +218,16 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// List the registered plugins and their ids.
-    Plugins,
+    /// List the registered plugins, their ids and the parameters each
+    /// takes (a job sets them as `deformer: #{ id: "deform.lse", falloff: 0.4 }`).
+    Plugins {
+        /// As JSON: every plugin with its parameters' declarations.
+        #[arg(long, conflicts_with = "markdown")]
+        json: bool,
+        /// The parameters as scripts/README.md's Markdown table.
+        #[arg(long)]
+        markdown: bool,
+    },
     /// Rigs: `rig init` writes a rig script for a rig sketchface has never seen.
     Rig {
         #[command(subcommand)]
@@ -560,7 +568,7 @@ fn run(cli: Cli, app: &App) -> Result<()> {
             sketchface_monitor::run_native(app, jobs::out_dirs(&list, out), screenshot)?;
         }
         Command::ScriptDefs { out } => {
-            let d = sketchface_script::definitions();
+            let d = sketchface_script::definitions_with(app.registry());
             match out {
                 Some(p) => sketchface_core::atomic::write_bytes_atomic(&p, d.as_bytes())?,
                 None => print!("{d}"),
@@ -592,9 +600,20 @@ fn run(cli: Cli, app: &App) -> Result<()> {
                 eprintln!("wrote {}", path.display());
             }
         }
-        Command::Plugins => {
-            for (kind, id, description) in app.registry().listing() {
-                println!("{kind:<16} {id:<24} {description}");
+        Command::Plugins { json, markdown } => {
+            let listed = app.registry().listing();
+            if json {
+                let all: Vec<_> = listed.iter().map(sketchface::core::Listed::to_json).collect();
+                println!("{}", serde_json::to_string_pretty(&all)?);
+            } else if markdown {
+                print!("{}", sketchface::core::registry::parameters_markdown(&listed));
+            } else {
+                for l in &listed {
+                    println!("{:<16} {:<24} {}", l.kind, l.id, l.description);
+                    for p in l.params {
+                        println!("{:<16}   {:<22} {}; default {}: {}", "", p.name, p.range_text(), p.default, p.doc);
+                    }
+                }
             }
         }
     }

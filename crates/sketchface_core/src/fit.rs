@@ -51,6 +51,12 @@ pub trait Fit: Send + Sync {
     fn id(&self) -> &'static str;
     /// One line for `plugins`.
     fn description(&self) -> &'static str;
+    /// The parameters it takes ([`crate::ParamSpec`]): jobs' values are
+    /// checked against them before it runs, and the CLI, the job-script
+    /// docs and the monitor show them. None declared: it takes none.
+    fn params(&self) -> &'static [crate::ParamSpec] {
+        &[]
+    }
     /// Prepares (factors) the fit for a landmark set and kind of target.
     ///
     /// # Errors

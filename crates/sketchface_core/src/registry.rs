@@ -16,6 +16,7 @@ use crate::deform::Deformer;
 use crate::error::{Error, Result};
 use crate::fit::Fit;
 use crate::io::{IoMode, MeshIo};
+use crate::params::ParamSpec;
 use crate::sketch::SketchSource;
 
 /// Adds implementations to a registry.
@@ -28,6 +29,37 @@ impl<F: Fn(&mut Registry)> Plugin for F {
     fn build(&self, registry: &mut Registry) {
         self(registry)
     }
+}
+
+/// One registered implementation, as `sketchface plugins` lists it.
+#[derive(Clone, Debug)]
+pub struct Listed {
+    pub kind: &'static str,
+    pub id: String,
+    pub description: String,
+    pub params: &'static [ParamSpec],
+}
+
+impl Listed {
+    /// As JSON: kind, id, description and each parameter's declaration.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "kind": self.kind, "id": self.id, "description": self.description,
+            "params": self.params.iter().map(ParamSpec::to_json).collect::<Vec<_>>(),
+        })
+    }
+}
+
+/// The parameters of every listed plugin that takes some, as a Markdown
+/// table (scripts/README.md's, `sketchface plugins --markdown`).
+pub fn parameters_markdown(listed: &[Listed]) -> String {
+    let mut out = String::from("| plugin | parameter | takes | default | what it does |\n|---|---|---|---|---|\n");
+    for l in listed {
+        for p in l.params {
+            out.push_str(&format!("| `{}` | `{}` | {} | {} | {} |\n", l.id, p.name, p.range_text().replace('|', "\\|"), p.default, p.doc.replace('|', "\\|")));
+        }
+    }
+    out
 }
 
 /// All registered implementations, by id.
@@ -150,23 +182,27 @@ impl Registry {
         lookup(&self.fit, "landmark fit", id)
     }
 
-    /// `(id, description)` of every registered implementation, by kind.
-    pub fn listing(&self) -> Vec<(&'static str, String, String)> {
+    /// Every registered implementation, by kind, with the parameters each
+    /// declares.
+    pub fn listing(&self) -> Vec<Listed> {
         let mut out = Vec::new();
+        let mut add = |kind: &'static str, id: &str, description: &str, params: &'static [ParamSpec]| {
+            out.push(Listed { kind, id: id.to_owned(), description: description.to_owned(), params });
+        };
         for io in self.mesh_io.values() {
-            out.push(("mesh io", io.id().to_owned(), io.description().to_owned()));
+            add("mesh io", io.id(), io.description(), &[]);
         }
         for s in self.sketch.values() {
-            out.push(("sketch source", s.id().to_owned(), s.description().to_owned()));
+            add("sketch source", s.id(), s.description(), &[]);
         }
         for s in self.correspond.values() {
-            out.push(("correspondence", s.id().to_owned(), s.description().to_owned()));
-        }
-        for d in self.deform.values() {
-            out.push(("deformer", d.id().to_owned(), d.description().to_owned()));
+            add("correspondence", s.id(), s.description(), s.params());
         }
         for f in self.fit.values() {
-            out.push(("fit", f.id().to_owned(), f.description().to_owned()));
+            add("fit", f.id(), f.description(), f.params());
+        }
+        for d in self.deform.values() {
+            add("deformer", d.id(), d.description(), d.params());
         }
         out
     }

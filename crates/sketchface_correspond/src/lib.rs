@@ -25,7 +25,7 @@
 use std::collections::HashMap;
 
 use nalgebra::{DMatrix, DVector};
-use sketchface_core::{CorrespondenceProblem, Error, LandmarkSet, LiftedStroke, LinearFit, Params, Result, Vec3};
+use sketchface_core::{CorrespondenceProblem, Error, LandmarkSet, LiftedStroke, LinearFit, ParamDefault, ParamSpec, Params, Result, Vec3};
 
 /// How landmarks between anchors are spaced.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -37,6 +37,33 @@ pub enum Spacing {
 }
 
 /// Search settings from the strategy parameters.
+/// Eq. 2's bend weight, shared by every search.
+pub const BETA: ParamSpec = ParamSpec::number(
+    "beta",
+    0.01,
+    0.0,
+    100.0,
+    "eq. 2's bend weight, over the rig's length scale squared (0: position alone)",
+);
+/// How landmarks between anchors spread along the stroke.
+pub const SPACING: ParamSpec = ParamSpec::choice(
+    "spacing",
+    "proportional",
+    &["proportional", "even"],
+    "landmarks between anchors: spaced as on the face, or evenly",
+);
+/// The fast search's first-level stride.
+pub const STRIDE: ParamSpec = ParamSpec::integer(
+    "stride",
+    ParamDefault::Derived("samples / 12"),
+    1,
+    100_000,
+    "the fast search's coarse level scores every stride-th stroke sample",
+);
+/// The fast search's seeds.
+pub const SEEDS: ParamSpec =
+    ParamSpec::integer("seeds", ParamDefault::Number(8.0), 1, 10_000, "the fast search's best coarse candidates refined by descent");
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Settings {
     pub beta: f64,
@@ -44,20 +71,21 @@ pub struct Settings {
 }
 
 impl Settings {
-    /// Reads `beta` (0.01, relative to the rig's length scale) and `spacing`
-    /// (`proportional` | `even`, default proportional: measured to halve the
-    /// correspondence error, see BENCHMARKS.md), rejecting other names in
-    /// `known_extra`'s absence. The `beta` kept is `beta * length_scale^2`,
-    /// in the rig's squared units, as [`energy`] uses it.
+    /// Checks the parameters against the strategy's declarations (`specs`)
+    /// and reads `beta` (0.01, relative to the rig's length scale) and
+    /// `spacing` (`proportional` | `even`, default proportional: measured to
+    /// halve the correspondence error, see BENCHMARKS.md). The `beta` kept is
+    /// `beta * length_scale^2`, in the rig's squared units, as [`energy`]
+    /// uses it.
     ///
     /// # Errors
     /// [`Error::Invalid`] for unknown parameters or values.
-    pub fn from_problem(owner: &str, problem: &CorrespondenceProblem<'_>, known_extra: &[&str]) -> Result<Self> {
+    pub fn from_problem(owner: &str, problem: &CorrespondenceProblem<'_>, specs: &[ParamSpec]) -> Result<Self> {
         let s = problem.length_scale;
         if !(s.is_finite() && s > 0.0) {
             return Err(Error::invalid(owner, format!("length scale {s}"), "the rig's length scale must be finite and positive"));
         }
-        let mut settings = Self::from_params(owner, problem.params, known_extra)?;
+        let mut settings = Self::from_params(owner, problem.params, specs)?;
         settings.beta *= s * s;
         Ok(settings)
     }
@@ -66,19 +94,10 @@ impl Settings {
     ///
     /// # Errors
     /// [`Error::Invalid`] for unknown parameters or values.
-    pub fn from_params(owner: &str, params: &Params, known_extra: &[&str]) -> Result<Self> {
-        let mut known = vec!["beta", "spacing"];
-        known.extend_from_slice(known_extra);
-        params.check_known(owner, &known)?;
+    pub fn from_params(owner: &str, params: &Params, specs: &[ParamSpec]) -> Result<Self> {
+        params.validate(owner, specs)?;
         let beta = params.number(owner, "beta", 0.01)?;
-        if beta < 0.0 {
-            return Err(Error::invalid(owner, format!("beta is {beta}"), "beta must be zero or positive (default 0.01)"));
-        }
-        let spacing = match params.text(owner, "spacing", "proportional")? {
-            "even" => Spacing::Even,
-            "proportional" => Spacing::Proportional,
-            other => return Err(Error::invalid(owner, format!("unknown spacing `{other}`"), "use `even` or `proportional`")),
-        };
+        let spacing = if params.text(owner, "spacing", "proportional")? == "even" { Spacing::Even } else { Spacing::Proportional };
         Ok(Self { beta, spacing })
     }
 }
@@ -702,8 +721,8 @@ pub fn fast_search(
 /// [`Error::Invalid`] for non-numbers.
 pub fn search_params(owner: &str, problem: &CorrespondenceProblem<'_>, layout: &Layout) -> Result<(usize, usize)> {
     let n = layout.samples();
-    let stride = problem.params.number(owner, "stride", (n as f64 / 12.0).floor().max(1.0))?.max(1.0) as usize;
-    let seeds = problem.params.number(owner, "seeds", 8.0)?.max(1.0) as usize;
+    let stride = problem.params.number(owner, "stride", (n as f64 / 12.0).floor().max(1.0))? as usize;
+    let seeds = problem.params.number(owner, "seeds", 8.0)? as usize;
     Ok((stride, seeds))
 }
 

@@ -6,21 +6,76 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use serde::Serialize;
-use sketchface_core::{Error, ParamValue, Progress, Registry, Result, Stroke};
+use sketchface_core::{Error, ParamSpec, ParamValue, Params, Progress, Registry, Result, Stroke};
 use sketchface_pipeline::{Job, JobResult, Session};
 use sketchface_script::LoadedJob;
 
 use crate::Rigs;
 
+/// A step of the method whose plugin takes parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Step {
+    /// The correspondence strategy.
+    Strategy,
+    /// F1, the landmark fit.
+    Fit,
+    /// F2, the deformer.
+    Deformer,
+}
+
+impl Step {
+    /// The three, in the method's order.
+    pub const ALL: [Step; 3] = [Step::Strategy, Step::Fit, Step::Deformer];
+
+    /// The job's plugin id for this step.
+    pub fn id(self, job: &Job) -> &str {
+        match self {
+            Step::Strategy => &job.strategy,
+            Step::Fit => &job.fit,
+            Step::Deformer => &job.deformer,
+        }
+    }
+
+    /// The job's parameters for this step.
+    pub fn params(self, job: &Job) -> &Params {
+        match self {
+            Step::Strategy => &job.strategy_params,
+            Step::Fit => &job.f1_params,
+            Step::Deformer => &job.deformer_params,
+        }
+    }
+
+    fn params_mut(self, job: &mut Job) -> &mut Params {
+        match self {
+            Step::Strategy => &mut job.strategy_params,
+            Step::Fit => &mut job.f1_params,
+            Step::Deformer => &mut job.deformer_params,
+        }
+    }
+
+    /// What the step's plugin declares it takes.
+    ///
+    /// # Errors
+    /// [`Error::UnknownPlugin`] when the job names one not registered.
+    pub fn declared(self, job: &Job, registry: &Registry) -> Result<&'static [ParamSpec]> {
+        let id = self.id(job);
+        Ok(match self {
+            Step::Strategy => registry.correspondence(id)?.params(),
+            Step::Fit => registry.fit(id)?.params(),
+            Step::Deformer => registry.deformer(id)?.params(),
+        })
+    }
+}
+
 /// Parameters the monitor changes live, over the script's values.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Overrides {
-    /// F1's weight regularisation.
-    pub alpha: Option<f64>,
-    /// The correspondence energy's bend weight.
-    pub beta: Option<f64>,
     /// A correspondence strategy id (`correspond.fast`, ...).
     pub strategy: Option<String>,
+    /// Numbers set for a step's plugin (`(Fit, "alpha", 5.0)`), checked
+    /// against what the plugin declares when applied.
+    pub numbers: Vec<(Step, String, f64)>,
 }
 
 impl Overrides {
@@ -29,22 +84,36 @@ impl Overrides {
         *self == Self::default()
     }
 
+    /// Sets (or replaces) a step's number.
+    pub fn set(&mut self, step: Step, name: &str, value: f64) {
+        self.numbers.retain(|(s, n, _)| !(*s == step && n == name));
+        self.numbers.push((step, name.to_owned(), value));
+    }
+
+    /// The number set for a step's parameter, if any.
+    pub fn number(&self, step: Step, name: &str) -> Option<f64> {
+        self.numbers.iter().find(|(s, n, _)| *s == step && n == name).map(|(_, _, v)| *v)
+    }
+
     fn apply(&self, job: &mut Job, registry: &Registry) -> Result<()> {
         if let Some(s) = &self.strategy {
             registry.correspondence(s)?;
             job.strategy = s.clone();
         }
-        if let Some(a) = self.alpha {
-            if !(a.is_finite() && a >= 0.0) {
-                return Err(Error::invalid("live parameters", format!("alpha = {a}"), "use a number >= 0"));
+        for (step, name, value) in &self.numbers {
+            let declared = step.declared(job, registry)?;
+            // A number for another plugin of the step (the strategy was
+            // changed under it) is dropped, not an error.
+            if !declared.iter().any(|p| p.name == name) {
+                continue;
             }
-            job.f1_params = job.f1_params.clone().with("alpha", ParamValue::Number(a));
-        }
-        if let Some(b) = self.beta {
-            if !(b.is_finite() && b >= 0.0) {
-                return Err(Error::invalid("live parameters", format!("beta = {b}"), "use a number >= 0"));
-            }
-            job.strategy_params = job.strategy_params.clone().with("beta", ParamValue::Number(b));
+            let id = step.id(job).to_owned();
+            let p = step.params_mut(job);
+            *p = p.clone().with(name, ParamValue::Number(*value));
+            p.validate(&id, declared).map_err(|e| match e {
+                Error::Invalid { context, message, fix } => Error::invalid("live parameters", format!("{context}: {message}"), fix),
+                other => other,
+            })?;
         }
         Ok(())
     }

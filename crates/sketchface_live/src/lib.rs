@@ -34,7 +34,7 @@ use std::time::{Duration, Instant};
 use notify::Watcher;
 use sketchface_core::{Error, Progress, ProgressEvent, Result, Rig, RigReadOptions, Stroke};
 
-pub use job::{Latency, LiveJob, Outcome, Overrides, Redo, canonical, default_out_dir};
+pub use job::{Latency, LiveJob, Outcome, Overrides, Redo, Step, canonical, default_out_dir};
 pub use picks::save_region_picks;
 pub use strokes::{HISTORY, history, history_dir, save_region_stroke};
 

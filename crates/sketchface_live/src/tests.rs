@@ -109,7 +109,9 @@ fn overrides_change_the_run_and_bad_values_are_refused() {
     let mut rigs = Rigs::default();
     let base = job.update(&[], &mut rigs, &NoProgress).unwrap();
     assert!(base.out_dir.is_none());
-    job.set_overrides(Overrides { alpha: Some(10.0), ..Default::default() });
+    let mut stiffer = Overrides::default();
+    stiffer.set(Step::Fit, "alpha", 10.0);
+    job.set_overrides(stiffer);
     let stiff = job.update(&[], &mut rigs, &NoProgress).unwrap();
     assert_eq!(stiff.redo, Redo::Run);
     let norm = |w: &[f64]| w.iter().map(|x| x * x).sum::<f64>();
@@ -117,8 +119,17 @@ fn overrides_change_the_run_and_bad_values_are_refused() {
     job.set_overrides(Overrides { strategy: Some("correspond.nope".into()), ..Default::default() });
     let e = job.update(&[], &mut rigs, &NoProgress).err().unwrap().to_string();
     assert!(e.contains("correspond.nope"), "{e}");
-    job.set_overrides(Overrides { beta: Some(-1.0), ..Default::default() });
-    assert!(job.update(&[], &mut rigs, &NoProgress).is_err());
+    let mut negative = Overrides::default();
+    negative.set(Step::Strategy, "beta", -1.0);
+    job.set_overrides(negative);
+    let e = job.update(&[], &mut rigs, &NoProgress).err().unwrap().to_string();
+    assert!(e.contains("live parameters") && e.contains("`beta` is -1") && e.contains("0 to 100"), "{e}");
+    // Any declared number reaches its plugin: F2's reach.
+    let mut reach = Overrides::default();
+    reach.set(Step::Deformer, "reach", 2.0);
+    job.set_overrides(reach);
+    let r = job.update(&[], &mut rigs, &NoProgress).unwrap();
+    assert_eq!(r.job.deformer_params.number("", "reach", 0.0).unwrap(), 2.0);
 }
 
 fn wait_for(rx: &mpsc::Receiver<LiveEvent>, what: &str, mut done: impl FnMut(&LiveEvent) -> bool) -> LiveEvent {
@@ -440,6 +451,11 @@ impl sketchface_core::CorrespondenceStrategy for Studio {
 
     fn description(&self) -> &'static str {
         "a studio's own strategy (test): correspond.fast, counted"
+    }
+
+    /// It takes what `correspond.fast`, which it runs, takes.
+    fn params(&self) -> &'static [sketchface_core::ParamSpec] {
+        sketchface::App::default().registry().correspondence("correspond.fast").map_or(&[], |s| s.params())
     }
 
     fn correspond(&self, problem: &sketchface_core::CorrespondenceProblem<'_>) -> Result<sketchface_core::Correspondence> {

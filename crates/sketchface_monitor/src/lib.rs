@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 
 use egui::{Color32, Pos2, Stroke as Pen};
 use sketchface_core::{Result, Stroke, Vec2};
-use sketchface_live::{JobStatus, Live, LiveOptions, Overrides, Phase};
+use sketchface_live::{JobStatus, Live, LiveOptions, Overrides, Phase, Step};
 
 pub use native::{run_native, software_opengl};
 pub use view::{Orbit, Shown};
@@ -74,6 +74,8 @@ pub struct Monitor {
     /// Live parameters being edited, per job.
     edits: Vec<Overrides>,
     strategies: Vec<String>,
+    /// The plugins' declarations the parameter sliders come from.
+    registry: sketchface::core::Registry,
     /// Frame times (ms) of the last frames, for the status line.
     frame_ms: std::collections::VecDeque<f64>,
     viewport_rect: Option<egui::Rect>,
@@ -134,6 +136,7 @@ impl Monitor {
             message: None,
             edits: vec![Overrides::default(); n],
             strategies,
+            registry: app.registry().clone(),
             frame_ms: std::collections::VecDeque::new(),
             viewport_rect: None,
             orbiting: false,
@@ -260,13 +263,35 @@ impl Monitor {
         let Some(s) = status.get(self.selected) else { return };
         ui.heading("Parameters");
         let edit = &mut self.edits[self.selected];
-        let script_alpha = s.last.as_ref().and_then(|o| o.job.f1_params.number("", "alpha", 0.1).ok()).unwrap_or(0.1);
-        let script_beta = s.last.as_ref().and_then(|o| o.job.strategy_params.number("", "beta", 0.01).ok()).unwrap_or(0.01);
-        let mut alpha = edit.alpha.unwrap_or(script_alpha);
-        let mut beta = edit.beta.unwrap_or(script_beta);
         let mut changed = false;
-        changed |= ui.add(egui::Slider::new(&mut alpha, 0.001..=10.0).logarithmic(true).text("alpha")).changed();
-        changed |= ui.add(egui::Slider::new(&mut beta, 0.0..=1.0).text("beta")).changed();
+        // A slider for every number the job's strategy, fit and deformer
+        // declare, within the declared range.
+        if let Some(o) = &s.last {
+            for step in Step::ALL {
+                let Ok(declared) = step.declared(&o.job, &self.registry) else { continue };
+                let numbers: Vec<_> = declared.iter().filter_map(|p| slider_range(p).map(|r| (p, r))).collect();
+                if numbers.is_empty() {
+                    continue;
+                }
+                egui::CollapsingHeader::new(step.id(&o.job)).id_salt(step).default_open(step != Step::Deformer).show(ui, |ui| {
+                    for (p, (lo, hi, log, whole)) in numbers {
+                        let script = step.params(&o.job).number("", p.name, f64::NAN).ok().filter(|x| x.is_finite());
+                        let default = match p.default {
+                            sketchface::core::ParamDefault::Number(x) => Some(x),
+                            _ => None,
+                        };
+                        let Some(start) = edit.number(step, p.name).or(script).or(default) else { continue };
+                        let mut v = start;
+                        let slider = egui::Slider::new(&mut v, lo..=hi.max(start)).logarithmic(log).text(p.name);
+                        let slider = if whole { slider.integer() } else { slider };
+                        if ui.add(slider).on_hover_text(p.doc).changed() {
+                            edit.set(step, p.name, v);
+                            changed = true;
+                        }
+                    }
+                });
+            }
+        }
         let current = edit.strategy.clone().or_else(|| s.last.as_ref().map(|o| o.job.strategy.clone())).unwrap_or_default();
         let mut strategy = current.clone();
         egui::ComboBox::from_label("strategy").selected_text(&strategy).show_ui(ui, |ui| {
@@ -279,8 +304,6 @@ impl Monitor {
             changed = true;
         }
         if changed {
-            edit.alpha = Some(alpha);
-            edit.beta = Some(beta);
             self.live.set_overrides(self.selected, edit.clone());
         }
         if ui.button("Back to the script's values").clicked() {
@@ -628,5 +651,25 @@ impl Monitor {
                 format!("not {}: {e}", if back { "undone" } else { "redone" })
             }
         });
+    }
+}
+
+/// A slider's range for a declared number: the declared range, cut to
+/// four times the default's size above (a range declared to 1000 for
+/// safety is no use on a slider), logarithmic where declared so; `None`
+/// for what is not a number.
+fn slider_range(p: &sketchface::core::ParamSpec) -> Option<(f64, f64, bool, bool)> {
+    use sketchface::core::{ParamDefault, ParamKind};
+    let size = match p.default {
+        ParamDefault::Number(x) => x.abs().max(1.0),
+        _ => 1.0,
+    };
+    match p.kind {
+        ParamKind::Number { min, max, log } => {
+            let lo = if log { min.max(size * 1e-3).max(1e-6) } else { min.max(-4.0 * size) };
+            Some((lo, max.min(if log { size * 100.0 } else { 4.0 * size }), log, false))
+        }
+        ParamKind::Integer { min, max } => Some((min as f64, (max as f64).min((4.0 * size).max(10.0)), false, true)),
+        _ => None,
     }
 }

@@ -53,7 +53,7 @@ fn jobs_states_and_errors_appear() {
     assert_eq!(h.get_all_by_label_contains("error: ").count(), 1);
     h.get_by_label_contains(&at);
     // The good job's timings and metrics are shown.
-    h.get_by_label_contains("correspond");
+    h.get_by_label_contains("· correspond ");
     h.get_by_label("mouth");
     h.get_by_label_contains("triangles flipped");
     // Its F2 folds one triangle at the left eye: the warning says where.
@@ -194,7 +194,7 @@ fn alpha_changed_in_the_panel_reruns_the_job_with_it() {
     let s = &h.state().status()[0];
     let second = s.last.clone().unwrap();
     assert_eq!(second.redo, sketchface_live::Redo::Run);
-    assert_eq!(s.overrides.alpha, Some(5.0));
+    assert_eq!(s.overrides.number(sketchface_live::Step::Fit, "alpha"), Some(5.0));
     assert_eq!(second.job.f1_params.number("", "alpha", 0.0).unwrap(), 5.0);
     let norm = |w: &[f64]| w.iter().map(|x| x * x).sum::<f64>();
     assert!(norm(&second.result.weights) < norm(&first.result.weights), "a stiffer F1 must shrink the weights");

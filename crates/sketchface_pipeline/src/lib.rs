@@ -284,7 +284,14 @@ impl Session {
         let t_total = Instant::now();
         Self::check(job)?;
         // Partial strokes cut their regions to what they cover.
+        // The three steps' plugins, and their parameters checked against
+        // what each declares, before any work.
         let fit = self.registry.fit(&job.fit)?;
+        let strategy = self.registry.correspondence(&job.strategy)?;
+        let deformer = self.registry.deformer(&job.deformer)?;
+        job.f1_params.validate(fit.id(), fit.params())?;
+        job.strategy_params.validate(strategy.id(), strategy.params())?;
+        job.deformer_params.validate(deformer.id(), deformer.params())?;
         let (eff, still) = partial::effective_regions(job, fit.as_ref())?;
         self.caches.use_rig(&job.rig);
         progress.event(ProgressEvent::Start { task: "sketch job".into(), total: 5 });
@@ -303,7 +310,6 @@ impl Session {
         let t = Instant::now();
         let landmarks = stages::Landmarks::new(&eff, &still);
         let search = stages::search_fit(&mut self.caches, fit.as_ref(), job, &landmarks)?;
-        let strategy = self.registry.correspondence(&job.strategy)?;
         let assignment = stages::correspond(strategy.as_ref(), job, &eff, &landmarks, &search, &lifted, progress)?;
         timings.correspond_ms = ms(t);
         progress.event(ProgressEvent::Advance { by: 1 });

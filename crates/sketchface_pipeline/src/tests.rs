@@ -181,6 +181,9 @@ impl sketchface_core::Fit for Exact {
     fn description(&self) -> &'static str {
         "fit.dmb without its affine form"
     }
+    fn params(&self) -> &'static [sketchface_core::ParamSpec] {
+        sketchface_core::Fit::params(&sketchface_deform_dmb::DmbFit)
+    }
     fn prepare(&self, setup: &sketchface_core::FitSetup<'_>) -> Result<Box<dyn sketchface_core::PreparedFit>> {
         use sketchface_core::FitTargets;
         let kind = match setup.targets {

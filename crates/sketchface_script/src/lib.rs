@@ -33,7 +33,7 @@ use std::sync::atomic::AtomicBool;
 
 use sketchface_core::{Error, Result};
 
-pub use engine::{MAX_ARRAY, MAX_OPERATIONS, definitions};
+pub use engine::{MAX_ARRAY, MAX_OPERATIONS, definitions, definitions_with};
 pub use spec::{JobSpec, build_job, job_camera, job_rig_path, read_region_strokes, region_chains, stroke_files};
 
 /// A job script after evaluation.
@@ -138,12 +138,7 @@ fn unknown_key(message: &str) -> Option<(String, Option<String>, String)> {
     let key = &rest[..rest.find('`')?];
     let known_text = rest.split_once("expected one of ").or_else(|| rest.split_once("expected "))?.1.trim();
     let known: Vec<&str> = known_text.split(',').map(|k| k.trim().trim_matches('`')).filter(|k| !k.is_empty()).collect();
-    let nearest = known
-        .iter()
-        .map(|k| (strsim::levenshtein(&key.to_lowercase(), &k.to_lowercase()), *k))
-        .min()
-        .filter(|(d, _)| *d <= (key.chars().count() / 3).max(2))
-        .map(|(_, k)| k.to_owned());
+    let nearest = sketchface_core::params::nearest(key, known.iter().copied()).map(str::to_owned);
     Some((key.to_owned(), nearest, known_text.to_owned()))
 }
 

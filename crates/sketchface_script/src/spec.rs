@@ -41,6 +41,49 @@ fn opt_number<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Opt
     }))
 }
 
+/// A plugin a job names: its id (`"deform.lse"`, or the short `"lse"`), or
+/// a map of its parameters with an optional id
+/// (`#{ id: "deform.lse", falloff: 0.4, reach: 8 }`; without `id`, the
+/// default plugin of that step).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PluginSpec {
+    pub id: Option<String>,
+    pub params: Params,
+}
+
+impl<'de> Deserialize<'de> for PluginSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = PluginSpec;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a plugin id (\"deform.lse\") or a map of its id and parameters (#{ id: \"deform.lse\", falloff: 0.4 })")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<PluginSpec, E> {
+                Ok(PluginSpec { id: Some(v.to_owned()), params: Params::new() })
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> std::result::Result<PluginSpec, A::Error> {
+                let mut out = PluginSpec { id: None, params: Params::new() };
+                while let Some(key) = map.next_key::<String>()? {
+                    let value: ParamValue = map.next_value().map_err(|_| {
+                        serde::de::Error::custom(format!("parameter `{key}` must be a number, true/false or text"))
+                    })?;
+                    if key == "id" {
+                        let ParamValue::Text(id) = value else {
+                            return Err(serde::de::Error::custom("`id` must be a plugin id as text (\"deform.lse\")"));
+                        };
+                        out.id = Some(id);
+                    } else {
+                        out.params.0.insert(key, value);
+                    }
+                }
+                Ok(out)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
 /// A camera: a preset (`builtin`, `ict`, `front`) or a look-at.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(untagged)]
@@ -188,15 +231,17 @@ pub struct JobSpec {
     /// One stroke file for every region (strokes named by region).
     #[serde(default)]
     pub strokes: Option<String>,
+    /// The correspondence strategy: an id, or `#{ id, parameters.. }`.
     #[serde(default)]
-    pub strategy: Option<String>,
+    pub strategy: Option<PluginSpec>,
     #[serde(default, deserialize_with = "opt_number")]
     pub beta: Option<f64>,
     #[serde(default)]
     pub spacing: Option<String>,
-    /// F1, the landmark fit: a registered id (default `fit.dmb`).
+    /// F1, the landmark fit: an id (default `fit.dmb`), or
+    /// `#{ id, parameters.. }`.
     #[serde(default)]
-    pub fit: Option<String>,
+    pub fit: Option<PluginSpec>,
     #[serde(default, deserialize_with = "opt_number")]
     pub alpha: Option<f64>,
     /// F1's prior: `animator` or `plain` (the paper's alpha alone).
@@ -207,8 +252,10 @@ pub struct JobSpec {
     pub sparsity: Option<f64>,
     #[serde(default)]
     pub bounded: Option<bool>,
+    /// F2, the deformer: an id (default `deform.lse`), or
+    /// `#{ id, parameters.. }`.
     #[serde(default)]
-    pub deformer: Option<String>,
+    pub deformer: Option<PluginSpec>,
     #[serde(default)]
     pub laplacian: Option<String>,
     /// F2's rotation-refinement passes (`deform.lse`'s `refine`, default 1).
@@ -394,6 +441,37 @@ pub fn job_rig_path(loaded: &LoadedJob) -> Result<String> {
     Ok(inside(&job_dir, &spec.rig.path, "rig", &loaded.path)?.display().to_string())
 }
 
+/// One step's plugin and parameters: the id the script names (a
+/// registered id as is, else `prefix` + a short form), else `default`; the
+/// flat keys' `aliases`, over which the map's own parameters win; checked
+/// against what the plugin declares.
+#[allow(clippy::too_many_arguments)]
+fn choose(
+    ctx: &str,
+    key: &str,
+    prefix: &str,
+    default: &str,
+    spec: Option<&PluginSpec>,
+    aliases: Params,
+    declared: &dyn Fn(&str) -> Result<&'static [sketchface_core::ParamSpec]>,
+) -> Result<(String, Params)> {
+    let id = match spec.and_then(|s| s.id.as_deref()) {
+        Some(named) if declared(named).is_ok() || named.starts_with(prefix) => named.to_owned(),
+        Some(short) => format!("{prefix}{short}"),
+        None => default.to_owned(),
+    };
+    let specs = declared(&id).map_err(|e| Error::invalid(ctx, format!("`{key}`: {e}"), format!("name a registered {key}")))?;
+    let mut params = aliases;
+    if let Some(s) = spec {
+        params.0.extend(s.params.0.clone());
+    }
+    params.validate(&id, specs).map_err(|e| match e {
+        Error::Invalid { context, message, fix } => Error::invalid(ctx, format!("`{key}` ({context}): {message}"), fix),
+        other => other,
+    })?;
+    Ok((id, params))
+}
+
 /// Turns an evaluated job script into a pipeline job: loads the rig through
 /// `load_rig(path, neutral)` (the caller caches), resolves landmark chains
 /// and reads the stroke files (recorded in `loaded.files`).
@@ -415,29 +493,16 @@ pub fn build_job(
     let mut job = Job::new(Arc::clone(&rig), camera);
     job.lifting_surface = spec.lifting_surface.as_ref().map(|v| vertices(v, &rig, &script, "lifting_surface")).transpose()?;
     job.roi = spec.roi.as_ref().map(|v| vertices(v, &rig, &script, "roi")).transpose()?;
-    if let Some(s) = &spec.strategy {
-        // The id as registered (a studio's `studio.even`), else the short
-        // form of a shipped one (`fast` for `correspond.fast`).
-        job.strategy = if registry.correspondence(s).is_ok() || s.starts_with("correspond.") { s.clone() } else { format!("correspond.{s}") };
-        registry
-            .correspondence(&job.strategy)
-            .map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use a registered strategy"))?;
-    }
-    if let Some(d) = &spec.deformer {
-        job.deformer = if registry.deformer(d).is_ok() || d.starts_with("deform.") { d.clone() } else { format!("deform.{d}") };
-        registry
-            .deformer(&job.deformer)
-            .map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use a registered deformer"))?;
-    }
-    if let Some(f) = &spec.fit {
-        job.fit = if registry.fit(f).is_ok() || f.starts_with("fit.") { f.clone() } else { format!("fit.{f}") };
-        registry.fit(&job.fit).map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use a registered landmark fit"))?;
-    }
+    // Each step's plugin: its id (as registered, e.g. a studio's
+    // `studio.even`, else the short form of a shipped one), the flat keys
+    // as aliases of its parameters, then the map's own (which win).
+    let ctx = script.display().to_string();
+    let mut strategy_params = Params::new();
     if let Some(b) = spec.beta {
-        job.strategy_params = job.strategy_params.with("beta", ParamValue::Number(b));
+        strategy_params = strategy_params.with("beta", ParamValue::Number(b));
     }
     if let Some(s) = &spec.spacing {
-        job.strategy_params = job.strategy_params.with("spacing", ParamValue::Text(s.clone()));
+        strategy_params = strategy_params.with("spacing", ParamValue::Text(s.clone()));
     }
     let mut f1 = Params::new();
     if let Some(a) = spec.alpha {
@@ -452,12 +517,35 @@ pub fn build_job(
     if let Some(x) = spec.sparsity {
         f1 = f1.with("sparsity", ParamValue::Number(x));
     }
+    let bounded = match f1.0.get("bounded") {
+        None => true,
+        Some(v) => *v != ParamValue::Bool(false),
+    };
+    let mut deformer_params = Params::new();
+    if let Some(n) = spec.refine {
+        deformer_params = deformer_params.with("refine", ParamValue::Number(n as f64));
+    }
+    if let Some(f) = spec.falloff {
+        deformer_params = deformer_params.with("falloff", ParamValue::Number(f));
+    }
+    if let Some(f) = spec.spread {
+        deformer_params = deformer_params.with("spread", ParamValue::Number(f));
+    }
+    if let Some(l) = &spec.laplacian {
+        deformer_params = deformer_params.with("laplacian", ParamValue::Text(l.clone()));
+    }
+    let lookup_strategy = |id: &str| registry.correspondence(id).map(|s| s.params());
+    let lookup_fit = |id: &str| registry.fit(id).map(|f| f.params());
+    let lookup_deformer = |id: &str| registry.deformer(id).map(|d| d.params());
+    let (id, p) = choose(&ctx, "strategy", "correspond.", &job.strategy, spec.strategy.as_ref(), strategy_params, &lookup_strategy)?;
+    (job.strategy, job.strategy_params) = (id, p);
     // Shapes F1 may not use are held at 0 (bounds 0..0).
     if let Some(sel) = spec.shapes.as_ref().or(spec.rig.shapes.as_ref()).filter(|s| !s.is_all()) {
-        let keep = sel.resolve(&rig, &script.display().to_string())?;
-        if spec.bounded == Some(false) {
+        let keep = sel.resolve(&rig, &ctx)?;
+        let unbounded = !bounded || spec.fit.as_ref().and_then(|f| f.params.0.get("bounded")) == Some(&ParamValue::Bool(false));
+        if unbounded {
             return Err(Error::invalid(
-                script.display().to_string(),
+                ctx,
                 "`shapes` leaves shapes out, but `bounded: false` solves F1 without bounds",
                 "drop `bounded: false`, or the `shapes` selection",
             ));
@@ -465,19 +553,10 @@ pub fn build_job(
         let held: Vec<String> = rig.shapes.iter().zip(&keep).filter(|(_, k)| !**k).map(|(s, _)| format!("{}=0..0", s.name)).collect();
         f1 = f1.with("bounds", ParamValue::Text(held.join(", ")));
     }
-    job.f1_params = f1;
-    if let Some(n) = spec.refine {
-        job.deformer_params = job.deformer_params.with("refine", ParamValue::Number(n as f64));
-    }
-    if let Some(f) = spec.falloff {
-        job.deformer_params = job.deformer_params.with("falloff", ParamValue::Number(f));
-    }
-    if let Some(f) = spec.spread {
-        job.deformer_params = job.deformer_params.with("spread", ParamValue::Number(f));
-    }
-    if let Some(l) = &spec.laplacian {
-        job.deformer_params = job.deformer_params.with("laplacian", ParamValue::Text(l.clone()));
-    }
+    let (id, p) = choose(&ctx, "fit", "fit.", &job.fit, spec.fit.as_ref(), f1, &lookup_fit)?;
+    (job.fit, job.f1_params) = (id, p);
+    let (id, p) = choose(&ctx, "deformer", "deform.", &job.deformer, spec.deformer.as_ref(), deformer_params, &lookup_deformer)?;
+    (job.deformer, job.deformer_params) = (id, p);
     if let Some(d) = &spec.depth {
         job.depth =
             DepthMode::parse(d).map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "use rays, neutral or relift"))?;

@@ -71,6 +71,53 @@ fn numbers_may_be_written_as_integers() {
 }
 
 #[test]
+fn each_step_takes_its_plugin_and_parameters_as_a_map() {
+    let (dir, p) = job_folder(
+        r#"
+        import "rigs/builtin" as rig;
+        #{ rig: rig::rig(), camera: rig::camera(), strokes: "s.json",
+           regions: [ #{ name: "brow_l", landmarks: rig::brow_l() } ],
+           falloff: 0.2, beta: 0.05,
+           strategy: #{ id: "correspond.refine", rounds: 12, seeds: 4 },
+           fit: #{ alpha: 0.3, prior: "plain" },
+           deformer: #{ id: "lse", falloff: 0.7, reach: 4, rim: 2, precision: "f64", transforms: true } }
+    "#,
+    );
+    let registry = sketchface::default_registry();
+    let mut rigs = |_: &str, _: Option<&str>| -> Result<Arc<sketchface_core::Rig>> { Ok(Arc::new(sketchface::builtin_rig()?)) };
+    let job = build_job(&mut load(&p).unwrap(), &registry, &mut rigs).unwrap();
+    let number = |params: &sketchface_core::Params, key: &str| params.number("test", key, f64::NAN).unwrap();
+    assert_eq!((job.strategy.as_str(), job.fit.as_str(), job.deformer.as_str()), ("correspond.refine", "fit.dmb", "deform.lse"));
+    assert_eq!((number(&job.strategy_params, "rounds"), number(&job.strategy_params, "seeds")), (12.0, 4.0));
+    // The flat key is an alias; the map's own value wins.
+    assert_eq!(number(&job.strategy_params, "beta"), 0.05);
+    assert_eq!(number(&job.deformer_params, "falloff"), 0.7);
+    assert_eq!((number(&job.deformer_params, "reach"), number(&job.deformer_params, "rim")), (4.0, 2.0));
+    assert_eq!(job.deformer_params.text("test", "precision", "").unwrap(), "f64");
+    assert_eq!(number(&job.f1_params, "alpha"), 0.3);
+    assert_eq!(job.f1_params.text("test", "prior", "").unwrap(), "plain");
+    // A misspelt parameter names the nearest the plugin declares; a value
+    // out of its range names the range; an unknown id lists the known.
+    let text = std::fs::read_to_string(&p).unwrap();
+    for (from, to, want) in [
+        ("reach: 4", "raech: 4", "unknown parameter `raech`"),
+        ("reach: 4", "raech: 4", "did you mean `reach`?"),
+        ("rounds: 12", "rounds: 1.5", "0 to 100 (whole)"),
+        ("prior: \"plain\"", "prior: \"sparse\"", "animator | plain"),
+        ("id: \"lse\"", "id: \"deform.nope\"", "unknown deformer `deform.nope`"),
+        ("reach: 4", "reach: [4]", "must be a number, true/false or text"),
+    ] {
+        let bad = write(dir.path(), "bad.rhai", &text.replace(from, to));
+        let e = load(&bad).and_then(|mut l| build_job(&mut l, &registry, &mut rigs)).err().unwrap().to_string();
+        assert!(e.contains(want) && e.contains("bad.rhai"), "{to}: {e}");
+    }
+    // A flat alias the chosen plugin does not take is refused too.
+    let bad = write(dir.path(), "bad.rhai", &text.replace("id: \"lse\"", "id: \"arap\"").replace("reach: 4, rim: 2, precision: \"f64\", transforms: true", "iterations: 3"));
+    let e = load(&bad).and_then(|mut l| build_job(&mut l, &registry, &mut rigs)).err().unwrap().to_string();
+    assert!(e.contains("deform.arap") && e.contains("unknown parameter `falloff`"), "{e}");
+}
+
+#[test]
 fn broken_scripts_give_file_line_and_column() {
     let dir = tempfile::tempdir().unwrap();
     let cases = [

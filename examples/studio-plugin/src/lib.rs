@@ -11,10 +11,11 @@
 //! [`app`] is sketchface's shipped plugins with these two added; the binary
 //! `studio-sketchface` runs every command on it.
 
-use std::sync::Arc;
+use std::sync::{Arc, LazyLock};
 
 use sketchface::core::{
-    Correspondence, CorrespondenceProblem, CorrespondenceStrategy, DeformResult, DeformSetup, Deformer, Error, PreparedDeform, Registry, Result, Vec3,
+    Correspondence, CorrespondenceProblem, CorrespondenceStrategy, DeformResult, DeformSetup, Deformer, Error, ParamDefault, ParamSpec,
+    PreparedDeform, Registry, Result, Vec3,
 };
 
 /// Registers `studio.smooth` and `studio.even`.
@@ -30,6 +31,19 @@ pub fn app() -> sketchface::App {
 
 /// F2, then the correction smoothed.
 pub struct Smooth;
+
+/// `studio.smooth`'s parameters: its own two, then `deform.lse`'s, which it
+/// passes on. Jobs set them as `deformer: #{ id: "studio.smooth", passes: 3, falloff: 0.6 }`.
+static SMOOTH_PARAMS: LazyLock<Vec<ParamSpec>> = LazyLock::new(|| {
+    let mut params = vec![
+        ParamSpec::integer("passes", ParamDefault::Number(2.0), 0, 100, "smoothing passes over F2's correction"),
+        ParamSpec::number("strength", 0.5, 1e-3, 1.0, "how far each pass moves a vertex toward its neighbours' mean"),
+    ];
+    if let Ok(lse) = sketchface::App::default().registry().deformer("deform.lse") {
+        params.extend_from_slice(lse.params());
+    }
+    params
+});
 
 struct PreparedSmooth {
     inner: Box<dyn PreparedDeform>,
@@ -53,15 +67,14 @@ impl Deformer for Smooth {
         "the studio's F2: deform.lse, then `passes` (2) passes smoothing its correction by `strength` (0.5), landmarks and the ROI's rim held"
     }
 
+    fn params(&self) -> &'static [ParamSpec] {
+        &SMOOTH_PARAMS
+    }
+
     fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>> {
+        setup.params.validate(self.id(), self.params())?;
         let passes = setup.params.number("studio.smooth", "passes", 2.0)?;
         let strength = setup.params.number("studio.smooth", "strength", 0.5)?;
-        if !(passes >= 0.0 && passes <= 100.0 && passes.fract() == 0.0) {
-            return Err(Error::invalid("studio.smooth", format!("passes = {passes}"), "use a whole number from 0 to 100"));
-        }
-        if !(strength > 0.0 && strength <= 1.0) {
-            return Err(Error::invalid("studio.smooth", format!("strength = {strength}"), "use a number in (0, 1]"));
-        }
         // F2's own parameters are passed on; ours are not its.
         let mut lse_params = sketchface::core::Params::default();
         for (k, v) in &setup.params.0 {

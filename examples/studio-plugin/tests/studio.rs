@@ -139,6 +139,33 @@ fn the_studio_binary_has_both_plugins_in_every_command() {
 }
 
 #[test]
+fn the_studio_deformer_declares_its_parameters_and_a_job_sets_them() {
+    let o = studio(&["plugins", "--json"]);
+    let all: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let smooth = all.as_array().unwrap().iter().find(|p| p["id"] == "studio.smooth").unwrap();
+    let names: Vec<&str> = smooth["params"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap()).collect();
+    assert!(names.starts_with(&["passes", "strength"]) && names.contains(&"falloff"), "{names:?}");
+    let dir = tempfile::tempdir().unwrap();
+    let script = job(dir.path());
+    let text = std::fs::read_to_string(&script).unwrap();
+    let set = |deformer: &str| {
+        std::fs::write(&script, text.replace("deformer: \"studio.smooth\"", deformer)).unwrap();
+        studio(&["run", script.to_str().unwrap(), "--out", dir.path().join("out").to_str().unwrap()])
+    };
+    let o = set("deformer: #{ id: \"studio.smooth\", passes: 4, falloff: 0.6 }");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("out/report.json")).unwrap()).unwrap();
+    assert_eq!(report["parameters"]["deformer_params"]["passes"], 4.0);
+    assert_eq!(report["parameters"]["deformer_params"]["falloff"], 0.6);
+    let o = set("deformer: #{ id: \"studio.smooth\", pases: 4 }");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("unknown parameter `pases`") && e.contains("did you mean `passes`?"), "{e}");
+    let o = set("deformer: #{ id: \"studio.smooth\", strength: 2 }");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("`strength` is 2") && e.contains("0.001 to 1"), "{e}");
+}
+
+#[test]
 fn the_monitor_runs_the_studio_job() {
     let dir = tempfile::tempdir().unwrap();
     let script = job(dir.path());

@@ -126,6 +126,22 @@ fn dp_pass(layout: &Layout, u: &[f64], fitted: &[Vec3], beta: f64, dir: f64, h: 
     Some(out)
 }
 
+/// `correspond.dp`'s parameters.
+pub const PARAMS: &[sketchface_core::ParamSpec] = &[
+    sketchface_correspond::BETA,
+    sketchface_correspond::SPACING,
+    sketchface_correspond::STRIDE,
+    sketchface_correspond::SEEDS,
+    sketchface_core::ParamSpec::integer(
+        "window",
+        sketchface_core::ParamDefault::Number(8.0),
+        1,
+        64,
+        "each round places each landmark among 2 window + 1 samples around its current one",
+    ),
+    sketchface_core::ParamSpec::integer("rounds", sketchface_core::ParamDefault::Number(6.0), 0, 100, "re-assignment rounds"),
+];
+
 impl CorrespondenceStrategy for Dp {
     fn id(&self) -> &'static str {
         "correspond.dp"
@@ -135,12 +151,16 @@ impl CorrespondenceStrategy for Dp {
         "better than the paper: eq. 2 over monotone assignments with free spacing (dynamic programming), never worse than exhaustive"
     }
 
+    fn params(&self) -> &'static [sketchface_core::ParamSpec] {
+        PARAMS
+    }
+
     fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> Result<Correspondence> {
-        let settings = Settings::from_problem(self.id(), problem, &["stride", "seeds", "window", "rounds"])?;
+        let settings = Settings::from_problem(self.id(), problem, PARAMS)?;
         let layout = Layout::new(problem, settings.spacing)?;
         let (stride, seeds) = search_params(self.id(), problem, &layout)?;
-        let window = problem.params.number(self.id(), "window", 8.0)?.clamp(1.0, 64.0) as usize;
-        let rounds = problem.params.number(self.id(), "rounds", 6.0)?.clamp(0.0, 100.0) as usize;
+        let window = problem.params.number(self.id(), "window", 8.0)? as usize;
+        let rounds = problem.params.number(self.id(), "rounds", 6.0)? as usize;
         let (c, mut best_e, mut scored) = fast_search(problem, &layout, &settings, stride, seeds)?;
         let (mut targets, u0) = layout.place(c);
         // Unwrap the positions so they increase along `dir`.

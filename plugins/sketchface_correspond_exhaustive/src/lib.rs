@@ -19,6 +19,9 @@ pub fn plugin(registry: &mut Registry) {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Exhaustive;
 
+/// `correspond.exhaustive`'s parameters.
+pub const PARAMS: &[sketchface_core::ParamSpec] = &[sketchface_correspond::BETA, sketchface_correspond::SPACING];
+
 impl CorrespondenceStrategy for Exhaustive {
     fn id(&self) -> &'static str {
         "correspond.exhaustive"
@@ -28,8 +31,12 @@ impl CorrespondenceStrategy for Exhaustive {
         "the paper's search: anchors at every pair of stroke samples, a full F1 solve per candidate"
     }
 
+    fn params(&self) -> &'static [sketchface_core::ParamSpec] {
+        PARAMS
+    }
+
     fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> Result<Correspondence> {
-        let settings = Settings::from_problem(self.id(), problem, &[])?;
+        let settings = Settings::from_problem(self.id(), problem, PARAMS)?;
         let layout = Layout::new(problem, settings.spacing)?;
         let candidates = layout.candidates(1);
         let mut best: Option<(f64, Vec<sketchface_core::Vec3>, Vec<f64>)> = None;

@@ -37,6 +37,10 @@ pub fn plugin(registry: &mut Registry) {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Fast;
 
+/// `correspond.fast`'s parameters.
+pub const PARAMS: &[sketchface_core::ParamSpec] =
+    &[sketchface_correspond::BETA, sketchface_correspond::SPACING, sketchface_correspond::STRIDE, sketchface_correspond::SEEDS];
+
 impl CorrespondenceStrategy for Fast {
     fn id(&self) -> &'static str {
         "correspond.fast"
@@ -46,8 +50,12 @@ impl CorrespondenceStrategy for Fast {
         "the paper's search with F1's affine form, exact bounds where they matter, coarse-to-fine candidates"
     }
 
+    fn params(&self) -> &'static [sketchface_core::ParamSpec] {
+        PARAMS
+    }
+
     fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> Result<Correspondence> {
-        let settings = Settings::from_problem(self.id(), problem, &["stride", "seeds"])?;
+        let settings = Settings::from_problem(self.id(), problem, PARAMS)?;
         let layout = Layout::new(problem, settings.spacing)?;
         let (stride, seeds) = search_params(self.id(), problem, &layout)?;
         let (c, energy, scored) = fast_search(problem, &layout, &settings, stride, seeds)?;

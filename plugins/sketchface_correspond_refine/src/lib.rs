@@ -84,6 +84,21 @@ fn assign(layout: &Layout, fitted: &[Vec3], start: f64, dir: f64, span: f64, gri
     Some(t.iter().map(|t| start + dir * t).collect())
 }
 
+/// `correspond.refine`'s parameters.
+pub const PARAMS: &[sketchface_core::ParamSpec] = &[
+    sketchface_correspond::BETA,
+    sketchface_correspond::SPACING,
+    sketchface_correspond::STRIDE,
+    sketchface_correspond::SEEDS,
+    sketchface_core::ParamSpec::integer(
+        "rounds",
+        sketchface_core::ParamDefault::Number(ROUNDS),
+        0,
+        100,
+        "rounds of monotone re-assignment after the fast search",
+    ),
+];
+
 impl CorrespondenceStrategy for Refine {
     fn id(&self) -> &'static str {
         "correspond.refine"
@@ -93,12 +108,16 @@ impl CorrespondenceStrategy for Refine {
         "the fast search's answer refined against the F1 fit: monotone re-assignment of every landmark, spacing free, energy never rising"
     }
 
+    fn params(&self) -> &'static [sketchface_core::ParamSpec] {
+        PARAMS
+    }
+
     fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> Result<Correspondence> {
         let owner = self.id();
-        let settings = Settings::from_problem(owner, problem, &["stride", "seeds", "rounds"])?;
+        let settings = Settings::from_problem(owner, problem, PARAMS)?;
         let layout = Layout::new(problem, settings.spacing)?;
         let (stride, seeds) = search_params(owner, problem, &layout)?;
-        let rounds = problem.params.number(owner, "rounds", ROUNDS)?.clamp(0.0, 100.0) as usize;
+        let rounds = problem.params.number(owner, "rounds", ROUNDS)? as usize;
         let (c, mut best_e, mut scored) = fast_search(problem, &layout, &settings, stride, seeds)?;
         let (mut targets, mut u) = layout.place(c);
         let total = layout.total_length();

@@ -36,6 +36,18 @@ impl Default for ArapOptions {
     }
 }
 
+/// `deform.arap`'s parameters.
+pub const PARAMS: &[sketchface_core::ParamSpec] = &[
+    sketchface_core::ParamSpec::integer(
+        "iterations",
+        sketchface_core::ParamDefault::Number(10.0),
+        0,
+        10_000,
+        "local/global iterations after the Laplacian start",
+    ),
+    sketchface_core::ParamSpec::choice("laplacian", "cotangent", &["cotangent", "uniform"], "the Laplacian's edge weights"),
+];
+
 impl ArapOptions {
     /// Reads `iterations` and `laplacian`.
     ///
@@ -43,11 +55,8 @@ impl ArapOptions {
     /// [`Error::Invalid`] for unknown parameters or values.
     pub fn from_params(params: &Params) -> Result<Self> {
         const OWNER: &str = "deform.arap";
-        params.check_known(OWNER, &["iterations", "laplacian"])?;
+        params.validate(OWNER, PARAMS)?;
         let it = params.number(OWNER, "iterations", 10.0)?;
-        if !(0.0..=10_000.0).contains(&it) || it.fract() != 0.0 {
-            return Err(Error::invalid(OWNER, format!("iterations is {it}"), "use a whole number from 0 to 10000 (default 10)"));
-        }
         Ok(Self { iterations: it as usize, laplacian: LaplacianKind::parse(OWNER, params.text(OWNER, "laplacian", "cotangent")?)? })
     }
 }
@@ -223,6 +232,10 @@ impl Deformer for ArapDeformer {
         "As-Rigid-As-Possible (Sorkine & Alexa 2007), swappable for F2; factored once, iterated per solve"
     }
 
+    fn params(&self) -> &'static [sketchface_core::ParamSpec] {
+        PARAMS
+    }
+
     fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>> {
         let options = ArapOptions::from_params(setup.params)?;
         let roi = setup.method_roi();
@@ -291,7 +304,7 @@ mod tests {
         let e = Arap::new(&t, &p, &[], None, ArapOptions::default()).err().unwrap().to_string();
         assert!(e.contains("singular"), "{e}");
         let bad = Params::new().with("iterations", sketchface_core::ParamValue::Number(2.5));
-        assert!(ArapOptions::from_params(&bad).unwrap_err().to_string().contains("whole number"));
+        assert!(ArapOptions::from_params(&bad).unwrap_err().to_string().contains("0 to 10000 (whole)"));
         let arap = Arap::new(&t, &p, &[0], None, ArapOptions::default()).unwrap();
         assert!(arap.solve_with_energies(&p, &[Vec3::new(f64::NAN, 0.0, 0.0)]).is_err());
     }

@@ -15,7 +15,7 @@
 //! active-set steps when bounds bind).
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn, Matrix3};
-use sketchface_core::{Error, Params, Result, Rig, Vec3};
+use sketchface_core::{Error, ParamDefault, ParamSpec, Params, Result, Rig, Vec3};
 
 use crate::box_qp::{Bound, solve_box_qp};
 
@@ -23,6 +23,27 @@ use crate::box_qp::{Bound, solve_box_qp};
 pub const DEFAULT_PRIOR: &str = "animator";
 /// The animator prior's `sparsity`.
 pub const ANIMATOR_SPARSITY: f64 = 0.2;
+
+/// F1's parameters (`fit.dmb`'s and `deform.dmb`'s).
+pub const PARAMS: &[ParamSpec] = &[
+    ParamSpec::log_number("alpha", 0.1, 0.0, 1e4, "weight of the weights' size, over the rig's length scale squared (the paper's alpha)"),
+    ParamSpec::flag("bounded", true, "keep every weight within its bounds"),
+    ParamSpec::number("lower", 0.0, -1e3, 1e3, "every shape's lower bound"),
+    ParamSpec::number("upper", 1.0, -1e3, 1e3, "every shape's upper bound"),
+    ParamSpec::text("bounds", "", "bounds per shape: `jawOpen=0..0.6, mouthSmile_L=-0.5..1`"),
+    ParamSpec::choice(
+        "prior",
+        DEFAULT_PRIOR,
+        &["animator", "plain"],
+        "animator: few shapes, each paying for the motion it makes; plain: the paper's alpha alone",
+    ),
+    ParamSpec {
+        name: "sparsity",
+        kind: sketchface_core::ParamKind::Number { min: 0.0, max: 1e3, log: false },
+        default: ParamDefault::Derived("0.2 with the animator prior, 0 with plain"),
+        doc: "the animator prior's cost of motion",
+    },
+];
 
 /// F1's settings.
 #[derive(Clone, Debug, PartialEq)]
@@ -53,37 +74,29 @@ impl DmbOptions {
     /// [`Error::Invalid`] for unknown parameters or shapes, negative alpha,
     /// malformed or empty ranges.
     pub fn from_params(rig: &Rig, params: &Params) -> Result<Self> {
-        const OWNER: &str = "deform.dmb";
-        params.check_known(OWNER, &["alpha", "bounded", "lower", "upper", "bounds", "prior", "sparsity"])?;
-        let alpha = params.number(OWNER, "alpha", 0.1)?;
-        if alpha < 0.0 {
-            return Err(Error::invalid(OWNER, format!("alpha is {alpha}"), "alpha must be zero or positive (the paper uses 0.1)"));
-        }
-        let prior_sparsity = match params.text(OWNER, "prior", DEFAULT_PRIOR)? {
-            "plain" => 0.0,
-            "animator" => ANIMATOR_SPARSITY,
-            other => {
-                return Err(Error::invalid(
-                    OWNER,
-                    format!("unknown prior `{other}`"),
-                    "use `animator` (few shapes, each paying for the motion it makes) or `plain` (the paper's alpha alone)",
-                ));
-            }
-        };
-        let sparsity = params.number(OWNER, "sparsity", prior_sparsity)?;
-        if sparsity.is_nan() || sparsity < 0.0 || !sparsity.is_finite() {
-            return Err(Error::invalid(OWNER, format!("sparsity is {sparsity}"), "sparsity must be zero (the plain prior) or positive"));
-        }
-        if !params.flag(OWNER, "bounded", true)? {
+        Self::read("deform.dmb", rig, params)
+    }
+
+    /// As [`DmbOptions::from_params`], errors naming `owner` (the plugin
+    /// the parameters were given to).
+    ///
+    /// # Errors
+    /// As [`DmbOptions::from_params`].
+    pub fn read(owner: &str, rig: &Rig, params: &Params) -> Result<Self> {
+        params.validate(owner, PARAMS)?;
+        let alpha = params.number(owner, "alpha", 0.1)?;
+        let prior_sparsity = if params.text(owner, "prior", DEFAULT_PRIOR)? == "plain" { 0.0 } else { ANIMATOR_SPARSITY };
+        let sparsity = params.number(owner, "sparsity", prior_sparsity)?;
+        if !params.flag(owner, "bounded", true)? {
             return Ok(Self { alpha, bounds: None, sparsity });
         }
         let n = rig.shapes.len();
-        let mut lower = vec![params.number(OWNER, "lower", 0.0)?; n];
-        let mut upper = vec![params.number(OWNER, "upper", 1.0)?; n];
-        for item in params.text(OWNER, "bounds", "")?.split([',', ';']).map(str::trim).filter(|s| !s.is_empty()) {
+        let mut lower = vec![params.number(owner, "lower", 0.0)?; n];
+        let mut upper = vec![params.number(owner, "upper", 1.0)?; n];
+        for item in params.text(owner, "bounds", "")?.split([',', ';']).map(str::trim).filter(|s| !s.is_empty()) {
             let bad = || {
                 Error::invalid(
-                    OWNER,
+                    owner,
                     format!("bound `{item}` is not `shape=lower..upper`"),
                     "write bounds like `jawOpen=0..0.6, mouthSmile_L=-0.5..1`",
                 )
@@ -93,7 +106,7 @@ impl DmbOptions {
             let (lo, hi): (f64, f64) = (lo.trim().parse().map_err(|_| bad())?, hi.trim().parse().map_err(|_| bad())?);
             let k = rig.shape_index(name.trim()).ok_or_else(|| {
                 Error::invalid(
-                    OWNER,
+                    owner,
                     format!("bound for unknown shape `{}`", name.trim()),
                     format!("shapes: {}", rig.shape_names().join(", ")),
                 )
@@ -104,7 +117,7 @@ impl DmbOptions {
         for k in 0..n {
             if !(lower[k] <= upper[k]) || !lower[k].is_finite() || !upper[k].is_finite() {
                 return Err(Error::invalid(
-                    OWNER,
+                    owner,
                     format!("shape `{}` has bounds {}..{}", rig.shapes[k].name, lower[k], upper[k]),
                     "each bound needs finite lower <= upper",
                 ));

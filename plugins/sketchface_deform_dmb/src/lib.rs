@@ -42,8 +42,12 @@ impl Fit for DmbFit {
         "F1: Direct-Manipulation Blendshapes (Lewis & Anjyo 2010) with the animator prior, weights in their bounds solved exactly"
     }
 
+    fn params(&self) -> &'static [sketchface_core::ParamSpec] {
+        dmb::PARAMS
+    }
+
     fn prepare(&self, setup: &FitSetup<'_>) -> Result<Box<dyn PreparedFit>> {
-        let options = DmbOptions::from_params(setup.rig, setup.params)?;
+        let options = DmbOptions::read(self.id(), setup.rig, setup.params)?;
         let (rig, landmarks) = (setup.rig.as_ref(), setup.landmarks);
         Ok(Box::new(match setup.targets {
             FitTargets::Points => Dmb::new(rig, landmarks, options)?,
@@ -82,6 +86,10 @@ impl Deformer for DmbDeformer {
 
     fn description(&self) -> &'static str {
         "F1: Direct-Manipulation Blendshapes (Lewis & Anjyo 2010), weights in [0, 1] solved exactly"
+    }
+
+    fn params(&self) -> &'static [sketchface_core::ParamSpec] {
+        dmb::PARAMS
     }
 
     fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>> {

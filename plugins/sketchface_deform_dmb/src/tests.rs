@@ -106,7 +106,7 @@ fn params_set_alpha_and_per_shape_bounds() {
 
     let bad = |p: Params| DmbOptions::from_params(&rig, &p).unwrap_err().to_string();
     assert!(bad(Params::new().with("aplha", ParamValue::Number(1.0))).contains("unknown parameter `aplha`"));
-    assert!(bad(Params::new().with("alpha", ParamValue::Number(-1.0))).contains("alpha is -1"));
+    assert!(bad(Params::new().with("alpha", ParamValue::Number(-1.0))).contains("`alpha` is -1"));
     assert!(bad(Params::new().with("bounds", ParamValue::Text("jawOpen=1".into()))).contains("not `shape=lower..upper`"));
     assert!(bad(Params::new().with("bounds", ParamValue::Text("jaw=0..1".into()))).contains("unknown shape `jaw`"));
     assert!(bad(Params::new().with("bounds", ParamValue::Text("jawOpen=1..0".into()))).contains("lower <= upper"));

@@ -17,7 +17,7 @@ pub mod lse;
 
 use std::sync::Arc;
 
-use sketchface_core::{DeformResult, DeformSetup, Deformer, Params, PreparedDeform, Registry, Result, Vec3};
+use sketchface_core::{DeformResult, DeformSetup, Deformer, ParamDefault, ParamSpec, Params, PreparedDeform, Registry, Result, Vec3};
 use sketchface_geometry::{LaplacianKind, Precision};
 
 pub use lse::{DEFAULT_REACH, Lse, LseOptions};
@@ -37,82 +37,43 @@ pub const DEFAULT_FALLOFF: f64 = 0.4;
 /// [`LseOptions::default`] keeps 0, the method as published.
 pub const DEFAULT_REFINE: f64 = 1.0;
 
+/// `deform.lse`'s parameters.
+pub const PARAMS: &[ParamSpec] = &[
+    ParamSpec::choice("laplacian", "cotangent", &["cotangent", "uniform"], "the Laplacian's edge weights"),
+    ParamSpec::log_number("regularization", 1e-4, 0.0, 1.0, "weight pulling free vertices to the input (keeps the system definite)"),
+    ParamSpec::integer("refine", ParamDefault::Number(DEFAULT_REFINE), 0, 20, "rotation-refinement passes after the implicit transforms"),
+    ParamSpec::number("falloff", DEFAULT_FALLOFF, 0.0, 1e3, "how far the correction reaches, x the rig's length scale (0: no limit)"),
+    ParamSpec::number("spread", DEFAULT_SPREAD, 0.0, 1e3, "each group of landmarks gets a falloff of at least spread x its largest correction (0: falloff everywhere)"),
+    ParamSpec::number("reach", DEFAULT_REACH, 0.0, 1e3, "how far from the landmarks F2 solves, x the falloff (0: the whole ROI)"),
+    ParamSpec::number("rim", 1.0, 1e-3, 1e3, "weight of the rows at and next to the landmarks"),
+    ParamSpec::flag("transforms", true, "implicit rotation/scale transforms (false: plain Laplacian editing, for comparison)"),
+    ParamSpec::choice("precision", "auto", &["auto", "f64", "f32"], "the factor's precision (auto: f32 where it solves to 1e-3)"),
+];
+
 impl LseOptions {
-    /// Reads `laplacian`, `transforms` and `regularization`.
+    /// Reads the parameters [`PARAMS`] declares.
     ///
     /// # Errors
     /// [`sketchface_core::Error::Invalid`] for unknown parameters or values.
     pub fn from_params(params: &Params) -> Result<Self> {
         const OWNER: &str = "deform.lse";
-        params.check_known(
-            OWNER,
-            &["laplacian", "transforms", "regularization", "refine", "falloff", "rim", "precision", "reach", "spread"],
-        )?;
+        params.validate(OWNER, PARAMS)?;
         let d = Self::default();
-        let regularization = params.number(OWNER, "regularization", d.regularization)?;
-        if regularization < 0.0 {
-            return Err(sketchface_core::Error::invalid(
-                OWNER,
-                format!("regularization is {regularization}"),
-                "use zero or a small positive number (default 1e-4)",
-            ));
-        }
-        let falloff = params.number(OWNER, "falloff", DEFAULT_FALLOFF)?;
-        if falloff.is_nan() || falloff < 0.0 || !falloff.is_finite() {
-            return Err(sketchface_core::Error::invalid(
-                OWNER,
-                format!("falloff is {falloff}"),
-                format!("use zero (no limit) or a positive multiple of the rig's length scale (default {DEFAULT_FALLOFF})"),
-            ));
-        }
-        let rim = params.number(OWNER, "rim", 1.0)?;
-        if rim.is_nan() || rim <= 0.0 || !rim.is_finite() {
-            return Err(sketchface_core::Error::invalid(
-                OWNER,
-                format!("rim is {rim}"),
-                "use a positive weight (1: the rows around the landmarks weigh as the rest)",
-            ));
-        }
         let precision = match params.text(OWNER, "precision", "auto")? {
-            "auto" => Precision::Auto,
             "f64" => Precision::F64,
             "f32" => Precision::F32,
-            other => {
-                return Err(sketchface_core::Error::invalid(
-                    OWNER,
-                    format!("precision is \"{other}\""),
-                    "use \"auto\" (default), \"f64\" or \"f32\"",
-                ));
-            }
+            _ => Precision::Auto,
         };
-        let reach = params.number(OWNER, "reach", DEFAULT_REACH)?;
-        if reach.is_nan() || reach < 0.0 || !reach.is_finite() {
-            return Err(sketchface_core::Error::invalid(
-                OWNER,
-                format!("reach is {reach}"),
-                format!("use zero (the whole ROI) or a positive multiple of falloff (default {})", DEFAULT_REACH),
-            ));
-        }
         Ok(Self {
             falloff_field: None,
-            reach,
+            reach: params.number(OWNER, "reach", DEFAULT_REACH)?,
             precision,
-            rim,
-            falloff,
+            rim: params.number(OWNER, "rim", 1.0)?,
+            falloff: params.number(OWNER, "falloff", DEFAULT_FALLOFF)?,
             laplacian: LaplacianKind::parse(OWNER, params.text(OWNER, "laplacian", "cotangent")?)?,
             transforms: params.flag(OWNER, "transforms", true)?,
-            regularization,
-            refine: {
-                let r = params.number(OWNER, "refine", DEFAULT_REFINE)?;
-                if !(0.0..=20.0).contains(&r) || r.fract() != 0.0 {
-                    return Err(sketchface_core::Error::invalid(
-                        OWNER,
-                        format!("refine is {r}"),
-                        "use a whole number of passes from 0 to 20 (default 1)",
-                    ));
-                }
-                r as usize
-            },
+            regularization: params.number(OWNER, "regularization", d.regularization)?,
+            refine: params.number(OWNER, "refine", DEFAULT_REFINE)? as usize,
         })
     }
 }
@@ -128,6 +89,10 @@ impl Deformer for LseDeformer {
 
     fn description(&self) -> &'static str {
         "F2: Laplacian Surface Editing with implicit rotation/scale transforms (Sorkine et al. 2004); constraints exact"
+    }
+
+    fn params(&self) -> &'static [ParamSpec] {
+        PARAMS
     }
 
     fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>> {
@@ -149,15 +114,7 @@ impl Deformer for LseDeformer {
 pub const DEFAULT_SPREAD: f64 = 2.0;
 
 fn spread_param(params: &Params) -> Result<f64> {
-    let spread = params.number("deform.lse", "spread", DEFAULT_SPREAD)?;
-    if spread.is_nan() || spread < 0.0 || !spread.is_finite() {
-        return Err(sketchface_core::Error::invalid(
-            "deform.lse",
-            format!("spread is {spread}"),
-            format!("use zero (the falloff everywhere) or a positive factor (default {DEFAULT_SPREAD})"),
-        ));
-    }
-    Ok(spread)
+    params.number("deform.lse", "spread", DEFAULT_SPREAD)
 }
 
 /// F2's reach following the correction it carries.

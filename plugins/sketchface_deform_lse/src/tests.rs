@@ -122,7 +122,7 @@ fn bad_setups_are_explained() {
     assert!(lse.solve(&p, &[Vec3::zeros(), nan]).unwrap_err().to_string().contains("vertex 35 is not finite"));
     assert!(lse.solve(&p, &[Vec3::zeros()]).unwrap_err().to_string().contains("1 targets for 2"));
     let bad = sketchface_core::Params::new().with("laplacian", sketchface_core::ParamValue::Text("mean".into()));
-    assert!(LseOptions::from_params(&bad).unwrap_err().to_string().contains("unknown Laplacian `mean`"));
+    assert!(LseOptions::from_params(&bad).unwrap_err().to_string().contains("`laplacian` is `mean`"));
     // Non-manifold: three faces on one edge.
     let nm = Topology::from_triangles("nm", 5, &[[0, 1, 2], [1, 0, 3], [0, 1, 4]]).unwrap();
     let q = vec![Vec3::zeros(), Vec3::x(), Vec3::y(), -Vec3::y(), Vec3::z()];
