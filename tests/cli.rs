@@ -59,6 +59,19 @@ fn convert_writes_a_valid_glb_and_an_obj_folder_that_read_back_the_same() {
 }
 
 #[test]
+fn monitor_without_the_feature_says_how_to_build_it() {
+    let out = sketchface(&["monitor", "--help"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    if cfg!(feature = "monitor") {
+        return;
+    }
+    let out = sketchface(&["monitor"]);
+    assert!(!out.status.success());
+    let e = stderr(&out);
+    assert!(e.contains("built without the monitor") && e.contains("--features monitor"), "{e}");
+}
+
+#[test]
 fn render_writes_a_png_of_the_face() {
     let dir = tempfile::tempdir().unwrap();
     let png = dir.path().join("face.png");
@@ -68,6 +81,17 @@ fn render_writes_a_png_of_the_face() {
     assert!(out.status.success(), "{}", stderr(&out));
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[1..4], b"PNG");
+    // A whole RGB picture of the face: the background at the corner, the
+    // lit skin (red above blue) at the centre.
+    let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    assert!(info.width >= 256 && info.height >= 256, "{}x{}", info.width, info.height);
+    let at = |x: u32, y: u32| &buf[((y * info.width + x) * 3) as usize..][..3];
+    let (corner, centre) = (at(0, 0), at(info.width / 2, info.height / 2));
+    assert_ne!(corner, centre);
+    assert!(centre[0] > centre[2] + 20, "the centre is not skin: {centre:?}");
     std::fs::write(&weights, r#"{"weights": {"jawOpne": 1.0}}"#).unwrap();
     let out = sketchface(&["render", "builtin", "--out", png.to_str().unwrap(), "--weights", weights.to_str().unwrap()]);
     assert!(!out.status.success());

@@ -199,8 +199,9 @@ enum Command {
     /// The monitor: a window with the jobs' states, timings and errors, the
     /// face (drag to orbit, scroll to zoom; neutral / F1 / final), drawing a
     /// region's stroke with the mouse, live alpha, beta and strategy, and
-    /// the current metrics. Jobs hot-reload as with `watch`.
-    #[cfg(feature = "monitor")]
+    /// the current metrics. Jobs hot-reload as with `watch`. (The GUI is
+    /// the `monitor` feature: `cargo run --release --features monitor --
+    /// monitor`.)
     Monitor {
         /// Job scripts (default: the built-in demo job in examples/).
         jobs: Vec<PathBuf>,
@@ -567,6 +568,8 @@ fn run(cli: Cli, app: &App) -> Result<()> {
             let list = if list.is_empty() { vec![sketchface_monitor::default_job()] } else { list };
             sketchface_monitor::run_native(app, jobs::out_dirs(&list, out), screenshot)?;
         }
+        #[cfg(not(feature = "monitor"))]
+        Command::Monitor { .. } => return Err(no_monitor().into()),
         Command::ScriptDefs { out } => {
             let d = sketchface_script::definitions_with(app.registry());
             match out {
@@ -618,6 +621,19 @@ fn run(cli: Cli, app: &App) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// What `sketchface monitor` says in a build without the GUI (the
+/// `monitor` feature is off by default so that a first build has no GUI
+/// stack to compile).
+#[cfg(not(feature = "monitor"))]
+fn no_monitor() -> sketchface_core::Error {
+    sketchface_core::Error::invalid(
+        "sketchface monitor",
+        "this sketchface was built without the monitor (the GUI is the `monitor` feature, off by default)",
+        "build it with the feature: `cargo run --release --features monitor -- monitor JOB.rhai`, \
+         or `cargo install --path crates/sketchface_cli --features monitor`",
+    )
 }
 
 /// Runs the command line (the process's arguments) on `app`: every command

@@ -103,7 +103,7 @@ pub fn render(
     let camera = orbit.camera(job, width, height);
     let style = sketchface_render::Style { supersample: 1, ..Default::default() };
     let img = sketchface_render::render(&camera, positions, triangles, colors, &style);
-    let pixels = img.pixels().map(|p| egui::Color32::from_rgb(p[0], p[1], p[2])).collect();
+    let pixels = img.pixels().iter().map(|&sketchface_render::Rgb([r, g, b])| egui::Color32::from_rgb(r, g, b)).collect();
     Frame { image: egui::ColorImage::new([img.width() as usize, img.height() as usize], pixels), camera }
 }
 

@@ -6,7 +6,7 @@
 //! strokes were drawn from (`truth.json`), each mesh's face error; the
 //! triangles F2 folded against F1 are outlined in red on the final panel.
 
-use image::RgbImage;
+use sketchface_render::RgbImage;
 use sketchface_core::{Vec2, Vec3};
 
 use sketchface_pipeline::{Job, JobResult};
@@ -79,7 +79,7 @@ pub fn render(job: &Job, result: &JobResult) -> RgbImage {
     let w = panels[0].width();
     let mut out = RgbImage::new(3 * w + 8, PANEL);
     for (k, p) in panels.iter().enumerate() {
-        image::imageops::replace(&mut out, p, (k as u32 * (w + 4)) as i64, 0);
+        out.replace(p, (k as u32 * (w + 4)) as i64, 0);
     }
     // The folds F2 made against F1, in red on the final panel.
     let (fold_cam, _) = panel_camera(job);

@@ -5,12 +5,13 @@
 //! stroke drawn over a render in a paint program lands where the camera
 //! projects it. Reference renders for artists and the job reports use it.
 
-use std::io::Cursor;
 use std::path::Path;
 
-use image::{Rgb, RgbImage};
 use sketchface_core::mesh::vertex_normals;
-use sketchface_core::{Camera, Error, Result, Vec2, Vec3};
+use sketchface_core::{Camera, Result, Vec2, Vec3};
+
+mod image;
+pub use image::{Rgb, RgbImage};
 
 /// How to shade a mesh.
 #[derive(Clone, Debug)]
@@ -348,17 +349,15 @@ pub fn draw_polyline(img: &mut RgbImage, points: &[Vec2], closed: bool, width: f
 /// Encodes an image as PNG bytes.
 ///
 /// # Errors
-/// [`Error::Invalid`] if encoding fails.
+/// [`sketchface_core::Error::Invalid`] if encoding fails.
 pub fn png_bytes(img: &RgbImage) -> Result<Vec<u8>> {
-    let mut out = Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png).map_err(|e| Error::invalid("encoding PNG", e.to_string(), "report this bug"))?;
-    Ok(out.into_inner())
+    img.png_bytes()
 }
 
 /// Writes an image as PNG, atomically.
 ///
 /// # Errors
-/// [`Error::Io`] if the file cannot be written.
+/// [`sketchface_core::Error::Io`] if the file cannot be written.
 pub fn save_png(img: &RgbImage, path: &Path) -> Result<()> {
     sketchface_core::atomic::write_bytes_atomic(path, &png_bytes(img)?)
 }

@@ -22,7 +22,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             sketchface_render::draw_polyline(&mut img, &pts, set.closed, 1.5, [40, 200, 255]);
         }
         sketchface_render::save_png(&img, &out.join(format!("{name}.png")))?;
-        tiles.push(image::imageops::crop_imm(&img, 128, 96, 256, 320).to_image());
+        tiles.push(img.crop(128, 96, 256, 320));
         // A side view too.
         let mut side = cam.clone();
         side.eye = sketchface_core::Vec3::new(60.0, 0.0, 0.0);
@@ -33,9 +33,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let cols = 4;
     let rows = tiles.len().div_ceil(cols);
-    let mut sheet = image::RgbImage::new(256 * cols as u32, 320 * rows as u32);
+    let mut sheet = sketchface_render::RgbImage::new(256 * cols as u32, 320 * rows as u32);
     for (k, t) in tiles.iter().enumerate() {
-        image::imageops::replace(&mut sheet, t, (k % cols) as i64 * 256, (k / cols) as i64 * 320);
+        sheet.replace(t, (k % cols) as i64 * 256, (k / cols) as i64 * 320);
     }
     sketchface_render::save_png(&sheet, &out.join("sheet.png"))?;
     Ok(())

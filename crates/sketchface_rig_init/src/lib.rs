@@ -330,7 +330,7 @@ pub fn script(init: &RigInit, rig: &Rig, rig_path: &str, neutral: Option<&str>) 
 
 /// The neutral face from the found camera with the chains in cyan and the
 /// mouth corners in orange, for a check by eye.
-pub fn preview(init: &RigInit, rig: &Rig) -> image::RgbImage {
+pub fn preview(init: &RigInit, rig: &Rig) -> sketchface_render::RgbImage {
     let style = sketchface_render::Style::default();
     let p = &rig.neutral.positions;
     let mut img = sketchface_render::render(&init.camera, p, rig.neutral.topology.triangles(), None, &style);
