@@ -114,6 +114,35 @@ pub fn write_outputs_waiting(registry: &Registry, job: &Job, result: &JobResult,
     }
 }
 
+/// What `report.json` holds, as a value: per region the paper's error and
+/// chain/stroke distances for F1 alone and for the result, distortion,
+/// timings, parameters, and the face error when the truth is known.
+///
+/// # Errors
+/// Only if a value cannot be serialised (a bug).
+pub fn report_value(job: &Job, result: &JobResult) -> Result<serde_json::Value> {
+    let rig = &job.rig;
+    let parameters = serde_json::json!({
+        "strategy": job.strategy, "strategy_params": job.strategy_params,
+        "f1_params": job.f1_params, "deformer": job.deformer, "deformer_params": job.deformer_params,
+        "depth": format!("{:?}", job.depth).to_lowercase(), "samples": job.samples,
+        "camera": job.camera,
+        "unit": rig.unit, "length_scale": rig.length_scale(),
+    });
+    let face_error = sketchface_pipeline::report::face_errors(job, result)
+        .map(|[n, f, r]| serde_json::json!({ "neutral": n, "f1": f, "result": r, "unit": rig.unit, "over": if job.roi.is_some() { "roi" } else { "all vertices" } }));
+    let report = Report {
+        regions: &result.regions,
+        distortion: &result.distortion,
+        timings: &result.timings,
+        f2_cached: result.f2_cached,
+        parameters,
+        face_error,
+        report_png: "neutral | F1 only | final, strokes in orange, landmark chains in cyan; labelled, with each region's paper's error and the face error against truth.json",
+    };
+    serde_json::to_value(&report).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))
+}
+
 fn encode_outputs(registry: &Registry, job: &Job, result: &JobResult) -> Result<[Vec<u8>; 4]> {
     let rig = &job.rig;
     // result.obj beside the rest (result.glb is the other large one): the
@@ -145,25 +174,7 @@ fn encode_outputs(registry: &Registry, job: &Job, result: &JobResult) -> Result<
             serde_json::to_vec_pretty(v).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))
         };
         let weights = json(&serde_json::json!({ "weights": weights }))?;
-        let parameters = serde_json::json!({
-            "strategy": job.strategy, "strategy_params": job.strategy_params,
-            "f1_params": job.f1_params, "deformer": job.deformer, "deformer_params": job.deformer_params,
-            "depth": format!("{:?}", job.depth).to_lowercase(), "samples": job.samples,
-            "camera": job.camera,
-            "unit": rig.unit, "length_scale": rig.length_scale(),
-        });
-        let face_error = sketchface_pipeline::report::face_errors(job, result)
-        .map(|[n, f, r]| serde_json::json!({ "neutral": n, "f1": f, "result": r, "unit": rig.unit, "over": if job.roi.is_some() { "roi" } else { "all vertices" } }));
-        let report = Report {
-            regions: &result.regions,
-            distortion: &result.distortion,
-            timings: &result.timings,
-            f2_cached: result.f2_cached,
-            parameters,
-            face_error,
-            report_png: "neutral | F1 only | final, strokes in orange, landmark chains in cyan; labelled, with each region's paper's error and the face error against truth.json",
-        };
-        let value = serde_json::to_value(&report).map_err(|e| Error::invalid("writing outputs", e.to_string(), "report this bug"))?;
+        let value = report_value(job, result)?;
         let report = json(&value)?;
         let obj = obj.join().unwrap_or_else(|p| std::panic::resume_unwind(p))?;
         Ok([obj, glb, weights, report])

@@ -84,12 +84,15 @@ impl<'de> Deserialize<'de> for PluginSpec {
     }
 }
 
-/// A camera: a preset (`builtin`, `ict`, `front`) or a look-at.
+/// A camera: a preset (`builtin`, `ict`, `front`), a perspective look-at
+/// (`fov`: the vertical field of view in degrees) or an orthographic one
+/// (`ortho`: the view's height in the rig's units).
 #[derive(Clone, Debug, Deserialize)]
 #[serde(untagged)]
 pub enum CameraSpec {
     Preset { preset: String },
     LookAt { eye: [f64; 3], target: [f64; 3], up: [f64; 3], fov: f64, width: u32, height: u32 },
+    Ortho { eye: [f64; 3], target: [f64; 3], up: [f64; 3], ortho: f64, width: u32, height: u32 },
 }
 
 /// A set of vertices.
@@ -379,12 +382,23 @@ fn landmarks(spec: &LandmarkSpec, rig: &Rig, region: &str, script: &Path) -> Res
     Ok(set)
 }
 
-fn camera(spec: &CameraSpec, rig: &Rig, script: &Path) -> Result<Camera> {
+/// A camera that needs no rig (all but the `front` preset).
+pub(crate) fn camera_without_rig(spec: &CameraSpec, context: &str) -> Result<Camera> {
+    if matches!(spec, CameraSpec::Preset { preset } if preset == "front") {
+        return Err(Error::invalid(context, "the `front` preset frames a rig", "give the camera of the job's rig, or a look-at"));
+    }
+    camera(spec, None, Path::new(context))
+}
+
+fn camera(spec: &CameraSpec, rig: Option<&Rig>, script: &Path) -> Result<Camera> {
     let cam = match spec {
         CameraSpec::Preset { preset } => match preset.as_str() {
             "ict" => Camera::ict_framing(),
             "builtin" => sketchface_rig_builtin::builtin_camera(),
             "front" => {
+                let Some(rig) = rig else {
+                    return Err(Error::invalid(script.display().to_string(), "the `front` preset frames a rig", "give a look-at camera"));
+                };
                 let (lo, hi) = rig.neutral.bounds();
                 Camera::front_framing(lo, hi, 1024, 1024)
             }
@@ -401,6 +415,15 @@ fn camera(spec: &CameraSpec, rig: &Rig, script: &Path) -> Result<Camera> {
             Vec3::from(*target),
             Vec3::from(*up),
             sketchface_core::Projection::Perspective { fov_y_degrees: *fov },
+            *width,
+            *height,
+        )
+        .map_err(|e| Error::invalid(script.display().to_string(), e.to_string(), "fix the camera"))?,
+        CameraSpec::Ortho { eye, target, up, ortho, width, height } => Camera::look_at(
+            Vec3::from(*eye),
+            Vec3::from(*target),
+            Vec3::from(*up),
+            sketchface_core::Projection::Orthographic { height: *ortho },
             *width,
             *height,
         )
@@ -423,7 +446,7 @@ pub fn region_chains(loaded: &LoadedJob, rig: &Rig) -> Result<Vec<(String, Landm
 /// # Errors
 /// For an unknown preset or a degenerate camera.
 pub fn job_camera(loaded: &LoadedJob, rig: &Rig) -> Result<Camera> {
-    camera(&loaded.spec.camera, rig, &loaded.path)
+    camera(&loaded.spec.camera, Some(rig), &loaded.path)
 }
 
 /// Where a job's rig is: `builtin`, the host's data folder, or the path
@@ -489,7 +512,42 @@ pub fn build_job(
     let spec = loaded.spec.clone();
     let rig_path = job_rig_path(loaded)?;
     let rig = load_rig(&rig_path, spec.rig.neutral.as_deref())?;
-    let camera = camera(&spec.camera, &rig, &script)?;
+    let mut job = build_job_from_parts(&spec, &script, rig, registry, &mut || read_region_strokes(loaded, registry))?;
+    job.truth = read_truth(&script, &job.rig)?;
+    Ok(job)
+}
+
+/// The lifting surface and region of interest a job script names, on
+/// `rig` (`None` where it names none).
+///
+/// # Errors
+/// As [`build_job`] for groups and ranges.
+pub fn job_surfaces(loaded: &LoadedJob, rig: &Rig) -> Result<(Option<Vec<u32>>, Option<Vec<u32>>)> {
+    let spec = &loaded.spec;
+    let lift = spec.lifting_surface.as_ref().map(|v| vertices(v, rig, &loaded.path, "lifting_surface")).transpose()?;
+    let roi = spec.roi.as_ref().map(|v| vertices(v, rig, &loaded.path, "roi")).transpose()?;
+    Ok((lift, roi))
+}
+
+/// [`build_job`] for a host that has the rig and the strokes in hand (a
+/// Python session, the Blender extension): `spec` with `rig` (its
+/// `shapes` apply, its path does not), `strokes` giving one stroke per
+/// region in `spec`'s region order with what was done to it (called once
+/// the chains are resolved), and `script` naming the job in errors.
+///
+/// # Errors
+/// As [`build_job`], and [`Error::Invalid`] when the strokes are not one
+/// per region.
+pub fn build_job_from_parts(
+    spec: &JobSpec,
+    script: &Path,
+    rig: Arc<Rig>,
+    registry: &Registry,
+    strokes: &mut dyn FnMut() -> Result<Vec<(Stroke, Vec<String>)>>,
+) -> Result<Job> {
+    let script = script.to_owned();
+    let spec = spec.clone();
+    let camera = camera(&spec.camera, Some(&rig), &script)?;
     let mut job = Job::new(Arc::clone(&rig), camera);
     job.lifting_surface = spec.lifting_surface.as_ref().map(|v| vertices(v, &rig, &script, "lifting_surface")).transpose()?;
     job.roi = spec.roi.as_ref().map(|v| vertices(v, &rig, &script, "roi")).transpose()?;
@@ -594,11 +652,17 @@ pub fn build_job(
         };
     }
     let chains = spec.regions.iter().map(|r| landmarks(&r.landmarks, &rig, &r.name, &script)).collect::<Result<Vec<_>>>()?;
-    let strokes = read_region_strokes(loaded, registry)?;
+    let strokes = strokes()?;
+    if strokes.len() != spec.regions.len() {
+        return Err(Error::invalid(
+            script.display().to_string(),
+            format!("{} strokes for {} regions", strokes.len(), spec.regions.len()),
+            "give one stroke (or several to be joined) per region",
+        ));
+    }
     for ((r, chain), (stroke, notes)) in spec.regions.iter().zip(chains).zip(strokes) {
         job.regions.push(RegionJob { name: r.name.clone(), chain, stroke, notes, partial: r.partial.unwrap_or(false) });
     }
-    job.truth = read_truth(&script, &rig)?;
     Ok(job)
 }
 
