@@ -91,10 +91,36 @@ def check_against_cli(r, run, example, tmp_path, rig):
     assert "camera" in r["no_camera"] and "camera" in r["no_camera_status"]
 
 
+# A known pose of the built-in rig, inside what its shapes reach.
+POSE = {"jawOpen": 0.35, "mouthSmile_L": 0.4, "mouthSmile_R": 0.25, "eyeWide_L": 0.5, "eyeBlink_R": 0.3, "browUp_L": 0.6, "browDown_R": 0.4}
+REGIONS = ["mouth", "eye_l", "eye_r", "brow_l", "brow_r"]
+
+
 def test_the_built_in_rig_sketched_in_blender_is_what_sketchface_run_gives(extension_zip, sketchface, run, tmp_path):
-    job = ROOT / "examples" / "builtin-surprise" / "job.rhai"
-    r = run_case(extension_zip, tmp_path, "builtin", job.parent / "strokes.svg", "rigs/builtin", strategy="correspond.fast")
-    check_against_cli(r, run, job, tmp_path, sketchface.Rig.load("builtin"))
+    # Strokes along the known pose's chains, seen through the rig's camera,
+    # as a stroke file and a job script of the built-in rig.
+    rig = sketchface.Rig.load("builtin")
+    posed = rig.evaluate(POSE)
+    camera = sketchface.builtin_camera()
+    strokes = [
+        {"region": n, "closed": rig.landmarks[n]["closed"], "points": sketchface.project(camera, posed[rig.landmarks[n]["vertices"]]).tolist()}
+        for n in REGIONS
+    ]
+    pose_dir = tmp_path / "pose"
+    pose_dir.mkdir()
+    (pose_dir / "strokes.json").write_text(json.dumps({"strokes": strokes}))
+    regions = ", ".join(f'#{{ name: "{n}", landmarks: rig::{n}() }}' for n in REGIONS)
+    (pose_dir / "job.rhai").write_text(
+        'import "rigs/builtin" as rig;\n'
+        f'#{{ rig: rig::rig(), camera: rig::camera(), lifting_surface: rig::skin(), roi: rig::roi(), strokes: "strokes.json", regions: [{regions}] }}\n'
+    )
+    r = run_case(extension_zip, tmp_path, "builtin", pose_dir / "strokes.json", "rigs/builtin")
+    check_against_cli(r, run, pose_dir / "job.rhai", tmp_path, rig)
+    # The pose comes back in Blender (measured through Python: 0.0108 cm
+    # mean over the ROI, against the neutral's 0.191).
+    roi = rig.groups["face"]
+    error = np.linalg.norm(r["sketch"][roi] - posed[roi], axis=1).mean()
+    assert error < 0.016, error
     # Chains rig init found on the Blender mesh: the key is what `sketchface
     # run` makes of the exported job (the face saved as its rig).
     assert r["found_chains"] == ["brow_l", "brow_r", "eye_l", "eye_r", "mouth", "skin"]
