@@ -8,8 +8,6 @@ Pencil layer named after a region (`mouth`, `eye_l`, `eye_r`, `brow_l`,
 `brow_r`, or a rig script's own) is that region's stroke.
 """
 
-from __future__ import annotations
-
 import json
 import time
 
@@ -40,6 +38,10 @@ def _declared():
 
 
 DECLARED = _declared()
+
+# What an operator reports instead of raising: the scene's problems and
+# sketchface's errors, each with its fix.
+ERRORS = (bridge.BridgeError, OSError) + ((sketchface.SketchfaceError,) if sketchface is not None else ())
 
 
 def _default(plugin: str, name: str, fallback):
@@ -202,7 +204,7 @@ class SKETCHFACE_OT_sketch(bpy.types.Operator):
         settings.progress = 0.0
         try:
             result, notes, times = sketch(context, settings)
-        except (bridge.BridgeError, getattr(sketchface, "SketchfaceError", bridge.BridgeError)) as e:
+        except ERRORS as e:
             settings.status = str(e).splitlines()[0]
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
@@ -247,7 +249,6 @@ def export_job(context, settings, directory: str) -> str:
     lines = []
     spec = {k: v for k, v in job.items() if k not in ("regions", "lifting_surface", "roi")}
     if settings.chains == "SCRIPT":
-        info = bridge.rig_script(sketchface, settings.rig_script, [])
         script = settings.rig_script
         if os.path.isfile(bpy.path.abspath(script)):
             script = os.path.relpath(os.path.splitext(bpy.path.abspath(script))[0], directory)
@@ -261,7 +262,6 @@ def export_job(context, settings, directory: str) -> str:
         if body["roi"] is not None:
             head += "roi: rig::roi(), "
         regions = [f'#{{ name: "{r["name"]}", landmarks: rig::{r["name"]}() }}' for r in job["regions"]]
-        del info
     else:
         session, _ = _session(settings.face, bridge.output_key_names(settings.key_name))
         session.rig.save(os.path.join(directory, "rig"))
@@ -300,7 +300,7 @@ class SKETCHFACE_OT_export_job(bpy.types.Operator):
     def execute(self, context):
         try:
             path = export_job(context, context.scene.sketchface, bpy.path.abspath(self.directory))
-        except (bridge.BridgeError, OSError, getattr(sketchface, "SketchfaceError", bridge.BridgeError)) as e:
+        except ERRORS as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         self.report({"INFO"}, f"SketchFace: wrote {path}; run it with `sketchface run {path}`")
@@ -321,7 +321,7 @@ class SKETCHFACE_OT_find_chains(bpy.types.Operator):
                 raise bridge.BridgeError(f"the sketchface module is not available ({IMPORT_ERROR})")
             session, _ = _session(settings.face, bridge.output_key_names(settings.key_name))
             init = sketchface.rig_init(session.rig)
-        except (bridge.BridgeError, getattr(sketchface, "SketchfaceError", bridge.BridgeError)) as e:
+        except ERRORS as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         chains = dict(init["chains"])
@@ -386,7 +386,7 @@ class SKETCHFACE_OT_add_layers(bpy.types.Operator):
             return {"CANCELLED"}
         try:
             regions, _, _ = regions_and_chains(context.scene, settings)
-        except (bridge.BridgeError, getattr(sketchface, "SketchfaceError", bridge.BridgeError)) as e:
+        except ERRORS as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         have = {layer.name for layer in gp.data.layers}
@@ -456,7 +456,7 @@ class SKETCHFACE_OT_overlay(bpy.types.Operator):
             return {"FINISHED"}
         try:
             _OVERLAY["points"] = _overlay_points(context)
-        except (bridge.BridgeError, getattr(sketchface, "SketchfaceError", bridge.BridgeError)) as e:
+        except ERRORS as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         _OVERLAY["handler"] = bpy.types.SpaceView3D.draw_handler_add(_draw_overlay, (), "WINDOW", "POST_VIEW")

@@ -43,17 +43,9 @@ def main() -> int:
     case.install(args.zip)
     import sketchface
 
+    face, cam, gp, s, import_ms = case.ict_scene(sketchface, Path(args.ict), args.job)
     info = sketchface.rig_script("rigs/ict", [])
-    t = time.perf_counter()
-    face = case.face_from_obj_folder(Path(args.ict))
-    import_ms = (time.perf_counter() - t) * 1e3
-    bpy.context.view_layer.update()
-    cam = case.place_camera(info["camera"], face)
-    bpy.context.view_layer.update()
-    depth = 0.5 * (Vector(info["camera"]["eye"]) - Vector(info["camera"]["target"])).length
-    gp = case.draw_strokes(sketchface.read_strokes(args.job), cam, depth)
-    s = bpy.context.scene.sketchface
-    s.face, s.camera, s.strokes, s.chains, s.rig_script = face, cam, gp, "SCRIPT", "rigs/ict"
+    depth = 0.5 * (Vector(info["camera"]["eye"]) - Vector(info["camera"]["target"])).length  # where the strokes are drawn
 
     def press() -> float:
         t = time.perf_counter()

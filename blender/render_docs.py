@@ -41,12 +41,8 @@ def main() -> int:
     import sketchface
 
     info = sketchface.rig_script("rigs/ict", [])
-    face = case.face_from_obj_folder(Path(args.ict))
-    bpy.context.view_layer.update()
-    cam = case.place_camera(info["camera"], face)
-    bpy.context.view_layer.update()
+    face, cam, gp, s, _ = case.ict_scene(sketchface, Path(args.ict), args.strokes)
     depth = 0.5 * (Vector(info["camera"]["eye"]) - Vector(info["camera"]["target"])).length
-    gp = case.draw_strokes(sketchface.read_strokes(args.strokes), cam, depth)
     gp.data.layers.remove(gp.data.layers["notes"])
     mat = bpy.data.materials.new("stroke")
     bpy.data.materials.create_gpencil_data(mat)
@@ -56,8 +52,6 @@ def main() -> int:
         d = layer.current_frame().drawing
         radius = d.attributes.get("radius") or d.attributes.new("radius", "FLOAT", "POINT")
         radius.data.foreach_set("value", np.full(len(radius.data), 0.06 * depth / 35.0, dtype=np.float32))
-    s = bpy.context.scene.sketchface
-    s.face, s.camera, s.strokes, s.chains, s.rig_script = face, cam, gp, "SCRIPT", "rigs/ict"
     assert bpy.ops.sketchface.sketch() == {"FINISHED"}, s.status
 
     scene = bpy.context.scene

@@ -134,6 +134,24 @@ def draw_strokes(strokes: list[dict], cam: bpy.types.Object, depth: float) -> bp
     return ob
 
 
+def ict_scene(sketchface, ict: Path, strokes: str):
+    """ICT-FaceKit imported, its camera, the strokes drawn, the SketchFace
+    settings pointed at them (for the benchmark and the README figure).
+    Returns (face, camera, Grease Pencil object, settings, import ms)."""
+    info = sketchface.rig_script("rigs/ict", [])
+    t = time.perf_counter()
+    face = face_from_obj_folder(ict)
+    import_ms = (time.perf_counter() - t) * 1e3
+    bpy.context.view_layer.update()
+    cam = place_camera(info["camera"], face)
+    bpy.context.view_layer.update()
+    depth = 0.5 * (Vector(info["camera"]["eye"]) - Vector(info["camera"]["target"])).length
+    gp = draw_strokes(sketchface.read_strokes(strokes), cam, depth)
+    s = bpy.context.scene.sketchface
+    s.face, s.camera, s.strokes, s.chains, s.rig_script = face, cam, gp, "SCRIPT", "rigs/ict"
+    return face, cam, gp, s, import_ms
+
+
 def gp_digest(ob) -> str:
     h = hashlib.sha256()
     for layer in ob.data.layers:
