@@ -90,6 +90,11 @@ class SketchFaceSettings(bpy.types.PropertyGroup):
         items=[("animator", "Animator", "Few shapes, each paying for the motion it makes"), ("plain", "Plain", "The paper's alpha alone")],
         default=PRIOR if PRIOR in ("animator", "plain") else "animator",
     )
+    parallel: BoolProperty(
+        name="Regions in parallel",
+        default=False,
+        description="Search every region against the last pass at once, on all cores (faster with several regions; the energy can be a little higher)",
+    )
     key_name: StringProperty(name="Shape key", default="sketch", description="The shape key the result is written to (replaced on each Sketch)")
     region: StringProperty(name="Region", default="mouth", description="The region a chain picked in Edit Mode is saved for")
     closed: BoolProperty(name="Closed", default=False, description="The picked chain is a closed loop (mouth, eyes)")
@@ -168,6 +173,8 @@ def build_job(context, settings) -> tuple[dict, list[str]]:
         job["beta"] = settings.beta
     if settings.prior != PRIOR:
         job["prior"] = settings.prior
+    if settings.parallel:
+        job["region_passes"] = "parallel"
     return job, notes
 
 
@@ -504,6 +511,7 @@ class VIEW3D_PT_sketchface(bpy.types.Panel):
         row.prop(s, "alpha")
         row.prop(s, "beta")
         box.prop(s, "prior")
+        box.prop(s, "parallel")
         layout.prop(s, "key_name")
         row = layout.row()
         row.scale_y = 1.5

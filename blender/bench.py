@@ -5,7 +5,7 @@ cold (the first press: the rig read from the shape keys, prepared, solved),
 warm with the same strokes, and warm after a stroke is redrawn (each press
 of a redraw moves the mouth stroke by up to a pixel).
 
-    python blender/bench.py --zip blender/dist/sketchface-0.1.0.zip [--ict DIR] [--presses 10]
+    python blender/bench.py --zip blender/dist/sketchface-0.1.0.zip [--ict DIR] [--presses 10] [--parallel]
 
 Run it in a process of its own (it installs the extension into a temporary
 Blender user folder).
@@ -32,6 +32,7 @@ def main() -> int:
     ap.add_argument("--ict", default=str(ROOT.parent / "shared" / "data" / "ict-facekit"))
     ap.add_argument("--job", default=str(ROOT / "examples" / "truth-06" / "strokes.svg"))
     ap.add_argument("--presses", type=int, default=10)
+    ap.add_argument("--parallel", action="store_true", help="regions in parallel (region_passes: parallel)")
     args = ap.parse_args()
     os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="sketchface-bench-"))
     sys.path.insert(0, str(HERE / "tests"))
@@ -44,6 +45,7 @@ def main() -> int:
     import sketchface
 
     face, cam, gp, s, import_ms = case.ict_scene(sketchface, Path(args.ict), args.job)
+    s.parallel = args.parallel
     info = sketchface.rig_script("rigs/ict", [])
     depth = 0.5 * (Vector(info["camera"]["eye"]) - Vector(info["camera"]["target"])).length  # where the strokes are drawn
 

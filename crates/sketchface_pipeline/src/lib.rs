@@ -77,6 +77,11 @@ pub struct Job {
     /// For partial strokes: the landmarks a stroke does not cover stay
     /// where they are seen (true) or follow F1 (false, default).
     pub rest_stays: bool,
+    /// Each pass of the correspondence search runs every region against
+    /// the previous pass's targets, regions in parallel (Jacobi), instead
+    /// of each against the targets the regions before it just chose
+    /// (Gauss-Seidel, default false).
+    pub regions_jacobi: bool,
     /// The weights the strokes were drawn from, when known (`truth.json`
     /// beside a job script): the report then measures the face error.
     pub truth: Option<Vec<f64>>,
@@ -103,6 +108,7 @@ impl Job {
             settle: true,
             search_on_screen: true,
             rest_stays: false,
+            regions_jacobi: false,
             truth: None,
         }
     }

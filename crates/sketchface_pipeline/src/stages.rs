@@ -287,33 +287,57 @@ pub fn correspond(
     let mut targets: Vec<Vec3> = landmarks.all.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
     let mut found: Vec<Option<Correspondence>> = vec![None; regions.len()];
     let mut seen_at: Vec<Vec<Vec3>> = vec![Vec::new(); regions.len()];
+    // One region's search, the others held at `held`.
+    let search = |k: usize, held: &[Vec3]| -> Result<Correspondence> {
+        let r = &regions[k];
+        let n = r.chain.vertices.len();
+        let region_fit = RegionFit::new(fit.joint.as_ref(), fit.lin.as_deref(), landmarks.offsets[k], n, held, fit.factors.clone());
+        let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
+        let problem = CorrespondenceProblem {
+            region: &r.name,
+            chain: &r.chain,
+            chain_positions: &positions,
+            stroke: &strokes[k],
+            fit: &region_fit,
+            params: &job.strategy_params,
+            length_scale: job.rig.length_scale(),
+            ends_pinned: r.partial,
+        };
+        strategy.correspond(&problem)
+    };
     for pass in 0..2 {
-        for (k, r) in regions.iter().enumerate() {
-            // A second search with the same held targets (a job of one
-            // region, or nothing else moved) would find the same answer.
-            let span = landmarks.span(k, r);
-            let held_same = || (0..targets.len()).all(|i| span.contains(&i) || seen_at[k][i] == targets[i]);
-            if pass == 1 && held_same() {
-                continue;
+        if job.regions_jacobi {
+            // Every region against the previous pass's targets, on the
+            // rayon pool.
+            use rayon::prelude::*;
+            let held = targets.clone();
+            let todo: Vec<usize> = (0..regions.len())
+                .filter(|&k| {
+                    let span = landmarks.span(k, &regions[k]);
+                    pass == 0 || !(0..held.len()).all(|i| span.contains(&i) || seen_at[k][i] == held[i])
+                })
+                .collect();
+            let results: Vec<(usize, Result<Correspondence>)> = todo.par_iter().map(|&k| (k, search(k, &held))).collect();
+            for (k, c) in results {
+                let c = c?;
+                targets[landmarks.span(k, &regions[k])].copy_from_slice(&c.targets);
+                seen_at[k] = held.clone();
+                found[k] = Some(c);
             }
-            seen_at[k] = targets.clone();
-            let n = r.chain.vertices.len();
-            let region_fit =
-                RegionFit::new(fit.joint.as_ref(), fit.lin.as_deref(), landmarks.offsets[k], n, &targets, fit.factors.clone());
-            let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
-            let problem = CorrespondenceProblem {
-                region: &r.name,
-                chain: &r.chain,
-                chain_positions: &positions,
-                stroke: &strokes[k],
-                fit: &region_fit,
-                params: &job.strategy_params,
-                length_scale: job.rig.length_scale(),
-                ends_pinned: r.partial,
-            };
-            let c = strategy.correspond(&problem)?;
-            targets[span].copy_from_slice(&c.targets);
-            found[k] = Some(c);
+        } else {
+            for (k, r) in regions.iter().enumerate() {
+                // A second search with the same held targets (a job of one
+                // region, or nothing else moved) would find the same answer.
+                let span = landmarks.span(k, r);
+                let held_same = || (0..targets.len()).all(|i| span.contains(&i) || seen_at[k][i] == targets[i]);
+                if pass == 1 && held_same() {
+                    continue;
+                }
+                seen_at[k] = targets.clone();
+                let c = search(k, &targets)?;
+                targets[span].copy_from_slice(&c.targets);
+                found[k] = Some(c);
+            }
         }
         if progress.cancelled() {
             return Err(Error::Cancelled);

@@ -250,3 +250,28 @@ fn the_fit_comes_from_the_registry_for_the_search_and_for_f1() {
     let e = session.run(&own, &NoProgress).err().unwrap().to_string();
     assert!(e.contains("unknown landmark fit `fit.magic`") && e.contains("fit.dmb") && e.contains("test.exact"), "{e}");
 }
+
+#[test]
+fn regions_in_parallel_search_each_against_the_last_pass() {
+    // The demo's five regions with `regions_jacobi`: each pass runs every
+    // region against the previous pass's targets. Its first pass is then
+    // what each region finds alone against the neutral, so a one-region job
+    // gives the same answer either way; on five regions the landmarks still
+    // land on their strokes, with an energy near the in-turn one.
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let job = demo::demo_job(Arc::clone(&rig), sketchface_rig_builtin::builtin_camera());
+    let mut session = Session::new(registry());
+    let in_turn = session.run(&job, &NoProgress).unwrap();
+    let parallel = session.run(&Job { regions_jacobi: true, ..job.clone() }, &NoProgress).unwrap();
+    let energy = |r: &JobResult| r.regions.iter().map(|g| g.correspondence_energy).sum::<f64>();
+    for reg in &parallel.regions {
+        let n = job.regions.iter().find(|j| j.name == reg.name).unwrap().chain.vertices.len() as f64;
+        assert!(reg.result.landmark_sq_px < 0.25 * n, "{}: {:?}", reg.name, reg.result);
+    }
+    assert!((energy(&parallel) - energy(&in_turn)).abs() <= 0.05 * energy(&in_turn), "{} vs {}", energy(&parallel), energy(&in_turn));
+    let one = Job { regions: job.regions[..1].to_vec(), ..job.clone() };
+    let a = session.run(&one, &NoProgress).unwrap();
+    let b = session.run(&Job { regions_jacobi: true, ..one }, &NoProgress).unwrap();
+    assert_eq!(a.regions[0].targets, b.regions[0].targets);
+    assert_eq!(a.weights, b.weights);
+}

@@ -288,6 +288,12 @@ pub struct JobSpec {
     /// What partial strokes leave: `follow` (F1, default) or `stay`.
     #[serde(default)]
     pub rest: Option<String>,
+    /// How each pass of the correspondence search visits the regions:
+    /// `in_turn` (default: each against the targets the regions before it
+    /// just chose) or `parallel` (each against the previous pass's, on all
+    /// cores).
+    #[serde(default)]
+    pub region_passes: Option<String>,
 }
 
 fn inside(job_dir: &Path, rel: &str, what: &str, script: &Path) -> Result<PathBuf> {
@@ -634,6 +640,19 @@ pub fn build_job_from_parts(
                     script.display().to_string(),
                     format!("unknown rest `{other}`"),
                     "use `follow` (default: what a partial stroke leaves follows F1) or `stay`",
+                ));
+            }
+        };
+    }
+    if let Some(w) = &spec.region_passes {
+        job.regions_jacobi = match w.as_str() {
+            "in_turn" => false,
+            "parallel" => true,
+            other => {
+                return Err(Error::invalid(
+                    script.display().to_string(),
+                    format!("unknown region_passes `{other}`"),
+                    "use `in_turn` (default: each region against the ones before it) or `parallel` (each against the last pass, on all cores)",
                 ));
             }
         };
