@@ -246,3 +246,12 @@ def test_the_readme_example_runs(sketchface, tmp_path, monkeypatch):
     # The pose the stroke was drawn from comes back (jawOpen 0.4).
     assert abs(scope["result"].weights["jawOpen"] - 0.4) < 0.05
     assert (tmp_path / "out" / "weights.json").is_file()
+
+
+def test_ci_runs_the_readmes_test_command():
+    import re
+
+    first = re.search(r"```sh\n(.*?)```", (ROOT / "README.md").read_text(), re.S).group(1).splitlines()
+    ci = [line for line in (ROOT / ".ci" / "run").read_text().splitlines() if line.strip() and not line.startswith("#")]
+    assert first[0] == "cargo run --release -- demo"
+    assert ci[-1] == first[1], "the README's test command and .ci/run's last line differ"
