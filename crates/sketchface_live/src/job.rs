@@ -181,6 +181,9 @@ pub struct LiveJob {
     /// Which of `rig_files` are folders (decided when the rig is loaded, not
     /// on every file event).
     rig_is_dir: Vec<bool>,
+    /// What the last full run's search found: a preview searches only the
+    /// region being drawn, the others held at it.
+    last_search: Option<Arc<sketchface_pipeline::HeldSearch>>,
 }
 
 /// `path` with its folder made canonical (the file itself need not exist),
@@ -225,6 +228,7 @@ impl LiveJob {
             stroke_files: Vec::new(),
             rig_files: Vec::new(),
             rig_is_dir: Vec::new(),
+            last_search: None,
         }
     }
 
@@ -269,6 +273,7 @@ impl LiveJob {
         self.session = Session::new(self.registry.clone());
         self.loaded = None;
         self.job = None;
+        self.last_search = None;
     }
 
     /// Brings the job up to date after `changed` files changed (empty:
@@ -302,6 +307,7 @@ impl LiveJob {
         self.overrides.apply(&mut job, &self.registry)?;
         let t = Instant::now();
         let result = self.session.run(&job, progress)?;
+        self.last_search = result.search.clone();
         let run_ms = ms(t);
         let (out_dir, times) = if self.write_outputs {
             progress.event(sketchface_core::ProgressEvent::Stage { name: "outputs".into() });
@@ -340,8 +346,12 @@ impl LiveJob {
                 "draw for one of the job's regions",
             )
         })?;
+        let name = stroke.region.clone();
         region.stroke = stroke;
         region.notes.clear();
+        // Only the drawn region is searched; the others keep what the last
+        // full run found (the full job runs again when the stroke is saved).
+        job.preview_of = self.last_search.clone().map(|held| (name, held));
         let t = Instant::now();
         let result = self.session.run(&job, progress)?;
         let run_ms = ms(t);
@@ -357,6 +367,8 @@ impl LiveJob {
 
     fn reload_script(&mut self, rigs: &mut Rigs, progress: &dyn Progress) -> Result<()> {
         progress.event(sketchface_core::ProgressEvent::Stage { name: "script".into() });
+        // A search found on another rig or script is no preview's to hold.
+        self.last_search = None;
         let mut loaded = sketchface_script::load_job(&self.path, Arc::new(AtomicBool::new(false)))?;
         // From here on the new script's files are the ones to watch, even
         // if building the job fails (a missing stroke file appears later).

@@ -82,6 +82,11 @@ pub struct Job {
     /// of each against the targets the regions before it just chose
     /// (Gauss-Seidel, default false).
     pub regions_jacobi: bool,
+    /// A preview of one region being drawn: only the region named here is
+    /// searched (once), the others keep what an earlier run's search found
+    /// for them. Ignored (the whole search runs) when that search was for
+    /// other regions or chains, or the job has partial strokes.
+    pub preview_of: Option<(String, Arc<HeldSearch>)>,
     /// The weights the strokes were drawn from, when known (`truth.json`
     /// beside a job script): the report then measures the face error.
     pub truth: Option<Vec<f64>>,
@@ -109,6 +114,7 @@ impl Job {
             search_on_screen: true,
             rest_stays: false,
             regions_jacobi: false,
+            preview_of: None,
             truth: None,
         }
     }
@@ -168,6 +174,18 @@ pub struct Timings {
     pub total_ms: f64,
 }
 
+/// What a run's correspondence search found, for a preview that searches
+/// one region again with the others held ([`Job::preview_of`]).
+#[derive(Clone, Debug)]
+pub struct HeldSearch {
+    /// The regions' names and chain lengths it was found for.
+    pub regions: Vec<(String, usize)>,
+    /// Per landmark, in the search's space.
+    pub targets: Vec<Vec3>,
+    /// Each region's correspondence.
+    pub found: Vec<sketchface_core::Correspondence>,
+}
+
 /// The result of a run.
 #[derive(Clone, Debug)]
 pub struct JobResult {
@@ -182,6 +200,8 @@ pub struct JobResult {
     pub timings: Timings,
     /// Whether F2's factorisation came from the session cache.
     pub f2_cached: bool,
+    /// What the search found (for previews of one region).
+    pub search: Option<Arc<HeldSearch>>,
 }
 
 impl JobResult {
@@ -316,7 +336,21 @@ impl Session {
         let t = Instant::now();
         let landmarks = stages::Landmarks::new(&eff, &still);
         let search = stages::search_fit(&mut self.caches, fit.as_ref(), job, &landmarks)?;
-        let assignment = stages::correspond(strategy.as_ref(), job, &eff, &landmarks, &search, &lifted, progress)?;
+        let held = job.preview_of.as_ref().and_then(|(region, held)| {
+            let same = eff.len() == job.regions.len()
+                && eff.iter().map(|r| (r.name.clone(), r.chain.vertices.len())).eq(held.regions.iter().cloned());
+            let k = eff.iter().position(|r| r.name == *region)?;
+            same.then_some((k, held.as_ref()))
+        });
+        let assignment = match held {
+            Some((k, held)) => stages::correspond_one(strategy.as_ref(), job, &eff, &landmarks, &search, &lifted, k, held)?,
+            None => stages::correspond(strategy.as_ref(), job, &eff, &landmarks, &search, &lifted, progress)?,
+        };
+        let found_search = Arc::new(HeldSearch {
+            regions: eff.iter().map(|r| (r.name.clone(), r.chain.vertices.len())).collect(),
+            targets: assignment.targets.clone(),
+            found: assignment.found.clone(),
+        });
         timings.correspond_ms = ms(t);
         progress.event(ProgressEvent::Advance { by: 1 });
 
@@ -347,6 +381,7 @@ impl Session {
             distortion,
             timings,
             f2_cached: f2.cached,
+            search: Some(found_search),
         })
     }
 }

@@ -349,6 +349,53 @@ pub fn correspond(
     Ok(Assignment { targets, pixels, found })
 }
 
+/// A preview's search: region `k` searched once, every other region held
+/// at what `held` (an earlier run's search) found for it.
+///
+/// # Errors
+/// The strategy's error.
+#[allow(clippy::too_many_arguments)]
+pub fn correspond_one(
+    strategy: &dyn CorrespondenceStrategy,
+    job: &Job,
+    regions: &[RegionJob],
+    landmarks: &Landmarks,
+    fit: &SearchFit,
+    lifted: &Lifted,
+    k: usize,
+    held: &crate::HeldSearch,
+) -> Result<Assignment> {
+    let p0 = &job.rig.neutral.positions;
+    let r = &regions[k];
+    let stroke = match &fit.plane {
+        Some(plane) => {
+            let l = &lifted.strokes[k];
+            LiftedStroke { pixels: l.pixels.clone(), points: l.pixels.iter().map(|q| plane.point(q)).collect(), hit: l.hit.clone(), closed: l.closed }
+        }
+        None => lifted.strokes[k].clone(),
+    };
+    let mut targets = held.targets.clone();
+    let n = r.chain.vertices.len();
+    let region_fit = RegionFit::new(fit.joint.as_ref(), fit.lin.as_deref(), landmarks.offsets[k], n, &targets, fit.factors.clone());
+    let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
+    let problem = CorrespondenceProblem {
+        region: &r.name,
+        chain: &r.chain,
+        chain_positions: &positions,
+        stroke: &stroke,
+        fit: &region_fit,
+        params: &job.strategy_params,
+        length_scale: job.rig.length_scale(),
+        ends_pinned: r.partial,
+    };
+    let c = strategy.correspond(&problem)?;
+    targets[landmarks.span(k, r)].copy_from_slice(&c.targets);
+    let mut found = held.found.clone();
+    found[k] = c;
+    let pixels = targets.iter().map(|p| fit.plane.as_ref().map_or_else(|| job.camera.project(p).0, |plane| plane.pixel(p))).collect();
+    Ok(Assignment { targets, pixels, found })
+}
+
 /// F1's answer and the targets F2 pins the landmarks to.
 pub struct F1 {
     pub weights: Vec<f64>,

@@ -275,3 +275,42 @@ fn regions_in_parallel_search_each_against_the_last_pass() {
     assert_eq!(a.regions[0].targets, b.regions[0].targets);
     assert_eq!(a.weights, b.weights);
 }
+
+#[test]
+fn a_preview_searches_only_the_drawn_region_and_holds_the_others() {
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let job = demo::demo_job(Arc::clone(&rig), sketchface_rig_builtin::builtin_camera());
+    let mut session = Session::new(registry());
+    let full = session.run(&job, &NoProgress).unwrap();
+    let held = full.search.clone().unwrap();
+    // The mouth redrawn 3 px higher, previewed with the others held.
+    let mut drawn = job.clone();
+    for p in &mut drawn.regions[0].stroke.points {
+        p.y -= 3.0;
+    }
+    let name = drawn.regions[0].name.clone();
+    let preview = session.run(&Job { preview_of: Some((name.clone(), Arc::clone(&held))), ..drawn.clone() }, &NoProgress).unwrap();
+    let search = preview.search.clone().unwrap();
+    for (k, r) in drawn.regions.iter().enumerate() {
+        if r.name == name {
+            assert_ne!(search.found[k], held.found[k], "the drawn region is searched again");
+        } else {
+            assert_eq!(search.found[k], held.found[k], "{} is held", r.name);
+        }
+    }
+    // The landmarks still land on the strokes (F1 and F2 run as always).
+    for reg in &preview.regions {
+        let n = drawn.regions.iter().find(|j| j.name == reg.name).unwrap().chain.vertices.len() as f64;
+        assert!(reg.result.landmark_sq_px < 0.25 * n, "{}: {:?}", reg.name, reg.result);
+    }
+    // A held search for other regions is ignored: the whole search runs.
+    let other = Job { preview_of: Some((name, held)), regions: drawn.regions[..2].to_vec(), ..drawn.clone() };
+    let a = session.run(&other, &NoProgress).unwrap();
+    let b = session.run(&Job { preview_of: None, ..other }, &NoProgress).unwrap();
+    assert_eq!(a.weights, b.weights);
+    // And the released stroke runs the whole job, as `run` does.
+    let released = session.run(&drawn, &NoProgress).unwrap();
+    let fresh = Session::new(registry()).run(&drawn, &NoProgress).unwrap();
+    assert_eq!(released.weights, fresh.weights);
+    assert_eq!(released.positions, fresh.positions);
+}
