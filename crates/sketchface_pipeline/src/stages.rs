@@ -254,6 +254,50 @@ pub struct Assignment {
     pub found: Vec<Correspondence>,
 }
 
+/// A lifted stroke as the search sees it: on the image plane when the
+/// search runs there, else as lifted.
+fn searched_stroke(fit: &SearchFit, l: &LiftedStroke) -> LiftedStroke {
+    match &fit.plane {
+        Some(plane) => LiftedStroke {
+            pixels: l.pixels.clone(),
+            points: l.pixels.iter().map(|q| plane.point(q)).collect(),
+            hit: l.hit.clone(),
+            closed: l.closed,
+        },
+        None => l.clone(),
+    }
+}
+
+/// Region `k`'s search, every other landmark held at `held`.
+#[allow(clippy::too_many_arguments)]
+fn search_region(
+    strategy: &dyn CorrespondenceStrategy,
+    job: &Job,
+    regions: &[RegionJob],
+    landmarks: &Landmarks,
+    fit: &SearchFit,
+    stroke: &LiftedStroke,
+    k: usize,
+    held: &[Vec3],
+) -> Result<Correspondence> {
+    let p0 = &job.rig.neutral.positions;
+    let r = &regions[k];
+    let region_fit =
+        RegionFit::new(fit.joint.as_ref(), fit.lin.as_deref(), landmarks.offsets[k], r.chain.vertices.len(), held, fit.factors.clone());
+    let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
+    let problem = CorrespondenceProblem {
+        region: &r.name,
+        chain: &r.chain,
+        chain_positions: &positions,
+        stroke,
+        fit: &region_fit,
+        params: &job.strategy_params,
+        length_scale: job.rig.length_scale(),
+        ends_pinned: r.partial,
+    };
+    strategy.correspond(&problem)
+}
+
 /// The correspondence search, two passes over the regions, each with the
 /// others held at their current targets. A region's second search is
 /// skipped when the targets it holds are those of its first (one region,
@@ -271,40 +315,12 @@ pub fn correspond(
     progress: &dyn Progress,
 ) -> Result<Assignment> {
     let p0 = &job.rig.neutral.positions;
-    let strokes: Vec<LiftedStroke> = match &fit.plane {
-        Some(plane) => lifted
-            .strokes
-            .iter()
-            .map(|l| LiftedStroke {
-                pixels: l.pixels.clone(),
-                points: l.pixels.iter().map(|q| plane.point(q)).collect(),
-                hit: l.hit.clone(),
-                closed: l.closed,
-            })
-            .collect(),
-        None => lifted.strokes.clone(),
-    };
+    let strokes: Vec<LiftedStroke> = lifted.strokes.iter().map(|l| searched_stroke(fit, l)).collect();
     let mut targets: Vec<Vec3> = landmarks.all.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
     let mut found: Vec<Option<Correspondence>> = vec![None; regions.len()];
     let mut seen_at: Vec<Vec<Vec3>> = vec![Vec::new(); regions.len()];
     // One region's search, the others held at `held`.
-    let search = |k: usize, held: &[Vec3]| -> Result<Correspondence> {
-        let r = &regions[k];
-        let n = r.chain.vertices.len();
-        let region_fit = RegionFit::new(fit.joint.as_ref(), fit.lin.as_deref(), landmarks.offsets[k], n, held, fit.factors.clone());
-        let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
-        let problem = CorrespondenceProblem {
-            region: &r.name,
-            chain: &r.chain,
-            chain_positions: &positions,
-            stroke: &strokes[k],
-            fit: &region_fit,
-            params: &job.strategy_params,
-            length_scale: job.rig.length_scale(),
-            ends_pinned: r.partial,
-        };
-        strategy.correspond(&problem)
-    };
+    let search = |k: usize, held: &[Vec3]| search_region(strategy, job, regions, landmarks, fit, &strokes[k], k, held);
     for pass in 0..2 {
         if job.regions_jacobi {
             // Every region against the previous pass's targets, on the
@@ -365,31 +381,9 @@ pub fn correspond_one(
     k: usize,
     held: &crate::HeldSearch,
 ) -> Result<Assignment> {
-    let p0 = &job.rig.neutral.positions;
-    let r = &regions[k];
-    let stroke = match &fit.plane {
-        Some(plane) => {
-            let l = &lifted.strokes[k];
-            LiftedStroke { pixels: l.pixels.clone(), points: l.pixels.iter().map(|q| plane.point(q)).collect(), hit: l.hit.clone(), closed: l.closed }
-        }
-        None => lifted.strokes[k].clone(),
-    };
     let mut targets = held.targets.clone();
-    let n = r.chain.vertices.len();
-    let region_fit = RegionFit::new(fit.joint.as_ref(), fit.lin.as_deref(), landmarks.offsets[k], n, &targets, fit.factors.clone());
-    let positions: Vec<Vec3> = r.chain.vertices.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
-    let problem = CorrespondenceProblem {
-        region: &r.name,
-        chain: &r.chain,
-        chain_positions: &positions,
-        stroke: &stroke,
-        fit: &region_fit,
-        params: &job.strategy_params,
-        length_scale: job.rig.length_scale(),
-        ends_pinned: r.partial,
-    };
-    let c = strategy.correspond(&problem)?;
-    targets[landmarks.span(k, r)].copy_from_slice(&c.targets);
+    let c = search_region(strategy, job, regions, landmarks, fit, &searched_stroke(fit, &lifted.strokes[k]), k, &targets)?;
+    targets[landmarks.span(k, &regions[k])].copy_from_slice(&c.targets);
     let mut found = held.found.clone();
     found[k] = c;
     let pixels = targets.iter().map(|p| fit.plane.as_ref().map_or_else(|| job.camera.project(p).0, |plane| plane.pixel(p))).collect();
