@@ -272,3 +272,51 @@ fn refine_never_raises_the_energy_and_lands_nearer_the_truth() {
     eprintln!("built-in: total mean target error, fast {total_fast:.4}, refine {total_refine:.4}");
     assert!(total_refine < total_fast, "refine should land nearer the truth: {total_refine} vs {total_fast}");
 }
+
+/// 1,000 random strokes on the built-in rig: a random expression (every
+/// shape drawn at random, most at zero), a random region, start sample,
+/// direction and sample count (40 to 80), each sample jittered by up to a
+/// sample spacing along each axis. Returns how often `correspond.fast`
+/// with each of `params` ends above `correspond.exhaustive`'s energy.
+fn random_stroke_disagreements(params: &[Params]) -> Vec<usize> {
+    let rig = sketchface::builtin_rig().unwrap();
+    let regions: Vec<&LandmarkSet> = rig.landmarks.values().collect();
+    let mut values = sketchface::core::testing::pseudo_random(200_000, 0.0, 1.0, 2026).into_iter();
+    let mut rnd = || values.next().unwrap_or(0.5);
+    let mut disagree = vec![0; params.len()];
+    for _ in 0..1000 {
+        let w: Vec<f64> = (0..rig.shapes.len()).map(|_| if rnd() < 0.3 { rnd() } else { 0.0 }).collect();
+        let posed = rig.evaluate(&w);
+        let set = regions[(rnd() * regions.len() as f64) as usize % regions.len()];
+        let samples = 40 + (rnd() * 40.0) as usize;
+        let mut stroke = stroke_from(set, &posed, samples, (rnd() * samples as f64) as usize, rnd() < 0.5);
+        let spacing = sketchface::core::sketch::polyline_length(&stroke, set.closed) / samples as f64;
+        for p in &mut stroke {
+            *p += Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * (2.0 * spacing);
+        }
+        let case = Case { name: "random".into(), set: set.clone(), truth: Vec::new(), stroke };
+        let ex = run(&rig, &case, "correspond.exhaustive", &Params::new());
+        for (p, d) in params.iter().zip(&mut disagree) {
+            let fast = run(&rig, &case, "correspond.fast", p);
+            if fast.energy > ex.energy * (1.0 + 1e-9) + 1e-12 {
+                *d += 1;
+            }
+        }
+    }
+    disagree
+}
+
+#[test]
+fn fast_agrees_with_exhaustive_on_random_strokes() {
+    // Measured when the fast search's exact fits gained neighbour bounds
+    // and warm starts (issue 23, release build): none of 1,000 with 8, 4
+    // (the default) or 2 seeds, 7 with one seed. A change to the search's
+    // pyramid (stride, seeds, descent) must not raise it.
+    // The strokes are hard enough to tell: one seed misses on some.
+    let d = random_stroke_disagreements(&[Params::new(), Params::new().with("seeds", ParamValue::Number(1.0))]);
+    eprintln!("correspond.fast above correspond.exhaustive on {} of 1,000 random strokes ({} with one seed)", d[0], d[1]);
+    assert!(d[0] <= DISAGREEMENTS, "{} of 1,000 (was {DISAGREEMENTS})", d[0]);
+    assert!(d[1] > 0, "one seed agreed everywhere: the strokes no longer test the search");
+}
+
+const DISAGREEMENTS: usize = 0;

@@ -16,12 +16,16 @@
 //! re-scoring: ~20 steps each). [`solve_box_qp_cached`] therefore first runs
 //! the primal-dual active-set method (Hintermüller, Ito & Kunisch 2002, a
 //! semismooth Newton method: every bound whose multiplier or value says so
-//! changes at once); its fixed point satisfies the KKT conditions exactly,
-//! so it is the same minimiser. Should it not settle within a few
-//! iterations (it can cycle on general `H`), the primal method finishes
-//! from where it stopped.
+//! changes at once), safeguarded as block principal pivoting (Júdice &
+//! Pires 1994): when a full exchange stops lowering the number of
+//! wrong-sided variables, one variable moves at a time until it does,
+//! which cannot cycle on a positive definite `H` (plain primal-dual steps
+//! can: on ICT's mouth 18 % of the search's fits did not settle in 12 of
+//! them). Its end point satisfies the KKT conditions, so it is the same
+//! minimiser. The primal method remains behind it, from where it stopped,
+//! should a step limit ever be met.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
@@ -43,7 +47,7 @@ pub struct FactorCache {
 impl FactorCache {
     /// An empty cache for one `H`; use a new cache when `H` changes.
     pub fn new(capacity: usize) -> Self {
-        Self { factors: HashMap::new(), older: HashMap::new(), capacity: capacity.max(1), factored: 0, reused: 0 }
+        Self { factors: HashMap::default(), older: HashMap::default(), capacity: capacity.max(1), factored: 0, reused: 0 }
     }
 
     fn get(&mut self, key: &[bool]) -> Option<&Cholesky<f64, Dyn>> {
@@ -95,7 +99,7 @@ pub fn solve_box_qp_cached(
     start: &DVector<f64>,
     cache: Option<&mut FactorCache>,
 ) -> Option<BoxQpSolution> {
-    solve_inner(h, g, lower, upper, start, cache, 12)
+    solve_inner(h, g, lower, upper, start, cache, 10 * g.len() + 50)
 }
 
 fn solve_inner(
@@ -222,8 +226,17 @@ fn free_solve(
     }
 }
 
-/// The primal-dual active-set iteration. `Ok` at a fixed point (the exact
-/// minimiser); `Err((last iterate, iterations))` when it does not settle.
+/// The primal-dual active-set iteration, safeguarded as block principal
+/// pivoting (Júdice & Pires 1994; Portugal, Júdice & Vicente 1994): each
+/// step solves on the free set with the bound ones at their bounds and
+/// moves every variable that is on the wrong side (a free one outside the
+/// box to its bound, a bound one with a multiplier of the wrong sign to
+/// the free set). While that lowers the number of such variables, all of
+/// them move at once; after [`FULL_EXCHANGE_TRIES`] steps without a new
+/// lowest count, only the last of them moves (Murty's rule), which ends in
+/// finitely many steps when `H` is positive definite, then all again once
+/// the count falls. `Ok` at the KKT point (the exact minimiser);
+/// `Err((last iterate, iterations))` only at the step limit.
 fn primal_dual(
     h: &DMatrix<f64>,
     g: &DVector<f64>,
@@ -234,28 +247,26 @@ fn primal_dual(
     max_iterations: usize,
 ) -> std::result::Result<BoxQpSolution, (DVector<f64>, usize)> {
     let n = g.len();
-    let c = (h.diagonal().sum() / n.max(1) as f64).max(1e-300);
     let mut w = DVector::from_fn(n, |i, _| start[i].clamp(lower[i], upper[i]));
-    let mut prev: Option<Vec<Bound>> = None;
+    // The first guess: the variables the start holds at a bound (a warm
+    // start's own active set). Measured on the correspondence search, this
+    // takes fewer steps than a semismooth Newton guess from the start's
+    // gradient (ICT's mouth: 7,159 steps a run against 8,568).
+    let mut state: Vec<Bound> = (0..n)
+        .map(|i| {
+            if lower[i] >= upper[i] || start[i] <= lower[i] {
+                Bound::Lower
+            } else if start[i] >= upper[i] {
+                Bound::Upper
+            } else {
+                Bound::Free
+            }
+        })
+        .collect();
+    let scale = g.amax().max(h.amax()).max(1e-300);
+    let mut fewest = usize::MAX;
+    let mut tries = FULL_EXCHANGE_TRIES;
     for it in 0..max_iterations {
-        let z = h * &w - g;
-        let state: Vec<Bound> = (0..n)
-            .map(|i| {
-                let t = w[i] - z[i] / c;
-                if lower[i] >= upper[i] || t <= lower[i] {
-                    Bound::Lower
-                } else if t >= upper[i] {
-                    Bound::Upper
-                } else {
-                    Bound::Free
-                }
-            })
-            .collect();
-        if prev.as_ref() == Some(&state) {
-            // Fixed point: free variables strictly inside with zero
-            // gradient, bound ones with multipliers of the right sign.
-            return Ok(BoxQpSolution { w, state, steps: it });
-        }
         for i in 0..n {
             match state[i] {
                 Bound::Lower => w[i] = lower[i],
@@ -274,10 +285,44 @@ fn primal_dual(
                 w[i] += p[a];
             }
         }
-        prev = Some(state);
+        let grad = h * &w - g;
+        let tol = 1e-12 * scale * (1.0 + w.amax());
+        let wrong: Vec<(usize, Bound)> = (0..n)
+            .filter_map(|i| match state[i] {
+                Bound::Free if w[i] < lower[i] => Some((i, Bound::Lower)),
+                Bound::Free if w[i] > upper[i] => Some((i, Bound::Upper)),
+                Bound::Lower if lower[i] < upper[i] && grad[i] < -tol => Some((i, Bound::Free)),
+                Bound::Upper if grad[i] > tol => Some((i, Bound::Free)),
+                _ => None,
+            })
+            .collect();
+        if wrong.is_empty() {
+            return Ok(BoxQpSolution { w, state, steps: it + 1 });
+        }
+        let all = if wrong.len() < fewest {
+            fewest = wrong.len();
+            tries = FULL_EXCHANGE_TRIES;
+            true
+        } else if tries > 0 {
+            tries -= 1;
+            true
+        } else {
+            false
+        };
+        if all {
+            for &(i, to) in &wrong {
+                state[i] = to;
+            }
+        } else if let Some(&(i, to)) = wrong.last() {
+            state[i] = to;
+        }
     }
     Err((w, max_iterations))
 }
+
+/// How many full exchanges block principal pivoting tries without a new
+/// lowest count of wrong-sided variables before it moves one at a time.
+const FULL_EXCHANGE_TRIES: usize = 3;
 
 /// Largest violation of the KKT conditions at `w` (zero at the solution):
 /// free gradients, wrong-signed multipliers, and bound violations.
@@ -336,6 +381,33 @@ mod tests {
                 }
             }
             assert!(f(&s.w) <= best + 1e-12, "{} > {}", f(&s.w), best);
+        }
+    }
+
+    #[test]
+    fn block_pivoting_settles_where_plain_primal_dual_steps_cycle() {
+        // Ill-conditioned problems the size of F1's (57 shapes of strongly
+        // correlated deltas), from cold and warm starts: the safeguarded
+        // iteration always reaches the KKT point by itself (never the
+        // primal fallback) and agrees with the primal method.
+        let mut values = crate::testing::pseudo_random(200_000, -1.0, 1.0, 4242).into_iter();
+        let mut rnd = || values.next().unwrap_or(0.0);
+        let n = 57;
+        let base = DMatrix::from_fn(90, 6, |_, _| rnd());
+        let a = DMatrix::from_fn(90, n, |r, c| base[(r, c % 6)] + 0.05 * rnd());
+        let h = a.transpose() * &a + DMatrix::identity(n, n) * 1e-3;
+        let (lo, hi) = (vec![0.0; n], vec![1.0; n]);
+        let mut cache = FactorCache::new(64);
+        let mut last = DVector::zeros(n);
+        for k in 0..60 {
+            let g = DVector::from_fn(n, |_, _| 20.0 * rnd());
+            let start = if k % 2 == 0 { DVector::zeros(n) } else { last.clone() };
+            let pd = primal_dual(&h, &g, &lo, &hi, &start, Some(&mut cache), 10 * n + 50);
+            let Ok(pd) = pd else { panic!("problem {k}: block pivoting did not settle") };
+            assert!(kkt_violation(&h, &g, &lo, &hi, &pd.w) < 1e-8, "problem {k}");
+            let primal = solve_inner(&h, &g, &lo, &hi, &DVector::zeros(n), None, 0).unwrap();
+            assert!((&primal.w - &pd.w).amax() < 1e-7, "problem {k}");
+            last = pd.w;
         }
     }
 

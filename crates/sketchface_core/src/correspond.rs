@@ -32,8 +32,11 @@ pub struct LinearFit {
     pub d: nalgebra::DMatrix<f64>,
     /// Neutral landmark positions, stacked.
     pub b0: nalgebra::DVector<f64>,
-    /// F1's Hessian `D^T D + alpha I` (shapes x shapes): the bounded fit of
-    /// targets `P` is the box QP with `H` and `g = H (G P + g0)`.
+    /// F1's Hessian `D^T D + R` (shapes x shapes), `R` the prior's Hessian
+    /// (`alpha I` for `fit.dmb`): the bounded fit of targets `P` is the box
+    /// QP with `H` and `g = H (G P + g0)`. `R` must be positive
+    /// semidefinite (a convex prior): the fast search's lower bounds rest
+    /// on `||D x|| <= ||x||_H`.
     pub h: nalgebra::DMatrix<f64>,
     /// Weight bounds (infinite when unbounded).
     pub lower: Vec<f64>,

@@ -22,7 +22,7 @@
 //! from the truth on clean strokes; the bend term is kept for rough,
 //! hand-drawn ones, where the paper found it places the corners.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use nalgebra::{DMatrix, DVector};
 use sketchface_core::{CorrespondenceProblem, Error, LandmarkSet, LiftedStroke, LinearFit, ParamDefault, ParamSpec, Params, Result, Vec3};
@@ -38,20 +38,11 @@ pub enum Spacing {
 
 /// Search settings from the strategy parameters.
 /// Eq. 2's bend weight, shared by every search.
-pub const BETA: ParamSpec = ParamSpec::number(
-    "beta",
-    0.01,
-    0.0,
-    100.0,
-    "eq. 2's bend weight, over the rig's length scale squared (0: position alone)",
-);
+pub const BETA: ParamSpec =
+    ParamSpec::number("beta", 0.01, 0.0, 100.0, "eq. 2's bend weight, over the rig's length scale squared (0: position alone)");
 /// How landmarks between anchors spread along the stroke.
-pub const SPACING: ParamSpec = ParamSpec::choice(
-    "spacing",
-    "proportional",
-    &["proportional", "even"],
-    "landmarks between anchors: spaced as on the face, or evenly",
-);
+pub const SPACING: ParamSpec =
+    ParamSpec::choice("spacing", "proportional", &["proportional", "even"], "landmarks between anchors: spaced as on the face, or evenly");
 /// The fast search's first-level stride.
 pub const STRIDE: ParamSpec = ParamSpec::integer(
     "stride",
@@ -60,9 +51,14 @@ pub const STRIDE: ParamSpec = ParamSpec::integer(
     100_000,
     "the fast search's coarse level scores every stride-th stroke sample",
 );
-/// The fast search's seeds.
-pub const SEEDS: ParamSpec =
-    ParamSpec::integer("seeds", ParamDefault::Number(8.0), 1, 10_000, "the fast search's best coarse candidates refined by descent");
+/// The fast search's seeds (default [`SEEDS_DEFAULT`]).
+pub const SEEDS: ParamSpec = ParamSpec::integer(
+    "seeds",
+    ParamDefault::Number(SEEDS_DEFAULT as f64),
+    1,
+    10_000,
+    "the fast search's best coarse candidates refined by descent",
+);
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Settings {
@@ -325,6 +321,20 @@ impl Layout {
         out
     }
 
+    /// How far apart two candidates are, in samples (wrapped on a closed
+    /// stroke; `usize::MAX` between directions).
+    pub fn distance(&self, c: Candidate, d: Candidate) -> usize {
+        if c.dir != d.dir {
+            return usize::MAX;
+        }
+        let n = self.samples();
+        let gap = |x: usize, y: usize| {
+            let g = x.abs_diff(y);
+            if self.stroke_closed { g.min(n - g) } else { g }
+        };
+        gap(c.a, d.a) + gap(c.b, d.b)
+    }
+
     /// The stroke point at arc length `u` (wrapped on a closed stroke).
     pub fn point_at(&self, u: f64) -> Vec3 {
         let n = self.stroke.len();
@@ -554,6 +564,96 @@ struct Eval {
     lb: f64,
 }
 
+/// An exactly fitted candidate, kept for the bounds and warm starts of its
+/// neighbours.
+struct Fitted {
+    /// Its targets, stacked.
+    pv: DVector<f64>,
+    /// Its unbounded weights `u = G P + g0`.
+    u: DVector<f64>,
+    /// Its bounded weights.
+    w: DVector<f64>,
+    /// `sqrt` of its position term at the bounded weights.
+    root: f64,
+}
+
+/// The bounded F1 of stacked targets `pv` with unbounded weights `u`: the
+/// box QP of F1's Hessian (`g = H u`), started from `start`. Returns the
+/// solution and the fitted landmarks, stacked.
+///
+/// # Errors
+/// When the box QP does not converge (never seen).
+pub fn bounded_fit(
+    lin: &LinearFit,
+    u: &DVector<f64>,
+    start: &DVector<f64>,
+    cache: Option<&mut sketchface_core::box_qp::FactorCache>,
+) -> Result<(sketchface_core::box_qp::BoxQpSolution, DVector<f64>)> {
+    let g = &lin.h * u;
+    let s = sketchface_core::box_qp::solve_box_qp_cached(&lin.h, &g, &lin.lower, &lin.upper, start, cache)
+        .ok_or_else(|| Error::invalid("correspond.fast", "the bounded fit did not converge", "report this bug"))?;
+    let f = &lin.d * &s.w + &lin.b0;
+    Ok((s, f))
+}
+
+/// A lower bound of `sqrt(R(c))`, the position term of candidate `c` at
+/// its bounded F1 weights, from an exactly fitted candidate `c'`: with
+/// `root = sqrt(R(c'))`, `dp = P(c) - P(c')` and `du = u(c) - u(c')` (the
+/// unbounded weights, `du = G dp`),
+///
+/// `sqrt(R(c)) >= root - ||dp|| - ||du||_H`.
+///
+/// The bounded weights are the `H`-norm projection of the unbounded ones
+/// onto the box (F1 is `(w - u)^T H (w - u)` plus a constant), projection
+/// onto a convex set is non-expansive, and `||D x|| <= ||x||_H` since
+/// `H = D^T D + R` with the prior's `R` positive semidefinite; the
+/// residual `P - b0 - D w` then moves by at most `||dp|| + ||du||_H`. The
+/// upper bound `root + ||dp|| + ||du||_H` follows the same way.
+pub fn neighbour_root_bounds(root: f64, dp_norm: f64, du_h_norm: f64) -> (f64, f64) {
+    ((root - dp_norm - du_h_norm).max(0.0), root + dp_norm + du_h_norm)
+}
+
+/// How the fast search re-scores the candidates whose weights leave the
+/// box (the levers of its exact fits, for measuring them; the plugin uses
+/// the default).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FastOptions {
+    /// Bound a candidate from its exactly fitted neighbours
+    /// ([`neighbour_root_bounds`]) and skip its exact fit when the bound
+    /// cannot win.
+    pub neighbour_bounds: bool,
+    /// Start an exact fit from its nearest fitted neighbour's weights
+    /// (else from the last fit's).
+    pub warm_from_nearest: bool,
+}
+
+impl Default for FastOptions {
+    fn default() -> Self {
+        Self { neighbour_bounds: true, warm_from_nearest: true }
+    }
+}
+
+/// What a fast search found and what it took.
+#[derive(Clone, Copy, Debug)]
+pub struct FastSearch {
+    pub candidate: Candidate,
+    /// Its exact eq. 2 energy.
+    pub energy: f64,
+    /// Candidates scored by F1's affine form.
+    pub evaluated: usize,
+    /// Exact bounded fits.
+    pub exact_fits: usize,
+    /// Candidates outside the box whose exact fit a neighbour's bound
+    /// made unnecessary.
+    pub pruned_by_neighbours: usize,
+    /// Active-set steps of the exact fits together.
+    pub qp_steps: usize,
+}
+
+/// How far the neighbour bounds and warm starts look, in samples per
+/// anchor.
+const NEIGHBOUR_RADIUS: usize = 2;
+
 struct Model<'a> {
     lin: LinearFit,
     q: DMatrix<f64>,
@@ -562,28 +662,33 @@ struct Model<'a> {
 }
 
 impl Model<'_> {
-    /// The exact eq. 2 energy of a candidate whose weights leave the box:
-    /// the bounded F1 as a box QP (`H`, `g = H u` with `u` the unbounded
-    /// weights), started from the previous exact solution.
-    fn exact(&self, c: Candidate, warm: &mut Option<DVector<f64>>, cache: &mut sketchface_core::box_qp::FactorCache) -> Result<f64> {
+    fn stacked(&self, c: Candidate) -> (Vec<Vec3>, DVector<f64>) {
         let (p, _) = self.layout.place(c);
-        let m = p.len();
-        let pv = DVector::from_fn(3 * m, |r, _| p[r / 3][r % 3]);
-        let u = &self.lin.g * &pv + &self.lin.g0;
-        let g = &self.lin.h * &u;
-        let start = warm.clone().unwrap_or_else(|| u.clone());
-        let s = sketchface_core::box_qp::solve_box_qp_cached(&self.lin.h, &g, &self.lin.lower, &self.lin.upper, &start, Some(cache))
-            .ok_or_else(|| Error::invalid("correspond.fast", "the bounded fit did not converge", "report this bug"))?;
-        let f = &self.lin.d * &s.w + &self.lin.b0;
-        let fitted: Vec<Vec3> = (0..m).map(|k| Vec3::new(f[3 * k], f[3 * k + 1], f[3 * k + 2])).collect();
-        *warm = Some(s.w);
-        Ok(energy(&p, &fitted, self.layout.closed(), self.beta))
+        let pv = DVector::from_fn(3 * p.len(), |r, _| p[r / 3][r % 3]);
+        (p, pv)
+    }
+
+    /// The exact eq. 2 energy of a candidate whose weights leave the box:
+    /// the bounded F1 as a box QP, started from `start` (else from the
+    /// unbounded weights).
+    fn exact(
+        &self,
+        p: &[Vec3],
+        pv: DVector<f64>,
+        u: DVector<f64>,
+        start: Option<&DVector<f64>>,
+        cache: &mut sketchface_core::box_qp::FactorCache,
+    ) -> Result<(f64, Fitted, usize)> {
+        let (s, f) = bounded_fit(&self.lin, &u, start.unwrap_or(&u), Some(cache))?;
+        let fitted: Vec<Vec3> = (0..p.len()).map(|k| Vec3::new(f[3 * k], f[3 * k + 1], f[3 * k + 2])).collect();
+        let root = (&pv - &f).norm();
+        let e = energy(p, &fitted, self.layout.closed(), self.beta);
+        Ok((e, Fitted { pv, u, w: s.w, root }, s.steps))
     }
 
     fn eval(&self, c: Candidate) -> Eval {
-        let (p, _) = self.layout.place(c);
+        let (p, pv) = self.stacked(c);
         let m = p.len();
-        let pv = DVector::from_fn(3 * m, |r, _| p[r / 3][r % 3]);
         let w = &self.lin.g * &pv + &self.lin.g0;
         let in_bounds = (0..w.len()).all(|i| w[i] >= self.lin.lower[i] - 1e-12 && w[i] <= self.lin.upper[i] + 1e-12);
         let f = &self.lin.d * &w + &self.lin.b0;
@@ -611,6 +716,44 @@ impl Model<'_> {
         };
         Eval { e, in_bounds, lb }
     }
+
+    /// Whether a fitted neighbour bounds `c`'s position term from below
+    /// at `best` or more ([`neighbour_root_bounds`]; only within
+    /// [`NEIGHBOUR_RADIUS`]), and the nearest fitted neighbour's weights.
+    fn neighbour_bound<'f>(
+        &self,
+        c: Candidate,
+        pv: &DVector<f64>,
+        u: &DVector<f64>,
+        fitted: &'f HashMap<Candidate, Fitted>,
+        best: f64,
+    ) -> (bool, Option<&'f DVector<f64>>) {
+        let target = best.sqrt();
+        let mut nearest = (usize::MAX, None);
+        let mut beaten = false;
+        for d in self.layout.neighbourhood(c, NEIGHBOUR_RADIUS) {
+            let Some(f) = fitted.get(&d) else { continue };
+            let dist = self.layout.distance(c, d);
+            if dist < nearest.0 {
+                nearest = (dist, Some(&f.w));
+            }
+            if beaten {
+                continue;
+            }
+            // `||du||_H <= ||dp||` (G^T H G = D H^-1 D^T has eigenvalues
+            // at most 1): the cheap bound `root - 2 ||dp||` first, the
+            // exact norm only when that falls short but could reach.
+            let dp = (pv - &f.pv).norm();
+            if f.root - 2.0 * dp >= target {
+                beaten = true;
+            } else if f.root - dp >= target {
+                let du = u - &f.u;
+                let du_h = du.dot(&(&self.lin.h * &du)).max(0.0).sqrt();
+                beaten = neighbour_root_bounds(f.root, dp, du_h).0 >= target;
+            }
+        }
+        (beaten, nearest.1)
+    }
 }
 
 /// The fast search (see the `correspond.fast` plugin): the best candidate,
@@ -625,6 +768,22 @@ pub fn fast_search(
     stride: usize,
     seeds: usize,
 ) -> Result<(Candidate, f64, usize)> {
+    let s = fast_search_with(problem, layout, settings, stride, seeds, FastOptions::default())?;
+    Ok((s.candidate, s.energy, s.evaluated + s.exact_fits))
+}
+
+/// [`fast_search`] with its exact fits' levers chosen, and what it took.
+///
+/// # Errors
+/// As [`fast_search`].
+pub fn fast_search_with(
+    problem: &CorrespondenceProblem<'_>,
+    layout: &Layout,
+    settings: &Settings,
+    stride: usize,
+    seeds: usize,
+    options: FastOptions,
+) -> Result<FastSearch> {
     let owner = "correspond.fast";
     let Some(lin) = problem.fit.linear() else {
         return Err(Error::invalid(
@@ -639,90 +798,123 @@ pub fn fast_search(
     let cols: Vec<usize> = (0..svd.singular_values.len()).filter(|&i| svd.singular_values[i] > tol).collect();
     let q = DMatrix::from_fn(u.nrows(), cols.len(), |r, c| u[(r, cols[c])]);
     let model = Model { lin, q, layout, beta: settings.beta };
-    let warm = std::cell::RefCell::new(None::<DVector<f64>>);
     let shared = problem.fit.factor_cache();
     let mut own = sketchface_core::box_qp::FactorCache::new(512);
     let mut guard = shared.as_ref().and_then(|m| m.lock().ok());
-    let factors = std::cell::RefCell::new(match guard.as_deref_mut() {
+    let factors = match guard.as_deref_mut() {
         Some(f) => f,
         None => &mut own,
-    });
+    };
 
-    let mut seen: HashMap<Candidate, Eval> = HashMap::new();
-    let eval = |c: Candidate, seen: &mut HashMap<Candidate, Eval>| -> Eval { *seen.entry(c).or_insert_with(|| model.eval(c)) };
+    let mut seen: HashMap<Candidate, Eval> = HashMap::default();
+    // Scores a list of candidates, in its order, each once. (Scoring a
+    // level's new candidates on the rayon pool was measured: no gain on 2
+    // cores, where scores are about a quarter of the search.)
+    let eval_many = |cs: &[Candidate], seen: &mut HashMap<Candidate, Eval>| -> Vec<(f64, Candidate)> {
+        cs.iter().map(|&c| (seen.entry(c).or_insert_with(|| model.eval(c)).e, c)).collect()
+    };
     // 1. A pyramid: every `stride`-th sample, then around the best
     //    `seeds` at half the stride, down to full resolution.
-    let mut level: Vec<(f64, Candidate)> = layout.candidates(stride).into_iter().map(|c| (eval(c, &mut seen).e, c)).collect();
+    let mut level = eval_many(&layout.candidates(stride), &mut seen);
     let mut step = stride;
     while step > 1 {
         level.sort_by(|a, b| a.0.total_cmp(&b.0));
         let finer = (step / 2).max(1);
-        let mut next = Vec::new();
-        for &(_, c) in level.iter().take(seeds) {
-            for d in layout.neighbourhood_stepped(c, step, finer) {
-                next.push((eval(d, &mut seen).e, d));
-            }
-        }
-        level = next;
+        let around: Vec<Candidate> = level.iter().take(seeds).flat_map(|&(_, c)| layout.neighbourhood_stepped(c, step, finer)).collect();
+        level = eval_many(&around, &mut seen);
         step = finer;
     }
     // 2. Full resolution around the final seeds.
     level.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for &(_, c) in level.iter().take(seeds) {
-        for d in layout.neighbourhood(c, 1) {
-            eval(d, &mut seen);
-        }
-    }
+    let around: Vec<Candidate> = level.iter().take(seeds).flat_map(|&(_, c)| layout.neighbourhood(c, 1)).collect();
+    eval_many(&around, &mut seen);
     // Exact energies: in-bounds candidates are exact; the rest get the
-    // bounded F1 when their lower bound could still win.
-    let mut exact: HashMap<Candidate, f64> = HashMap::new();
-    let mut best = (f64::INFINITY, None);
-    let settle =
-        |seen: &HashMap<Candidate, Eval>, exact: &mut HashMap<Candidate, f64>, best: &mut (f64, Option<Candidate>)| -> Result<()> {
-            for (&c, ev) in seen.iter() {
-                if ev.in_bounds && ev.e < best.0 {
-                    *best = (ev.e, Some(c));
-                }
+    // bounded F1 when no lower bound (their own, or a fitted neighbour's)
+    // rules them out.
+    struct Exact {
+        fitted: HashMap<Candidate, Fitted>,
+        last: Option<Candidate>,
+        best: (f64, Option<Candidate>),
+        pruned: usize,
+        steps: usize,
+    }
+    let mut ex = Exact { fitted: HashMap::default(), last: None, best: (f64::INFINITY, None), pruned: 0, steps: 0 };
+    let mut settle = |seen: &HashMap<Candidate, Eval>, ex: &mut Exact| -> Result<()> {
+        for (&c, ev) in seen.iter() {
+            if ev.in_bounds && ev.e < ex.best.0 {
+                ex.best = (ev.e, Some(c));
             }
-            let mut outside: Vec<(&Candidate, &Eval)> = seen.iter().filter(|(c, ev)| !ev.in_bounds && !exact.contains_key(c)).collect();
-            outside.sort_by(|a, b| a.1.e.total_cmp(&b.1.e));
-            for (&c, ev) in outside {
-                if ev.lb >= best.0 {
-                    continue;
-                }
-                let e = model.exact(c, &mut warm.borrow_mut(), &mut factors.borrow_mut())?;
-                exact.insert(c, e);
-                if e < best.0 {
-                    *best = (e, Some(c));
-                }
-            }
-            Ok(())
-        };
-    settle(&seen, &mut exact, &mut best)?;
-    // 3. Descent over neighbouring samples at full resolution.
-    while let Some(c) = best.1 {
-        let before = best.0;
-        for d in layout.neighbourhood(c, 1) {
-            eval(d, &mut seen);
         }
-        settle(&seen, &mut exact, &mut best)?;
-        if best.0 >= before {
+        let mut outside: Vec<(Candidate, Eval)> =
+            seen.iter().filter(|(c, ev)| !ev.in_bounds && !ex.fitted.contains_key(c)).map(|(&c, &ev)| (c, ev)).collect();
+        outside.sort_by(|a, b| a.1.e.total_cmp(&b.1.e).then(a.0.cmp(&b.0)));
+        for (c, ev) in outside {
+            if ev.lb >= ex.best.0 {
+                continue;
+            }
+            let (p, pv) = model.stacked(c);
+            let u = &model.lin.g * &pv + &model.lin.g0;
+            let (beaten, nearest) = if options.neighbour_bounds || options.warm_from_nearest {
+                model.neighbour_bound(c, &pv, &u, &ex.fitted, ex.best.0)
+            } else {
+                (false, None)
+            };
+            if options.neighbour_bounds && beaten {
+                ex.pruned += 1;
+                continue;
+            }
+            let last = ex.last.and_then(|l| ex.fitted.get(&l)).map(|f| &f.w);
+            let start = if options.warm_from_nearest { nearest.or(last) } else { last };
+            let (e, record, steps) = model.exact(&p, pv, u, start, factors)?;
+            ex.steps += steps;
+            ex.fitted.insert(c, record);
+            ex.last = Some(c);
+            if e < ex.best.0 {
+                ex.best = (e, Some(c));
+            }
+        }
+        Ok(())
+    };
+    settle(&seen, &mut ex)?;
+    // 3. Descent over neighbouring samples at full resolution.
+    while let Some(c) = ex.best.1 {
+        let before = ex.best.0;
+        eval_many(&layout.neighbourhood(c, 1), &mut seen);
+        settle(&seen, &mut ex)?;
+        if ex.best.0 >= before {
             break;
         }
     }
-    let c =
-        best.1.ok_or_else(|| Error::invalid(format!("region `{}`", problem.region), "no candidate placement", "draw a longer stroke"))?;
-    Ok((c, best.0, seen.len() + exact.len()))
+    let c = ex
+        .best
+        .1
+        .ok_or_else(|| Error::invalid(format!("region `{}`", problem.region), "no candidate placement", "draw a longer stroke"))?;
+    Ok(FastSearch {
+        candidate: c,
+        energy: ex.best.0,
+        evaluated: seen.len(),
+        exact_fits: ex.fitted.len(),
+        pruned_by_neighbours: ex.pruned,
+        qp_steps: ex.steps,
+    })
 }
 
-/// The fast search's `stride` (default: samples / 12) and `seeds` (8).
+/// The fast search's default number of seeds: 4. Measured (BENCHMARKS.md,
+/// issue 23): 8 and 4 seeds give the same answer on every example (their
+/// `eval --json` identical but for timings) and on 1,000 random strokes
+/// (none above the exhaustive search's energy, against 7 with one seed),
+/// and 4 fits 14 % fewer candidates exactly on ICT's five regions.
+pub const SEEDS_DEFAULT: usize = 4;
+
+/// The fast search's `stride` (default: samples / 12) and `seeds`
+/// ([`SEEDS_DEFAULT`]).
 ///
 /// # Errors
 /// [`Error::Invalid`] for non-numbers.
 pub fn search_params(owner: &str, problem: &CorrespondenceProblem<'_>, layout: &Layout) -> Result<(usize, usize)> {
     let n = layout.samples();
     let stride = problem.params.number(owner, "stride", (n as f64 / 12.0).floor().max(1.0))? as usize;
-    let seeds = problem.params.number(owner, "seeds", 8.0)? as usize;
+    let seeds = problem.params.number(owner, "seeds", SEEDS_DEFAULT as f64)? as usize;
     Ok((stride, seeds))
 }
 
@@ -731,6 +923,57 @@ mod tests {
     use sketchface_core::Vec2;
 
     use super::settle;
+
+    #[test]
+    fn a_fitted_neighbour_bounds_the_exact_position_term_both_ways() {
+        // Random fits the shape of F1's (shapes at correlated deltas, an
+        // L1-like linear prior term, weights in [0, 1]) and random pairs of
+        // targets, near and far: the exact bounded position terms obey
+        // `neighbour_root_bounds`, and `||du||_H <= ||dp||` (the cheap
+        // bound the search tries first).
+        use nalgebra::{DMatrix, DVector};
+        let mut values = sketchface_core::testing::pseudo_random(400_000, -1.0, 1.0, 99).into_iter();
+        let mut rnd = || values.next().unwrap_or(0.0);
+        let (m3, k) = (30, 20);
+        let mut checked = 0;
+        for trial in 0..20 {
+            let base = DMatrix::from_fn(m3, 5, |_, _| rnd());
+            let d = DMatrix::from_fn(m3, k, |r, c| base[(r, c % 5)] + 0.2 * rnd());
+            let alpha = 1e-3 * (1.0 + trial as f64);
+            let h = d.transpose() * &d + DMatrix::identity(k, k) * alpha;
+            let hinv = h.clone().try_inverse().unwrap();
+            let prior = DVector::from_fn(k, |_, _| -0.1 * rnd().abs());
+            let lin = sketchface_core::LinearFit {
+                g: &hinv * d.transpose(),
+                g0: &hinv * &prior,
+                d: d.clone(),
+                b0: DVector::from_fn(m3, |_, _| rnd()),
+                h: h.clone(),
+                lower: vec![0.0; k],
+                upper: vec![1.0; k],
+            };
+            let exact = |pv: &DVector<f64>| {
+                let u = &lin.g * pv + &lin.g0;
+                let (_, f) = super::bounded_fit(&lin, &u, &u, None).unwrap();
+                ((pv - f).norm(), u)
+            };
+            for pair in 0..30 {
+                let p0 = DVector::from_fn(m3, |_, _| 3.0 * rnd());
+                let size = [0.01, 0.1, 1.0, 5.0][pair % 4];
+                let p1 = &p0 + DVector::from_fn(m3, |_, _| size * rnd());
+                let ((r0, u0), (r1, u1)) = (exact(&p0), exact(&p1));
+                let dp = (&p1 - &p0).norm();
+                let du = &u1 - &u0;
+                let du_h = du.dot(&(&h * &du)).sqrt();
+                assert!(du_h <= dp * (1.0 + 1e-9), "||du||_H {du_h} > ||dp|| {dp}");
+                let (lo, hi) = super::neighbour_root_bounds(r0, dp, du_h);
+                assert!(r1 >= lo - 1e-9 && r1 <= hi + 1e-9, "trial {trial} pair {pair}: {r1} outside [{lo}, {hi}]");
+                checked += usize::from(lo > 0.0);
+            }
+        }
+        // The bound is not vacuous: it is above zero on many pairs.
+        assert!(checked > 100, "{checked}");
+    }
 
     #[test]
     fn settling_takes_the_nearest_stroke_point_within_each_landmarks_share() {

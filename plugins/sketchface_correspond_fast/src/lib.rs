@@ -21,7 +21,7 @@
 //! `correspond.exhaustive`'s on every test stroke (built-in and ICT, open
 //! and closed regions, both drawing directions). Parameters: `beta`,
 //! `spacing` (as exhaustive), `stride` (default: samples / 12, at least 1),
-//! `seeds` (8).
+//! `seeds` (4).
 
 use std::sync::Arc;
 

@@ -1,0 +1,169 @@
+//! What the fast search's exact fits cost, lever by lever (issue 23 item 1).
+//!
+//! `cargo run --release -p sketchface_tools --example search_stats -- [--edits N] [--seeds N] [JOB.rhai ...]`
+//! (default: examples/ict-surprised/job.rhai, 20 edits). Each job runs with
+//! `strategy: "correspond.fast"` in one session per lever set; the sessions
+//! take turns on the same edits (the first region's stroke moved half a
+//! pixel up or down), so machine noise falls on all of them alike. Printed
+//! per lever set and region over the warm edits: candidates scored by F1's
+//! affine form, exact bounded fits, fits a neighbour's bound made
+//! unnecessary, active-set steps, and the median correspondence time; and
+//! whether every search chose what the first lever set chose.
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
+
+use sketchface::core::progress::NoProgress;
+use sketchface::core::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, RigReadOptions};
+use sketchface::correspond::{FastOptions, FastSearch, Layout, Settings, fast_search_with, search_params, to_sample_units};
+
+/// `correspond.fast` with chosen levers, recording each search.
+struct Recorder {
+    options: FastOptions,
+    log: Mutex<Vec<(String, FastSearch)>>,
+}
+
+impl CorrespondenceStrategy for Recorder {
+    fn id(&self) -> &'static str {
+        "correspond.fast"
+    }
+    fn description(&self) -> &'static str {
+        "correspond.fast, recorded"
+    }
+    fn params(&self) -> &'static [sketchface::core::ParamSpec] {
+        sketchface_correspond_fast_params()
+    }
+    fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> sketchface::core::Result<Correspondence> {
+        let settings = Settings::from_problem(self.id(), problem, self.params())?;
+        let layout = Layout::new(problem, settings.spacing)?;
+        let (stride, seeds) = search_params(self.id(), problem, &layout)?;
+        let s = fast_search_with(problem, &layout, &settings, stride, seeds, self.options)?;
+        self.log
+            .lock()
+            .map_err(|_| sketchface::core::Error::invalid("search_stats", "poisoned", "rerun"))?
+            .push((problem.region.to_owned(), s));
+        let (targets, u) = layout.place(s.candidate);
+        Ok(Correspondence {
+            targets,
+            stroke_positions: to_sample_units(&layout, &u),
+            energy: s.energy,
+            candidates: s.evaluated + s.exact_fits,
+        })
+    }
+}
+
+fn sketchface_correspond_fast_params() -> &'static [sketchface::core::ParamSpec] {
+    &[sketchface::correspond::BETA, sketchface::correspond::SPACING, sketchface::correspond::STRIDE, sketchface::correspond::SEEDS]
+}
+
+const LEVERS: [(&str, FastOptions); 4] = [
+    ("before (warm from the last fit)", FastOptions { neighbour_bounds: false, warm_from_nearest: false }),
+    ("warm from the nearest fit", FastOptions { neighbour_bounds: false, warm_from_nearest: true }),
+    ("neighbour bounds", FastOptions { neighbour_bounds: true, warm_from_nearest: false }),
+    ("both (default)", FastOptions { neighbour_bounds: true, warm_from_nearest: true }),
+];
+
+fn main() {
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let mut edits = 20usize;
+    if let Some(i) = args.iter().position(|a| a == "--edits") {
+        edits = args.get(i + 1).and_then(|s| s.parse().ok()).unwrap_or(edits);
+        args.drain(i..(i + 2).min(args.len()));
+    }
+    let mut seeds = None;
+    if let Some(i) = args.iter().position(|a| a == "--seeds") {
+        seeds = args.get(i + 1).and_then(|s| s.parse::<f64>().ok());
+        args.drain(i..(i + 2).min(args.len()));
+    }
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let jobs: Vec<PathBuf> =
+        if args.is_empty() { vec![root.join("examples/ict-surprised/job.rhai")] } else { args.iter().map(PathBuf::from).collect() };
+    for path in jobs {
+        let base = sketchface::default_registry();
+        let mut loaded = match sketchface_script::load_job(&path, Arc::new(AtomicBool::new(false))) {
+            Ok(l) => l,
+            Err(e) => {
+                eprintln!("{}: {e}", path.display());
+                continue;
+            }
+        };
+        let mut rigs = |p: &str, n: Option<&str>| {
+            let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
+            sketchface::load_rig(&base, p, &opts, &NoProgress).map(Arc::new)
+        };
+        let mut job = match sketchface_script::build_job(&mut loaded, &base, &mut rigs) {
+            Ok(j) => j,
+            Err(e) => {
+                eprintln!("{}: {e}", path.display());
+                continue;
+            }
+        };
+        job.strategy = "correspond.fast".into();
+        if let Some(n) = seeds {
+            job.strategy_params = job.strategy_params.clone().with("seeds", sketchface::core::ParamValue::Number(n));
+        }
+        let mut sessions: Vec<(Arc<Recorder>, sketchface_pipeline::Session)> = LEVERS
+            .iter()
+            .map(|(_, options)| {
+                let rec = Arc::new(Recorder { options: *options, log: Mutex::new(Vec::new()) });
+                let mut registry = sketchface::default_registry();
+                registry.register_correspondence(rec.clone());
+                (rec, sketchface_pipeline::Session::new(registry))
+            })
+            .collect();
+        // Cold runs (not counted).
+        for (rec, s) in &mut sessions {
+            if let Err(e) = s.run(&job, &NoProgress) {
+                eprintln!("{}: {e}", path.display());
+                return;
+            }
+            rec.log.lock().map(|mut l| l.clear()).ok();
+        }
+        let mut times: Vec<Vec<f64>> = vec![Vec::new(); sessions.len()];
+        for k in 0..edits {
+            for p in &mut job.regions[0].stroke.points {
+                p.y += if k % 2 == 0 { 0.5 } else { -0.5 };
+            }
+            for (i, (_, s)) in sessions.iter_mut().enumerate() {
+                match s.run(&job, &NoProgress) {
+                    Ok(r) => times[i].push(r.timings.correspond_ms),
+                    Err(e) => {
+                        eprintln!("{}: {e}", path.display());
+                        return;
+                    }
+                }
+            }
+        }
+        println!("{} ({} warm edits)", path.display(), edits);
+        let logs: Vec<Vec<(String, FastSearch)>> =
+            sessions.iter().map(|(r, _)| r.log.lock().map(|l| l.clone()).unwrap_or_default()).collect();
+        for (i, (name, _)) in LEVERS.iter().enumerate() {
+            let same = logs[i].len() == logs[0].len()
+                && logs[i]
+                    .iter()
+                    .zip(&logs[0])
+                    .all(|(a, b)| a.1.candidate == b.1.candidate && (a.1.energy - b.1.energy).abs() <= 1e-9 * b.1.energy.abs().max(1e-12));
+            times[i].sort_by(f64::total_cmp);
+            let median = times[i].get(times[i].len() / 2).copied().unwrap_or(f64::NAN);
+            println!("  {name}: correspond median {median:.1} ms a run; same choices as the first: {same}");
+            let mut regions: Vec<String> = Vec::new();
+            for (r, _) in &logs[i] {
+                if !regions.contains(r) {
+                    regions.push(r.clone());
+                }
+            }
+            for r in regions {
+                let of: Vec<&FastSearch> = logs[i].iter().filter(|(n, _)| *n == r).map(|(_, s)| s).collect();
+                let per = |f: &dyn Fn(&FastSearch) -> usize| of.iter().map(|s| f(s)).sum::<usize>() as f64 / edits as f64;
+                println!(
+                    "    {r:<8} a run: {:>4.0} scored, {:>4.0} exact fits, {:>4.0} pruned by a neighbour, {:>5.0} active-set steps ({:.1} searches)",
+                    per(&|s| s.evaluated),
+                    per(&|s| s.exact_fits),
+                    per(&|s| s.pruned_by_neighbours),
+                    per(&|s| s.qp_steps),
+                    of.len() as f64 / edits as f64
+                );
+            }
+        }
+    }
+}
