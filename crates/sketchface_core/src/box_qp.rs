@@ -117,17 +117,7 @@ fn solve_inner(
         Err(last) => last,
     };
     let mut w = DVector::from_fn(n, |i, _| pd[i].clamp(lower[i], upper[i]));
-    let mut state: Vec<Bound> = (0..n)
-        .map(|i| {
-            if w[i] <= lower[i] {
-                Bound::Lower
-            } else if w[i] >= upper[i] {
-                Bound::Upper
-            } else {
-                Bound::Free
-            }
-        })
-        .collect();
+    let mut state = at_bounds(&w, lower, upper);
     let scale = g.amax().max(h.amax()).max(1e-300);
     let tol = 1e-12 * scale * (1.0 + w.amax());
     let mut stationary = false;
@@ -195,6 +185,23 @@ fn solve_inner(
     None
 }
 
+/// Where each variable of `w` (inside the box) is: at its lower bound (a
+/// fixed variable, `lower == upper`, counts as there), at its upper, or
+/// free.
+fn at_bounds(w: &DVector<f64>, lower: &[f64], upper: &[f64]) -> Vec<Bound> {
+    (0..w.len())
+        .map(|i| {
+            if w[i] <= lower[i] {
+                Bound::Lower
+            } else if w[i] >= upper[i] {
+                Bound::Upper
+            } else {
+                Bound::Free
+            }
+        })
+        .collect()
+}
+
 /// Solves `H_FF p = rhs` on the free set, through the cache when given.
 fn free_solve(
     h: &DMatrix<f64>,
@@ -252,17 +259,7 @@ fn primal_dual(
     // start's own active set). Measured on the correspondence search, this
     // takes fewer steps than a semismooth Newton guess from the start's
     // gradient (ICT's mouth: 7,159 steps a run against 8,568).
-    let mut state: Vec<Bound> = (0..n)
-        .map(|i| {
-            if lower[i] >= upper[i] || start[i] <= lower[i] {
-                Bound::Lower
-            } else if start[i] >= upper[i] {
-                Bound::Upper
-            } else {
-                Bound::Free
-            }
-        })
-        .collect();
+    let mut state = at_bounds(&w, lower, upper);
     let scale = g.amax().max(h.amax()).max(1e-300);
     let mut fewest = usize::MAX;
     let mut tries = FULL_EXCHANGE_TRIES;
