@@ -20,7 +20,7 @@
 //! Pires 1994): when a full exchange stops lowering the number of
 //! wrong-sided variables, one variable moves at a time until it does,
 //! which cannot cycle on a positive definite `H` (plain primal-dual steps
-//! can: on ICT's mouth 18 % of the search's fits did not settle in 12 of
+//! can: on ICT's five-region job 18 % of the search's fits did not settle in 12 of
 //! them). Its end point satisfies the KKT conditions, so it is the same
 //! minimiser. The primal method remains behind it, from where it stopped,
 //! should a step limit ever be met.
