@@ -32,6 +32,12 @@ struct Case {
 fn run(rig: &Rig, case: &Case, strategy: &str, params: &Params) -> sketchface::core::Correspondence {
     let registry = sketchface::default_registry();
     let s = registry.correspondence(strategy).unwrap();
+    with_problem(rig, case, params, |problem| s.correspond(problem).unwrap())
+}
+
+/// `f` of the correspondence problem of `case` (its chain, its stroke, F1
+/// on its landmarks).
+fn with_problem<R>(rig: &Rig, case: &Case, params: &Params, f: impl FnOnce(&CorrespondenceProblem<'_>) -> R) -> R {
     let fit = Dmb::new(rig, &case.set.vertices, DmbOptions::default_for(rig)).unwrap();
     let chain_positions: Vec<Vec3> = case.set.vertices.iter().map(|&v| rig.neutral.positions[v as usize]).collect();
     let stroke = synthetic_stroke(case.stroke.clone(), case.set.closed);
@@ -45,7 +51,7 @@ fn run(rig: &Rig, case: &Case, strategy: &str, params: &Params) -> sketchface::c
         length_scale: rig.length_scale(),
         ends_pinned: false,
     };
-    s.correspond(&problem).unwrap()
+    f(&problem)
 }
 
 fn builtin_cases(rig: &Rig) -> Vec<Case> {
@@ -320,3 +326,23 @@ fn fast_agrees_with_exhaustive_on_random_strokes() {
 }
 
 const DISAGREEMENTS: usize = 0;
+
+#[test]
+fn fast_started_again_from_its_own_answer_keeps_it_with_fewer_candidates() {
+    // The pipeline's second pass (`correspond_again`) starts from the first
+    // pass's answer; on the same problem that answer must come back, found
+    // with far fewer candidates than the search from scratch.
+    let rig = sketchface::builtin_rig().unwrap();
+    let params = Params::new();
+    let registry = sketchface::default_registry();
+    let fast = registry.correspondence("correspond.fast").unwrap();
+    for case in builtin_cases(&rig) {
+        let (first, again) = with_problem(&rig, &case, &params, |problem| {
+            let first = fast.correspond(problem).unwrap();
+            let again = fast.correspond_again(problem, &first).unwrap();
+            (first, again)
+        });
+        assert_eq!(again.targets, first.targets, "{}", case.name);
+        assert!(again.candidates * 2 < first.candidates, "{}: {} of {}", case.name, again.candidates, first.candidates);
+    }
+}

@@ -145,4 +145,15 @@ pub trait CorrespondenceStrategy: Send + Sync {
     /// # Errors
     /// [`crate::Error::Invalid`] for strokes it cannot use (too short, ...).
     fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> Result<Correspondence>;
+    /// Solves one region again, knowing what an earlier search of the same
+    /// stroke found (the pipeline's second pass, after the other regions
+    /// moved a little). A strategy may start from `previous` instead of
+    /// searching from scratch; the default searches from scratch.
+    ///
+    /// # Errors
+    /// As [`Self::correspond`].
+    fn correspond_again(&self, problem: &CorrespondenceProblem<'_>, previous: &Correspondence) -> Result<Correspondence> {
+        let _ = previous;
+        self.correspond(problem)
+    }
 }

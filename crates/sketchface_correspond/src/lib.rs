@@ -321,6 +321,39 @@ impl Layout {
         out
     }
 
+    /// The candidates whose anchors lie at the samples nearest an earlier
+    /// answer's landmarks (`stroke_positions`, fractional sample indices in
+    /// chain order, as a strategy returns them), in both directions on a
+    /// closed stroke: where a search of the same stroke can start again.
+    /// Empty when the positions do not match this layout.
+    pub fn anchors_near(&self, stroke_positions: &[f64]) -> Vec<Candidate> {
+        let n = self.samples();
+        if stroke_positions.len() != self.m || n < 2 || stroke_positions.iter().any(|x| !x.is_finite()) {
+            return Vec::new();
+        }
+        if self.ends_pinned {
+            return vec![Candidate { a: 0, b: n - 1, dir: 1 }];
+        }
+        let at = |k: usize| -> usize {
+            let x = stroke_positions[k].round();
+            if self.stroke_closed { (x as i64).rem_euclid(n as i64) as usize } else { x.clamp(0.0, (n - 1) as f64) as usize }
+        };
+        match self.kind {
+            Kind::Open => {
+                let (a, b) = (at(0), at(self.m - 1));
+                if a == b { Vec::new() } else { vec![Candidate { a, b, dir: 1 }] }
+            }
+            Kind::Corners(c0, c1) => {
+                let (a, b) = (at(c0), at(c1));
+                if a == b { Vec::new() } else { vec![Candidate { a, b, dir: 1 }, Candidate { a, b, dir: -1 }] }
+            }
+            Kind::Shift => {
+                let a = at(0);
+                vec![Candidate { a, b: a, dir: 1 }, Candidate { a, b: a, dir: -1 }]
+            }
+        }
+    }
+
     /// How far apart two candidates are, in samples (wrapped on a closed
     /// stroke; `usize::MAX` between directions).
     pub fn distance(&self, c: Candidate, d: Candidate) -> usize {
@@ -768,11 +801,31 @@ pub fn fast_search(
     stride: usize,
     seeds: usize,
 ) -> Result<(Candidate, f64, usize)> {
-    let s = fast_search_with(problem, layout, settings, stride, seeds, FastOptions::default())?;
+    fast_search_from(problem, layout, settings, stride, seeds, &[])
+}
+
+/// [`fast_search`] started again from `starts` (a search of the same
+/// stroke, [`Layout::anchors_near`]): the pyramid is skipped and the
+/// descent starts there. Measured on every example (BENCHMARKS.md, issue
+/// 23): the pipeline's second pass chooses what a search from scratch
+/// chooses, in half the time. With no starts it is [`fast_search`].
+///
+/// # Errors
+/// As [`fast_search`].
+pub fn fast_search_from(
+    problem: &CorrespondenceProblem<'_>,
+    layout: &Layout,
+    settings: &Settings,
+    stride: usize,
+    seeds: usize,
+    starts: &[Candidate],
+) -> Result<(Candidate, f64, usize)> {
+    let s = fast_search_with(problem, layout, settings, stride, seeds, FastOptions::default(), starts)?;
     Ok((s.candidate, s.energy, s.evaluated + s.exact_fits))
 }
 
-/// [`fast_search`] with its exact fits' levers chosen, and what it took.
+/// [`fast_search`] with its exact fits' levers chosen, from `starts` when
+/// there are any ([`fast_search_from`]), and what it took.
 ///
 /// # Errors
 /// As [`fast_search`].
@@ -783,6 +836,7 @@ pub fn fast_search_with(
     stride: usize,
     seeds: usize,
     options: FastOptions,
+    starts: &[Candidate],
 ) -> Result<FastSearch> {
     let owner = "correspond.fast";
     let Some(lin) = problem.fit.linear() else {
@@ -815,8 +869,8 @@ pub fn fast_search_with(
     };
     // 1. A pyramid: every `stride`-th sample, then around the best
     //    `seeds` at half the stride, down to full resolution.
-    let mut level = eval_many(&layout.candidates(stride), &mut seen);
-    let mut step = stride;
+    let (first, mut step) = if starts.is_empty() { (layout.candidates(stride), stride) } else { (starts.to_vec(), 1) };
+    let mut level = eval_many(&first, &mut seen);
     while step > 1 {
         level.sort_by(|a, b| a.0.total_cmp(&b.0));
         let finer = (step / 2).max(1);

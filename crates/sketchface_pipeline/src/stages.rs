@@ -279,6 +279,7 @@ fn search_region(
     stroke: &LiftedStroke,
     k: usize,
     held: &[Vec3],
+    previous: Option<&Correspondence>,
 ) -> Result<Correspondence> {
     let p0 = &job.rig.neutral.positions;
     let r = &regions[k];
@@ -295,7 +296,10 @@ fn search_region(
         length_scale: job.rig.length_scale(),
         ends_pinned: r.partial,
     };
-    strategy.correspond(&problem)
+    match previous {
+        Some(p) => strategy.correspond_again(&problem, p),
+        None => strategy.correspond(&problem),
+    }
 }
 
 /// The correspondence search, two passes over the regions, each with the
@@ -320,7 +324,11 @@ pub fn correspond(
     let mut found: Vec<Option<Correspondence>> = vec![None; regions.len()];
     let mut seen_at: Vec<Vec<Vec3>> = vec![Vec::new(); regions.len()];
     // One region's search, the others held at `held`.
-    let search = |k: usize, held: &[Vec3]| search_region(strategy, job, regions, landmarks, fit, &strokes[k], k, held);
+    // The second pass starts each region from its first pass's answer
+    // (`CorrespondenceStrategy::correspond_again`).
+    let search = |k: usize, held: &[Vec3], previous: Option<&Correspondence>| {
+        search_region(strategy, job, regions, landmarks, fit, &strokes[k], k, held, previous)
+    };
     for pass in 0..2 {
         if job.regions_jacobi {
             // Every region against the previous pass's targets, on the
@@ -333,7 +341,9 @@ pub fn correspond(
                     pass == 0 || !(0..held.len()).all(|i| span.contains(&i) || seen_at[k][i] == held[i])
                 })
                 .collect();
-            let results: Vec<(usize, Result<Correspondence>)> = todo.par_iter().map(|&k| (k, search(k, &held))).collect();
+            let earlier = found.clone();
+            let results: Vec<(usize, Result<Correspondence>)> =
+                todo.par_iter().map(|&k| (k, search(k, &held, earlier[k].as_ref()))).collect();
             for (k, c) in results {
                 let c = c?;
                 targets[landmarks.span(k, &regions[k])].copy_from_slice(&c.targets);
@@ -350,7 +360,7 @@ pub fn correspond(
                     continue;
                 }
                 seen_at[k] = targets.clone();
-                let c = search(k, &targets)?;
+                let c = search(k, &targets, found[k].as_ref())?;
                 targets[span].copy_from_slice(&c.targets);
                 found[k] = Some(c);
             }
@@ -382,7 +392,7 @@ pub fn correspond_one(
     held: &crate::HeldSearch,
 ) -> Result<Assignment> {
     let mut targets = held.targets.clone();
-    let c = search_region(strategy, job, regions, landmarks, fit, &searched_stroke(fit, &lifted.strokes[k]), k, &targets)?;
+    let c = search_region(strategy, job, regions, landmarks, fit, &searched_stroke(fit, &lifted.strokes[k]), k, &targets, None)?;
     targets[landmarks.span(k, &regions[k])].copy_from_slice(&c.targets);
     let mut found = held.found.clone();
     found[k] = c;

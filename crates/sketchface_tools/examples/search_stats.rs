@@ -37,7 +37,7 @@ impl CorrespondenceStrategy for Recorder {
         let settings = Settings::from_problem(self.id(), problem, self.params())?;
         let layout = Layout::new(problem, settings.spacing)?;
         let (stride, seeds) = search_params(self.id(), problem, &layout)?;
-        let s = fast_search_with(problem, &layout, &settings, stride, seeds, self.options)?;
+        let s = fast_search_with(problem, &layout, &settings, stride, seeds, self.options, &[])?;
         self.log
             .lock()
             .map_err(|_| sketchface::core::Error::invalid("search_stats", "poisoned", "rerun"))?

@@ -26,7 +26,7 @@
 use std::sync::Arc;
 
 use sketchface_core::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, Registry, Result};
-use sketchface_correspond::{Layout, Settings, fast_search, search_params, to_sample_units};
+use sketchface_correspond::{Layout, Settings, fast_search_from, search_params, to_sample_units};
 
 /// Registers `correspond.fast`.
 pub fn plugin(registry: &mut Registry) {
@@ -55,10 +55,25 @@ impl CorrespondenceStrategy for Fast {
     }
 
     fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> Result<Correspondence> {
+        self.solve(problem, None)
+    }
+
+    fn correspond_again(&self, problem: &CorrespondenceProblem<'_>, previous: &Correspondence) -> Result<Correspondence> {
+        self.solve(problem, Some(previous))
+    }
+}
+
+impl Fast {
+    /// The search, from scratch or (`previous`) from an earlier answer on
+    /// the same stroke (`fast_search_from`).
+    fn solve(&self, problem: &CorrespondenceProblem<'_>, previous: Option<&Correspondence>) -> Result<Correspondence> {
         let settings = Settings::from_problem(self.id(), problem, PARAMS)?;
         let layout = Layout::new(problem, settings.spacing)?;
         let (stride, seeds) = search_params(self.id(), problem, &layout)?;
-        let (c, energy, scored) = fast_search(problem, &layout, &settings, stride, seeds)?;
+        let (c, energy, scored) = {
+            let starts = previous.map(|p| layout.anchors_near(&p.stroke_positions)).unwrap_or_default();
+            fast_search_from(problem, &layout, &settings, stride, seeds, &starts)?
+        };
         let (targets, u) = layout.place(c);
         Ok(Correspondence { targets, stroke_positions: to_sample_units(&layout, &u), energy, candidates: scored })
     }
