@@ -268,6 +268,12 @@ fn searched_stroke(fit: &SearchFit, l: &LiftedStroke) -> LiftedStroke {
     }
 }
 
+/// Each target's pixel: on the search's image plane, else through the
+/// camera.
+fn searched_pixels(job: &Job, fit: &SearchFit, targets: &[Vec3]) -> Vec<Vec2> {
+    targets.iter().map(|p| fit.plane.as_ref().map_or_else(|| job.camera.project(p).0, |plane| plane.pixel(p))).collect()
+}
+
 /// Region `k`'s search, every other landmark held at `held`.
 #[allow(clippy::too_many_arguments)]
 fn search_region(
@@ -369,7 +375,7 @@ pub fn correspond(
             return Err(Error::Cancelled);
         }
     }
-    let pixels = targets.iter().map(|p| fit.plane.as_ref().map_or_else(|| job.camera.project(p).0, |plane| plane.pixel(p))).collect();
+    let pixels = searched_pixels(job, fit, &targets);
     let found =
         found.into_iter().collect::<Option<Vec<_>>>().ok_or_else(|| Error::invalid("job", "a region was not solved", "report this bug"))?;
     Ok(Assignment { targets, pixels, found })
@@ -396,7 +402,7 @@ pub fn correspond_one(
     targets[landmarks.span(k, &regions[k])].copy_from_slice(&c.targets);
     let mut found = held.found.clone();
     found[k] = c;
-    let pixels = targets.iter().map(|p| fit.plane.as_ref().map_or_else(|| job.camera.project(p).0, |plane| plane.pixel(p))).collect();
+    let pixels = searched_pixels(job, fit, &targets);
     Ok(Assignment { targets, pixels, found })
 }
 
