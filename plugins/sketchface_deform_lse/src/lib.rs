@@ -20,7 +20,7 @@ use std::sync::Arc;
 use sketchface_core::{DeformResult, DeformSetup, Deformer, ParamDefault, ParamSpec, Params, PreparedDeform, Registry, Result, Vec3};
 use sketchface_geometry::{LaplacianKind, Precision};
 
-pub use lse::{DEFAULT_REACH, Lse, LseOptions};
+pub use lse::{DEFAULT_REACH, ITERATIVE_FROM, Lse, LseOptions, SystemSolver};
 
 /// Registers `deform.lse`.
 pub fn plugin(registry: &mut Registry) {
@@ -43,11 +43,23 @@ pub const PARAMS: &[ParamSpec] = &[
     ParamSpec::log_number("regularization", 1e-4, 0.0, 1.0, "weight pulling free vertices to the input (keeps the system definite)"),
     ParamSpec::integer("refine", ParamDefault::Number(DEFAULT_REFINE), 0, 20, "rotation-refinement passes after the implicit transforms"),
     ParamSpec::number("falloff", DEFAULT_FALLOFF, 0.0, 1e3, "how far the correction reaches, x the rig's length scale (0: no limit)"),
-    ParamSpec::number("spread", DEFAULT_SPREAD, 0.0, 1e3, "each group of landmarks gets a falloff of at least spread x its largest correction (0: falloff everywhere)"),
+    ParamSpec::number(
+        "spread",
+        DEFAULT_SPREAD,
+        0.0,
+        1e3,
+        "each group of landmarks gets a falloff of at least spread x its largest correction (0: falloff everywhere)",
+    ),
     ParamSpec::number("reach", DEFAULT_REACH, 0.0, 1e3, "how far from the landmarks F2 solves, x the falloff (0: the whole ROI)"),
     ParamSpec::number("rim", 1.0, 1e-3, 1e3, "weight of the rows at and next to the landmarks"),
     ParamSpec::flag("transforms", true, "implicit rotation/scale transforms (false: plain Laplacian editing, for comparison)"),
     ParamSpec::choice("precision", "auto", &["auto", "f64", "f32"], "the factor's precision (auto: f32 where it solves to 1e-3)"),
+    ParamSpec::choice(
+        "solver",
+        "auto",
+        &["auto", "direct", "iterative"],
+        "the system's solve (auto: conjugate gradients from 15,000 free vertices, else a factor)",
+    ),
 ];
 
 impl LseOptions {
@@ -64,7 +76,13 @@ impl LseOptions {
             "f32" => Precision::F32,
             _ => Precision::Auto,
         };
+        let solver = match params.text(OWNER, "solver", "auto")? {
+            "direct" => SystemSolver::Direct,
+            "iterative" => SystemSolver::Iterative,
+            _ => SystemSolver::Auto,
+        };
         Ok(Self {
+            solver,
             falloff_field: None,
             reach: params.number(OWNER, "reach", DEFAULT_REACH)?,
             precision,

@@ -83,7 +83,41 @@ pub struct LseOptions {
     /// edges) are held at the input, which cuts the system to what F2
     /// moves. No effect when `falloff` is 0.
     pub reach: f64,
+    /// How the deformation's system is solved (default
+    /// [`SystemSolver::Auto`]).
+    pub solver: SystemSolver,
 }
+
+/// How F2's coupled x/y/z system is solved.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SystemSolver {
+    /// Factored once (supernodal Cholesky), two triangular sweeps a solve.
+    Direct,
+    /// Conjugate gradients without assembling the system, preconditioned
+    /// by the factor of its scalar Laplacian part (one per coordinate),
+    /// each solve started from the last one's answer: no factor of the
+    /// coupled system, so preparing costs about a tenth, a solve about
+    /// ten sweeps of the scalar factor (BENCHMARKS.md, issue 23).
+    Iterative,
+    /// Iterative from [`ITERATIVE_FROM`] free vertices, else direct.
+    #[default]
+    Auto,
+}
+
+/// [`SystemSolver::Auto`]'s switch, in free vertices: below it the direct
+/// factor is cheap to prepare and its solve the fastest (ICT's systems,
+/// 4,800-9,400 free vertices); above it the factor's n^1.5 cost dominates
+/// a run (BENCHMARKS.md, issue 23).
+pub const ITERATIVE_FROM: usize = 15_000;
+
+/// The iterative solve stops at this relative residual `|b - A x| / |b|`
+/// (its answer is then as close to the exact one as a single-precision
+/// factor's, BENCHMARKS.md).
+pub const ITERATIVE_TOLERANCE: f64 = 1e-6;
+
+/// The most conjugate-gradient steps a solve takes before it falls back to
+/// factoring the system.
+pub const ITERATIVE_MAX_STEPS: usize = 500;
 
 impl Default for LseOptions {
     fn default() -> Self {
@@ -97,6 +131,7 @@ impl Default for LseOptions {
             rim: 1.0,
             precision: Precision::F64,
             reach: DEFAULT_REACH,
+            solver: SystemSolver::Auto,
         }
     }
 }
@@ -366,21 +401,79 @@ fn assemble(
     Ok((SpdSolver::from_csc_with(owner, unknowns, col_ptr, row_idx, val, d, precision)?, cross))
 }
 
-/// The rotation-refinement system: rows `L(V)_i`, scalar per coordinate.
+/// The rotation-refinement rows: `L(V)_i`, scalar per coordinate.
 struct Refinement {
-    solver: SpdSolver,
     /// Per ROI row: ring and Laplacian coefficients (shared with the fit).
     rows: Vec<(Vec<u32>, Vec<f64>)>,
     /// Per ROI row: the similarity fit `(s, h)` of the rest ring.
     fits: Vec<Vec<f64>>,
 }
 
-/// F2 prepared for a mesh, a region of interest and a constrained set.
-pub struct Lse {
-    partition: Partition,
+/// The coupled system, factored.
+struct Direct {
     solver: SpdSolver,
     /// Per free vertex: `(constrained index, 3x3 block)` of `K_f^T K_c`.
     cross: Vec<Vec<(u32, Vec<f64>)>>,
+}
+
+/// The coupled system kept as its row blocks, solved by preconditioned
+/// conjugate gradients.
+struct Iterative {
+    shared: std::sync::Arc<Shared>,
+    /// Per block with a free vertex, where its free members start in
+    /// `free_idx` (and, times 9, in `free_k`).
+    free_ptr: Vec<u32>,
+    /// Each such block's free members (indices into the free vertices).
+    free_idx: Vec<u32>,
+    /// Each such block's 3 rows restricted to its free members (row-major
+    /// `3 x 3m`).
+    free_k: Vec<f64>,
+    /// Per free vertex, the regulariser on its diagonal.
+    mu: Vec<f64>,
+    /// The last answer (free unknowns, x/y/z interleaved): the next solve
+    /// starts from it.
+    last: std::sync::Mutex<Vec<f64>>,
+    /// Solves so far: from the second on, the coupled system is factored
+    /// on another thread, and solves use the factor once it is there.
+    solves: std::sync::atomic::AtomicUsize,
+}
+
+/// What factoring the coupled system needs, shared with the thread that
+/// does it.
+struct Shared {
+    blocks: Vec<RowBlock>,
+    partition: Partition,
+    regularization: f64,
+    screen: Vec<f64>,
+    mean: f64,
+    precision: Precision,
+    factor: std::sync::OnceLock<std::result::Result<Direct, String>>,
+}
+
+impl Shared {
+    /// The coupled system's factor, built once (here, or waited for if
+    /// another thread is building it).
+    fn factor(&self) -> &std::result::Result<Direct, String> {
+        self.factor.get_or_init(|| {
+            assemble("deform.lse", &self.blocks, 3, &self.partition, self.regularization, &self.screen, self.mean, self.precision)
+                .map(|(solver, cross)| Direct { solver, cross })
+                .map_err(|e| e.to_string())
+        })
+    }
+}
+
+enum System {
+    Direct(Box<Direct>),
+    Iterative(Box<Iterative>),
+}
+
+/// F2 prepared for a mesh, a region of interest and a constrained set.
+pub struct Lse {
+    partition: Partition,
+    system: System,
+    /// The factor of the scalar rows `L(V)_i` (+ the regulariser): the
+    /// refinement's system, and the iterative solve's preconditioner.
+    scalar: Option<SpdSolver>,
     refinement: Option<Refinement>,
     passes: usize,
 }
@@ -432,7 +525,7 @@ impl Lse {
         // not the system is cut to F2's reach.
         let mean = mean_diagonal(&blocks, 3, &whole);
         // The scalar rows' mean diagonal, without building their blocks.
-        let refine_mean = if options.transforms && options.refine > 0 {
+        let refine_mean = if options.transforms {
             let sum: f64 = lrows
                 .iter()
                 .flat_map(|(ring, coef)| ring.iter().zip(coef))
@@ -471,21 +564,91 @@ impl Lse {
             }
         }
         let screen = falloff_screen(&partition, &lap, rest, options.falloff, field);
-        let (solver, cross) = assemble(OWNER, &blocks, 3, &partition, options.regularization, &screen, mean, options.precision)?;
-        drop(blocks);
-        let refinement = if options.transforms && options.refine > 0 {
+        let iterative = match options.solver {
+            SystemSolver::Direct => false,
+            SystemSolver::Iterative => true,
+            SystemSolver::Auto => partition.free.len() >= ITERATIVE_FROM,
+        };
+        let refine = options.transforms && options.refine > 0;
+        let scalar = if refine || iterative {
+            // Without transforms the coupled system is this one per
+            // coordinate, with the same mean diagonal.
+            let scale = if options.transforms { refine_mean } else { mean };
             let scalar: Vec<RowBlock> = lrows.iter().map(|(ring, coef)| RowBlock { ring: ring.clone(), k: coef.clone() }).collect();
-            let (solver, _) = assemble(OWNER, &scalar, 1, &partition, options.regularization, &screen, refine_mean, options.precision)?;
-            Some(Refinement { solver, rows: lrows, fits })
+            Some(assemble(OWNER, &scalar, 1, &partition, options.regularization, &screen, scale, options.precision)?.0)
         } else {
             None
         };
-        Ok(Self { partition, solver, cross, refinement, passes: options.refine })
+        let system = if iterative {
+            let free_block = |b: &RowBlock| b.ring.iter().any(|&v| matches!(partition.role[v as usize], Role::Free(_)));
+            blocks.retain(free_block);
+            let (mut free_ptr, mut free_idx, mut free_k) = (vec![0u32], Vec::new(), Vec::new());
+            for b in &blocks {
+                let rd = 3 * b.ring.len();
+                let members: Vec<(usize, u32)> = b
+                    .ring
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(a, &v)| match partition.role[v as usize] {
+                        Role::Free(f) => Some((a, f)),
+                        _ => None,
+                    })
+                    .collect();
+                for e in 0..3 {
+                    for &(a, _) in &members {
+                        free_k.extend_from_slice(&b.k[e * rd + 3 * a..e * rd + 3 * a + 3]);
+                    }
+                }
+                free_idx.extend(members.iter().map(|m| m.1));
+                free_ptr.push(free_idx.len() as u32);
+            }
+            let mu = (0..partition.free.len()).map(|f| mean * options.regularization.max(screen.get(f).copied().unwrap_or(0.0))).collect();
+            let shared = Shared {
+                blocks,
+                partition: partition.clone(),
+                regularization: options.regularization,
+                screen,
+                mean,
+                precision: options.precision,
+                factor: std::sync::OnceLock::new(),
+            };
+            System::Iterative(Box::new(Iterative {
+                shared: std::sync::Arc::new(shared),
+                free_ptr,
+                free_idx,
+                free_k,
+                mu,
+                last: std::sync::Mutex::new(Vec::new()),
+                solves: std::sync::atomic::AtomicUsize::new(0),
+            }))
+        } else {
+            let (solver, cross) = assemble(OWNER, &blocks, 3, &partition, options.regularization, &screen, mean, options.precision)?;
+            System::Direct(Box::new(Direct { solver, cross }))
+        };
+        let refinement = refine.then_some(Refinement { rows: lrows, fits });
+        Ok(Self { partition, system, scalar, refinement, passes: options.refine })
     }
 
-    /// Whether the factor is kept in single precision.
+    /// Whether the factors are kept in single precision.
     pub fn is_single(&self) -> bool {
-        self.solver.is_single()
+        match &self.system {
+            System::Direct(d) => d.solver.is_single(),
+            System::Iterative(_) => self.scalar.as_ref().is_some_and(SpdSolver::is_single),
+        }
+    }
+
+    /// Whether the coupled system is solved iteratively.
+    pub fn is_iterative(&self) -> bool {
+        matches!(self.system, System::Iterative(_))
+    }
+
+    /// Whether the coupled system has its factor: always when direct; when
+    /// iterative, once the thread that the second solve started has built it.
+    pub fn is_factored(&self) -> bool {
+        match &self.system {
+            System::Direct(_) => true,
+            System::Iterative(it) => it.shared.factor.get().is_some_and(std::result::Result::is_ok),
+        }
     }
 
     /// The vertex split.
@@ -531,19 +694,13 @@ impl Lse {
         self.check(input, targets)?;
         let p = &self.partition;
         let u_c: Vec<Vec3> = p.constrained.iter().zip(targets).map(|(&v, t)| t - input[v as usize]).collect();
-        let mut rhs = vec![0.0; 3 * p.free.len()];
-        for (fu, list) in self.cross.iter().enumerate() {
-            for (k, blk) in list {
-                let u = u_c[*k as usize];
-                for cc in 0..3 {
-                    rhs[3 * fu + cc] -= (0..3).map(|rr| blk[3 * rr + cc] * u[rr]).sum::<f64>();
-                }
-            }
-        }
-        self.solver.solve_columns(&mut rhs);
+        let w = match &self.system {
+            System::Direct(d) => d.solve(p, &u_c),
+            System::Iterative(it) => self.solve_iteratively(it, &u_c)?,
+        };
         let mut out = input.to_vec();
         for (fu, &v) in p.free.iter().enumerate() {
-            out[v as usize] += Vec3::new(rhs[3 * fu], rhs[3 * fu + 1], rhs[3 * fu + 2]);
+            out[v as usize] += w[fu];
         }
         for (&v, t) in p.constrained.iter().zip(targets) {
             out[v as usize] = *t;
@@ -580,12 +737,194 @@ impl Lse {
                 }
             }
         }
-        r.solver.solve_columns(&mut rhs);
+        if let Some(scalar) = &self.scalar {
+            scalar.solve_columns(&mut rhs);
+        }
         let mut out = current.to_vec();
         for (fu, &v) in p.free.iter().enumerate() {
             out[v as usize] = input[v as usize] + Vec3::new(rhs[fu], rhs[nf + fu], rhs[2 * nf + fu]);
         }
         out
+    }
+}
+
+impl Direct {
+    /// The free vertices' displacements for the constrained ones' `u_c`.
+    fn solve(&self, p: &Partition, u_c: &[Vec3]) -> Vec<Vec3> {
+        let mut rhs = vec![0.0; 3 * p.free.len()];
+        for (fu, list) in self.cross.iter().enumerate() {
+            for (k, blk) in list {
+                let u = u_c[*k as usize];
+                for cc in 0..3 {
+                    rhs[3 * fu + cc] -= (0..3).map(|rr| blk[3 * rr + cc] * u[rr]).sum::<f64>();
+                }
+            }
+        }
+        self.solver.solve_columns(&mut rhs);
+        rhs.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()
+    }
+}
+
+impl Iterative {
+    /// `y = A x` for the free unknowns (x/y/z interleaved):
+    /// `sum_b K_b^T K_b x + mu x`, never assembled.
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        for (f, m) in self.mu.iter().enumerate() {
+            for c in 0..3 {
+                y[3 * f + c] = m * x[3 * f + c];
+            }
+        }
+        for w in self.free_ptr.windows(2) {
+            let (lo, hi) = (w[0] as usize, w[1] as usize);
+            let idx = &self.free_idx[lo..hi];
+            let m3 = 3 * idx.len();
+            let k = &self.free_k[9 * lo..9 * hi];
+            let mut t = [0.0; 3];
+            for (e, te) in t.iter_mut().enumerate() {
+                let row = &k[e * m3..(e + 1) * m3];
+                for (j, &f) in idx.iter().enumerate() {
+                    let xf = &x[3 * f as usize..3 * f as usize + 3];
+                    *te += row[3 * j] * xf[0] + row[3 * j + 1] * xf[1] + row[3 * j + 2] * xf[2];
+                }
+            }
+            for (j, &f) in idx.iter().enumerate() {
+                let yf = &mut y[3 * f as usize..3 * f as usize + 3];
+                for (c, yc) in yf.iter_mut().enumerate() {
+                    *yc += k[3 * j + c] * t[0] + k[m3 + 3 * j + c] * t[1] + k[2 * m3 + 3 * j + c] * t[2];
+                }
+            }
+        }
+    }
+
+    /// `-K_f^T K_c u_c` (x/y/z interleaved).
+    fn rhs(&self, u_c: &[Vec3]) -> Vec<f64> {
+        let p = &self.shared.partition;
+        let mut b = vec![0.0; 3 * p.free.len()];
+        for blk in &self.shared.blocks {
+            let rd = 3 * blk.ring.len();
+            let mut t = [0.0; 3];
+            let mut any = false;
+            for (a, &v) in blk.ring.iter().enumerate() {
+                if let Role::Constrained(k) = p.role[v as usize] {
+                    any = true;
+                    let u = u_c[k as usize];
+                    for (e, te) in t.iter_mut().enumerate() {
+                        *te += (0..3).map(|c| blk.k[e * rd + 3 * a + c] * u[c]).sum::<f64>();
+                    }
+                }
+            }
+            if !any {
+                continue;
+            }
+            for (a, &v) in blk.ring.iter().enumerate() {
+                if let Role::Free(f) = p.role[v as usize] {
+                    for c in 0..3 {
+                        b[3 * f as usize + c] -= (0..3).map(|e| blk.k[e * rd + 3 * a + c] * t[e]).sum::<f64>();
+                    }
+                }
+            }
+        }
+        b
+    }
+
+    /// `z = P^-1 r`: the scalar factor applied to each coordinate.
+    fn precondition(scalar: &SpdSolver, r: &[f64], z: &mut [f64], columns: &mut [f64]) {
+        let nf = r.len() / 3;
+        for f in 0..nf {
+            for c in 0..3 {
+                columns[c * nf + f] = r[3 * f + c];
+            }
+        }
+        scalar.solve_columns(columns);
+        for f in 0..nf {
+            for c in 0..3 {
+                z[3 * f + c] = columns[c * nf + f];
+            }
+        }
+    }
+}
+
+/// Euclidean inner product.
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+impl Lse {
+    /// The free vertices' displacements by preconditioned conjugate
+    /// gradients, started from the last answer when that is closer than
+    /// zero; a factor of the coupled system if they do not converge.
+    fn solve_iteratively(&self, it: &Iterative, u_c: &[Vec3]) -> Result<Vec<Vec3>> {
+        let factor_error = |e: &String| Error::invalid("deform.lse", e.clone(), "report this bug");
+        if let Some(factor) = it.shared.factor.get() {
+            return factor.as_ref().map(|d| d.solve(&self.partition, u_c)).map_err(factor_error);
+        }
+        if it.solves.fetch_add(1, std::sync::atomic::Ordering::Relaxed) == 1 {
+            // Solved again: an edit session. Factor on another thread; a
+            // failed spawn leaves the solves iterative.
+            let shared = std::sync::Arc::clone(&it.shared);
+            let _ = std::thread::Builder::new().name("deform.lse factor".into()).spawn(move || {
+                let _ = shared.factor();
+            });
+        }
+        let nf = self.partition.free.len();
+        let n3 = 3 * nf;
+        let b = it.rhs(u_c);
+        let b_norm = dot(&b, &b).sqrt();
+        if b_norm == 0.0 {
+            return Ok(vec![Vec3::zeros(); nf]);
+        }
+        let Some(scalar) = &self.scalar else {
+            return Err(Error::invalid("deform.lse", "the iterative solve has no preconditioner", "report this bug"));
+        };
+        let mut q = vec![0.0; n3];
+        let mut x = it.last.lock().unwrap_or_else(std::sync::PoisonError::into_inner).clone();
+        let mut r = b.clone();
+        if x.len() == n3 {
+            it.apply(&x, &mut q);
+            r.iter_mut().zip(&q).for_each(|(ri, qi)| *ri -= qi);
+            if dot(&r, &r) >= b_norm * b_norm {
+                x.iter_mut().for_each(|v| *v = 0.0);
+                r.copy_from_slice(&b);
+            }
+        } else {
+            x = vec![0.0; n3];
+        }
+        let goal = ITERATIVE_TOLERANCE * b_norm;
+        let mut columns = vec![0.0; n3];
+        let mut z = vec![0.0; n3];
+        Iterative::precondition(scalar, &r, &mut z, &mut columns);
+        let mut d = z.clone();
+        let mut rz = dot(&r, &z);
+        let mut converged = dot(&r, &r).sqrt() <= goal;
+        for _ in 0..ITERATIVE_MAX_STEPS {
+            if converged {
+                break;
+            }
+            it.apply(&d, &mut q);
+            let dq = dot(&d, &q);
+            if !(dq > 0.0 && rz.is_finite()) {
+                break;
+            }
+            let alpha = rz / dq;
+            for i in 0..n3 {
+                x[i] += alpha * d[i];
+                r[i] -= alpha * q[i];
+            }
+            converged = dot(&r, &r).sqrt() <= goal;
+            Iterative::precondition(scalar, &r, &mut z, &mut columns);
+            let rz_next = dot(&r, &z);
+            let beta = rz_next / rz;
+            rz = rz_next;
+            for i in 0..n3 {
+                d[i] = z[i] + beta * d[i];
+            }
+        }
+        if converged && x.iter().all(|v| v.is_finite()) {
+            let w = x.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
+            *it.last.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = x;
+            return Ok(w);
+        }
+        it.shared.factor().as_ref().map(|d| d.solve(&self.partition, u_c)).map_err(factor_error)
     }
 }
 

@@ -228,3 +228,62 @@ fn reach_follows_the_correction_small_ones_stay_local_large_ones_spread() {
     let e = adaptive.solve(p, &bad, None).unwrap_err().to_string();
     assert!(e.contains("is not finite"), "{e}");
 }
+
+#[test]
+fn the_iterative_solve_agrees_with_the_factor_and_starts_from_its_last_answer() {
+    // A 41 x 41 bumpy grid, corrections near its middle: each setting of
+    // the method (transforms or not, refinement passes, falloff) solved by
+    // the factor and by conjugate gradients.
+    let (t, p) = bumpy_grid(41);
+    let c: Vec<u32> = vec![20 * 41 + 20, 20 * 41 + 21, 21 * 41 + 20, 10 * 41 + 30, 30 * 41 + 8];
+    let spacing = (p[1] - p[0]).norm();
+    let input: Vec<Vec3> = p.iter().map(|q| q + Vec3::new(0.0, 0.0, 0.05 * (q.x * 0.3).sin())).collect();
+    let moves = [
+        Vec3::new(0.4, -0.3, 0.6),
+        Vec3::new(-0.2, 0.5, 0.1),
+        Vec3::new(0.0, 0.2, -0.5),
+        Vec3::new(0.3, 0.0, 0.2),
+        Vec3::new(0.1, 0.1, 0.1),
+    ];
+    let targets: Vec<Vec3> = c.iter().zip(&moves).map(|(&v, m)| input[v as usize] + m * spacing).collect();
+    for (transforms, refine, falloff) in [(true, 1, 3.0), (true, 0, 0.0), (false, 0, 3.0)] {
+        let options = LseOptions { transforms, refine, falloff: falloff * spacing, precision: Precision::F64, ..Default::default() };
+        let direct = Lse::new(&t, &p, &c, None, &LseOptions { solver: SystemSolver::Direct, ..options.clone() }).unwrap();
+        let iterative = Lse::new(&t, &p, &c, None, &LseOptions { solver: SystemSolver::Iterative, ..options.clone() }).unwrap();
+        assert!(!direct.is_iterative() && iterative.is_iterative());
+        // The grid is far below the automatic switch.
+        assert!(!Lse::new(&t, &p, &c, None, &options).unwrap().is_iterative());
+        let want = direct.solve(&input, &targets).unwrap();
+        let got = iterative.solve(&input, &targets).unwrap();
+        let largest = want.iter().zip(&input).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        let diff = want.iter().zip(&got).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        assert!(largest > 0.2 * spacing, "{largest}");
+        // The residual 1e-6 of the right-hand side's: the answer within
+        // 1e-5 of the largest move with a falloff; without one (only the
+        // 1e-4 regulariser: the worst-conditioned system) 2.3e-5.
+        let bound = if falloff > 0.0 { 1e-5 } else { 1e-4 };
+        assert!(diff < bound * largest, "transforms {transforms}, refine {refine}: {diff} against {largest}");
+        for (k, &v) in c.iter().enumerate() {
+            assert_eq!(got[v as usize], targets[k]);
+        }
+        // Started again from its own answer it keeps it; from a moved target
+        // it still agrees with the factor.
+        let again = iterative.solve(&input, &targets).unwrap();
+        assert!(again.iter().zip(&got).all(|(a, b)| (a - b).norm() < 1e-6 * largest));
+        let mut moved = targets.clone();
+        moved[0] += Vec3::new(0.0, 0.3, 0.0) * spacing;
+        let want = direct.solve(&input, &moved).unwrap();
+        let got = iterative.solve(&input, &moved).unwrap();
+        let diff = want.iter().zip(&got).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        assert!(diff < bound * largest, "moved: {diff} against {largest}");
+        // The second solve started the factor on another thread: once it is
+        // there, solves use it (the direct answer, to rounding).
+        let start = std::time::Instant::now();
+        while !iterative.is_factored() {
+            assert!(start.elapsed().as_secs() < 60, "the factor never came");
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        let factored = iterative.solve(&input, &moved).unwrap();
+        assert!(factored.iter().zip(&want).all(|(a, b)| (a - b).norm() < 1e-9 * largest));
+    }
+}
