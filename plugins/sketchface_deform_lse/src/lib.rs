@@ -11,7 +11,9 @@
 //! falloffs: how far from the landmarks F2 solves; 0: the whole ROI),
 //! `spread` (2: F2's reach follows the correction; each group of landmarks
 //! gets a falloff of at least `spread` times the largest correction it
-//! carries, see [`Adaptive`]; 0: `falloff` everywhere).
+//! carries, see [`Adaptive`]; 0: `falloff` everywhere), `solver` (`auto` |
+//! `direct` | `iterative`, default auto: conjugate gradients from
+//! [`ITERATIVE_FROM`] free vertices, else the factor; see [`SystemSolver`]).
 
 pub mod lse;
 
