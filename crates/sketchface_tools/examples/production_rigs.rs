@@ -98,7 +98,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "  cold run {total:.1?}: lift {:.1} ms, correspond {:.1}, F1 {:.1}, F2 prepare {:.1}, F2 solve {:.1}, metrics {:.1}; memory {before:.0} MB before the run, peak {peak:.0} MB",
             tm.lift_ms, tm.correspond_ms, tm.f1_ms, tm.f2_prepare_ms, tm.f2_solve_ms, tm.metrics_ms
         );
-        println!("  warm edit (median of 6, the mouth's stroke moved 0.5 px): run {warm_run:.1} ms, F2 solve {warm_f2:.1} ms");
+        println!(
+            "  warm edit (median of 6, the mouth's stroke moved 0.5 px): run {warm_run:.1} ms, F2 solve {warm_f2:.1} ms; peak since the cold run began {:.0} MB",
+            peak_mb()
+        );
         let f2_mean_px: f64 = run.regions.iter().map(|r| r.result.chain_to_stroke_mean_px).sum::<f64>() / run.regions.len().max(1) as f64;
         println!("  result: mean chain-to-stroke distance {f2_mean_px:.3} px");
         rows.push((

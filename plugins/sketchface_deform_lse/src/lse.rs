@@ -115,6 +115,14 @@ pub const ITERATIVE_FROM: usize = 15_000;
 /// factor's, BENCHMARKS.md).
 pub const ITERATIVE_TOLERANCE: f64 = 1e-6;
 
+/// The largest coupled factor built on another thread for an edit
+/// session, in entries (9 times the scalar factor's: 3x3 blocks on its
+/// graph). Above it solves stay iterative, so an editing session keeps the
+/// iterative solve's memory: at 106k vertices the factor has 20.5 M entries
+/// (the session's peak 0.4 GB), at 422k it would take the peak from 0.78
+/// to 1.8 GB (BENCHMARKS.md, issue 23).
+pub const BACKGROUND_FACTOR_LIMIT: usize = 50_000_000;
+
 /// The most conjugate-gradient steps a solve takes before it falls back to
 /// factoring the system.
 pub const ITERATIVE_MAX_STEPS: usize = 500;
@@ -643,7 +651,8 @@ impl Lse {
     }
 
     /// Whether the coupled system has its factor: always when direct; when
-    /// iterative, once the thread that the second solve started has built it.
+    /// iterative, once the thread that the second solve started has built it
+    /// (below [`BACKGROUND_FACTOR_LIMIT`]).
     pub fn is_factored(&self) -> bool {
         match &self.system {
             System::Direct(_) => true,
@@ -858,7 +867,8 @@ impl Lse {
         if let Some(factor) = it.shared.factor.get() {
             return factor.as_ref().map(|d| d.solve(&self.partition, u_c)).map_err(factor_error);
         }
-        if it.solves.fetch_add(1, std::sync::atomic::Ordering::Relaxed) == 1 {
+        let small = self.scalar.as_ref().is_some_and(|s| 9 * s.factor_nnz() <= BACKGROUND_FACTOR_LIMIT);
+        if it.solves.fetch_add(1, std::sync::atomic::Ordering::Relaxed) == 1 && small {
             // Solved again: an edit session. Factor on another thread; a
             // failed spawn leaves the solves iterative.
             let shared = std::sync::Arc::clone(&it.shared);
