@@ -22,6 +22,7 @@ fn stroke_from(set: &LandmarkSet, posed: &[Vec3], samples: usize, shift: usize, 
     s
 }
 
+#[derive(Clone)]
 struct Case {
     name: String,
     set: LandmarkSet,
@@ -344,5 +345,49 @@ fn fast_started_again_from_its_own_answer_keeps_it_with_fewer_candidates() {
         });
         assert_eq!(again.targets, first.targets, "{}", case.name);
         assert!(again.candidates * 2 < first.candidates, "{}: {} of {}", case.name, again.candidates, first.candidates);
+    }
+}
+
+#[test]
+fn a_preview_near_the_last_answer_matches_the_search_from_scratch_with_fewer_candidates() {
+    // While a stroke is dragged, a preview starts from the answer on the
+    // stroke a moment ago (`correspond_near`). On the built-in cases, each
+    // stroke moved by a few tenths of a length scale: the answer from
+    // there is the search from scratch's (or no worse), found with fewer
+    // candidates.
+    let rig = sketchface::builtin_rig().unwrap();
+    let params = Params::new();
+    let registry = sketchface::default_registry();
+    let unit = rig.length_scale();
+    for id in ["correspond.fast", "correspond.refine"] {
+        let strategy = registry.correspondence(id).unwrap();
+        let (mut same, mut total, mut near_candidates, mut scratch_candidates) = (0, 0, 0, 0);
+        for case in builtin_cases(&rig) {
+            let first = with_problem(&rig, &case, &params, |problem| strategy.correspond(problem).unwrap());
+            for (k, shift) in [Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, -0.2, 0.0), Vec3::new(0.15, 0.15, 0.0)].iter().enumerate() {
+                let mut moved = case.clone();
+                // A drag moves the stroke's points, not all alike.
+                for (i, p) in moved.stroke.iter_mut().enumerate() {
+                    *p += shift * unit * (1.0 + 0.5 * ((i + k) as f64 * 0.3).sin());
+                }
+                let (near, scratch) = with_problem(&rig, &moved, &params, |problem| {
+                    (strategy.correspond_near(problem, &first).unwrap(), strategy.correspond(problem).unwrap())
+                });
+                total += 1;
+                same += usize::from(near.targets == scratch.targets);
+                near_candidates += near.candidates;
+                scratch_candidates += scratch.candidates;
+                assert!(
+                    near.energy <= scratch.energy * (1.0 + 1e-9) + 1e-12,
+                    "{id} {}: near {} against {} from scratch",
+                    case.name,
+                    near.energy,
+                    scratch.energy
+                );
+            }
+        }
+        assert!(same * 10 >= total * 9, "{id}: {same} of {total} the same");
+        assert!(near_candidates * 2 < scratch_candidates, "{id}: {near_candidates} candidates against {scratch_candidates}");
+        eprintln!("{id}: {same} of {total} the same, {near_candidates} candidates against {scratch_candidates}");
     }
 }

@@ -156,4 +156,15 @@ pub trait CorrespondenceStrategy: Send + Sync {
         let _ = previous;
         self.correspond(problem)
     }
+    /// A quick answer for a preview while a stroke is dragged: `previous`
+    /// is what a search found for this region on the stroke as it was a
+    /// moment ago. Previews may trade exactness for speed (the full job
+    /// runs when the stroke is released), so a strategy may search only
+    /// near `previous`; the default is [`Self::correspond_again`].
+    ///
+    /// # Errors
+    /// As [`Self::correspond`].
+    fn correspond_near(&self, problem: &CorrespondenceProblem<'_>, previous: &Correspondence) -> Result<Correspondence> {
+        self.correspond_again(problem, previous)
+    }
 }

@@ -206,7 +206,11 @@ impl ParamSpec {
 
     fn check(&self, owner: &str, value: &ParamValue) -> Result<()> {
         let bad = |what: String| {
-            Err(Error::invalid(owner, format!("parameter `{}` is {what}", self.name), format!("give `{}` {} ({})", self.name, self.range_text(), self.doc)))
+            Err(Error::invalid(
+                owner,
+                format!("parameter `{}` is {what}", self.name),
+                format!("give `{}` {} ({})", self.name, self.range_text(), self.doc),
+            ))
         };
         match (self.kind, value) {
             (ParamKind::Number { min, max, .. }, ParamValue::Number(x)) => {

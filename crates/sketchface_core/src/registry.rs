@@ -56,7 +56,14 @@ pub fn parameters_markdown(listed: &[Listed]) -> String {
     let mut out = String::from("| plugin | parameter | takes | default | what it does |\n|---|---|---|---|---|\n");
     for l in listed {
         for p in l.params {
-            out.push_str(&format!("| `{}` | `{}` | {} | {} | {} |\n", l.id, p.name, p.range_text().replace('|', "\\|"), p.default, p.doc.replace('|', "\\|")));
+            out.push_str(&format!(
+                "| `{}` | `{}` | {} | {} | {} |\n",
+                l.id,
+                p.name,
+                p.range_text().replace('|', "\\|"),
+                p.default,
+                p.doc.replace('|', "\\|")
+            ));
         }
     }
     out

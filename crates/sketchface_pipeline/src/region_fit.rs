@@ -22,7 +22,14 @@ impl<'a> RegionFit<'a> {
     /// Region landmarks `offset..offset + count` of the joint set; `all`
     /// holds every landmark's current target.
     /// `factors` caches factorisations of the joint Hessian's free blocks.
-    pub fn new(joint: &'a dyn PreparedFit, lin: Option<&'a LinearFit>, offset: usize, count: usize, all: &[Vec3], factors: Arc<Mutex<FactorCache>>) -> Self {
+    pub fn new(
+        joint: &'a dyn PreparedFit,
+        lin: Option<&'a LinearFit>,
+        offset: usize,
+        count: usize,
+        all: &[Vec3],
+        factors: Arc<Mutex<FactorCache>>,
+    ) -> Self {
         Self { joint, lin, offset, count, all: all.to_vec(), last: std::sync::Mutex::new(None), factors }
     }
 }

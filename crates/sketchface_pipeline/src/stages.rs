@@ -285,7 +285,7 @@ fn search_region(
     stroke: &LiftedStroke,
     k: usize,
     held: &[Vec3],
-    previous: Option<&Correspondence>,
+    start: Start<'_>,
 ) -> Result<Correspondence> {
     let p0 = &job.rig.neutral.positions;
     let r = &regions[k];
@@ -302,10 +302,21 @@ fn search_region(
         length_scale: job.rig.length_scale(),
         ends_pinned: r.partial,
     };
-    match previous {
-        Some(p) => strategy.correspond_again(&problem, p),
-        None => strategy.correspond(&problem),
+    match start {
+        Start::Scratch => strategy.correspond(&problem),
+        Start::Again(p) => strategy.correspond_again(&problem, p),
+        Start::Near(p) => strategy.correspond_near(&problem, p),
     }
+}
+
+/// Where a region's search starts.
+#[derive(Clone, Copy)]
+enum Start<'a> {
+    Scratch,
+    /// The same stroke's earlier answer (the second pass).
+    Again(&'a Correspondence),
+    /// The answer on the stroke a moment ago (a preview).
+    Near(&'a Correspondence),
 }
 
 /// The correspondence search, two passes over the regions, each with the
@@ -333,7 +344,7 @@ pub fn correspond(
     // The second pass starts each region from its first pass's answer
     // (`CorrespondenceStrategy::correspond_again`).
     let search = |k: usize, held: &[Vec3], previous: Option<&Correspondence>| {
-        search_region(strategy, job, regions, landmarks, fit, &strokes[k], k, held, previous)
+        search_region(strategy, job, regions, landmarks, fit, &strokes[k], k, held, previous.map_or(Start::Scratch, Start::Again))
     };
     for pass in 0..2 {
         if job.regions_jacobi {
@@ -381,8 +392,9 @@ pub fn correspond(
     Ok(Assignment { targets, pixels, found })
 }
 
-/// A preview's search: region `k` searched once, every other region held
-/// at what `held` (an earlier run's search) found for it.
+/// A preview's search: region `k` searched once, started from what `held`
+/// (an earlier run's search) found for it, every other region held at
+/// what `held` found for it.
 ///
 /// # Errors
 /// The strategy's error.
@@ -398,7 +410,13 @@ pub fn correspond_one(
     held: &crate::HeldSearch,
 ) -> Result<Assignment> {
     let mut targets = held.targets.clone();
-    let c = search_region(strategy, job, regions, landmarks, fit, &searched_stroke(fit, &lifted.strokes[k]), k, &targets, None)?;
+    // The drawn stroke moves a little between previews: the search starts
+    // again from what the held search found for this region (a strategy
+    // without `correspond_again` searches from scratch). The full job on
+    // release searches as `run` does.
+    let stroke = searched_stroke(fit, &lifted.strokes[k]);
+    let start = held.found.get(k).map_or(Start::Scratch, Start::Near);
+    let c = search_region(strategy, job, regions, landmarks, fit, &stroke, k, &targets, start)?;
     targets[landmarks.span(k, &regions[k])].copy_from_slice(&c.targets);
     let mut found = held.found.clone();
     found[k] = c;

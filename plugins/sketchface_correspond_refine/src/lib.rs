@@ -20,7 +20,7 @@
 use std::sync::Arc;
 
 use sketchface_core::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, Registry, Result, Vec3};
-use sketchface_correspond::{Layout, Settings, energy, fast_search, search_params, to_sample_units};
+use sketchface_correspond::{Layout, Settings, energy, fast_search_from, search_params, to_sample_units};
 
 const HALVINGS: usize = 4;
 const ROUNDS: f64 = 30.0;
@@ -113,12 +113,29 @@ impl CorrespondenceStrategy for Refine {
     }
 
     fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> Result<Correspondence> {
+        self.solve(problem, None)
+    }
+
+    /// A preview's answer: the fast search descends from `previous`'s
+    /// anchors (no pyramid), then the same rounds. Not used for the
+    /// pipeline's second pass (`correspond_again` searches from scratch:
+    /// started again there, two truth examples came back different).
+    fn correspond_near(&self, problem: &CorrespondenceProblem<'_>, previous: &Correspondence) -> Result<Correspondence> {
+        self.solve(problem, Some(previous))
+    }
+}
+
+impl Refine {
+    /// The search from scratch, or (`near`) descending from an earlier
+    /// answer's anchors, then the monotone re-assignment rounds.
+    fn solve(&self, problem: &CorrespondenceProblem<'_>, near: Option<&Correspondence>) -> Result<Correspondence> {
         let owner = self.id();
         let settings = Settings::from_problem(owner, problem, PARAMS)?;
         let layout = Layout::new(problem, settings.spacing)?;
         let (stride, seeds) = search_params(owner, problem, &layout)?;
         let rounds = problem.params.number(owner, "rounds", ROUNDS)? as usize;
-        let (c, mut best_e, mut scored) = fast_search(problem, &layout, &settings, stride, seeds)?;
+        let starts = near.map(|p| layout.anchors_near(&p.stroke_positions)).unwrap_or_default();
+        let (c, mut best_e, mut scored) = fast_search_from(problem, &layout, &settings, stride, seeds, &starts)?;
         let (mut targets, mut u) = layout.place(c);
         let total = layout.total_length();
         let grid = 4 * layout.samples();
