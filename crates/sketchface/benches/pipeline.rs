@@ -1,6 +1,7 @@
 //! The ICT five-region job (examples/ict-surprised): cold (load the rig,
 //! prepare, solve) once, then warm runs with one stroke changed (the lifting
-//! BVH and the F2 factorisation reused): search + F1 + F2 and the whole run.
+//! BVH and the F2 factorisation reused): search + F1 + F2 and the whole run;
+//! then previews of the mouth (its stroke moved, the others held).
 //! `cargo bench -p sketchface --bench pipeline`.
 
 use std::sync::Arc;
@@ -58,6 +59,29 @@ fn bench(c: &mut Criterion) {
         r.timings.f2_solve_ms,
         r.timings.metrics_ms,
         r.timings.total_ms
+    );
+    // A preview while the mouth's stroke is dragged: only the mouth is
+    // searched, from the held search's answer; the others are held.
+    let held = r.search.clone().expect("a held search");
+    let name = warm.regions[0].name.clone();
+    let mut drawn = warm.clone();
+    drawn.preview_of = Some((name, held));
+    let mut g = c.benchmark_group("ict five-region job");
+    g.sample_size(20);
+    g.bench_function("preview of the mouth, its stroke moved", |b| {
+        b.iter(|| {
+            k += 1;
+            for p in &mut drawn.regions[0].stroke.points {
+                p.y += if k % 2 == 0 { 0.5 } else { -0.5 };
+            }
+            session.run(&drawn, &NoProgress).unwrap()
+        })
+    });
+    g.finish();
+    let r = session.run(&drawn, &NoProgress).unwrap();
+    eprintln!(
+        "preview breakdown: lift {:.2} ms, correspond {:.2}, F1 {:.2}, F2 solve {:.2}, metrics {:.2}, total {:.1}",
+        r.timings.lift_ms, r.timings.correspond_ms, r.timings.f1_ms, r.timings.f2_solve_ms, r.timings.metrics_ms, r.timings.total_ms
     );
 }
 

@@ -415,9 +415,11 @@ impl Monitor {
             return;
         }
         // Render at the displayed size in physical pixels (at most 1024),
-        // at half that while the view is dragged around.
+        // at half that while the view is dragged around or a stroke is
+        // drawn (each preview's result is rendered again: at full size the
+        // render, not the preview, set how many a second were shown).
         let ppp = ui.ctx().pixels_per_point();
-        let scale = if self.orbiting { 0.5 } else { 1.0 };
+        let scale = if self.orbiting || !self.drawing.is_empty() { 0.5 } else { 1.0 };
         let w = ((size.x * ppp * scale).round() as u32).clamp(8, 1024);
         let h = ((w as f32 / aspect).round() as u32).max(8);
         let key = (
