@@ -32,6 +32,14 @@ pub struct Shape {
     pub name: String,
     indices: Vec<u32>,
     deltas: Vec<[f32; 3]>,
+    /// The largest delta length (F1's prior asks for it on every fit it
+    /// prepares: kept, not recomputed over the deltas each time).
+    max_displacement: f64,
+}
+
+/// The largest length of `deltas` (one root of the largest squared length).
+fn largest(deltas: &[[f32; 3]]) -> f64 {
+    deltas.iter().map(|d| (d[0] as f64).powi(2) + (d[1] as f64).powi(2) + (d[2] as f64).powi(2)).fold(0.0, f64::max).sqrt()
 }
 
 /// How much a shape moves the mesh.
@@ -73,8 +81,10 @@ impl Shape {
                 "every coordinate must be a finite number",
             ));
         }
-        let (indices, deltas) = indices.into_iter().zip(deltas).filter(|(_, d)| d.iter().any(|&c| c != 0.0)).unzip();
-        Ok(Self { name, indices, deltas })
+        let (indices, deltas): (Vec<u32>, Vec<[f32; 3]>) =
+            indices.into_iter().zip(deltas).filter(|(_, d)| d.iter().any(|&c| c != 0.0)).unzip();
+        let max_displacement = largest(&deltas);
+        Ok(Self { name, indices, deltas, max_displacement })
     }
 
     /// Builds a shape from a full target mesh: keeps the vertices whose delta
@@ -91,7 +101,8 @@ impl Shape {
                 deltas.push([d.x as f32, d.y as f32, d.z as f32]);
             }
         }
-        Self { name: name.into(), indices, deltas }
+        let max_displacement = largest(&deltas);
+        Self { name: name.into(), indices, deltas, max_displacement }
     }
 
     /// Vertex indices this shape moves, ascending.
@@ -120,13 +131,14 @@ impl Shape {
         }
     }
 
+    /// The largest delta length, in the rig's units.
+    pub fn max_displacement(&self) -> f64 {
+        self.max_displacement
+    }
+
     /// Moved vertex count and largest displacement.
     pub fn stats(&self) -> ShapeStats {
-        // The largest squared length, then one root (hypot is slow, and F1
-        // asks for these on every solve it prepares).
-        let max =
-            self.deltas.iter().map(|d| (d[0] as f64).powi(2) + (d[1] as f64).powi(2) + (d[2] as f64).powi(2)).fold(0.0, f64::max).sqrt();
-        ShapeStats { name: self.name.clone(), moved_vertices: self.indices.len(), max_displacement: max }
+        ShapeStats { name: self.name.clone(), moved_vertices: self.indices.len(), max_displacement: self.max_displacement }
     }
 
     /// Heap bytes held.
@@ -396,10 +408,9 @@ impl Rig {
         let shapes = self
             .shapes
             .iter()
-            .map(|s| Shape {
-                name: s.name.clone(),
-                indices: s.indices.clone(),
-                deltas: s.deltas.iter().map(|d| d.map(|c| (c as f64 * factor) as f32)).collect(),
+            .map(|s| {
+                let deltas: Vec<[f32; 3]> = s.deltas.iter().map(|d| d.map(|c| (c as f64 * factor) as f32)).collect();
+                Shape { name: s.name.clone(), indices: s.indices.clone(), max_displacement: largest(&deltas), deltas }
             })
             .collect();
         let mut rig = Self::new(self.name.clone(), neutral, shapes, self.landmarks.clone(), self.groups.clone())?;

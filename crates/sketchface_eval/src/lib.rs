@@ -45,10 +45,51 @@ pub fn point_polyline(p: &Vec2, line: &[Vec2], closed: bool) -> f64 {
     }
 }
 
+/// [`point_polyline`] of every point of `points`, the same values: each
+/// point starts from the segment nearest the point before it (consecutive
+/// points of a resampled polyline are near each other) and skips the
+/// segments whose bounding box is farther than the best so far.
+fn points_polyline(points: &[Vec2], line: &[Vec2], closed: bool) -> Vec<f64> {
+    let n = line.len();
+    if n < 2 {
+        return points.iter().map(|p| point_polyline(p, line, closed)).collect();
+    }
+    let segs = if closed { n } else { n - 1 };
+    let boxes: Vec<(Vec2, Vec2)> = (0..segs)
+        .map(|k| {
+            let (a, b) = (line[k], line[(k + 1) % n]);
+            (Vec2::new(a.x.min(b.x), a.y.min(b.y)), Vec2::new(a.x.max(b.x), a.y.max(b.y)))
+        })
+        .collect();
+    let mut last = 0;
+    points
+        .iter()
+        .map(|p| {
+            let mut best = point_segment(p, &line[last], &line[(last + 1) % n]);
+            let mut arg = last;
+            for (k, (lo, hi)) in boxes.iter().enumerate() {
+                let dx = (lo.x - p.x).max(p.x - hi.x).max(0.0);
+                let dy = (lo.y - p.y).max(p.y - hi.y).max(0.0);
+                // A segment is at least as far as its box; the margin keeps
+                // rounding from skipping one that ties the best.
+                if k == last || dx * dx + dy * dy > best * best * (1.0 + 1e-9) {
+                    continue;
+                }
+                let d = point_segment(p, &line[k], &line[(k + 1) % n]);
+                if d < best {
+                    (best, arg) = (d, k);
+                }
+            }
+            last = arg;
+            best
+        })
+        .collect()
+}
+
 /// Mean and largest distance from `a` (densely resampled) to polyline `b`.
 pub fn polyline_distance(a: &[Vec2], a_closed: bool, b: &[Vec2], b_closed: bool) -> (f64, f64) {
     let dense = sketchface_core::sketch::resample(a, a_closed, (4 * a.len()).max(200));
-    let d: Vec<f64> = dense.iter().map(|p| point_polyline(p, b, b_closed)).collect();
+    let d = points_polyline(&dense, b, b_closed);
     let mean = d.iter().sum::<f64>() / d.len().max(1) as f64;
     (mean, d.iter().copied().fold(0.0, f64::max))
 }
@@ -260,6 +301,39 @@ pub fn error_3d(a: &[Vec3], b: &[Vec3], subset: Option<&[u32]>) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pruned_nearest_distances_equal_the_scan_of_every_segment() {
+        // Wiggly open and closed polylines, points along another one and
+        // scattered: the pruned scan must give the very same distances.
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut rnd = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for trial in 0..40 {
+            let n = 2 + trial * 3;
+            let line: Vec<Vec2> = (0..n)
+                .map(|k| {
+                    let t = k as f64 / n as f64 * 6.0;
+                    Vec2::new(100.0 * t.cos() + 10.0 * rnd(), 60.0 * (1.7 * t).sin() + 10.0 * rnd())
+                })
+                .collect();
+            let points: Vec<Vec2> = (0..300)
+                .map(|k| {
+                    if k % 3 == 0 { Vec2::new(300.0 * rnd() - 150.0, 200.0 * rnd() - 100.0) } else { line[k % n] + Vec2::new(rnd(), rnd()) }
+                })
+                .collect();
+            for closed in [false, true] {
+                let fast = points_polyline(&points, &line, closed);
+                for (p, d) in points.iter().zip(&fast) {
+                    assert_eq!(*d, point_polyline(p, &line, closed), "trial {trial}, closed {closed}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn mean_curvature_of_a_sphere_is_its_inverse_radius() {

@@ -412,13 +412,12 @@ fn motion_cost(rig: &Rig, options: &DmbOptions) -> DVector<f64> {
         if options.sparsity == 0.0 || !bounded_below {
             return 0.0;
         }
-        options.sparsity * scale * rig.shapes[k].stats().max_displacement
+        options.sparsity * scale * rig.shapes[k].max_displacement()
     });
     if options.sparsity > 0.0 {
         for b in rig.exact_blends() {
             if cost[b.shape] > 0.0 {
-                let basic: f64 =
-                    b.of.iter().map(|&(j, c)| c.abs() * options.sparsity * scale * rig.shapes[j].stats().max_displacement).sum();
+                let basic: f64 = b.of.iter().map(|&(j, c)| c.abs() * options.sparsity * scale * rig.shapes[j].max_displacement()).sum();
                 cost[b.shape] = cost[b.shape].max(1.25 * basic);
             }
         }
