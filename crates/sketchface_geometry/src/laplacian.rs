@@ -58,23 +58,45 @@ impl Laplacian {
                 pairs.dedup_by_key(|p| (p.0, p.1));
             }
             LaplacianKind::Cotangent => {
-                for t in topology.triangles() {
+                // Each triangle gives each of its edges, both ways, half the
+                // cotangent of the opposite angle; rows gathered by counting
+                // (a sort of every pair cost 100 ms at 106k vertices), each
+                // row's neighbours sorted and summed.
+                let triangles = topology.triangles();
+                let mut start = vec![0usize; n + 1];
+                for t in triangles {
+                    for k in 0..3 {
+                        start[t[k] as usize + 1] += 1;
+                        start[t[(k + 1) % 3] as usize + 1] += 1;
+                    }
+                }
+                for v in 0..n {
+                    start[v + 1] += start[v];
+                }
+                let mut cursor = start.clone();
+                let mut entries = vec![(0u32, 0.0f64); start[n]];
+                for t in triangles {
                     for k in 0..3 {
                         let (i, j, o) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
                         let (a, b) = (positions[i as usize] - positions[o as usize], positions[j as usize] - positions[o as usize]);
                         let cos = a.dot(&b);
                         let sin = a.cross(&b).norm().max(1e-8 * (a.norm() * b.norm()).max(1e-300));
                         let half_cot = 0.5 * cos / sin;
-                        pairs.push((i, j, half_cot));
-                        pairs.push((j, i, half_cot));
+                        entries[cursor[i as usize]] = (j, half_cot);
+                        cursor[i as usize] += 1;
+                        entries[cursor[j as usize]] = (i, half_cot);
+                        cursor[j as usize] += 1;
                     }
                 }
-                pairs.sort_unstable_by_key(|p| (p.0, p.1));
-                let mut merged: Vec<(u32, u32, f64)> = Vec::with_capacity(pairs.len() / 2);
-                for p in pairs {
-                    match merged.last_mut() {
-                        Some(last) if last.0 == p.0 && last.1 == p.1 => last.2 += p.2,
-                        _ => merged.push(p),
+                let mut merged: Vec<(u32, u32, f64)> = Vec::with_capacity(start[n] / 2);
+                for v in 0..n {
+                    let row = &mut entries[start[v]..start[v + 1]];
+                    row.sort_unstable_by_key(|e| e.0);
+                    for &(j, w) in row.iter() {
+                        match merged.last_mut() {
+                            Some(last) if last.0 == v as u32 && last.1 == j => last.2 += w,
+                            _ => merged.push((v as u32, j, w)),
+                        }
                     }
                 }
                 let mean = merged.iter().map(|p| p.2.abs()).sum::<f64>() / merged.len().max(1) as f64;
