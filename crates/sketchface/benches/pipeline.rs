@@ -35,20 +35,7 @@ fn bench(c: &mut Criterion) {
         cold.timings.lift_ms, cold.timings.correspond_ms, cold.timings.f1_ms, cold.timings.f2_prepare_ms, cold.timings.f2_solve_ms
     );
     let mut warm = job.clone();
-    let mut k = 0usize;
-    let mut g = c.benchmark_group("ict five-region job");
-    g.sample_size(20);
-    g.bench_function("warm run, one stroke changed", |b| {
-        b.iter(|| {
-            k += 1;
-            for p in &mut warm.regions[0].stroke.points {
-                p.y += if k % 2 == 0 { 0.5 } else { -0.5 };
-            }
-            session.run(&warm, &NoProgress).unwrap()
-        })
-    });
-    g.finish();
-    let r = session.run(&warm, &NoProgress).unwrap();
+    let r = edits(c, &mut session, &mut warm, "warm run, one stroke changed");
     eprintln!(
         "warm breakdown: lift {:.2} ms, correspond {:.2}, F1 {:.2}, F2 prepare (cached: {}) {:.3}, F2 solve {:.2}, metrics {:.2}, total {:.1}",
         r.timings.lift_ms,
@@ -63,26 +50,36 @@ fn bench(c: &mut Criterion) {
     // A preview while the mouth's stroke is dragged: only the mouth is
     // searched, from the held search's answer; the others are held.
     let held = r.search.clone().expect("a held search");
-    let name = warm.regions[0].name.clone();
-    let mut drawn = warm.clone();
-    drawn.preview_of = Some((name, held));
-    let mut g = c.benchmark_group("ict five-region job");
-    g.sample_size(20);
-    g.bench_function("preview of the mouth, its stroke moved", |b| {
-        b.iter(|| {
-            k += 1;
-            for p in &mut drawn.regions[0].stroke.points {
-                p.y += if k % 2 == 0 { 0.5 } else { -0.5 };
-            }
-            session.run(&drawn, &NoProgress).unwrap()
-        })
-    });
-    g.finish();
-    let r = session.run(&drawn, &NoProgress).unwrap();
+    warm.preview_of = Some((warm.regions[0].name.clone(), held));
+    let r = edits(c, &mut session, &mut warm, "preview of the mouth, its stroke moved");
     eprintln!(
         "preview breakdown: lift {:.2} ms, correspond {:.2}, F1 {:.2}, F2 solve {:.2}, metrics {:.2}, total {:.1}",
         r.timings.lift_ms, r.timings.correspond_ms, r.timings.f1_ms, r.timings.f2_solve_ms, r.timings.metrics_ms, r.timings.total_ms
     );
+}
+
+/// Benchmarks runs of `job` with its first stroke moved half a pixel up and
+/// down each time; returns one more run's result.
+fn edits(
+    c: &mut Criterion,
+    session: &mut sketchface_pipeline::Session,
+    job: &mut sketchface_pipeline::Job,
+    name: &str,
+) -> sketchface_pipeline::JobResult {
+    let mut k = 0usize;
+    let mut g = c.benchmark_group("ict five-region job");
+    g.sample_size(20);
+    g.bench_function(name, |b| {
+        b.iter(|| {
+            k += 1;
+            for p in &mut job.regions[0].stroke.points {
+                p.y += if k % 2 == 0 { 0.5 } else { -0.5 };
+            }
+            session.run(job, &NoProgress).unwrap()
+        })
+    });
+    g.finish();
+    session.run(job, &NoProgress).unwrap()
 }
 
 criterion_group!(benches, bench);
