@@ -123,6 +123,12 @@ fn bad_setups_are_explained() {
     assert!(lse.solve(&p, &[Vec3::zeros()]).unwrap_err().to_string().contains("1 targets for 2"));
     let bad = sketchface_core::Params::new().with("laplacian", sketchface_core::ParamValue::Text("mean".into()));
     assert!(LseOptions::from_params(&bad).unwrap_err().to_string().contains("`laplacian` is `mean`"));
+    let solver =
+        |v: &str| LseOptions::from_params(&sketchface_core::Params::new().with("solver", sketchface_core::ParamValue::Text(v.into())));
+    assert_eq!(solver("iterative").unwrap().solver, SystemSolver::Iterative);
+    assert_eq!(solver("direct").unwrap().solver, SystemSolver::Direct);
+    assert_eq!(LseOptions::from_params(&sketchface_core::Params::new()).unwrap().solver, SystemSolver::Auto);
+    assert!(solver("cg").unwrap_err().to_string().contains("`solver` is `cg`"));
     // Non-manifold: three faces on one edge.
     let nm = Topology::from_triangles("nm", 5, &[[0, 1, 2], [1, 0, 3], [0, 1, 4]]).unwrap();
     let q = vec![Vec3::zeros(), Vec3::x(), Vec3::y(), -Vec3::y(), Vec3::z()];
