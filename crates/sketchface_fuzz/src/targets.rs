@@ -293,7 +293,10 @@ fn run_scene(s: &Scene) -> bool {
     let mut cons = picks.clone();
     cons.sort_unstable();
     cons.dedup();
-    let options = sketchface_deform_lse::LseOptions { refine: 1, falloff: unit, ..Default::default() };
+    // Both ways of solving F2's system: the factor, and conjugate gradients
+    // (with its fallback to the factor), chosen by the input.
+    let solver = if s.closed { sketchface_deform_lse::SystemSolver::Iterative } else { sketchface_deform_lse::SystemSolver::Direct };
+    let options = sketchface_deform_lse::LseOptions { refine: 1, falloff: unit, solver, ..Default::default() };
     if let Ok(lse) = sketchface_deform_lse::Lse::new(rig.method_topology(), &positions, &cons, None, &options) {
         let targets: Vec<Vec3> = cons
             .iter()
@@ -303,6 +306,8 @@ fn run_scene(s: &Scene) -> bool {
                 positions[v as usize] + Vec3::new(f64::from(m.0), f64::from(m.1), f64::from(m.2)) * unit
             })
             .collect();
+        let _ = lse.solve(&positions, &targets);
+        // Solved again: the second solve starts the factor on another thread.
         let _ = lse.solve(&positions, &targets);
     }
     // Lifting a stroke onto it.
