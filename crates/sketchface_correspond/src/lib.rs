@@ -491,6 +491,26 @@ pub fn settle(
     seen: &[sketchface_core::Vec2],
     ends_pinned: bool,
 ) -> (Vec<f64>, Vec<sketchface_core::Vec2>) {
+    settle_spaced(stroke, stroke_closed, u, seen, ends_pinned, 0.0)
+}
+
+/// [`settle`], then no gap between neighbouring landmarks along the stroke
+/// shorter than `min_spacing` times its share: the gap the two had under
+/// F1 (`seen`), scaled by how much the whole chain shrinks or grows onto
+/// the stroke. Where settling bunches landmarks (a stroke drawn smaller
+/// than the feature: every landmark past the stroke's corner settles on
+/// the corner) the bunched ones slide apart along the stroke, as little as
+/// the bound allows (a least-squares projection onto the bound, exact by
+/// pool-adjacent-violators), so they still land on the stroke in order.
+/// `min_spacing` 0 is [`settle`].
+pub fn settle_spaced(
+    stroke: &[sketchface_core::Vec2],
+    stroke_closed: bool,
+    u: &[f64],
+    seen: &[sketchface_core::Vec2],
+    ends_pinned: bool,
+    min_spacing: f64,
+) -> (Vec<f64>, Vec<sketchface_core::Vec2>) {
     use sketchface_core::Vec2;
     let n = stroke.len();
     let m = u.len().min(seen.len());
@@ -563,10 +583,156 @@ pub fn settle(
                 (best, best_t, best_p) = (e, j as f64 + t, p);
             }
         }
-        out_u.push(if stroke_closed { best_t.rem_euclid(period) } else { best_t });
+        out_u.push(best_t);
         out_p.push(best_p);
     }
+    if min_spacing > 0.0 && m >= 2 {
+        if let Some(spaced) = spread_apart(stroke, stroke_closed, &out_u, seen, ends_pinned, min_spacing) {
+            out_p = spaced.iter().map(|&t| point_at_index(stroke, stroke_closed, t)).collect();
+            out_u = spaced;
+        }
+    }
+    if stroke_closed {
+        out_u.iter_mut().for_each(|t| *t = t.rem_euclid(period));
+    }
     (out_u, out_p)
+}
+
+/// The point at fractional sample index `t` of a pixel polyline (a loop's
+/// index unwrapped).
+fn point_at_index(stroke: &[sketchface_core::Vec2], closed: bool, t: f64) -> sketchface_core::Vec2 {
+    let n = stroke.len() as isize;
+    let (j, f) = if closed {
+        (t.floor() as isize, t - t.floor())
+    } else {
+        let j = (t.floor() as isize).clamp(0, n - 2);
+        (j, (t - j as f64).clamp(0.0, 1.0))
+    };
+    let (p0, p1) = (stroke[j.rem_euclid(n) as usize], stroke[(j + 1).rem_euclid(n) as usize]);
+    p0 + (p1 - p0) * f
+}
+
+/// [`settle_spaced`]'s bound on settled positions `t` (fractional sample
+/// indices, a loop's unwrapped, monotone along the chain): the positions
+/// nearest `t` (least squares in arc length) whose gaps are at least
+/// `min_spacing` times their shares. `None` when nothing needs to move or
+/// the bound cannot be met.
+fn spread_apart(
+    stroke: &[sketchface_core::Vec2],
+    closed: bool,
+    t: &[f64],
+    seen: &[sketchface_core::Vec2],
+    ends_pinned: bool,
+    min_spacing: f64,
+) -> Option<Vec<f64>> {
+    let n = stroke.len();
+    let m = t.len();
+    // Arc length at each sample, and the stroke's length (a loop's closed).
+    let mut cum = Vec::with_capacity(n + 1);
+    cum.push(0.0);
+    for j in 0..n - 1 {
+        cum.push(cum[j] + (stroke[j + 1] - stroke[j]).norm());
+    }
+    let length = if closed { cum[n - 1] + (stroke[0] - stroke[n - 1]).norm() } else { cum[n - 1] };
+    if length.is_nan() || length <= 0.0 {
+        return None;
+    }
+    if closed {
+        cum.push(length);
+    }
+    let segments = if closed { n } else { n - 1 };
+    let to_arc = |t: f64| -> f64 {
+        let laps = if closed { (t / n as f64).floor() } else { 0.0 };
+        let local = t - laps * n as f64;
+        let j = (local.floor().max(0.0) as usize).min(segments - 1);
+        let f = (local - j as f64).clamp(0.0, 1.0);
+        laps * length + cum[j] + f * (cum[j + 1] - cum[j])
+    };
+    let from_arc = |a: f64| -> f64 {
+        let laps = if closed { (a / length).floor() } else { 0.0 };
+        let local = (a - laps * length).clamp(0.0, if closed { length } else { cum[n - 1] });
+        let j = cum[..=segments].partition_point(|&c| c <= local).saturating_sub(1).min(segments - 1);
+        let seg = cum[j + 1] - cum[j];
+        let f = if seg > 0.0 { (local - cum[j]) / seg } else { 0.0 };
+        laps * n as f64 + j as f64 + f
+    };
+    // Along the chain's direction: flip a chain that runs against the stroke.
+    let sign = if t[m - 1] >= t[0] { 1.0 } else { -1.0 };
+    let x: Vec<f64> = t.iter().map(|&v| sign * to_arc(v)).collect();
+    // Each gap's share: the chain's F1 gap, scaled to the stroke.
+    let gaps = if closed { m } else { m - 1 };
+    let d: Vec<f64> = (0..gaps).map(|i| (seen[(i + 1) % m] - seen[i]).norm()).collect();
+    let span = if closed { length } else { x[m - 1] - x[0] };
+    let total: f64 = d.iter().sum();
+    if total.is_nan() || total <= 0.0 || span.is_nan() || span <= 0.0 {
+        return None;
+    }
+    let g: Vec<f64> = d.iter().map(|di| min_spacing * span * di / total).collect();
+    // Nothing bunched: keep the settled positions.
+    let bunched = (0..m - 1).any(|i| x[i + 1] - x[i] < g[i] * (1.0 - 1e-9));
+    if !bunched {
+        return None;
+    }
+    // y_i = x_i - sum_{k<i} g_k must not decrease: isotonic regression of
+    // the shifted positions (pool adjacent violators).
+    let mut offset = vec![0.0; m];
+    for i in 1..m {
+        offset[i] = offset[i - 1] + g[i - 1];
+    }
+    let mut blocks: Vec<(f64, usize)> = Vec::with_capacity(m);
+    for i in 0..m {
+        blocks.push((x[i] - offset[i], 1));
+        while blocks.len() >= 2 {
+            let (b, nb) = blocks[blocks.len() - 1];
+            let (a, na) = blocks[blocks.len() - 2];
+            if a <= b {
+                break;
+            }
+            blocks.pop();
+            let len = blocks.len();
+            blocks[len - 1] = ((a * na as f64 + b * nb as f64) / (na + nb) as f64, na + nb);
+        }
+    }
+    let mut y: Vec<f64> = blocks.iter().flat_map(|&(v, c)| std::iter::repeat_n(v, c)).collect();
+    // An open stroke's ends bound the run (pinned ends stay where they are).
+    if !closed {
+        let (lo, hi) = if sign > 0.0 { (0.0, cum[n - 1]) } else { (-cum[n - 1], 0.0) };
+        let (lo, hi) = if ends_pinned { (x[0], x[m - 1]) } else { (lo, hi) };
+        let (ylo, yhi) = (lo, hi - offset[m - 1]);
+        if ylo > yhi {
+            return None;
+        }
+        y.iter_mut().for_each(|v| *v = v.clamp(ylo, yhi));
+        if ends_pinned {
+            y[0] = ylo;
+            y[m - 1] = yhi;
+        }
+    }
+    // A loop's closing gap keeps its share too: `y` within a window of
+    // width `length - sum g`. For a fixed window the bounded isotonic
+    // answer is the unbounded one clamped to it; the cost is convex in the
+    // window's start, found by ternary search.
+    if closed {
+        let width = length - offset[m - 1] - g[m - 1];
+        if width < 0.0 {
+            return None;
+        }
+        let z: Vec<f64> = x.iter().zip(&offset).map(|(a, o)| a - o).collect();
+        let cost = |a: f64| -> f64 { y.iter().zip(&z).map(|(v, zi)| (v.clamp(a, a + width) - zi).powi(2)).sum() };
+        let (mut lo, mut hi) = (y[0] - width, y[m - 1]);
+        for _ in 0..100 {
+            let (p, q) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+            if cost(p) <= cost(q) {
+                hi = q;
+            } else {
+                lo = p;
+            }
+        }
+        let a = 0.5 * (lo + hi);
+        y.iter_mut().for_each(|v| *v = v.clamp(a, a + width));
+    }
+    let out: Vec<f64> = y.iter().zip(&offset).map(|(v, o)| v + o).collect();
+    Some(out.iter().map(|&a| from_arc(sign * a)).collect())
 }
 
 /// The stroke positions in "sample" units, for reports.
@@ -976,7 +1142,7 @@ pub fn search_params(owner: &str, problem: &CorrespondenceProblem<'_>, layout: &
 mod tests {
     use sketchface_core::Vec2;
 
-    use super::settle;
+    use super::{point_at_index, settle, settle_spaced};
 
     #[test]
     fn a_fitted_neighbour_bounds_the_exact_position_term_both_ways() {
@@ -1051,6 +1217,79 @@ mod tests {
         let (at, _) = settle(&stroke, false, &[9.0, 5.0, 1.0], &[Vec2::new(7.5, 1.0), Vec2::new(5.0, 0.0), Vec2::new(0.2, 0.0)], false);
         assert_eq!(at[0], 7.5);
         assert!((at[2] - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bunched_landmarks_slide_apart_to_their_least_gap() {
+        // A straight stroke 0..10 px (11 samples); F1 sees the last two
+        // landmarks past its end, so settling bunches them at the end.
+        let stroke: Vec<Vec2> = (0..=10).map(|x| Vec2::new(f64::from(x), 0.0)).collect();
+        let u = [0.0, 5.0, 8.0, 9.0, 10.0];
+        let seen = [0.0, 5.0, 9.5, 11.0, 12.0].map(|x| Vec2::new(x, 0.0));
+        let (plain, _) = settle(&stroke, false, &u, &seen, false);
+        assert_eq!(plain, vec![0.0, 5.0, 8.5, 9.5, 10.0]);
+        // Shares: F1's gaps 5, 4.5, 1.5, 1 scaled to the 10 px covered,
+        // times 0.7: the last gap must be at least 0.7 * 10 / 12, so the
+        // fourth landmark slides back from 9.5 to 10 - 7/12, alone (the
+        // least-squares projection moves nothing else).
+        let (at, px) = settle_spaced(&stroke, false, &u, &seen, false, 0.7);
+        let want = [0.0, 5.0, 8.5, 10.0 - 7.0 / 12.0, 10.0];
+        for (a, w) in at.iter().zip(want) {
+            assert!((a - w).abs() < 1e-9, "{at:?}");
+        }
+        for (p, a) in px.iter().zip(&at) {
+            assert!((p - Vec2::new(*a, 0.0)).norm() < 1e-9);
+        }
+        // Nothing bunched at a smaller share: settle's answer, unchanged.
+        assert_eq!(settle_spaced(&stroke, false, &u, &seen, false, 0.3).0, plain);
+        // Pinned ends stay at the stroke's ends.
+        let (at, _) = settle_spaced(&stroke, false, &u, &seen, true, 0.7);
+        assert_eq!((at[0], at[4]), (0.0, 10.0));
+    }
+
+    #[test]
+    fn a_loop_drawn_smaller_than_its_chain_keeps_every_gap_and_the_order() {
+        // A circle of 64 samples, radius 10 px; the chain (12 landmarks)
+        // is seen on a circle twice as large, six of them bunched by the
+        // search into a tenth of the loop.
+        let n = 64;
+        let stroke: Vec<Vec2> = (0..n)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / n as f64;
+                Vec2::new(10.0 * a.cos(), 10.0 * a.sin())
+            })
+            .collect();
+        let m = 12;
+        let seen: Vec<Vec2> = (0..m)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / m as f64;
+                Vec2::new(20.0 * a.cos(), 20.0 * a.sin())
+            })
+            .collect();
+        let u: Vec<f64> =
+            (0..m).map(|k| if k < 6 { 58.0 + k as f64 } else { 64.0 * k as f64 / m as f64 }).map(|x: f64| x.rem_euclid(64.0)).collect();
+        let min_gap = 0.7;
+        let (at, px) = settle_spaced(&stroke, true, &u, &seen, false, min_gap);
+        // Each gap along the loop, in the chain's direction (rising here).
+        let length: f64 = (0..n).map(|k| (stroke[(k + 1) % n] - stroke[k]).norm()).sum();
+        let step = length / n as f64;
+        let share = min_gap * length / m as f64;
+        let mut total = 0.0;
+        for k in 0..m {
+            let gap = (at[(k + 1) % m] - at[k]).rem_euclid(n as f64) * step;
+            assert!(gap >= share * (1.0 - 1e-6), "gap {k}: {gap} < {share}: {at:?}");
+            total += gap;
+        }
+        // The gaps go once round the loop: the order is kept.
+        assert!((total - length).abs() < 1e-6, "{total} against {length}");
+        for (p, a) in px.iter().zip(&at) {
+            assert!((p - point_at_index(&stroke, true, *a)).norm() < 1e-9);
+            assert!((p.norm() - 10.0).abs() < 0.1, "off the stroke: {p:?}");
+        }
+        // Without the bound the same landmarks stay bunched.
+        let (plain, _) = settle(&stroke, true, &u, &seen, false);
+        let bunched = (0..5).map(|k| (plain[k + 1] - plain[k]).rem_euclid(n as f64) * step).fold(f64::INFINITY, f64::min);
+        assert!(bunched < share, "{plain:?}");
     }
 
     #[test]

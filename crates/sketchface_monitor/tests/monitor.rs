@@ -39,6 +39,9 @@ fn jobs_states_and_errors_appear() {
     let good = example(&dir.path().join("good"));
     let bad = example(&dir.path().join("bad"));
     let text = std::fs::read_to_string(&bad).unwrap();
+    // With the landmarks as settled, unspread (`min_gap: 0`), F2 folds a
+    // triangle at the left eye, in debug and release builds alike.
+    std::fs::write(&good, text.replace("depth: \"rays\",", "depth: \"rays\", min_gap: 0,")).unwrap();
     std::fs::write(&bad, text.replace("regions: [", "regions: (")).unwrap();
     let jobs = vec![(good.clone(), dir.path().join("good/out")), (bad.clone(), dir.path().join("bad/out"))];
     let monitor = Monitor::start(jobs, LiveOptions::default()).unwrap();
@@ -56,7 +59,7 @@ fn jobs_states_and_errors_appear() {
     h.get_by_label_contains("· correspond ");
     h.get_by_label("mouth");
     h.get_by_label_contains("triangles flipped");
-    // Its F2 folds one triangle at the left eye: the warning says where.
+    // Its F2 folds at the left eye: the warning says where.
     let folds = h.state().status()[0].last.as_ref().map_or(0, |o| o.result.distortion.flipped_triangles);
     assert!(folds > 0, "builtin-surprise folds a triangle near eye_l");
     h.get_by_label_contains(&format!("F2 folded {folds} triangle"));

@@ -43,6 +43,13 @@ pub struct RegionJob {
     pub partial: bool,
 }
 
+/// [`Job::min_gap`]'s default: a stroke drawn 0.7x the size of the eyes
+/// settled every landmark past each eye's corners onto the corner (gaps of
+/// a tenth to a third of their share) and F2 folded 99 triangles there; at
+/// 0.7 it folds 7, and no example within the shapes' reach changes by more
+/// than 1e-4 cm (BENCHMARKS.md, issue 19).
+pub const DEFAULT_MIN_GAP: f64 = 0.7;
+
 /// Everything one run needs.
 #[derive(Clone)]
 pub struct Job {
@@ -71,6 +78,12 @@ pub struct Job {
     /// the least that meets the stroke (default true; false pins the
     /// search's assignment, as the paper).
     pub settle: bool,
+    /// With `settle`: no two neighbouring landmarks settle closer along
+    /// the stroke than this share of their gap under F1 (scaled by how
+    /// much the chain as a whole shrinks onto the stroke); bunched ones
+    /// slide apart along it ([`sketchface_correspond::settle_spaced`];
+    /// default [`DEFAULT_MIN_GAP`], 0: off).
+    pub min_gap: f64,
     /// With rays: search correspondences on the image plane (default true);
     /// false searches the lifted 3D strokes, as the paper.
     pub search_on_screen: bool,
@@ -111,6 +124,7 @@ impl Job {
             depth: DepthMode::Rays,
             samples: 240,
             settle: true,
+            min_gap: DEFAULT_MIN_GAP,
             search_on_screen: true,
             rest_stays: false,
             regions_jacobi: false,

@@ -437,7 +437,8 @@ pub struct F1 {
 
 /// F1 for the assignment. With rays (default) each landmark is held to the
 /// camera ray through its pixel and F1 decides depth; with `settle`, each
-/// landmark is then pinned where it meets its stroke with the least motion,
+/// landmark is then pinned where it meets its stroke with the least motion
+/// (bunched ones spread to `min_gap` of their share),
 /// at the point of its ray nearest `B_tmp`. The paper's modes fit the 3D
 /// targets (lifted onto the neutral, or lifted again onto F1's result).
 ///
@@ -471,7 +472,8 @@ pub fn f1(
                     let c = &assignment.found[k];
                     let seen: Vec<Vec2> = r.chain.vertices.iter().map(|&v| job.camera.project(&tmp[v as usize]).0).collect();
                     let l = &lifted.strokes[k];
-                    let (_, px) = sketchface_correspond::settle(&l.pixels, l.closed, &c.stroke_positions, &seen, r.partial);
+                    let (_, px) =
+                        sketchface_correspond::settle_spaced(&l.pixels, l.closed, &c.stroke_positions, &seen, r.partial, job.min_gap);
                     pixels[landmarks.offsets[k]..landmarks.offsets[k] + px.len()].copy_from_slice(&px);
                 }
             }

@@ -65,9 +65,9 @@ impl<'de> Deserialize<'de> for PluginSpec {
             fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> std::result::Result<PluginSpec, A::Error> {
                 let mut out = PluginSpec { id: None, params: Params::new() };
                 while let Some(key) = map.next_key::<String>()? {
-                    let value: ParamValue = map.next_value().map_err(|_| {
-                        serde::de::Error::custom(format!("parameter `{key}` must be a number, true/false or text"))
-                    })?;
+                    let value: ParamValue = map
+                        .next_value()
+                        .map_err(|_| serde::de::Error::custom(format!("parameter `{key}` must be a number, true/false or text")))?;
                     if key == "id" {
                         let ParamValue::Text(id) = value else {
                             return Err(serde::de::Error::custom("`id` must be a plugin id as text (\"deform.lse\")"));
@@ -281,6 +281,11 @@ pub struct JobSpec {
     /// (default true; see `Job::settle`).
     #[serde(default)]
     pub settle: Option<bool>,
+    /// With `settle`: the least gap between neighbouring landmarks along
+    /// the stroke, as a share of their gap under F1 (default 0.7, 0: off;
+    /// see `Job::min_gap`).
+    #[serde(default, deserialize_with = "opt_number")]
+    pub min_gap: Option<f64>,
     /// Where the correspondence search runs with rays: `screen` (default)
     /// or `lifted` (the lifted 3D strokes, as the paper).
     #[serde(default)]
@@ -630,6 +635,16 @@ pub fn build_job_from_parts(
     }
     if let Some(b) = spec.settle {
         job.settle = b;
+    }
+    if let Some(g) = spec.min_gap {
+        if !(0.0..=1.0).contains(&g) {
+            return Err(Error::invalid(
+                script.display().to_string(),
+                format!("min_gap: {g} is outside 0..1"),
+                "give a share of the landmarks' gap under F1 between 0 (off) and 1 (default 0.7)",
+            ));
+        }
+        job.min_gap = g;
     }
     if let Some(w) = &spec.rest {
         job.rest_stays = match w.as_str() {

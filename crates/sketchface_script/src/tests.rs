@@ -54,7 +54,7 @@ fn numbers_may_be_written_as_integers() {
         import "rigs/builtin" as rig;
         #{ rig: rig::rig(), camera: rig::camera(), strokes: "s.json",
            regions: [ #{ name: "brow_l", landmarks: rig::brow_l() } ],
-           alpha: 1, beta: 0, sparsity: 2, falloff: 1, spread: 0 }
+           alpha: 1, beta: 0, sparsity: 2, falloff: 1, spread: 0, min_gap: 0 }
     "#,
     );
     let mut loaded = load(&p).unwrap();
@@ -65,6 +65,7 @@ fn numbers_may_be_written_as_integers() {
     assert_eq!(number(&job.deformer_params, "spread"), 0.0);
     assert_eq!(number(&job.f1_params, "alpha"), 1.0);
     assert_eq!(number(&job.f1_params, "sparsity"), 2.0);
+    assert_eq!(job.min_gap, 0.0);
     // A number that is neither is still refused.
     let bad = write(dir.path(), "bad.rhai", &std::fs::read_to_string(&p).unwrap().replace("spread: 0", "spread: \"wide\""));
     assert!(load(&bad).is_err());
@@ -112,7 +113,11 @@ fn each_step_takes_its_plugin_and_parameters_as_a_map() {
         assert!(e.contains(want) && e.contains("bad.rhai"), "{to}: {e}");
     }
     // A flat alias the chosen plugin does not take is refused too.
-    let bad = write(dir.path(), "bad.rhai", &text.replace("id: \"lse\"", "id: \"arap\"").replace("reach: 4, rim: 2, precision: \"f64\", transforms: true", "iterations: 3"));
+    let bad = write(
+        dir.path(),
+        "bad.rhai",
+        &text.replace("id: \"lse\"", "id: \"arap\"").replace("reach: 4, rim: 2, precision: \"f64\", transforms: true", "iterations: 3"),
+    );
     let e = load(&bad).and_then(|mut l| build_job(&mut l, &registry, &mut rigs)).err().unwrap().to_string();
     assert!(e.contains("deform.arap") && e.contains("unknown parameter `falloff`"), "{e}");
 }
@@ -178,6 +183,10 @@ fn bad_jobs_name_the_problem() {
         ),
         (r#"#{ rig: builtin_rig(), camera: camera_preset("sideways"), regions: [], strokes: "s.json" }"#, "unknown camera preset"),
         (r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [], strategy: "magic" }"#, "correspond.magic"),
+        (
+            r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_l") } ], strokes: "s.json", min_gap: 1.5 }"#,
+            "min_gap: 1.5 is outside 0..1",
+        ),
     ];
     for (k, (text, want)) in cases.iter().enumerate() {
         let p = write(dir.path(), &format!("job{k}.rhai"), text);

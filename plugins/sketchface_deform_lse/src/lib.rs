@@ -13,7 +13,9 @@
 //! gets a falloff of at least `spread` times the largest correction it
 //! carries, see [`Adaptive`]; 0: `falloff` everywhere), `solver` (`auto` |
 //! `direct` | `iterative`, default auto: conjugate gradients from
-//! [`ITERATIVE_FROM`] free vertices, else the factor; see [`SystemSolver`]).
+//! [`ITERATIVE_FROM`] free vertices, else the factor; see [`SystemSolver`]),
+//! `area_weights` (false: each vertex's rows weighted by the inverse of its
+//! area, a density-independent energy; see [`LseOptions::area_weights`]).
 
 pub mod lse;
 
@@ -56,6 +58,7 @@ pub const PARAMS: &[ParamSpec] = &[
     ParamSpec::number("rim", 1.0, 1e-3, 1e3, "weight of the rows at and next to the landmarks"),
     ParamSpec::flag("transforms", true, "implicit rotation/scale transforms (false: plain Laplacian editing, for comparison)"),
     ParamSpec::choice("precision", "auto", &["auto", "f64", "f32"], "the factor's precision (auto: f32 where it solves to 1e-3)"),
+    ParamSpec::flag("area_weights", false, "weight each vertex's rows by the inverse of its area (a density-independent energy)"),
     ParamSpec::choice(
         "solver",
         "auto",
@@ -85,6 +88,7 @@ impl LseOptions {
         };
         Ok(Self {
             solver,
+            area_weights: params.flag(OWNER, "area_weights", false)?,
             falloff_field: None,
             reach: params.number(OWNER, "reach", DEFAULT_REACH)?,
             precision,

@@ -86,6 +86,17 @@ pub struct LseOptions {
     /// How the deformation's system is solved (default
     /// [`SystemSolver::Auto`]).
     pub solver: SystemSolver,
+    /// Weights each vertex's rows (and its screen) by the ROI's mean vertex
+    /// area over its own at rest (bounded to 1e-2..1e2). The normalised
+    /// rows measure about `A_i * Laplacian`, so unweighted the energy counts
+    /// each vertex by its area squared where the continuous energy counts
+    /// it by its area: dense parts (lids, lips) are then soft and F2's
+    /// correction bends there. With the weights the energy is the same
+    /// whatever the mesh's density. Default false: on the truth set it
+    /// smooths F2 (the largest curvature change falls on 21 of 26
+    /// examples) but moves some in-span errors up by 1e-4 cm
+    /// (BENCHMARKS.md, issue 19).
+    pub area_weights: bool,
 }
 
 /// How F2's coupled x/y/z system is solved.
@@ -140,6 +151,7 @@ impl Default for LseOptions {
             precision: Precision::F64,
             reach: DEFAULT_REACH,
             solver: SystemSolver::Auto,
+            area_weights: false,
         }
     }
 }
@@ -265,6 +277,22 @@ fn lse_block(ring: &[u32], coef: &[f64], fit: Option<&[f64]>, rest: &[Vec3]) -> 
         }
     }
     RowBlock { ring: ring.to_vec(), k }
+}
+
+/// Per vertex, the ROI's mean vertex area over the vertex's own (a third
+/// of its triangles' areas at rest), bounded to [1e-2, 1e2]; 1 outside the ROI.
+fn area_weights(topology: &Topology, rest: &[Vec3], in_roi: &[bool]) -> Vec<f64> {
+    let mut area = vec![0.0; rest.len()];
+    for t in topology.triangles() {
+        let [a, b, c] = t.map(|v| rest[v as usize]);
+        let third = (b - a).cross(&(c - a)).norm() / 6.0;
+        for v in t {
+            area[*v as usize] += third;
+        }
+    }
+    let (sum, count) = area.iter().zip(in_roi).filter(|(_, r)| **r).fold((0.0, 0usize), |(s, c), (a, _)| (s + a, c + 1));
+    let mean = sum / count.max(1) as f64;
+    area.iter().zip(in_roi).map(|(&a, &r)| if r && a > 0.0 { (mean / a).clamp(1e-2, 1e2) } else { 1.0 }).collect()
 }
 
 /// Per free vertex, `(h_i / falloff)^4` (empty when `falloff` is 0): see
@@ -509,6 +537,13 @@ impl Lse {
         let whole = Partition::new(OWNER, n, constrained, roi, (&lap.offsets, &lap.neighbors), require_anchors)?;
         check_manifold(OWNER, topology, &whole.in_roi)?;
         let mut lrows: Vec<(Vec<u32>, Vec<f64>)> = (0..n).filter(|&i| whole.in_roi[i]).map(|i| laplacian_row(i, &lap)).collect();
+        let area_weight = options.area_weights.then(|| area_weights(topology, rest, &whole.in_roi));
+        if let Some(w) = &area_weight {
+            for (ring, coef) in &mut lrows {
+                let s = w[ring[0] as usize].sqrt();
+                coef.iter_mut().for_each(|c| *c *= s);
+            }
+        }
         let mut fits: Vec<Vec<f64>> =
             if options.transforms { lrows.iter().map(|(ring, _)| similarity_fit(ring, rest)).collect() } else { Vec::new() };
         let mut blocks: Vec<RowBlock> =
@@ -571,7 +606,12 @@ impl Lse {
                 }
             }
         }
-        let screen = falloff_screen(&partition, &lap, rest, options.falloff, field);
+        let mut screen = falloff_screen(&partition, &lap, rest, options.falloff, field);
+        if let Some(w) = &area_weight {
+            for (s, &u) in screen.iter_mut().zip(&partition.free) {
+                *s *= w[u as usize];
+            }
+        }
         let iterative = match options.solver {
             SystemSolver::Direct => false,
             SystemSolver::Iterative => true,

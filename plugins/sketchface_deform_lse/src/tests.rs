@@ -293,3 +293,58 @@ fn the_iterative_solve_agrees_with_the_factor_and_starts_from_its_last_answer() 
         assert!(factored.iter().zip(&want).all(|(a, b)| (a - b).norm() < 1e-9 * largest));
     }
 }
+
+/// A flat strip: columns at `xs`, `rows + 1` rows over y in [0, 1], each
+/// quad split in two.
+fn strip(xs: &[f64], rows: usize) -> (Topology, Vec<Vec3>) {
+    let r = rows + 1;
+    let p: Vec<Vec3> = xs.iter().flat_map(|&x| (0..r).map(move |j| Vec3::new(x, j as f64 / rows as f64, 0.0))).collect();
+    let mut tris = Vec::new();
+    for i in 0..xs.len() - 1 {
+        for j in 0..rows {
+            let (a, b, c, d) = (i * r + j, (i + 1) * r + j, (i + 1) * r + j + 1, i * r + j + 1);
+            tris.push([a as u32, b as u32, c as u32]);
+            tris.push([a as u32, c as u32, d as u32]);
+        }
+    }
+    (Topology::from_triangles("strip", p.len(), &tris).unwrap(), p)
+}
+
+#[test]
+fn area_weights_make_the_answer_independent_of_the_mesh_density() {
+    // The same strip, x in [0, 4], meshed evenly (spacing 0.25) and with
+    // its left half at twice the density; its left end held, its right end
+    // lifted by 1. The lift along the middle row at x = 1, 2, 3 should not
+    // depend on how the strip is meshed.
+    let rows = 4;
+    let even: Vec<f64> = (0..=16).map(|k| f64::from(k) * 0.25).collect();
+    let dense: Vec<f64> = (0..=16).map(|k| f64::from(k) * 0.125).chain((9..=16).map(|k| f64::from(k) * 0.25)).collect();
+    let profile = |xs: &[f64], area_weights: bool| -> Vec<f64> {
+        let (t, p) = strip(xs, rows);
+        let r = rows + 1;
+        let last = xs.len() - 1;
+        let c: Vec<u32> = (0..r).map(|j| j as u32).chain((0..r).map(|j| (last * r + j) as u32)).collect();
+        let targets: Vec<Vec3> =
+            c.iter().map(|&v| p[v as usize] + if v as usize >= last * r { Vec3::z() } else { Vec3::zeros() }).collect();
+        let options = LseOptions { area_weights, regularization: 1e-6, precision: Precision::F64, ..Default::default() };
+        let out = Lse::new(&t, &p, &c, None, &options).unwrap().solve(&p, &targets).unwrap();
+        for (k, &v) in c.iter().enumerate() {
+            assert!((out[v as usize] - targets[k]).norm() < 1e-9, "constraint {v} missed");
+        }
+        [1.0, 2.0, 3.0]
+            .iter()
+            .map(|&x| {
+                let i = xs.iter().position(|&c| (c - x).abs() < 1e-12).unwrap();
+                out[i * r + rows / 2].z
+            })
+            .collect()
+    };
+    let reference = profile(&even, false);
+    let gap = |a: &[f64]| a.iter().zip(&reference).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let (plain, weighted) = (gap(&profile(&dense, false)), gap(&profile(&dense, true)));
+    println!("against the even mesh: unweighted {plain:.4}, area weights {weighted:.4} (reference {reference:?})");
+    // Measured: 0.0296 unweighted, 0.0195 with the weights (what is left
+    // comes from the strip's ends, whose vertices have a half or a quarter
+    // of the inner ones' area on either mesh).
+    assert!(weighted < 0.75 * plain, "unweighted {plain}, area weights {weighted}");
+}
