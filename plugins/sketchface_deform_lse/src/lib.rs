@@ -15,7 +15,9 @@
 //! `direct` | `iterative`, default auto: conjugate gradients from
 //! [`ITERATIVE_FROM`] free vertices, else the factor; see [`SystemSolver`]),
 //! `area_weights` (false: each vertex's rows weighted by the inverse of its
-//! area, a density-independent energy; see [`LseOptions::area_weights`]).
+//! area, a density-independent energy; see [`LseOptions::area_weights`]),
+//! `tie` (0.3: free vertices nearer a landmark than that share of its mean
+//! edge length move with it, see [`DEFAULT_TIE`]).
 
 pub mod lse;
 
@@ -56,6 +58,13 @@ pub const PARAMS: &[ParamSpec] = &[
     ),
     ParamSpec::number("reach", DEFAULT_REACH, 0.0, 1e3, "how far from the landmarks F2 solves, x the falloff (0: the whole ROI)"),
     ParamSpec::number("rim", 1.0, 1e-3, 1e3, "weight of the rows at and next to the landmarks"),
+    ParamSpec::number(
+        "tie",
+        DEFAULT_TIE,
+        0.0,
+        1.0,
+        "free vertices nearer a landmark than tie x its mean edge length move with it (0: none)",
+    ),
     ParamSpec::flag("transforms", true, "implicit rotation/scale transforms (false: plain Laplacian editing, for comparison)"),
     ParamSpec::choice("precision", "auto", &["auto", "f64", "f32"], "the factor's precision (auto: f32 where it solves to 1e-3)"),
     ParamSpec::flag("area_weights", false, "weight each vertex's rows by the inverse of its area (a density-independent energy)"),
@@ -126,10 +135,14 @@ impl Deformer for LseDeformer {
         options.falloff *= setup.rig.length_scale();
         // On the welded surface: split copies follow their representative.
         let roi = setup.method_roi();
-        let constrained = setup.method_constrained();
+        let mut constrained = setup.method_constrained();
+        let landmarks = constrained.clone();
+        let tie = params_tie(setup.params)?;
+        let satellites = satellites(setup.rig.method_topology(), &setup.rig.neutral.positions, &constrained, roi.as_deref(), tie);
+        constrained.extend(satellites.iter().map(|s| s.0));
         let lse = Lse::new(setup.rig.method_topology(), &setup.rig.neutral.positions, &constrained, roi.as_deref(), &options)?;
         let adaptive = (spread > 0.0 && options.falloff > 0.0).then(|| Adaptive::new(setup.rig, constrained, roi, options, spread));
-        Ok(Box::new(PreparedLse { base: Arc::new(lse), adaptive, rig: Arc::clone(setup.rig) }))
+        Ok(Box::new(PreparedLse { base: Arc::new(lse), adaptive, rig: Arc::clone(setup.rig), landmarks, satellites }))
     }
 }
 
@@ -293,10 +306,99 @@ struct PreparedLse {
     base: Arc<Lse>,
     adaptive: Option<Adaptive>,
     rig: Arc<sketchface_core::Rig>,
+    /// The landmarks given (the first of the constrained vertices).
+    landmarks: Vec<u32>,
+    /// Free vertices tied to a landmark (constrained after the landmarks):
+    /// (vertex, index of the landmark).
+    satellites: Vec<(u32, usize)>,
+}
+
+/// `tie`'s default: free vertices nearer a landmark than 0.3 of its mean
+/// edge length move with it. ICT's outer eye corners have 0.3 mm edges
+/// beside landmarks that a 0.7x eye stroke moves 3.5 mm; F2 let those
+/// slivers lag by more than their length and folded them (truth-22 7 -> 4
+/// folds; nothing else on the truth set changes by 1e-4 cm, BENCHMARKS.md,
+/// issue 19).
+pub const DEFAULT_TIE: f64 = 0.3;
+
+fn params_tie(params: &Params) -> Result<f64> {
+    params.number("deform.lse", "tie", DEFAULT_TIE)
+}
+
+/// Free ROI vertices closer to a landmark than `tie` times the landmark's
+/// mean edge length at rest (its one-ring's), each tied to its nearest such
+/// landmark (index into `constrained`): F2 moves a tied vertex by its
+/// landmark's correction, so a sliver between them cannot turn over. Far
+/// from such slivers nothing is tied (a regular mesh's nearest neighbour
+/// lies at about its mean edge length).
+fn satellites(
+    topology: &sketchface_core::Topology,
+    rest: &[Vec3],
+    constrained: &[u32],
+    roi: Option<&[u32]>,
+    tie: f64,
+) -> Vec<(u32, usize)> {
+    if !(tie > 0.0) {
+        return Vec::new();
+    }
+    let n = rest.len();
+    let (offsets, adjacent) = topology.vertex_neighbors();
+    let mut role = vec![usize::MAX; n];
+    for (k, &c) in constrained.iter().enumerate() {
+        role[c as usize] = k;
+    }
+    let in_roi: Vec<bool> = match roi {
+        Some(r) => {
+            let mut v = vec![false; n];
+            for &i in r {
+                v[i as usize] = true;
+            }
+            v
+        }
+        None => vec![true; n],
+    };
+    let mut best: std::collections::BTreeMap<u32, (f64, usize)> = Default::default();
+    for (k, &c) in constrained.iter().enumerate() {
+        let ring = &adjacent[offsets[c as usize] as usize..offsets[c as usize + 1] as usize];
+        if ring.is_empty() {
+            continue;
+        }
+        let mean = ring.iter().map(|&u| (rest[u as usize] - rest[c as usize]).norm()).sum::<f64>() / ring.len() as f64;
+        for &u in ring {
+            if role[u as usize] != usize::MAX || !in_roi[u as usize] {
+                continue;
+            }
+            let d = (rest[u as usize] - rest[c as usize]).norm();
+            if d < tie * mean && best.get(&u).is_none_or(|b| d < b.0) {
+                best.insert(u, (d, k));
+            }
+        }
+    }
+    best.into_iter().map(|(u, (_, k))| (u, k)).collect()
 }
 
 impl PreparedDeform for PreparedLse {
     fn solve(&self, input: &[Vec3], targets: &[Vec3], _start_weights: Option<&[f64]>) -> Result<DeformResult> {
+        if targets.len() != self.landmarks.len() {
+            return Err(sketchface_core::Error::invalid(
+                "deform.lse",
+                format!("{} targets for {} constrained vertices", targets.len(), self.landmarks.len()),
+                "give one target per constrained vertex",
+            ));
+        }
+        // Tied vertices follow their landmarks' corrections (a wrong input
+        // length is the base system's error).
+        let extended: Vec<Vec3>;
+        let targets = if self.satellites.is_empty() || input.len() != self.rig.vertex_count() {
+            targets
+        } else {
+            extended = targets
+                .iter()
+                .copied()
+                .chain(self.satellites.iter().map(|&(s, k)| input[s as usize] + (targets[k] - input[self.landmarks[k] as usize])))
+                .collect();
+            &extended
+        };
         // A wrong count or a non-finite value is the base system's error.
         let system = match &self.adaptive {
             Some(a) if targets.len() == a.constrained.len() && input.len() == self.rig.vertex_count() => a.system(input, targets)?,

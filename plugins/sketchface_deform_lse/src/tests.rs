@@ -348,3 +348,43 @@ fn area_weights_make_the_answer_independent_of_the_mesh_density() {
     // of the inner ones' area on either mesh).
     assert!(weighted < 0.75 * plain, "unweighted {plain}, area weights {weighted}");
 }
+
+#[test]
+fn tied_vertices_move_with_their_landmarks() {
+    // The built-in mouth, its landmarks raised; with `tie` at 0.9 every
+    // neighbour nearer a landmark than 0.9 of the landmark's mean edge is
+    // tied to its nearest landmark and moves by exactly that landmark's
+    // correction; at 0 none is tied and they lag.
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let mouth = rig.landmarks["mouth"].vertices.clone();
+    let roi = rig.groups["face"].clone();
+    let p = &rig.neutral.positions;
+    let tied = satellites(rig.method_topology(), p, &mouth, Some(&roi), 0.9);
+    assert!(tied.len() >= 4, "{} tied", tied.len());
+    assert!(satellites(rig.method_topology(), p, &mouth, Some(&roi), 0.0).is_empty());
+    let targets: Vec<Vec3> = mouth.iter().map(|&v| p[v as usize] + Vec3::new(0.0, 0.3 * (1.0 + p[v as usize].x), 0.0)).collect();
+    let solve = |tie: f64| {
+        let params = sketchface_core::Params::new().with("tie", sketchface_core::ParamValue::Number(tie));
+        let prepared = LseDeformer
+            .prepare(&sketchface_core::DeformSetup { rig: &rig, constrained: &mouth, roi: Some(&roi), params: &params })
+            .unwrap();
+        prepared.solve(p, &targets, None).unwrap().positions
+    };
+    let (with, without) = (solve(0.9), solve(0.0));
+    let mut lag = 0.0f64;
+    for &(s, k) in &tied {
+        let want = p[s as usize] + (targets[k] - p[mouth[k] as usize]);
+        assert!((with[s as usize] - want).norm() < 1e-9, "tied vertex {s}");
+        lag = lag.max((without[s as usize] - want).norm());
+    }
+    assert!(lag > 1e-3, "untied, they should lag their landmarks: {lag}");
+    for (k, &v) in mouth.iter().enumerate() {
+        assert!((with[v as usize] - targets[k]).norm() < 1e-9 && (without[v as usize] - targets[k]).norm() < 1e-9);
+    }
+    // A wrong count names the landmarks, not the tied vertices.
+    let params = sketchface_core::Params::new().with("tie", sketchface_core::ParamValue::Number(0.9));
+    let prepared =
+        LseDeformer.prepare(&sketchface_core::DeformSetup { rig: &rig, constrained: &mouth, roi: Some(&roi), params: &params }).unwrap();
+    let e = prepared.solve(p, &targets[1..], None).unwrap_err().to_string();
+    assert!(e.contains(&format!("{} targets for {} constrained", mouth.len() - 1, mouth.len())), "{e}");
+}
