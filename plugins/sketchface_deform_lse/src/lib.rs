@@ -338,7 +338,7 @@ fn satellites(
     roi: Option<&[u32]>,
     tie: f64,
 ) -> Vec<(u32, usize)> {
-    if !(tie > 0.0) {
+    if tie.is_nan() || tie <= 0.0 {
         return Vec::new();
     }
     let n = rest.len();
