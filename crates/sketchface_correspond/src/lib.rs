@@ -1252,20 +1252,16 @@ mod tests {
         // A circle of 64 samples, radius 10 px; the chain (12 landmarks)
         // is seen on a circle twice as large, six of them bunched by the
         // search into a tenth of the loop.
-        let n = 64;
-        let stroke: Vec<Vec2> = (0..n)
-            .map(|k| {
-                let a = std::f64::consts::TAU * k as f64 / n as f64;
-                Vec2::new(10.0 * a.cos(), 10.0 * a.sin())
-            })
-            .collect();
-        let m = 12;
-        let seen: Vec<Vec2> = (0..m)
-            .map(|k| {
-                let a = std::f64::consts::TAU * k as f64 / m as f64;
-                Vec2::new(20.0 * a.cos(), 20.0 * a.sin())
-            })
-            .collect();
+        let circle = |count: usize, radius: f64| -> Vec<Vec2> {
+            (0..count)
+                .map(|k| {
+                    let a = std::f64::consts::TAU * k as f64 / count as f64;
+                    Vec2::new(radius * a.cos(), radius * a.sin())
+                })
+                .collect()
+        };
+        let (n, m) = (64, 12);
+        let (stroke, seen) = (circle(n, 10.0), circle(m, 20.0));
         let u: Vec<f64> =
             (0..m).map(|k| if k < 6 { 58.0 + k as f64 } else { 64.0 * k as f64 / m as f64 }).map(|x: f64| x.rem_euclid(64.0)).collect();
         let min_gap = 0.7;
