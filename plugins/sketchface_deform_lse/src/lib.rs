@@ -341,17 +341,22 @@ fn satellites(
     if tie.is_nan() || tie <= 0.0 {
         return Vec::new();
     }
-    let n = rest.len();
+    // Bad indices are left to `Lse::new` to report.
+    let n = rest.len().min(topology.vertex_count());
     let (offsets, adjacent) = topology.vertex_neighbors();
     let mut role = vec![usize::MAX; n];
     for (k, &c) in constrained.iter().enumerate() {
-        role[c as usize] = k;
+        if let Some(r) = role.get_mut(c as usize) {
+            *r = k;
+        }
     }
     let in_roi: Vec<bool> = match roi {
         Some(r) => {
             let mut v = vec![false; n];
             for &i in r {
-                v[i as usize] = true;
+                if let Some(x) = v.get_mut(i as usize) {
+                    *x = true;
+                }
             }
             v
         }
@@ -359,6 +364,9 @@ fn satellites(
     };
     let mut best: std::collections::BTreeMap<u32, (f64, usize)> = Default::default();
     for (k, &c) in constrained.iter().enumerate() {
+        if c as usize >= n {
+            continue;
+        }
         let ring = &adjacent[offsets[c as usize] as usize..offsets[c as usize + 1] as usize];
         if ring.is_empty() {
             continue;

@@ -381,8 +381,13 @@ fn tied_vertices_move_with_their_landmarks() {
     for (k, &v) in mouth.iter().enumerate() {
         assert!((with[v as usize] - targets[k]).norm() < 1e-9 && (without[v as usize] - targets[k]).norm() < 1e-9);
     }
-    // A wrong count names the landmarks, not the tied vertices.
+    // Out-of-range indices are reported by the system, not a panic of the tie.
     let params = sketchface_core::Params::new().with("tie", sketchface_core::ParamValue::Number(0.9));
+    for (c, r) in [(vec![mouth[0], 1_000_000], Some(roi.clone())), (mouth.clone(), Some(vec![1_000_000]))] {
+        let e = LseDeformer.prepare(&sketchface_core::DeformSetup { rig: &rig, constrained: &c, roi: r.as_deref(), params: &params });
+        assert!(e.is_err(), "{c:?} / {r:?}");
+    }
+    // A wrong count names the landmarks, not the tied vertices.
     let prepared =
         LseDeformer.prepare(&sketchface_core::DeformSetup { rig: &rig, constrained: &mouth, roi: Some(&roi), params: &params }).unwrap();
     let e = prepared.solve(p, &targets[1..], None).unwrap_err().to_string();
