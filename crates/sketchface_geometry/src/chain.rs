@@ -58,18 +58,7 @@ pub fn walk_chain(topology: &Topology, positions: &[Vec3], picks: &[u32], closed
             ));
         }
     }
-    let ok: Vec<bool> = match allowed {
-        Some(a) => {
-            let mut k = vec![false; n];
-            for &v in a {
-                if let Some(s) = k.get_mut(v as usize) {
-                    *s = true;
-                }
-            }
-            k
-        }
-        None => vec![true; n],
-    };
+    let ok = crate::vertex_mask(n, allowed);
     let (off, nb) = topology.vertex_neighbors();
     let mut chain: Vec<u32> = vec![picks[0]];
     let mut used = vec![false; n];

@@ -15,3 +15,20 @@ pub mod testing;
 pub use laplacian::{Laplacian, LaplacianKind};
 pub use partition::Partition;
 pub use spd::{Precision, SparseBuilder, SpdSolver};
+
+/// Per vertex of `n`, whether it is in `set` (`None`: every vertex);
+/// indices past `n` are ignored (their owner reports them).
+pub fn vertex_mask(n: usize, set: Option<&[u32]>) -> Vec<bool> {
+    match set {
+        Some(set) => {
+            let mut mask = vec![false; n];
+            for &v in set {
+                if let Some(m) = mask.get_mut(v as usize) {
+                    *m = true;
+                }
+            }
+            mask
+        }
+        None => vec![true; n],
+    }
+}

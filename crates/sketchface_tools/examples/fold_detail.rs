@@ -60,10 +60,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let landmarks: HashSet<u32> = job.regions.iter().flat_map(|g| g.chain.vertices.iter().copied()).collect();
     let topology = job.rig.method_topology();
     let (offsets, adjacent) = topology.vertex_neighbors();
-    let mut in_roi = vec![job.roi.is_none(); topology.vertex_count()];
-    for &v in job.roi.iter().flatten() {
-        in_roi[v as usize] = true;
-    }
+    let in_roi = sketchface_geometry::vertex_mask(topology.vertex_count(), job.roi.as_deref());
     // Rings from `start` to the nearest vertex `goal` accepts (up to 30).
     let rings_to = |start: u32, goal: &dyn Fn(u32) -> bool| -> Option<usize> {
         let mut seen = HashSet::from([start]);

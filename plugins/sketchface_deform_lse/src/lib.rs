@@ -350,18 +350,7 @@ fn satellites(
             *r = k;
         }
     }
-    let in_roi: Vec<bool> = match roi {
-        Some(r) => {
-            let mut v = vec![false; n];
-            for &i in r {
-                if let Some(x) = v.get_mut(i as usize) {
-                    *x = true;
-                }
-            }
-            v
-        }
-        None => vec![true; n],
-    };
+    let in_roi = sketchface_geometry::vertex_mask(n, roi);
     let mut best: std::collections::BTreeMap<u32, (f64, usize)> = Default::default();
     for (k, &c) in constrained.iter().enumerate() {
         if c as usize >= n {
