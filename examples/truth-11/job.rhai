@@ -1,6 +1,6 @@
 // Truth example 11: strokes drawn from a known expression in truth.json, from a random
 // start, in a random direction, with 0.5 px jitter
-// (crates/sketchface_script/examples/make_truth_set.rs).
+// (crates/sketchface_tools/examples/make_truth_set.rs).
 import "rigs/ict" as rig;
 #{
     rig: rig::rig(), camera: rig::camera(),

@@ -138,7 +138,8 @@ pub struct Distortion {
     pub mean_relative_edge_change: f64,
     /// Largest relative edge-length change.
     pub max_relative_edge_change: f64,
-    /// Triangles whose normal turned by more than 90 degrees.
+    /// Triangles whose normal turned by more than 90 degrees (the result
+    /// folded them: see [`distortion`] for the ones a reference had folded).
     pub flipped_triangles: usize,
     /// Triangles inside the region.
     pub triangles: usize,
@@ -149,7 +150,12 @@ pub struct Distortion {
 
 /// Distortion of `result` against `reference` (#V each) over the faces
 /// whose vertices all lie in `roi` (all faces when `None`).
-pub fn distortion(topology: &Topology, reference: &[Vec3], result: &[Vec3], roi: Option<&[u32]>) -> Distortion {
+///
+/// With `rest` (the shape `reference` was deformed from, e.g. the neutral
+/// against F1), a triangle the reference had already turned against the
+/// rest shape and the result turns back to agree with it is not counted as
+/// folded: the result undid the reference's fold rather than made one.
+pub fn distortion(topology: &Topology, rest: Option<&[Vec3]>, reference: &[Vec3], result: &[Vec3], roi: Option<&[u32]>) -> Distortion {
     let inside = roi_mask(reference.len(), roi);
     let mut edges: Vec<(u32, u32)> = Vec::new();
     for f in topology.faces().filter(|f| f.iter().all(|&v| inside[v as usize])) {
@@ -181,7 +187,12 @@ pub fn distortion(topology: &Topology, reference: &[Vec3], result: &[Vec3], roi:
             continue;
         }
         triangles += 1;
-        if normal(reference, t).dot(&normal(result, t)) < 0.0 {
+        let (n1, n2) = (normal(reference, t), normal(result, t));
+        let undone = rest.is_some_and(|p0| {
+            let n0 = normal(p0, t);
+            n0.dot(&n1) < 0.0 && n0.dot(&n2) > 0.0
+        });
+        if n1.dot(&n2) < 0.0 && !undone {
             folded.push(k as u32);
         }
     }
@@ -389,14 +400,20 @@ mod tests {
         assert!((m2.landmark_sq_px / chain.len() as f64).sqrt() > 0.8 * px, "{m2:?} vs {px}");
         assert!(m2.chain_to_stroke_max_px > 0.5 * px && m2.stroke_to_chain_mean_px > 0.0);
 
-        let d0 = distortion(&rig.neutral.topology, p, p, Some(&rig.groups["face"]));
+        let d0 = distortion(&rig.neutral.topology, None, p, p, Some(&rig.groups["face"]));
         assert_eq!((d0.mean_relative_edge_change, d0.flipped_triangles), (0.0, 0));
         let mut bent = p.clone();
         for q in bent.iter_mut().filter(|q| q.z > 8.0) {
             q.z = 16.0 - q.z;
         }
-        let d1 = distortion(&rig.neutral.topology, p, &bent, Some(&rig.groups["face"]));
+        let d1 = distortion(&rig.neutral.topology, None, p, &bent, Some(&rig.groups["face"]));
         assert!(d1.mean_relative_edge_change > 0.0 && d1.flipped_triangles > 0, "{d1:?}");
+        // A result that turns the reference's folds back to the rest shape
+        // folds nothing; one that folds the rest shape's triangles does.
+        let face = Some(&rig.groups["face"][..]);
+        assert_eq!(distortion(&rig.neutral.topology, None, &bent, p, face).flipped_triangles, d1.flipped_triangles);
+        assert_eq!(distortion(&rig.neutral.topology, Some(p), &bent, p, face).flipped_triangles, 0);
+        assert_eq!(distortion(&rig.neutral.topology, Some(p), p, &bent, face).folded, d1.folded);
         assert_eq!(error_3d(p, p, None), (0.0, 0.0));
         let (mean, max) = error_3d(p, &bent, None);
         assert!(mean > 0.0 && max > mean);

@@ -573,6 +573,7 @@ pub fn metrics(
             targets: f1.f2_targets[span].to_vec(),
         });
     }
-    let distortion = sketchface_eval::distortion(&rig.neutral.topology, &f1.positions, positions, job.roi.as_deref());
+    let distortion =
+        sketchface_eval::distortion(&rig.neutral.topology, Some(&rig.neutral.positions), &f1.positions, positions, job.roi.as_deref());
     Ok((out, distortion))
 }

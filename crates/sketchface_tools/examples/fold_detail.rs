@@ -9,7 +9,7 @@
 //! their targets (a ratio far below the chain's own is a bunched stretch:
 //! BENCHMARKS.md, issue 19).
 //!
-//! `cargo run --release -p sketchface_tools --example fold_detail -- examples/truth-22/job.rhai [--chains] [min_gap=0.7]`
+//! `cargo run --release -p sketchface_tools --example fold_detail -- examples/truth-22/job.rhai [--chains] [--curvature] [min_gap=0.7]`
 use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -113,6 +113,37 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ring(&|v| landmarks.contains(&v)),
             ring(&|v| !in_roi[v as usize]),
         );
+    }
+    if args.iter().any(|a| a == "--curvature") {
+        // The vertices whose mean curvature F2 changes most against F1
+        // (the smoothness measure's largest), and what F1 changed there.
+        let (h0, h1, h2) = (
+            sketchface::eval::mean_curvature(topology, p0),
+            sketchface::eval::mean_curvature(topology, p1),
+            sketchface::eval::mean_curvature(topology, p2),
+        );
+        let mut rows: Vec<(f64, u32)> = (0..p0.len() as u32)
+            .filter(|&v| in_roi[v as usize] && !landmarks.contains(&v))
+            .map(|v| ((h2[v as usize] - h1[v as usize]).abs(), v))
+            .filter(|(d, _)| d.is_finite())
+            .collect();
+        rows.sort_by(|a, b| b.0.total_cmp(&a.0));
+        for &(d, v) in rows.iter().take(12) {
+            let vu = v as usize;
+            let ring1 = &adjacent[offsets[vu] as usize..offsets[vu + 1] as usize];
+            let moves: Vec<f64> = ring1.iter().map(|&u| (p2[u as usize] - p1[u as usize]).norm()).collect();
+            println!(
+                "vertex {v}: |dH| F2 {d:.2} (F1 {:.2}) H {:.1} | moved F1 {:.3} F2 {:.3} (its ring {:.3}..{:.3}) | rings to a landmark {}, to the rim {}",
+                (h1[vu] - h0[vu]).abs(),
+                h1[vu],
+                (p1[vu] - p0[vu]).norm(),
+                (p2[vu] - p1[vu]).norm(),
+                moves.iter().copied().fold(f64::INFINITY, f64::min),
+                moves.iter().copied().fold(0.0, f64::max),
+                rings_to(v, &|u| landmarks.contains(&u)).map_or("30+".to_owned(), |r| r.to_string()),
+                rings_to(v, &|u| !in_roi[u as usize]).map_or("30+".to_owned(), |r| r.to_string()),
+            );
+        }
     }
     let mut kinds: Vec<_> = by_kind.into_iter().collect();
     kinds.sort();

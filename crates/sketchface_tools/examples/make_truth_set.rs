@@ -116,7 +116,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         let what = if stroke_scale != 1.0 { format!("{what}; truth.json holds the expression before scaling") } else { what };
         let job = format!(
-            "// Truth example {k}: strokes drawn from {what} in truth.json, from a random\n// start, in a random direction, with 0.5 px jitter\n// (crates/sketchface_script/examples/make_truth_set.rs).\nimport \"rigs/ict\" as rig;\n#{{\n    rig: rig::rig(), camera: rig::camera(),\n    lifting_surface: rig::skin(), roi: rig::roi(),\n    strokes: \"strokes.svg\",\n    regions: [\n{}\n    ],\n}}\n",
+            "// Truth example {k}: strokes drawn from {what} in truth.json, from a random\n// start, in a random direction, with 0.5 px jitter\n// (crates/sketchface_tools/examples/make_truth_set.rs).\nimport \"rigs/ict\" as rig;\n#{{\n    rig: rig::rig(), camera: rig::camera(),\n    lifting_surface: rig::skin(), roi: rig::roi(),\n    strokes: \"strokes.svg\",\n    regions: [\n{}\n    ],\n}}\n",
             list.join("\n")
         );
         let script = dir.join("job.rhai");
