@@ -187,12 +187,11 @@ pub fn distortion(topology: &Topology, rest: Option<&[Vec3]>, reference: &[Vec3]
             continue;
         }
         triangles += 1;
-        let (n1, n2) = (normal(reference, t), normal(result, t));
-        let undone = rest.is_some_and(|p0| {
-            let n0 = normal(p0, t);
-            n0.dot(&n1) < 0.0 && n0.dot(&n2) > 0.0
-        });
-        if n1.dot(&n2) < 0.0 && !undone {
+        let fold = match rest {
+            Some(p0) => sketchface_geometry::fold_repair::folded(p0, reference, result, t),
+            None => normal(reference, t).dot(&normal(result, t)) < 0.0,
+        };
+        if fold {
             folded.push(k as u32);
         }
     }

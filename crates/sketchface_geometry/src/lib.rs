@@ -5,7 +5,9 @@
 //!
 //! Plugins never depend on each other; what two deformers share lives here.
 
+pub mod arap;
 pub mod chain;
+pub mod fold_repair;
 pub mod laplacian;
 pub mod partition;
 pub mod rotation;

@@ -39,9 +39,10 @@ fn jobs_states_and_errors_appear() {
     let good = example(&dir.path().join("good"));
     let bad = example(&dir.path().join("bad"));
     let text = std::fs::read_to_string(&bad).unwrap();
-    // With the landmarks as settled, unspread (`min_gap: 0`), F2 folds a
-    // triangle at the left eye, in debug and release builds alike.
-    std::fs::write(&good, text.replace("depth: \"rays\",", "depth: \"rays\", min_gap: 0,")).unwrap();
+    // With the landmarks as settled, unspread (`min_gap: 0`) and the folds
+    // left unrepaired (`repair: 0`), F2 folds a triangle at the left eye,
+    // in debug and release builds alike.
+    std::fs::write(&good, text.replace("depth: \"rays\",", "depth: \"rays\", min_gap: 0, repair: 0,")).unwrap();
     std::fs::write(&bad, text.replace("regions: [", "regions: (")).unwrap();
     let jobs = vec![(good.clone(), dir.path().join("good/out")), (bad.clone(), dir.path().join("bad/out"))];
     let monitor = Monitor::start(jobs, LiveOptions::default()).unwrap();

@@ -50,6 +50,10 @@ pub struct RegionJob {
 /// than 1e-4 cm (BENCHMARKS.md, issue 19).
 pub const DEFAULT_MIN_GAP: f64 = 0.7;
 
+/// [`Job::repair`]'s default: patches around F2's folds grow 2, 4 and 8
+/// rings (BENCHMARKS.md, issue 19).
+pub const DEFAULT_REPAIR: usize = 8;
+
 /// Everything one run needs.
 #[derive(Clone)]
 pub struct Job {
@@ -84,6 +88,12 @@ pub struct Job {
     /// slide apart along it ([`sketchface_correspond::settle_spaced`];
     /// default [`DEFAULT_MIN_GAP`], 0: off).
     pub min_gap: f64,
+    /// After F2, each triangle it folds against F1 is repaired locally: a
+    /// patch around it, up to this many rings wide, made as rigid as
+    /// possible against F1 with its rim and landmarks held, kept where it
+    /// folds fewer ([`sketchface_geometry::fold_repair`]; default
+    /// [`DEFAULT_REPAIR`], 0: off).
+    pub repair: usize,
     /// With rays: search correspondences on the image plane (default true);
     /// false searches the lifted 3D strokes, as the paper.
     pub search_on_screen: bool,
@@ -125,6 +135,7 @@ impl Job {
             samples: 240,
             settle: true,
             min_gap: DEFAULT_MIN_GAP,
+            repair: DEFAULT_REPAIR,
             search_on_screen: true,
             rest_stays: false,
             regions_jacobi: false,

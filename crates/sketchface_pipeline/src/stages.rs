@@ -533,8 +533,41 @@ pub fn f2(caches: &mut Caches, registry: &Registry, job: &Job, landmarks: &Landm
     let prepare_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
     let prepared = caches.f2.get(&key).ok_or_else(|| Error::invalid("job", "F2 was not prepared", "report this bug"))?;
-    let positions = prepared.solve(&f1.positions, &f1.f2_targets, Some(&f1.weights))?.positions;
+    let mut positions = prepared.solve(&f1.positions, &f1.f2_targets, Some(&f1.weights))?.positions;
+    if job.repair > 0 {
+        repair_folds(job, landmarks, f1, &mut positions)?;
+    }
     Ok(F2 { positions, cached, prepare_ms, solve_ms: t.elapsed().as_secs_f64() * 1e3 })
+}
+
+/// [`Job::repair`]: F2's folds against F1 repaired on the method's
+/// (welded) mesh, inside the ROI, landmarks held; copies follow.
+fn repair_folds(job: &Job, landmarks: &Landmarks, f1: &F1, positions: &mut [Vec3]) -> Result<()> {
+    let rig = &job.rig;
+    let n = positions.len();
+    let mut movable = vec![job.roi.is_none(); n];
+    for &v in job.roi.iter().flatten() {
+        if let Some(m) = movable.get_mut(rig.representative(v) as usize) {
+            *m = true;
+        }
+    }
+    for &v in &landmarks.all {
+        if let Some(m) = movable.get_mut(rig.representative(v) as usize) {
+            *m = false;
+        }
+    }
+    sketchface_geometry::fold_repair::repair_folds(
+        "F2's fold repair",
+        rig.method_topology(),
+        &rig.neutral.positions,
+        &f1.positions,
+        positions,
+        &movable,
+        job.repair,
+        10,
+    )?;
+    rig.spread_to_copies(positions);
+    Ok(())
 }
 
 /// Per region, the paper's measure and the chain/stroke distances for F1

@@ -286,6 +286,10 @@ pub struct JobSpec {
     /// see `Job::min_gap`).
     #[serde(default, deserialize_with = "opt_number")]
     pub min_gap: Option<f64>,
+    /// After F2: the widest patch, in rings, around a fold that is made as
+    /// rigid as possible against F1 (default 8, 0: off; see `Job::repair`).
+    #[serde(default, deserialize_with = "opt_number")]
+    pub repair: Option<f64>,
     /// Where the correspondence search runs with rays: `screen` (default)
     /// or `lifted` (the lifted 3D strokes, as the paper).
     #[serde(default)]
@@ -645,6 +649,16 @@ pub fn build_job_from_parts(
             ));
         }
         job.min_gap = g;
+    }
+    if let Some(r) = spec.repair {
+        if !(0.0..=64.0).contains(&r) || r.fract() != 0.0 {
+            return Err(Error::invalid(
+                script.display().to_string(),
+                format!("repair: {r} is not a whole number of rings from 0 to 64"),
+                "give the widest patch around a fold in rings (default 8, 0: off)",
+            ));
+        }
+        job.repair = r as usize;
     }
     if let Some(w) = &spec.rest {
         job.rest_stays = match w.as_str() {

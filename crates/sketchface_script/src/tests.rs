@@ -54,7 +54,7 @@ fn numbers_may_be_written_as_integers() {
         import "rigs/builtin" as rig;
         #{ rig: rig::rig(), camera: rig::camera(), strokes: "s.json",
            regions: [ #{ name: "brow_l", landmarks: rig::brow_l() } ],
-           alpha: 1, beta: 0, sparsity: 2, falloff: 1, spread: 0, min_gap: 0 }
+           alpha: 1, beta: 0, sparsity: 2, falloff: 1, spread: 0, min_gap: 0, repair: 3 }
     "#,
     );
     let mut loaded = load(&p).unwrap();
@@ -66,6 +66,7 @@ fn numbers_may_be_written_as_integers() {
     assert_eq!(number(&job.f1_params, "alpha"), 1.0);
     assert_eq!(number(&job.f1_params, "sparsity"), 2.0);
     assert_eq!(job.min_gap, 0.0);
+    assert_eq!(job.repair, 3);
     // A number that is neither is still refused.
     let bad = write(dir.path(), "bad.rhai", &std::fs::read_to_string(&p).unwrap().replace("spread: 0", "spread: \"wide\""));
     assert!(load(&bad).is_err());
@@ -186,6 +187,10 @@ fn bad_jobs_name_the_problem() {
         (
             r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_l") } ], strokes: "s.json", min_gap: 1.5 }"#,
             "min_gap: 1.5 is outside 0..1",
+        ),
+        (
+            r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_l") } ], strokes: "s.json", repair: 2.5 }"#,
+            "repair: 2.5 is not a whole number of rings",
         ),
     ];
     for (k, (text, want)) in cases.iter().enumerate() {

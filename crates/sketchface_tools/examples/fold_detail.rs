@@ -9,7 +9,7 @@
 //! their targets (a ratio far below the chain's own is a bunched stretch:
 //! BENCHMARKS.md, issue 19).
 //!
-//! `cargo run --release -p sketchface_tools --example fold_detail -- examples/truth-22/job.rhai [--chains] [--curvature] [min_gap=0.7]`
+//! `cargo run --release -p sketchface_tools --example fold_detail -- examples/truth-22/job.rhai [--chains] [--curvature] [min_gap=0.7] [repair=8]`
 use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -29,6 +29,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let mut job: Job = sketchface_script::build_job(&mut loaded, &registry, &mut rigs)?;
     for a in &args[1..] {
+        if let Some(g) = a.strip_prefix("repair=") {
+            job.repair = g.parse()?;
+        }
         if let Some(g) = a.strip_prefix("min_gap=") {
             job.min_gap = g.parse()?;
         }

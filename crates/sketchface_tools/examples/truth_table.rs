@@ -21,7 +21,7 @@
 //! correspondence strategy), `beta`, `rounds`, `stride`, `seeds` (the
 //! strategy's), `prior`, `sparsity`, `alpha` (F1), `deform.lse` keys
 //! prefixed `f2.` (`f2.refine`, `f2.falloff`, `f2.rim`, ...), `settle`
-//! (true/false), `min_gap`, `search` (screen/lifted), `samples` and `deformer`. Without variants:
+//! (true/false), `min_gap`, `repair`, `search` (screen/lifted), `samples` and `deformer`. Without variants:
 //! `default` (the job as written).
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -51,6 +51,7 @@ fn apply(job: &Job, v: &Variant) -> Job {
             "deformer" => job.deformer = val.clone(),
             "settle" => job.settle = val == "true",
             "min_gap" => job.min_gap = val.parse().unwrap_or(job.min_gap),
+            "repair" => job.repair = val.parse().unwrap_or(job.repair),
             "search" => job.search_on_screen = val == "screen",
             "samples" => job.samples = val.parse().unwrap_or(job.samples),
             "beta" | "rounds" | "stride" | "seeds" => job.strategy_params = job.strategy_params.clone().with(k, value(val)),
