@@ -83,4 +83,16 @@ pub trait PreparedDeform: Send + Sync {
     /// # Errors
     /// [`crate::Error::Invalid`] for non-finite targets or a wrong count.
     fn solve(&self, input: &[Vec3], targets: &[Vec3], start_weights: Option<&[f64]>) -> Result<DeformResult>;
+
+    /// [`PreparedDeform::solve`] for a preview while a stroke is being
+    /// drawn: a deformer may answer faster and less exactly, its
+    /// constrained vertices still on their targets; the job's released
+    /// result is always a full [`PreparedDeform::solve`]. By default the
+    /// same solve.
+    ///
+    /// # Errors
+    /// As [`PreparedDeform::solve`].
+    fn solve_preview(&self, input: &[Vec3], targets: &[Vec3], start_weights: Option<&[f64]>) -> Result<DeformResult> {
+        self.solve(input, targets, start_weights)
+    }
 }

@@ -156,9 +156,16 @@ pub struct Distortion {
 /// rest shape and the result turns back to agree with it is not counted as
 /// folded: the result undid the reference's fold rather than made one.
 pub fn distortion(topology: &Topology, rest: Option<&[Vec3]>, reference: &[Vec3], result: &[Vec3], roi: Option<&[u32]>) -> Distortion {
-    let inside = roi_mask(reference.len(), roi);
+    distortion_over(topology, &roi_edges(topology, reference.len(), roi), rest, reference, result, roi)
+}
+
+/// The edges (`a < b`, each once, sorted) of the faces of `topology` (#V
+/// `n`) whose vertices all lie in `roi` (all faces when `None`): what
+/// [`distortion_over`] measures, to be kept while the mesh and the ROI are.
+pub fn roi_edges(topology: &Topology, n: usize, roi: Option<&[u32]>) -> Vec<(u32, u32)> {
+    let inside = roi_mask(n, roi);
     let mut edges: Vec<(u32, u32)> = Vec::new();
-    for f in topology.faces().filter(|f| f.iter().all(|&v| inside[v as usize])) {
+    for f in topology.faces().filter(|f| f.iter().all(|&v| inside.get(v as usize).copied().unwrap_or(false))) {
         for k in 0..f.len() {
             let (a, b) = (f[k], f[(k + 1) % f.len()]);
             edges.push((a.min(b), a.max(b)));
@@ -166,10 +173,24 @@ pub fn distortion(topology: &Topology, rest: Option<&[Vec3]>, reference: &[Vec3]
     }
     edges.sort_unstable();
     edges.dedup();
+    edges
+}
+
+/// [`distortion`] with the ROI's edges given ([`roi_edges`] of the same
+/// topology and ROI).
+pub fn distortion_over(
+    topology: &Topology,
+    edges: &[(u32, u32)],
+    rest: Option<&[Vec3]>,
+    reference: &[Vec3],
+    result: &[Vec3],
+    roi: Option<&[u32]>,
+) -> Distortion {
+    let inside = roi_mask(reference.len(), roi);
     let mut sum = 0.0;
     let mut max = 0.0f64;
     let mut count = 0usize;
-    for &(a, b) in &edges {
+    for &(a, b) in edges {
         let l0 = (reference[a as usize] - reference[b as usize]).norm();
         if l0 <= 0.0 {
             continue;

@@ -392,7 +392,7 @@ impl Session {
 
         stage(progress, "metrics");
         let t = Instant::now();
-        let (regions, distortion) = stages::metrics(job, &eff, &landmarks, lifted, assignment, &f1, &f2.positions)?;
+        let (regions, distortion) = stages::metrics(&mut self.caches, job, &eff, &landmarks, lifted, assignment, &f1, &f2.positions)?;
         timings.metrics_ms = ms(t);
         timings.total_ms = ms(t_total);
         progress.event(ProgressEvent::Advance { by: 1 });

@@ -67,6 +67,8 @@ pub struct Caches {
     surface: Option<(SurfaceKey, Arc<Surface>)>,
     search: Option<(SearchKey, SearchFit)>,
     f2: HashMap<F2Key, Box<dyn PreparedDeform>>,
+    /// The ROI's edges the distortion measures, per ROI.
+    edges: Option<(Option<Vec<u32>>, Arc<Vec<(u32, u32)>>)>,
 }
 
 impl Caches {
@@ -458,6 +460,8 @@ pub fn f1(
     let all = &landmarks.all;
     let targets = &assignment.targets;
     let mut pixels = assignment.pixels.clone();
+    // Rays evaluate B_tmp on the way (the other modes below).
+    let mut evaluated: Option<Vec<Vec3>> = None;
     let (weights, f2_targets) = match job.depth {
         DepthMode::Rays => {
             let rays_of =
@@ -481,6 +485,7 @@ pub fn f1(
             // Each landmark goes to the point of its ray nearest to B_tmp.
             let pinned =
                 all.iter().enumerate().map(|(k, &v)| origins[k] + dirs[k] * (tmp[v as usize] - origins[k]).dot(&dirs[k])).collect();
+            evaluated = Some(tmp);
             (w, pinned)
         }
         DepthMode::Neutral => (fit.joint.solve(targets, None)?, targets.clone()),
@@ -497,7 +502,7 @@ pub fn f1(
             (w, t3)
         }
     };
-    let positions = rig.evaluate(&weights);
+    let positions = evaluated.unwrap_or_else(|| rig.evaluate(&weights));
     Ok(F1 { weights, positions, f2_targets, pixels })
 }
 
@@ -533,7 +538,11 @@ pub fn f2(caches: &mut Caches, registry: &Registry, job: &Job, landmarks: &Landm
     let prepare_ms = t.elapsed().as_secs_f64() * 1e3;
     let t = Instant::now();
     let prepared = caches.f2.get(&key).ok_or_else(|| Error::invalid("job", "F2 was not prepared", "report this bug"))?;
-    let mut positions = prepared.solve(&f1.positions, &f1.f2_targets, Some(&f1.weights))?.positions;
+    let mut positions = if job.preview_of.is_some() {
+        prepared.solve_preview(&f1.positions, &f1.f2_targets, Some(&f1.weights))?.positions
+    } else {
+        prepared.solve(&f1.positions, &f1.f2_targets, Some(&f1.weights))?.positions
+    };
     if job.repair > 0 {
         repair_folds(job, landmarks, f1, &mut positions)?;
     }
@@ -575,7 +584,9 @@ fn repair_folds(job: &Job, landmarks: &Landmarks, f1: &F1, positions: &mut [Vec3
 ///
 /// # Errors
 /// None in practice (kept for stages that may fail).
+#[allow(clippy::too_many_arguments)]
 pub fn metrics(
+    caches: &mut Caches,
     job: &Job,
     regions: &[RegionJob],
     landmarks: &Landmarks,
@@ -606,7 +617,21 @@ pub fn metrics(
             targets: f1.f2_targets[span].to_vec(),
         });
     }
-    let distortion =
-        sketchface_eval::distortion(&rig.neutral.topology, Some(&rig.neutral.positions), &f1.positions, positions, job.roi.as_deref());
+    let edges = match &caches.edges {
+        Some((roi, edges)) if *roi == job.roi => Arc::clone(edges),
+        _ => {
+            let edges = Arc::new(sketchface_eval::roi_edges(&rig.neutral.topology, positions.len(), job.roi.as_deref()));
+            caches.edges = Some((job.roi.clone(), Arc::clone(&edges)));
+            edges
+        }
+    };
+    let distortion = sketchface_eval::distortion_over(
+        &rig.neutral.topology,
+        &edges,
+        Some(&rig.neutral.positions),
+        &f1.positions,
+        positions,
+        job.roi.as_deref(),
+    );
     Ok((out, distortion))
 }

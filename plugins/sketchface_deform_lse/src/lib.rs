@@ -376,6 +376,19 @@ fn satellites(
 
 impl PreparedDeform for PreparedLse {
     fn solve(&self, input: &[Vec3], targets: &[Vec3], _start_weights: Option<&[f64]>) -> Result<DeformResult> {
+        self.solve_passes(input, targets, None)
+    }
+
+    /// A preview skips the rotation-refinement passes: the linearised
+    /// solve, landmarks still exact.
+    fn solve_preview(&self, input: &[Vec3], targets: &[Vec3], _start_weights: Option<&[f64]>) -> Result<DeformResult> {
+        self.solve_passes(input, targets, Some(0))
+    }
+}
+
+impl PreparedLse {
+    /// The solve, with `passes` refinement passes (`None`: as prepared).
+    fn solve_passes(&self, input: &[Vec3], targets: &[Vec3], passes: Option<usize>) -> Result<DeformResult> {
         if targets.len() != self.landmarks.len() {
             return Err(sketchface_core::Error::invalid(
                 "deform.lse",
@@ -401,7 +414,11 @@ impl PreparedDeform for PreparedLse {
             Some(a) if targets.len() == a.constrained.len() && input.len() == self.rig.vertex_count() => a.system(input, targets)?,
             _ => None,
         };
-        let mut positions = system.as_ref().unwrap_or(&self.base).solve(input, targets)?;
+        let lse = system.as_ref().unwrap_or(&self.base);
+        let mut positions = match passes {
+            Some(k) => lse.solve_with_passes(input, targets, k)?,
+            None => lse.solve(input, targets)?,
+        };
         self.rig.spread_to_copies(&mut positions);
         Ok(DeformResult { positions, weights: None })
     }

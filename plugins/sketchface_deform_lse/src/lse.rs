@@ -740,6 +740,15 @@ impl Lse {
     /// # Errors
     /// [`Error::Invalid`] for a wrong count or non-finite values.
     pub fn solve(&self, input: &[Vec3], targets: &[Vec3]) -> Result<Vec<Vec3>> {
+        self.solve_with_passes(input, targets, self.passes)
+    }
+
+    /// [`Lse::solve`] with `passes` rotation-refinement passes instead of
+    /// the prepared number (0: the linearised solve alone, for previews).
+    ///
+    /// # Errors
+    /// As [`Lse::solve`].
+    pub fn solve_with_passes(&self, input: &[Vec3], targets: &[Vec3], passes: usize) -> Result<Vec<Vec3>> {
         self.check(input, targets)?;
         let p = &self.partition;
         let u_c: Vec<Vec3> = p.constrained.iter().zip(targets).map(|(&v, t)| t - input[v as usize]).collect();
@@ -755,7 +764,7 @@ impl Lse {
             out[v as usize] = *t;
         }
         if let Some(refinement) = &self.refinement {
-            for _ in 0..self.passes {
+            for _ in 0..passes {
                 out = self.refine(refinement, input, &out);
             }
         }

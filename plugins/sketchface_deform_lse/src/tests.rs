@@ -105,6 +105,20 @@ fn the_builtin_mouth_moves_locally_and_lands_exactly() {
     assert!(worst <= 2.0 * largest, "ballooning: {worst} vs {largest}");
     let eye = rig.landmarks["eye_l"].vertices[0] as usize;
     assert!((out[eye] - p[eye]).norm() < 0.05 * largest, "far vertices barely move");
+    // A preview is the linearised solve (no refinement pass): what a job
+    // with `refine: 0` gets, its landmarks as exact.
+    let preview = prepared.solve_preview(p, &targets, None).unwrap().positions;
+    let linear = sketchface_core::Params::new().with("refine", sketchface_core::ParamValue::Number(0.0));
+    let linear =
+        LseDeformer.prepare(&sketchface_core::DeformSetup { rig: &rig, constrained: &mouth, roi: Some(&roi), params: &linear }).unwrap();
+    let linear = linear.solve(p, &targets, None).unwrap().positions;
+    let apart = |a: &[Vec3], b: &[Vec3]| a.iter().zip(b).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max);
+    assert!(apart(&preview, &linear) < 1e-12, "{}", apart(&preview, &linear));
+    for (k, &v) in mouth.iter().enumerate() {
+        assert!((preview[v as usize] - targets[k]).norm() < 1e-9, "preview constraint {v}");
+    }
+    let d = apart(&preview, &out);
+    assert!(d > 0.0 && d < 0.25 * largest, "the refinement pass moves {d} against {largest}");
 }
 
 #[test]
