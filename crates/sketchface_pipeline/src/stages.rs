@@ -16,8 +16,8 @@ use std::time::Instant;
 
 use sketchface_core::box_qp::FactorCache;
 use sketchface_core::{
-    Correspondence, CorrespondenceProblem, CorrespondenceStrategy, DeformSetup, Error, Fit, FitSetup, FitTargets, LiftedStroke, LinearFit,
-    PreparedDeform, PreparedFit, Progress, Registry, Result, Rig, ScreenPlane, Stroke, Vec2, Vec3,
+    Camera, Correspondence, CorrespondenceProblem, CorrespondenceStrategy, DeformSetup, Error, Fit, FitSetup, FitTargets, LiftedStroke,
+    LinearFit, PreparedDeform, PreparedFit, Progress, Registry, Result, Rig, ScreenPlane, Stroke, Vec2, Vec3,
 };
 use sketchface_eval::Distortion;
 use sketchface_lift::{DepthMode, Surface};
@@ -69,6 +69,21 @@ pub struct Caches {
     f2: HashMap<F2Key, Box<dyn PreparedDeform>>,
     /// The ROI's edges the distortion measures, per ROI.
     edges: Option<(Option<Vec<u32>>, Arc<Vec<(u32, u32)>>)>,
+    /// Per region name, its last lifted stroke and what it was lifted
+    /// from (an edit redraws one stroke; the others lift as before).
+    lifted: HashMap<String, (LiftKey, (Stroke, Vec<String>), LiftedStroke)>,
+}
+
+/// Everything a region's lifted stroke depends on.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LiftKey {
+    surface: SurfaceKey,
+    stroke: Stroke,
+    notes: Vec<String>,
+    chain: Vec<u32>,
+    closed: bool,
+    samples: usize,
+    camera: Camera,
 }
 
 impl Caches {
@@ -110,13 +125,29 @@ pub fn lift(caches: &mut Caches, job: &Job, regions: &[RegionJob]) -> Result<Lif
             // keeps the triangles that use their split copies.
             let lifting = job.lifting_surface.as_ref().map(|s| rig.representatives(s));
             let s = Arc::new(Surface::new(p0, rig.method_topology().triangles(), lifting.as_deref())?);
-            caches.surface = Some((key, s.clone()));
+            caches.surface = Some((key.clone(), s.clone()));
             s
         }
     };
     let mut strokes = Vec::with_capacity(regions.len());
     let mut drawn = Vec::with_capacity(regions.len());
     for r in regions {
+        let lift_key = LiftKey {
+            surface: key.clone(),
+            stroke: r.stroke.clone(),
+            notes: r.notes.clone(),
+            chain: r.chain.vertices.clone(),
+            closed: r.chain.closed,
+            samples: job.samples,
+            camera: job.camera.clone(),
+        };
+        if let Some((k, d, l)) = caches.lifted.get(&r.name)
+            && *k == lift_key
+        {
+            drawn.push(d.clone());
+            strokes.push(l.clone());
+            continue;
+        }
         let current: Vec<Vec3> = r.chain.vertices.iter().map(|&v| p0[v as usize]).collect();
         sketchface_lift::check_visible(&r.name, &job.camera, &current)?;
         let (stroke, mut notes) = sketchface_core::tidy::tidy_for_chain(&r.stroke, r.chain.closed);
@@ -153,6 +184,7 @@ pub fn lift(caches: &mut Caches, job: &Job, regions: &[RegionJob]) -> Result<Lif
                 lifted.hit.len()
             ));
         }
+        caches.lifted.insert(r.name.clone(), (lift_key, (stroke.clone(), notes.clone()), lifted.clone()));
         drawn.push((stroke, notes));
         strokes.push(lifted);
     }
