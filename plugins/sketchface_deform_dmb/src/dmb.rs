@@ -167,6 +167,13 @@ impl Dmb {
     /// rig without shapes, or `alpha = 0` with too few landmarks to
     /// determine every weight.
     pub fn new(rig: &Rig, landmarks: &[u32], options: DmbOptions) -> Result<Self> {
+        Self::build(rig, landmarks, options, true)
+    }
+
+    /// [`Dmb::new`]; without `factor` the normal matrix and its factor are
+    /// left as the identity, for a caller that maps `D` first and factors
+    /// then ([`Dmb::with_maps`]).
+    fn build(rig: &Rig, landmarks: &[u32], options: DmbOptions, factor: bool) -> Result<Self> {
         const OWNER: &str = "deform.dmb";
         let n = rig.shapes.len();
         if n == 0 {
@@ -199,11 +206,21 @@ impl Dmb {
         }
         let m = landmarks.len();
         let mut dt = DMatrix::zeros(n, 3 * m);
+        // Each shape's (sorted) vertices searched for the landmarks in
+        // vertex order, each search from where the last one ended.
+        let mut order: Vec<usize> = (0..m).collect();
+        order.sort_unstable_by_key(|&k| landmarks[k]);
         for (s, shape) in rig.shapes.iter().enumerate() {
-            for (k, &v) in landmarks.iter().enumerate() {
-                let d = shape.delta(v as usize);
-                for c in 0..3 {
-                    dt[(s, 3 * k + c)] = d[c];
+            let (indices, deltas) = (shape.indices(), shape.deltas());
+            let mut from = 0;
+            for &k in &order {
+                let v = landmarks[k];
+                from += indices[from..].partition_point(|&x| x < v);
+                if indices.get(from) == Some(&v) {
+                    let d = deltas[from];
+                    for c in 0..3 {
+                        dt[(s, 3 * k + c)] = d[c] as f64;
+                    }
                 }
             }
         }
@@ -211,7 +228,7 @@ impl Dmb {
         let scale = rig.length_scale();
         let alpha_len = options.alpha * scale.powi(2);
         let cost = motion_cost(rig, &options);
-        let h = &dt * dt.transpose() + DMatrix::identity(n, n) * alpha_len;
+        let h = if factor { &dt * dt.transpose() + DMatrix::identity(n, n) * alpha_len } else { DMatrix::identity(n, n) };
         let chol = Cholesky::new(h.clone()).ok_or_else(|| {
             Error::invalid(
                 OWNER,
@@ -261,7 +278,7 @@ impl Dmb {
         if maps.len() != landmarks.len() {
             return Err(Error::invalid("deform.dmb", "one map per landmark is needed", "give one map per landmark"));
         }
-        let mut d = Self::new(rig, landmarks, options)?;
+        let mut d = Self::build(rig, landmarks, options, false)?;
         let n = d.dt.nrows();
         for (k, (a, off)) in maps.iter().enumerate() {
             for s in 0..n {
