@@ -582,7 +582,9 @@ pub fn f2(caches: &mut Caches, registry: &Registry, job: &Job, landmarks: &Landm
 }
 
 /// [`Job::repair`]: F2's folds against F1 repaired on the method's
-/// (welded) mesh, inside the ROI, landmarks held; copies follow.
+/// (welded) mesh, inside the ROI, landmarks held; copies follow. A
+/// preview tries the narrowest patch only (2 rings: what mends most
+/// folds, BENCHMARKS.md), so a fold nothing mends does not slow the drag.
 fn repair_folds(job: &Job, landmarks: &Landmarks, f1: &F1, positions: &mut [Vec3]) -> Result<()> {
     let rig = &job.rig;
     let n = positions.len();
@@ -604,7 +606,7 @@ fn repair_folds(job: &Job, landmarks: &Landmarks, f1: &F1, positions: &mut [Vec3
         &f1.positions,
         positions,
         &movable,
-        job.repair,
+        if job.preview_of.is_some() { job.repair.min(2) } else { job.repair },
         10,
     )?;
     rig.spread_to_copies(positions);
