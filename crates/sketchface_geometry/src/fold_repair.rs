@@ -36,6 +36,8 @@ pub struct FoldRepair {
     /// Patches solved, and those kept (they folded fewer).
     pub patches: usize,
     pub kept: usize,
+    /// Patches ARAP could not solve (left as they were).
+    pub skipped: usize,
 }
 
 /// The ring widths tried, growing: 2, 4, 8, .. up to `rings` (`rings`
@@ -64,8 +66,9 @@ fn schedule(rings: usize) -> Vec<usize> {
 /// the patch's triangles fold fewer than before. `rings` 0 does nothing.
 ///
 /// # Errors
-/// A patch whose system cannot be built or solved (`owner` named);
-/// non-finite positions.
+/// None today: a patch whose system cannot be built or solved (a
+/// non-manifold patch, non-finite positions) is skipped and counted in
+/// [`FoldRepair::skipped`]; `owner` names the repair in its systems.
 #[allow(clippy::too_many_arguments)]
 pub fn repair_folds(
     owner: &'static str,
@@ -179,12 +182,22 @@ pub fn repair_folds(
                 continue;
             }
             watch.extend_from_slice(&tris);
-            let sub = Topology::from_triangles(owner, local.len(), &sub_tris)?;
             let sub_reference: Vec<Vec3> = local.iter().map(|&v| reference[v as usize]).collect();
             let sub_start: Vec<Vec3> = local.iter().map(|&v| result[v as usize]).collect();
             let targets: Vec<Vec3> = held.iter().map(|&i| sub_start[i as usize]).collect();
-            let arap = Arap::for_owner(owner, &sub, &sub_reference, &held, None, options.clone())?;
-            let solved = arap.solve_from(&sub_reference, &sub_start, &targets)?;
+            // A patch ARAP cannot solve (not manifold, non-finite) is left
+            // as the deformer made it: the repair only ever improves.
+            let solved = Topology::from_triangles(owner, local.len(), &sub_tris)
+                .and_then(|sub| Arap::for_owner(owner, &sub, &sub_reference, &held, None, options.clone()))
+                .and_then(|arap| arap.solve_from(&sub_reference, &sub_start, &targets));
+            let Ok(solved) = solved else {
+                report.skipped += 1;
+                continue;
+            };
+            if solved.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
+                report.skipped += 1;
+                continue;
+            }
             report.patches += 1;
             let before = count(result, &tris);
             let saved: Vec<Vec3> = local.iter().map(|&v| result[v as usize]).collect();
@@ -243,6 +256,25 @@ mod tests {
         let mut same = p.clone();
         assert_eq!(repair_folds("test", &t, &p, &p, &mut same, &movable, 4, 30).unwrap(), FoldRepair::default());
         assert_eq!(same, p);
+    }
+
+    #[test]
+    fn a_patch_arap_cannot_solve_is_left_as_it_was() {
+        let (t, mut p) = bumpy_grid(9);
+        let mid = 4 * 9 + 4;
+        // A fin on the edge beside the fold: three triangles on one edge.
+        let mut tris = t.triangles().to_vec();
+        let fin = p.len() as u32;
+        p.push(p[mid] + Vec3::new(0.0, 0.0, 1.0));
+        tris.push([mid as u32, mid as u32 + 1, fin]);
+        let t = Topology::from_triangles("test", p.len(), &tris).unwrap();
+        let mut bent = p.clone();
+        bent[mid] = p[mid] + (p[mid + 2] - p[mid]) * 1.6;
+        let movable: Vec<bool> = (0..p.len()).map(|v| v != fin as usize).collect();
+        let mut result = bent.clone();
+        let r = repair_folds("test", &t, &p, &p, &mut result, &movable, 4, 10).unwrap();
+        assert!(r.before > 0 && r.skipped > 0 && r.kept == 0, "{r:?}");
+        assert_eq!(result, bent);
     }
 
     #[test]

@@ -68,11 +68,18 @@ pub struct Caches {
     search: Option<(SearchKey, SearchFit)>,
     f2: HashMap<F2Key, Box<dyn PreparedDeform>>,
     /// The ROI's edges the distortion measures, per ROI.
-    edges: Option<(Option<Vec<u32>>, Arc<Vec<(u32, u32)>>)>,
+    edges: Option<(Option<Vec<u32>>, Arc<Edges>)>,
     /// Per region name, its last lifted stroke and what it was lifted
     /// from (an edit redraws one stroke; the others lift as before).
-    lifted: HashMap<String, (LiftKey, (Stroke, Vec<String>), LiftedStroke)>,
+    lifted: HashMap<String, LiftedRegion>,
 }
+
+/// A mesh's edges, each once (`a < b`).
+type Edges = Vec<(u32, u32)>;
+
+/// A region's lifted stroke with what it was lifted from, and the stroke
+/// as tidied with its notes.
+type LiftedRegion = (LiftKey, (Stroke, Vec<String>), LiftedStroke);
 
 /// Everything a region's lifted stroke depends on.
 #[derive(Clone, Debug, PartialEq)]
