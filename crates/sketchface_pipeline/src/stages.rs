@@ -594,13 +594,8 @@ pub fn f2(caches: &mut Caches, registry: &Registry, job: &Job, landmarks: &Landm
 /// folds, BENCHMARKS.md), so a fold nothing mends does not slow the drag.
 fn repair_folds(job: &Job, landmarks: &Landmarks, f1: &F1, positions: &mut [Vec3]) -> Result<()> {
     let rig = &job.rig;
-    let n = positions.len();
-    let mut movable = vec![job.roi.is_none(); n];
-    for &v in job.roi.iter().flatten() {
-        if let Some(m) = movable.get_mut(rig.representative(v) as usize) {
-            *m = true;
-        }
-    }
+    let roi = job.roi.as_ref().map(|r| rig.representatives(r));
+    let mut movable = sketchface_geometry::vertex_mask(positions.len(), roi.as_deref());
     for &v in &landmarks.all {
         if let Some(m) = movable.get_mut(rig.representative(v) as usize) {
             *m = false;
