@@ -22,6 +22,8 @@
 //! from the truth on clean strokes; the bend term is kept for rough,
 //! hand-drawn ones, where the paper found it places the corners.
 
+use std::sync::{Arc as Shared, Mutex};
+
 use rustc_hash::FxHashMap as HashMap;
 
 use nalgebra::{DMatrix, DVector};
@@ -763,6 +765,18 @@ struct Eval {
     lb: f64,
 }
 
+/// What scoring computed for a candidate whose weights leave the box,
+/// kept for its exact energy and bounds.
+struct Outside {
+    /// Its targets, stacked.
+    pv: DVector<f64>,
+    /// Its unbounded weights `u = G P + g0`.
+    u: DVector<f64>,
+    /// `D^T r` and `||r||^2`, `r = pv - b0`.
+    c: DVector<f64>,
+    rr: f64,
+}
+
 /// An exactly fitted candidate, kept for the bounds and warm starts of its
 /// neighbours.
 struct Fitted {
@@ -812,6 +826,212 @@ pub fn neighbour_root_bounds(root: f64, dp_norm: f64, du_h_norm: f64) -> (f64, f
     ((root - dp_norm - du_h_norm).max(0.0), root + dp_norm + du_h_norm)
 }
 
+/// A lower bound of a candidate's exact eq. 2 energy from any weights `wt`
+/// inside the box (a fitted neighbour's bounded weights, say): with `p`
+/// the candidate's targets (`pv` stacked) and `u = G pv + g0` its
+/// unbounded weights.
+///
+/// F1 is `F(w) = (w - u)^T H (w - u)` plus a constant, and the bounded
+/// weights `w*` minimise it over the box. Two facts bound how far `wt` is
+/// from `w*` without knowing `w*`:
+/// - `w*` is optimal over a convex set, so `F(wt) - F(w*) >= ||wt - w*||_H^2`;
+/// - `F` is convex, so `F(w*) >= F(wt) + min over the box of
+///   grad F(wt)^T (w - wt)`, a sum of one-variable minima; and
+///   `F(w*) >= F(u) = 0`.
+///
+/// So `delta^2 = F(wt) - max(0, that minimum)` bounds `||wt - w*||_H^2`,
+/// hence `||D (wt - w*)||^2` (`H = D^T D + R`, `R` positive semidefinite):
+/// every fitted landmark lies within `delta` of `D wt + b0`. The position
+/// term is then at least `(||pv - b0 - D wt|| - delta)^2`, and each bend
+/// difference at least `|bend_target - bend(D wt + b0)|` less how far
+/// `delta` can turn the bend (a cosine of two unit vectors: each moves by
+/// at most `2 ||dx|| / |x|` when its vector `x` moves by `dx`, and `dx`
+/// is at most `2 delta`). At `wt = w*` the bound is the exact energy (the
+/// minimum is 0 at a KKT point), so a near neighbour's weights make it
+/// tight.
+pub fn gap_lower_bound(
+    lin: &LinearFit,
+    p: &[Vec3],
+    pv: &DVector<f64>,
+    u: &DVector<f64>,
+    wt: &DVector<f64>,
+    closed: bool,
+    beta: f64,
+) -> f64 {
+    let d = wt - u;
+    let hd = &lin.h * &d;
+    let f_wt = d.dot(&hd).max(0.0);
+    let mut descent = 0.0;
+    for i in 0..d.len() {
+        let g = 2.0 * hd[i];
+        if g > 0.0 {
+            descent += g * (lin.lower[i] - wt[i]);
+        } else if g < 0.0 {
+            descent += g * (lin.upper[i] - wt[i]);
+        }
+    }
+    let floor = (f_wt + descent).max(0.0);
+    let gap = (f_wt - floor).max(0.0);
+    if !gap.is_finite() {
+        return 0.0;
+    }
+    let delta = gap.sqrt();
+    let f = &lin.d * wt + &lin.b0;
+    let rho = (pv - &f).norm();
+    let position = (rho - delta).max(0.0).powi(2);
+    if beta == 0.0 {
+        return position;
+    }
+    let m = p.len();
+    let fitted: Vec<Vec3> = (0..m).map(|k| Vec3::new(f[3 * k], f[3 * k + 1], f[3 * k + 2])).collect();
+    let (tp, tf) = (bend(p, closed), bend(&fitted, closed));
+    let mut bend_lb = 0.0;
+    for i in 0..m {
+        if !closed && (i == 0 || i + 1 == m) {
+            continue;
+        }
+        let (a, b, c) = (fitted[(i + m - 1) % m], fitted[i], fitted[(i + 1) % m]);
+        let (nu, nv) = ((a - b).norm(), (c - b).norm());
+        let turn = if nu > 0.0 && nv > 0.0 { (4.0 * delta * (1.0 / nu + 1.0 / nv)).min(2.0) } else { 2.0 };
+        bend_lb += ((tp[i] - tf[i]).abs() - turn).max(0.0);
+    }
+    position + beta * bend_lb
+}
+
+/// A lower bound of a candidate's position term at *any* weights inside
+/// the box, so at its bounded F1 weights: `min over the box of
+/// ||r - D w||^2` (`r = pv - b0`, this region's rows), bounded through
+/// its dual. For every `y` and `t >= 0`, `||z||^2 >= 2 t y^T z - t^2
+/// ||y||^2`; with `z = r - D w` and the box's worst `w` for the linear
+/// term, `min ||r - D w||^2 >= 2 t a - t^2 ||y||^2` with `a = y^T r -
+/// max over the box of (D^T y)^T w`, best at `t = a / ||y||^2`: the
+/// bound `a^2 / ||y||^2` when `a > 0`. `y` is the residual at the
+/// weights `wt` (any; the bound is tight when `wt` is the box's best fit
+/// of this region alone). The bend term, never negative, is left out.
+pub fn box_residual_lower_bound(lin: &LinearFit, pv: &DVector<f64>, wt: &DVector<f64>) -> f64 {
+    let r = pv - &lin.b0;
+    let y = &r - &lin.d * wt;
+    let yy = y.norm_squared();
+    if yy <= 0.0 {
+        return 0.0;
+    }
+    let z = lin.d.tr_mul(&y);
+    let mut worst = 0.0;
+    for i in 0..z.len() {
+        let zi = z[i];
+        if zi > 0.0 {
+            worst += zi * lin.upper[i];
+        } else if zi < 0.0 {
+            worst += zi * lin.lower[i];
+        }
+    }
+    let a = y.dot(&r) - worst;
+    if a > 0.0 && a.is_finite() { a * a / yy } else { 0.0 }
+}
+
+/// What the search derives from a region's landmark deltas `D` alone.
+/// The region's position term as a quadratic of the weights is
+/// `||r - D w||^2 = w^T H_r w - 2 c^T w + ||r||^2` with `H_r = D^T D`,
+/// `c = D^T r`.
+struct RegionDerived {
+    /// The `D` it was derived from (the cache's key, compared exactly).
+    d: DMatrix<f64>,
+    /// An orthonormal basis of `D`'s columns, transposed.
+    qt: DMatrix<f64>,
+    /// `D^T` (products with it as matrix products: nalgebra's `tr_mul`
+    /// takes dot products one by one, several times slower).
+    dt: DMatrix<f64>,
+    hr: DMatrix<f64>,
+    /// The largest eigenvalue of `H_r` (a projected gradient's step).
+    lmax: f64,
+}
+
+/// [`RegionDerived`] of `d`, from a small process-wide cache: a region's
+/// `D` is the same in every search of a job (both passes, every edit),
+/// and its SVD took about a tenth of a warm five-region search on ICT.
+/// The key is `D` itself, compared exactly, so a hit is the same result.
+/// `None` when the SVD fails.
+fn region_derived(d: &DMatrix<f64>) -> Option<Shared<RegionDerived>> {
+    static CACHE: Mutex<Vec<Shared<RegionDerived>>> = Mutex::new(Vec::new());
+    const CAPACITY: usize = 32;
+    if let Ok(cache) = CACHE.lock()
+        && let Some(hit) = cache.iter().find(|x| x.d.shape() == d.shape() && x.d.as_slice() == d.as_slice())
+    {
+        return Some(hit.clone());
+    }
+    let svd = d.clone().svd(true, false);
+    let u = svd.u.as_ref()?;
+    let tol = 1e-10 * svd.singular_values.max().max(1e-300);
+    let cols: Vec<usize> = (0..svd.singular_values.len()).filter(|&i| svd.singular_values[i] > tol).collect();
+    let q = DMatrix::from_fn(u.nrows(), cols.len(), |r, c| u[(r, cols[c])]);
+    let lmax = svd.singular_values.max().powi(2).max(1e-300);
+    let derived = Shared::new(RegionDerived { d: d.clone(), qt: q.transpose(), dt: d.transpose(), hr: d.tr_mul(d), lmax });
+    if let Ok(mut cache) = CACHE.lock() {
+        if cache.len() >= CAPACITY {
+            cache.remove(0);
+        }
+        cache.push(derived.clone());
+    }
+    Some(derived)
+}
+
+/// [`box_residual_lower_bound`] in the quadratic's terms (`n^2` work, not
+/// `3 m n`), at weights `w`: with `y = r - D w`, `||y||^2 = R(w)`,
+/// `y^T r = ||r||^2 - c^T w`, `D^T y = c - H_r w`. Returns the bound and
+/// `H_r w`.
+fn region_dual_bound(q: &RegionDerived, c: &DVector<f64>, rr: f64, lower: &[f64], upper: &[f64], w: &DVector<f64>) -> (f64, DVector<f64>) {
+    let hw = &q.hr * w;
+    let cw = c.dot(w);
+    let yy = (w.dot(&hw) - 2.0 * cw + rr).max(0.0);
+    let mut worst = 0.0;
+    for i in 0..w.len() {
+        let zi = c[i] - hw[i];
+        if zi > 0.0 {
+            worst += zi * upper[i];
+        } else if zi < 0.0 {
+            worst += zi * lower[i];
+        }
+    }
+    let a = rr - cw - worst;
+    let b = if yy > 0.0 && a > 0.0 && a.is_finite() { a * a / yy } else { 0.0 };
+    (b, hw)
+}
+
+/// [`Model::region_bound`] for a region's derived matrices and box.
+fn region_bound(
+    derived: &RegionDerived,
+    lower: &[f64],
+    upper: &[f64],
+    o: &Outside,
+    enough: f64,
+    iterations: usize,
+    accelerated: bool,
+) -> f64 {
+    let (u, c, rr) = (&o.u, &o.c, o.rr);
+    let mut x = DVector::from_fn(u.len(), |i, _| u[i].clamp(lower[i], upper[i]));
+    let mut z = x.clone();
+    let mut t = 1.0f64;
+    let step = 1.0 / derived.lmax;
+    let mut best = 0.0f64;
+    for k in 0..=iterations {
+        let (b, hz) = region_dual_bound(derived, c, rr, lower, upper, &z);
+        best = best.max(b);
+        if best >= enough || k == iterations {
+            break;
+        }
+        let next = DVector::from_fn(x.len(), |i, _| (z[i] - step * (hz[i] - c[i])).clamp(lower[i], upper[i]));
+        if accelerated {
+            let t_next = 0.5 * (1.0 + (1.0 + 4.0 * t * t).sqrt());
+            z = &next + (&next - &x) * ((t - 1.0) / t_next);
+            t = t_next;
+        } else {
+            z = next.clone();
+        }
+        x = next;
+    }
+    best
+}
+
 /// How the fast search re-scores the candidates whose weights leave the
 /// box (the levers of its exact fits, for measuring them; the plugin uses
 /// the default).
@@ -824,11 +1044,23 @@ pub struct FastOptions {
     /// Start an exact fit from its nearest fitted neighbour's weights
     /// (else from the last fit's).
     pub warm_from_nearest: bool,
+    /// Bound a candidate through a fitted candidate's bounded weights
+    /// taken as a feasible point of *its* fit ([`gap_lower_bound`]) and
+    /// skip its exact fit when the bound cannot win.
+    pub gap_bounds: bool,
+    /// Bound a candidate's position term by the box's best fit of its
+    /// region alone ([`box_residual_lower_bound`]), its dual evaluated
+    /// along this many projected-gradient steps from the clamped unbounded
+    /// weights (0: not at all), and skip its exact fit when the bound
+    /// cannot win.
+    pub dual_iterations: usize,
+    /// Take those steps with Nesterov's momentum (FISTA).
+    pub accelerated: bool,
 }
 
 impl Default for FastOptions {
     fn default() -> Self {
-        Self { neighbour_bounds: true, warm_from_nearest: true }
+        Self { neighbour_bounds: true, warm_from_nearest: true, gap_bounds: true, dual_iterations: 8, accelerated: true }
     }
 }
 
@@ -847,6 +1079,12 @@ pub struct FastSearch {
     pub pruned_by_neighbours: usize,
     /// Active-set steps of the exact fits together.
     pub qp_steps: usize,
+    /// Candidates outside the box whose exact fit a gap bound
+    /// ([`gap_lower_bound`]) made unnecessary.
+    pub pruned_by_gap: usize,
+    /// Candidates outside the box whose exact fit the region's own box
+    /// fit ([`FastOptions::dual_iterations`]) made unnecessary.
+    pub pruned_by_dual: usize,
 }
 
 /// How far the neighbour bounds and warm starts look, in samples per
@@ -855,12 +1093,22 @@ const NEIGHBOUR_RADIUS: usize = 2;
 
 struct Model<'a> {
     lin: LinearFit,
-    q: DMatrix<f64>,
+    derived: Shared<RegionDerived>,
     layout: &'a Layout,
     beta: f64,
 }
 
 impl Model<'_> {
+    /// A lower bound of `o`'s position term at any weights in the box: the
+    /// dual bound ([`region_dual_bound`]) of the box's best fit of this
+    /// region alone, along `iterations` projected-gradient steps on
+    /// `||r - D w||^2` from the clamped unbounded weights (with Nesterov's
+    /// momentum when `accelerated`), the largest seen; it stops early once
+    /// it reaches `enough`.
+    fn region_bound(&self, o: &Outside, enough: f64, iterations: usize, accelerated: bool) -> f64 {
+        region_bound(&self.derived, &self.lin.lower, &self.lin.upper, o, enough, iterations, accelerated)
+    }
+
     fn stacked(&self, c: Candidate) -> (Vec<Vec3>, DVector<f64>) {
         let (p, _) = self.layout.place(c);
         let pv = DVector::from_fn(3 * p.len(), |r, _| p[r / 3][r % 3]);
@@ -885,35 +1133,86 @@ impl Model<'_> {
         Ok((e, Fitted { pv, u, w: s.w, root }, s.steps))
     }
 
-    fn eval(&self, c: Candidate) -> Eval {
-        let (p, pv) = self.stacked(c);
-        let m = p.len();
-        let w = &self.lin.g * &pv + &self.lin.g0;
-        let in_bounds = (0..w.len()).all(|i| w[i] >= self.lin.lower[i] - 1e-12 && w[i] <= self.lin.upper[i] + 1e-12);
-        let f = &self.lin.d * &w + &self.lin.b0;
-        let fitted: Vec<Vec3> = (0..m).map(|k| Vec3::new(f[3 * k], f[3 * k + 1], f[3 * k + 2])).collect();
-        let e = energy(&p, &fitted, self.layout.closed(), self.beta);
-        let lb = if in_bounds {
-            e
-        } else {
-            // Two lower bounds of the bounded fit's position term (the bend
-            // term is never negative): what lies outside the shapes' span,
-            // and, with u the unbounded weights and d = clamp(u) - u, the
-            // unbounded residual less sqrt(d^T H d). The bounded minimiser
-            // w_b has (w_b - u)^T H (w_b - u) <= d^T H d (F1 is the
-            // quadratic (w - u)^T H (w - u) plus a constant, and clamp(u)
-            // is feasible), and ||D (w_b - u)||^2 <= (w_b - u)^T H (w_b - u)
-            // since H = D^T D + alpha I.
-            let r = &pv - &self.lin.b0;
-            let proj = self.q.tr_mul(&r);
-            let outside = (r.norm_squared() - proj.norm_squared()).max(0.0);
-            let d = DVector::from_fn(w.len(), |i, _| w[i].clamp(self.lin.lower[i], self.lin.upper[i]) - w[i]);
-            let delta = d.dot(&(&self.lin.h * &d)).max(0.0);
-            let residual: f64 = p.iter().zip(&fitted).map(|(a, b)| (a - b).norm_squared()).sum();
-            let near = (residual.sqrt() - delta.sqrt()).max(0.0).powi(2);
-            outside.max(near)
+    /// Scores candidates by F1's affine form, all at once: their targets
+    /// as the columns of one matrix, so the two products with `G` and `D`
+    /// are matrix products (measured: about 4x faster per candidate than
+    /// one matrix-vector product each, on ICT's 80 mouth landmarks).
+    fn eval_batch(&self, cs: &[Candidate]) -> (Vec<Eval>, Vec<(usize, Outside)>) {
+        let k = cs.len();
+        if k == 0 {
+            return (Vec::new(), Vec::new());
+        }
+        let m3 = self.lin.d.nrows();
+        let m = m3 / 3;
+        let mut pvs = DMatrix::zeros(m3, k);
+        for (j, &c) in cs.iter().enumerate() {
+            let (p, _) = self.layout.place(c);
+            let mut col = pvs.column_mut(j);
+            for (r, x) in p.iter().enumerate() {
+                col[3 * r] = x.x;
+                col[3 * r + 1] = x.y;
+                col[3 * r + 2] = x.z;
+            }
+        }
+        let mut w = &self.lin.g * &pvs;
+        for mut col in w.column_iter_mut() {
+            col += &self.lin.g0;
+        }
+        let mut f = &self.lin.d * &w;
+        for mut col in f.column_iter_mut() {
+            col += &self.lin.b0;
+        }
+        let to_points = |col: nalgebra::DVectorView<'_, f64>| -> Vec<Vec3> {
+            (0..m).map(|r| Vec3::new(col[3 * r], col[3 * r + 1], col[3 * r + 2])).collect()
         };
-        Eval { e, in_bounds, lb }
+        let (lower, upper) = (&self.lin.lower, &self.lin.upper);
+        let mut out = Vec::with_capacity(k);
+        let mut outside_cols = Vec::new();
+        for j in 0..k {
+            let wj = w.column(j);
+            let in_bounds = (0..wj.len()).all(|i| wj[i] >= lower[i] - 1e-12 && wj[i] <= upper[i] + 1e-12);
+            let (p, fitted) = (to_points(pvs.column(j)), to_points(f.column(j)));
+            let e = energy(&p, &fitted, self.layout.closed(), self.beta);
+            if !in_bounds {
+                outside_cols.push(j);
+            }
+            out.push(Eval { e, in_bounds, lb: e });
+        }
+        if outside_cols.is_empty() {
+            return (out, Vec::new());
+        }
+        // Two lower bounds of the bounded fit's position term (the bend
+        // term is never negative): what lies outside the shapes' span,
+        // and, with u the unbounded weights and d = clamp(u) - u, the
+        // unbounded residual less sqrt(d^T H d). The bounded minimiser
+        // w_b has (w_b - u)^T H (w_b - u) <= d^T H d (F1 is the
+        // quadratic (w - u)^T H (w - u) plus a constant, and clamp(u)
+        // is feasible), and ||D (w_b - u)||^2 <= (w_b - u)^T H (w_b - u)
+        // since H = D^T D + alpha I.
+        let ko = outside_cols.len();
+        let n = w.nrows();
+        let mut r = DMatrix::zeros(m3, ko);
+        let mut d = DMatrix::zeros(n, ko);
+        for (a, &j) in outside_cols.iter().enumerate() {
+            r.set_column(a, &(pvs.column(j) - &self.lin.b0));
+            for i in 0..n {
+                d[(i, a)] = w[(i, j)].clamp(lower[i], upper[i]) - w[(i, j)];
+            }
+        }
+        let proj = &self.derived.qt * &r;
+        let hd = &self.lin.h * &d;
+        let c = &self.derived.dt * &r;
+        let mut kept = Vec::with_capacity(ko);
+        for (a, &j) in outside_cols.iter().enumerate() {
+            let rr = r.column(a).norm_squared();
+            let outside = (rr - proj.column(a).norm_squared()).max(0.0);
+            let delta = d.column(a).dot(&hd.column(a)).max(0.0);
+            let residual = (pvs.column(j) - f.column(j)).norm_squared();
+            let near = (residual.sqrt() - delta.sqrt()).max(0.0).powi(2);
+            out[j].lb = outside.max(near);
+            kept.push((j, Outside { pv: pvs.column(j).into_owned(), u: w.column(j).into_owned(), c: c.column(a).into_owned(), rr }));
+        }
+        (out, kept)
     }
 
     /// Whether a fitted neighbour bounds `c`'s position term from below
@@ -1012,12 +1311,8 @@ pub fn fast_search_with(
             "use `strategy: \"correspond.exhaustive\"` or `\"correspond.dp\"` with this fit: they fit every candidate exactly",
         ));
     };
-    let svd = lin.d.clone().svd(true, false);
-    let u = svd.u.as_ref().ok_or_else(|| Error::invalid(owner, "SVD failed", "report this bug"))?;
-    let tol = 1e-10 * svd.singular_values.max().max(1e-300);
-    let cols: Vec<usize> = (0..svd.singular_values.len()).filter(|&i| svd.singular_values[i] > tol).collect();
-    let q = DMatrix::from_fn(u.nrows(), cols.len(), |r, c| u[(r, cols[c])]);
-    let model = Model { lin, q, layout, beta: settings.beta };
+    let derived = region_derived(&lin.d).ok_or_else(|| Error::invalid(owner, "SVD failed", "report this bug"))?;
+    let model = Model { lin, derived, layout, beta: settings.beta };
     let shared = problem.fit.factor_cache();
     let mut own = sketchface_core::box_qp::FactorCache::new(512);
     let mut guard = shared.as_ref().and_then(|m| m.lock().ok());
@@ -1030,24 +1325,40 @@ pub fn fast_search_with(
     // Scores a list of candidates, in its order, each once. (Scoring a
     // level's new candidates on the rayon pool was measured: no gain on 2
     // cores, where scores are about a quarter of the search.)
-    let eval_many = |cs: &[Candidate], seen: &mut HashMap<Candidate, Eval>| -> Vec<(f64, Candidate)> {
-        cs.iter().map(|&c| (seen.entry(c).or_insert_with(|| model.eval(c)).e, c)).collect()
-    };
+    let mut data: HashMap<Candidate, Outside> = HashMap::default();
+    let eval_many =
+        |cs: &[Candidate], seen: &mut HashMap<Candidate, Eval>, data: &mut HashMap<Candidate, Outside>| -> Vec<(f64, Candidate)> {
+            let mut new: Vec<Candidate> = Vec::new();
+            let mut queued = rustc_hash::FxHashSet::default();
+            for &c in cs {
+                if !seen.contains_key(&c) && queued.insert(c) {
+                    new.push(c);
+                }
+            }
+            let (evals, outside) = model.eval_batch(&new);
+            for (c, ev) in new.iter().zip(evals) {
+                seen.insert(*c, ev);
+            }
+            for (j, o) in outside {
+                data.insert(new[j], o);
+            }
+            cs.iter().map(|c| (seen[c].e, *c)).collect()
+        };
     // 1. A pyramid: every `stride`-th sample, then around the best
     //    `seeds` at half the stride, down to full resolution.
     let (first, mut step) = if starts.is_empty() { (layout.candidates(stride), stride) } else { (starts.to_vec(), 1) };
-    let mut level = eval_many(&first, &mut seen);
+    let mut level = eval_many(&first, &mut seen, &mut data);
     while step > 1 {
         level.sort_by(|a, b| a.0.total_cmp(&b.0));
         let finer = (step / 2).max(1);
         let around: Vec<Candidate> = level.iter().take(seeds).flat_map(|&(_, c)| layout.neighbourhood_stepped(c, step, finer)).collect();
-        level = eval_many(&around, &mut seen);
+        level = eval_many(&around, &mut seen, &mut data);
         step = finer;
     }
     // 2. Full resolution around the final seeds.
     level.sort_by(|a, b| a.0.total_cmp(&b.0));
     let around: Vec<Candidate> = level.iter().take(seeds).flat_map(|&(_, c)| layout.neighbourhood(c, 1)).collect();
-    eval_many(&around, &mut seen);
+    eval_many(&around, &mut seen, &mut data);
     // Exact energies: in-bounds candidates are exact; the rest get the
     // bounded F1 when no lower bound (their own, or a fitted neighbour's)
     // rules them out.
@@ -1056,36 +1367,89 @@ pub fn fast_search_with(
         last: Option<Candidate>,
         best: (f64, Option<Candidate>),
         pruned: usize,
+        pruned_gap: usize,
+        pruned_dual: usize,
+        /// Ruled out by a bound: the best energy only falls, so they stay
+        /// ruled out.
+        ruled_out: rustc_hash::FxHashSet<Candidate>,
         steps: usize,
     }
-    let mut ex = Exact { fitted: HashMap::default(), last: None, best: (f64::INFINITY, None), pruned: 0, steps: 0 };
-    let mut settle = |seen: &HashMap<Candidate, Eval>, ex: &mut Exact| -> Result<()> {
+    let mut ex = Exact {
+        fitted: HashMap::default(),
+        last: None,
+        best: (f64::INFINITY, None),
+        pruned: 0,
+        pruned_gap: 0,
+        pruned_dual: 0,
+        ruled_out: Default::default(),
+        steps: 0,
+    };
+    let mut settle = |seen: &HashMap<Candidate, Eval>, data: &mut HashMap<Candidate, Outside>, ex: &mut Exact| -> Result<()> {
         for (&c, ev) in seen.iter() {
             if ev.in_bounds && ev.e < ex.best.0 {
                 ex.best = (ev.e, Some(c));
             }
         }
-        let mut outside: Vec<(Candidate, Eval)> =
-            seen.iter().filter(|(c, ev)| !ev.in_bounds && !ex.fitted.contains_key(c)).map(|(&c, &ev)| (c, ev)).collect();
+        let mut outside: Vec<(Candidate, Eval)> = seen
+            .iter()
+            .filter(|(c, ev)| !ev.in_bounds && !ex.fitted.contains_key(c) && !ex.ruled_out.contains(c))
+            .map(|(&c, &ev)| (c, ev))
+            .collect();
         outside.sort_by(|a, b| a.1.e.total_cmp(&b.1.e).then(a.0.cmp(&b.0)));
         for (c, ev) in outside {
             if ev.lb >= ex.best.0 {
+                ex.ruled_out.insert(c);
                 continue;
             }
-            let (p, pv) = model.stacked(c);
-            let u = &model.lin.g * &pv + &model.lin.g0;
+            // Each candidate here is fitted or ruled out for good.
+            let o = match data.remove(&c) {
+                Some(o) => o,
+                None => {
+                    let (_, pv) = model.stacked(c);
+                    let u = &model.lin.g * &pv + &model.lin.g0;
+                    let r = &pv - &model.lin.b0;
+                    Outside { c: model.lin.d.tr_mul(&r), rr: r.norm_squared(), pv, u }
+                }
+            };
+            if options.dual_iterations > 0 && model.region_bound(&o, ex.best.0, options.dual_iterations, options.accelerated) >= ex.best.0 {
+                ex.pruned_dual += 1;
+                ex.ruled_out.insert(c);
+                continue;
+            }
+            let (pv, u) = (&o.pv, &o.u);
+            let p: Vec<Vec3> = (0..pv.len() / 3).map(|k| Vec3::new(pv[3 * k], pv[3 * k + 1], pv[3 * k + 2])).collect();
             let (beaten, nearest) = if options.neighbour_bounds || options.warm_from_nearest {
-                model.neighbour_bound(c, &pv, &u, &ex.fitted, ex.best.0)
+                model.neighbour_bound(c, pv, u, &ex.fitted, ex.best.0)
             } else {
                 (false, None)
             };
             if options.neighbour_bounds && beaten {
                 ex.pruned += 1;
+                ex.ruled_out.insert(c);
                 continue;
             }
             let last = ex.last.and_then(|l| ex.fitted.get(&l)).map(|f| &f.w);
+            if options.gap_bounds {
+                let mut tried: Vec<&DVector<f64>> = Vec::with_capacity(2);
+                let mut beaten = false;
+                for wt in [nearest, last].into_iter().flatten() {
+                    if tried.iter().any(|t| std::ptr::eq(*t, wt)) {
+                        continue;
+                    }
+                    tried.push(wt);
+                    if gap_lower_bound(&model.lin, &p, pv, u, wt, layout.closed(), model.beta) >= ex.best.0 {
+                        beaten = true;
+                        break;
+                    }
+                }
+                if beaten {
+                    ex.pruned_gap += 1;
+                    ex.ruled_out.insert(c);
+                    continue;
+                }
+            }
             let start = if options.warm_from_nearest { nearest.or(last) } else { last };
-            let (e, record, steps) = model.exact(&p, pv, u, start, factors)?;
+            let (e, record, steps) = model.exact(&p, o.pv, o.u, start, factors)?;
             ex.steps += steps;
             ex.fitted.insert(c, record);
             ex.last = Some(c);
@@ -1095,12 +1459,12 @@ pub fn fast_search_with(
         }
         Ok(())
     };
-    settle(&seen, &mut ex)?;
+    settle(&seen, &mut data, &mut ex)?;
     // 3. Descent over neighbouring samples at full resolution.
     while let Some(c) = ex.best.1 {
         let before = ex.best.0;
-        eval_many(&layout.neighbourhood(c, 1), &mut seen);
-        settle(&seen, &mut ex)?;
+        eval_many(&layout.neighbourhood(c, 1), &mut seen, &mut data);
+        settle(&seen, &mut data, &mut ex)?;
         if ex.best.0 >= before {
             break;
         }
@@ -1116,6 +1480,8 @@ pub fn fast_search_with(
         exact_fits: ex.fitted.len(),
         pruned_by_neighbours: ex.pruned,
         qp_steps: ex.steps,
+        pruned_by_gap: ex.pruned_gap,
+        pruned_by_dual: ex.pruned_dual,
     })
 }
 
@@ -1143,6 +1509,88 @@ mod tests {
     use sketchface_core::Vec2;
 
     use super::{point_at_index, settle, settle_spaced};
+
+    #[test]
+    fn the_gap_and_region_bounds_stay_under_the_exact_energy_and_meet_it_at_the_answer() {
+        // Random fits the shape of a region's view of F1 (the region's rows
+        // of the deltas, the Hessian of all regions' rows plus a prior,
+        // weights in [0, 1]), random targets on open and closed chains,
+        // with and without the bend term. Every bound stays under the
+        // exact eq. 2 energy at the bounded weights; the gap bound at the
+        // answer's own weights is that energy; and the bounds are not
+        // vacuous.
+        use nalgebra::{DMatrix, DVector};
+        use sketchface_core::Vec3;
+        let mut values = sketchface_core::testing::pseudo_random(2_000_000, -1.0, 1.0, 7).into_iter();
+        let mut rnd = || values.next().unwrap_or(0.0);
+        let (m, k, held) = (10, 20, 15);
+        let m3 = 3 * m;
+        let (mut gap_useful, mut region_useful, mut cases) = (0, 0, 0);
+        for trial in 0..24 {
+            let base = DMatrix::from_fn(m3 + held, 5, |_, _| rnd());
+            let all = DMatrix::from_fn(m3 + held, k, |r, c| base[(r, c % 5)] + 0.2 * rnd());
+            let d = all.rows(0, m3).into_owned();
+            let alpha = 1e-3 * (1.0 + trial as f64);
+            let h = all.transpose() * &all + DMatrix::identity(k, k) * alpha;
+            let hinv = h.clone().try_inverse().unwrap();
+            let prior = DVector::from_fn(k, |_, _| -0.1 * rnd().abs());
+            let lin = sketchface_core::LinearFit {
+                g: &hinv * d.transpose(),
+                g0: &hinv * &prior,
+                d: d.clone(),
+                b0: DVector::from_fn(m3, |_, _| rnd()),
+                h: h.clone(),
+                lower: vec![0.0; k],
+                upper: vec![1.0; k],
+            };
+            let derived = super::region_derived(&lin.d).unwrap();
+            let closed = trial % 2 == 0;
+            let beta = if trial % 4 < 2 { 0.0 } else { 0.5 };
+            let points = |pv: &DVector<f64>| -> Vec<Vec3> { (0..m).map(|i| Vec3::new(pv[3 * i], pv[3 * i + 1], pv[3 * i + 2])).collect() };
+            let exact = |pv: &DVector<f64>| {
+                let u = &lin.g * pv + &lin.g0;
+                let (s, f) = super::bounded_fit(&lin, &u, &u, None).unwrap();
+                (super::energy(&points(pv), &points(&f), closed, beta), (pv - &f).norm_squared(), u, s.w)
+            };
+            let mut previous: Option<(DVector<f64>, DVector<f64>)> = None;
+            for case in 0..25 {
+                let scale = [0.2, 1.0, 3.0, 8.0][case % 4];
+                let pv = match (&previous, case % 3) {
+                    // A near neighbour of the last case.
+                    (Some((p0, _)), 0) => p0 + DVector::from_fn(m3, |_, _| 0.05 * rnd()),
+                    _ => DVector::from_fn(m3, |_, _| scale * rnd()),
+                };
+                let (e, position, u, w) = exact(&pv);
+                let tol = 1e-9 * (1.0 + e);
+                let p = points(&pv);
+                // At the answer's own weights the gap bound is the energy.
+                let at_answer = super::gap_lower_bound(&lin, &p, &pv, &u, &w, closed, beta);
+                assert!(at_answer <= e + tol && at_answer >= e * (1.0 - 1e-6) - 1e-9, "trial {trial} case {case}: {at_answer} vs {e}");
+                // From a neighbour's weights, and from any point of the box.
+                let corner = DVector::from_fn(k, |i, _| if rnd() > 0.0 { 1.0 } else { 0.0 * i as f64 });
+                let clamped = DVector::from_fn(k, |i, _| u[i].clamp(0.0, 1.0));
+                for wt in [previous.as_ref().map(|x| x.1.clone()), Some(corner), Some(clamped.clone())].into_iter().flatten() {
+                    let b = super::gap_lower_bound(&lin, &p, &pv, &u, &wt, closed, beta);
+                    assert!(b <= e + tol, "trial {trial} case {case}: gap bound {b} > {e}");
+                    gap_useful += usize::from(b > 0.5 * e);
+                    let r = super::box_residual_lower_bound(&lin, &pv, &wt);
+                    assert!(r <= position + tol, "trial {trial} case {case}: residual bound {r} > {position}");
+                }
+                // The region's own box fit, plain and accelerated, any length.
+                let r = &pv - &lin.b0;
+                let o = super::Outside { c: d.tr_mul(&r), rr: r.norm_squared(), pv: pv.clone(), u: u.clone() };
+                for (iterations, accelerated) in [(0, false), (4, false), (8, true), (64, true)] {
+                    let b = super::region_bound(&derived, &lin.lower, &lin.upper, &o, f64::INFINITY, iterations, accelerated);
+                    assert!(b <= position + tol, "trial {trial} case {case}: region bound {b} > {position}");
+                    region_useful += usize::from(iterations == 64 && b > 0.5 * position);
+                }
+                cases += 1;
+                previous = Some((pv, w));
+            }
+        }
+        assert!(gap_useful > cases / 4, "gap bound useful on {gap_useful} of {} tries", 3 * cases);
+        assert!(region_useful > cases / 4, "region bound useful on {region_useful} of {cases}");
+    }
 
     #[test]
     fn a_fitted_neighbour_bounds_the_exact_position_term_both_ways() {

@@ -1,6 +1,6 @@
 //! What the fast search's exact fits cost, lever by lever (issue 23 item 1).
 //!
-//! `cargo run --release -p sketchface_tools --example search_stats -- [--edits N] [--seeds N] [JOB.rhai ...]`
+//! `cargo run --release -p sketchface_tools --example search_stats -- [--edits N] [--seeds N] [--levers I,J,..] [JOB.rhai ...]`
 //! (default: examples/ict-surprised/job.rhai, 20 edits). Each job runs with
 //! `strategy: "correspond.fast"` in one session per lever set; the sessions
 //! take turns on the same edits (the first region's stroke moved half a
@@ -8,7 +8,8 @@
 //! per lever set and region over the warm edits: candidates scored by F1's
 //! affine form, exact bounded fits, fits a neighbour's bound made
 //! unnecessary, active-set steps, and the median correspondence time; and
-//! whether every search chose what the first lever set chose.
+//! whether every search chose what the first lever set chose. `--levers`
+//! runs only the lever sets of those indices (0 the code before).
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
@@ -34,10 +35,21 @@ impl CorrespondenceStrategy for Recorder {
         sketchface_correspond_fast_params()
     }
     fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> sketchface::core::Result<Correspondence> {
+        self.search(problem, None)
+    }
+    fn correspond_again(&self, problem: &CorrespondenceProblem<'_>, previous: &Correspondence) -> sketchface::core::Result<Correspondence> {
+        self.search(problem, Some(previous))
+    }
+}
+
+impl Recorder {
+    /// As `correspond.fast` does: from scratch, or again from `previous`.
+    fn search(&self, problem: &CorrespondenceProblem<'_>, previous: Option<&Correspondence>) -> sketchface::core::Result<Correspondence> {
         let settings = Settings::from_problem(self.id(), problem, self.params())?;
         let layout = Layout::new(problem, settings.spacing)?;
         let (stride, seeds) = search_params(self.id(), problem, &layout)?;
-        let s = fast_search_with(problem, &layout, &settings, stride, seeds, self.options, &[])?;
+        let starts = previous.map(|p| layout.anchors_near(&p.stroke_positions)).unwrap_or_default();
+        let s = fast_search_with(problem, &layout, &settings, stride, seeds, self.options, &starts)?;
         self.log
             .lock()
             .map_err(|_| sketchface::core::Error::invalid("search_stats", "poisoned", "rerun"))?
@@ -56,11 +68,18 @@ fn sketchface_correspond_fast_params() -> &'static [sketchface::core::ParamSpec]
     &[sketchface::correspond::BETA, sketchface::correspond::SPACING, sketchface::correspond::STRIDE, sketchface::correspond::SEEDS]
 }
 
-const LEVERS: [(&str, FastOptions); 4] = [
-    ("before (warm from the last fit)", FastOptions { neighbour_bounds: false, warm_from_nearest: false }),
-    ("warm from the nearest fit", FastOptions { neighbour_bounds: false, warm_from_nearest: true }),
-    ("neighbour bounds", FastOptions { neighbour_bounds: true, warm_from_nearest: false }),
-    ("both (default)", FastOptions { neighbour_bounds: true, warm_from_nearest: true }),
+const BEFORE: FastOptions =
+    FastOptions { neighbour_bounds: true, warm_from_nearest: true, gap_bounds: false, dual_iterations: 0, accelerated: false };
+const LEVERS: [(&str, FastOptions); 6] = [
+    ("neighbour bounds, warm from the nearest fit (before)", BEFORE),
+    ("+ gap bounds", FastOptions { gap_bounds: true, ..BEFORE }),
+    ("+ the region's box fit, 4 steps", FastOptions { gap_bounds: true, dual_iterations: 4, ..BEFORE }),
+    (
+        "+ the region's box fit, 8 accelerated steps (default)",
+        FastOptions { gap_bounds: true, dual_iterations: 8, accelerated: true, ..BEFORE },
+    ),
+    ("+ the region's box fit, 16 accelerated steps", FastOptions { gap_bounds: true, dual_iterations: 16, accelerated: true, ..BEFORE }),
+    ("+ the region's box fit, 32 accelerated steps", FastOptions { gap_bounds: true, dual_iterations: 32, accelerated: true, ..BEFORE }),
 ];
 
 fn main() {
@@ -75,6 +94,13 @@ fn main() {
         seeds = args.get(i + 1).and_then(|s| s.parse::<f64>().ok());
         args.drain(i..(i + 2).min(args.len()));
     }
+    let mut only: Option<Vec<usize>> = None;
+    if let Some(i) = args.iter().position(|a| a == "--levers") {
+        only = args.get(i + 1).map(|s| s.split(',').filter_map(|x| x.parse().ok()).collect());
+        args.drain(i..(i + 2).min(args.len()));
+    }
+    let levers: Vec<(&str, FastOptions)> =
+        LEVERS.iter().enumerate().filter(|(i, _)| only.as_ref().is_none_or(|o| o.contains(i))).map(|(_, l)| *l).collect();
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let jobs: Vec<PathBuf> =
         if args.is_empty() { vec![root.join("examples/ict-surprised/job.rhai")] } else { args.iter().map(PathBuf::from).collect() };
@@ -102,7 +128,7 @@ fn main() {
         if let Some(n) = seeds {
             job.strategy_params = job.strategy_params.clone().with("seeds", sketchface::core::ParamValue::Number(n));
         }
-        let mut sessions: Vec<(Arc<Recorder>, sketchface_pipeline::Session)> = LEVERS
+        let mut sessions: Vec<(Arc<Recorder>, sketchface_pipeline::Session)> = levers
             .iter()
             .map(|(_, options)| {
                 let rec = Arc::new(Recorder { options: *options, log: Mutex::new(Vec::new()) });
@@ -137,7 +163,7 @@ fn main() {
         println!("{} ({} warm edits)", path.display(), edits);
         let logs: Vec<Vec<(String, FastSearch)>> =
             sessions.iter().map(|(r, _)| r.log.lock().map(|l| l.clone()).unwrap_or_default()).collect();
-        for (i, (name, _)) in LEVERS.iter().enumerate() {
+        for (i, (name, _)) in levers.iter().enumerate() {
             let same = logs[i].len() == logs[0].len()
                 && logs[i]
                     .iter()
@@ -156,10 +182,12 @@ fn main() {
                 let of: Vec<&FastSearch> = logs[i].iter().filter(|(n, _)| *n == r).map(|(_, s)| s).collect();
                 let per = |f: &dyn Fn(&FastSearch) -> usize| of.iter().map(|s| f(s)).sum::<usize>() as f64 / edits as f64;
                 println!(
-                    "    {r:<8} a run: {:>4.0} scored, {:>4.0} exact fits, {:>4.0} pruned by a neighbour, {:>5.0} active-set steps ({:.1} searches)",
+                    "    {r:<8} a run: {:>4.0} scored, {:>4.0} exact fits, {:>4.0} pruned by a neighbour, {:>4.0} by a gap bound, {:>4.0} by the region's box fit, {:>5.0} active-set steps ({:.1} searches)",
                     per(&|s| s.evaluated),
                     per(&|s| s.exact_fits),
                     per(&|s| s.pruned_by_neighbours),
+                    per(&|s| s.pruned_by_gap),
+                    per(&|s| s.pruned_by_dual),
                     per(&|s| s.qp_steps),
                     of.len() as f64 / edits as f64
                 );
