@@ -128,6 +128,11 @@ pub struct Layout {
     arcs: Vec<Arc>,
     stroke: Vec<Vec3>,
     s: Vec<f64>,
+    /// Per cell of [`GRID_CELLS_PER_SAMPLE`] cells a sample along
+    /// `0..total`, the last sample at or before the cell's start: where
+    /// [`Layout::point_at`] starts its scan (in place of a binary search,
+    /// a third of a candidate's scoring on ICT's mouth).
+    grid: Vec<u32>,
     total: f64,
     /// Whether the stroke is used as closed.
     stroke_closed: bool,
@@ -236,7 +241,8 @@ impl Layout {
             }
         };
         let ends_pinned = problem.ends_pinned && kind == Kind::Open;
-        Ok(Self { m, closed: chain.closed, kind, arcs, stroke: stroke.clone(), s, total, stroke_closed, ends_pinned })
+        let grid = sample_grid(&s, total);
+        Ok(Self { m, closed: chain.closed, kind, arcs, stroke: stroke.clone(), s, grid, total, stroke_closed, ends_pinned })
     }
 
     /// Whether the chain's ends go to the stroke's ends (a partial stroke).
@@ -374,10 +380,7 @@ impl Layout {
     pub fn point_at(&self, u: f64) -> Vec3 {
         let n = self.stroke.len();
         let u = if self.stroke_closed { u.rem_euclid(self.total) } else { u.clamp(0.0, self.total) };
-        let k = match self.s.binary_search_by(|x| x.total_cmp(&u)) {
-            Ok(k) => k,
-            Err(k) => k.saturating_sub(1),
-        };
+        let k = segment_at(&self.s, &self.grid, self.total, u);
         if k + 1 < n {
             let (s0, s1) = (self.s[k], self.s[k + 1]);
             let t = if s1 > s0 { (u - s0) / (s1 - s0) } else { 0.0 };
@@ -448,31 +451,76 @@ impl Layout {
     }
 }
 
+/// Cells of [`Layout`]'s lookup grid per stroke sample.
+const GRID_CELLS_PER_SAMPLE: usize = 4;
+
+/// [`Layout`]'s lookup grid of arc lengths `s` (increasing from 0) over
+/// `0..=total`: cell `c` starts at `c * total / (cells - 1)` and holds the
+/// last sample at or before that (0 before the first).
+fn sample_grid(s: &[f64], total: f64) -> Vec<u32> {
+    let cells = GRID_CELLS_PER_SAMPLE * s.len().max(1) + 1;
+    let mut grid = Vec::with_capacity(cells);
+    let mut k = 0usize;
+    for c in 0..cells {
+        let at = (c as f64 / (cells - 1) as f64) * total;
+        while k + 1 < s.len() && s[k + 1] <= at {
+            k += 1;
+        }
+        grid.push(k as u32);
+    }
+    grid
+}
+
+/// The last sample of arc lengths `s` at or before `u` (`0..=total`),
+/// scanning from `grid`'s cell ([`sample_grid`]).
+fn segment_at(s: &[f64], grid: &[u32], total: f64, u: f64) -> usize {
+    let cell = if total > 0.0 { ((u / total) * (grid.len() - 1) as f64) as usize } else { 0 };
+    let mut k = grid[cell.min(grid.len() - 1)] as usize;
+    while k > 0 && s[k] > u {
+        k -= 1;
+    }
+    while k + 1 < s.len() && s[k + 1] <= u {
+        k += 1;
+    }
+    k
+}
+
 /// The local bend `theta_i` at every landmark (0 at an open chain's ends).
 pub fn bend(points: &[Vec3], closed: bool) -> Vec<f64> {
     let m = points.len();
-    (0..m)
-        .map(|i| {
-            if !closed && (i == 0 || i + 1 == m) {
-                return 0.0;
-            }
-            let (a, b, c) = (points[(i + m - 1) % m], points[i], points[(i + 1) % m]);
-            let (u, v) = (a - b, c - b);
-            let (nu, nv) = (u.norm(), v.norm());
-            if nu == 0.0 || nv == 0.0 { 0.0 } else { u.dot(&v) / (nu * nv) }
-        })
-        .collect()
+    (0..m).map(|i| bend_at(|k| points[k], m, closed, i)).collect()
+}
+
+/// [`bend`] at landmark `i` of `m`, the points given by `at`.
+fn bend_at(at: impl Fn(usize) -> Vec3, m: usize, closed: bool, i: usize) -> f64 {
+    if !closed && (i == 0 || i + 1 == m) {
+        return 0.0;
+    }
+    let (a, b, c) = (at((i + m - 1) % m), at(i), at((i + 1) % m));
+    let (u, v) = (a - b, c - b);
+    let (nu, nv) = (u.norm(), v.norm());
+    if nu == 0.0 || nv == 0.0 { 0.0 } else { u.dot(&v) / (nu * nv) }
 }
 
 /// Eq. 2: squared distances of the fitted landmarks to their targets plus
 /// `beta` times the bend differences.
 pub fn energy(targets: &[Vec3], fitted: &[Vec3], closed: bool, beta: f64) -> f64 {
-    let pos: f64 = targets.iter().zip(fitted).map(|(p, f)| (p - f).norm_squared()).sum();
+    energy_with(targets.len(), |k| targets[k], |k| fitted[k], closed, beta)
+}
+
+/// [`energy`] of `m` landmarks, the targets and fitted points given by
+/// `t` and `f` (the same sums in the same order, so the same value).
+fn energy_with(m: usize, t: impl Fn(usize) -> Vec3, f: impl Fn(usize) -> Vec3, closed: bool, beta: f64) -> f64 {
+    let pos: f64 = (0..m).map(|k| (t(k) - f(k)).norm_squared()).sum();
     if beta == 0.0 {
         return pos;
     }
-    let (tp, tf) = (bend(targets, closed), bend(fitted, closed));
-    pos + beta * tp.iter().zip(&tf).map(|(a, b)| (a - b).abs()).sum::<f64>()
+    pos + beta * (0..m).map(|i| (bend_at(&t, m, closed, i) - bend_at(&f, m, closed, i)).abs()).sum::<f64>()
+}
+
+/// Landmark `k` of a stacked column.
+fn point_of(col: &[f64], k: usize) -> Vec3 {
+    Vec3::new(col[3 * k], col[3 * k + 1], col[3 * k + 2])
 }
 
 /// Where each landmark meets the stroke with the least motion: the point
@@ -981,8 +1029,14 @@ fn region_derived(d: &DMatrix<f64>) -> Option<Shared<RegionDerived>> {
 /// `H_r w`.
 fn region_dual_bound(q: &RegionDerived, c: &DVector<f64>, rr: f64, lower: &[f64], upper: &[f64], w: &DVector<f64>) -> (f64, DVector<f64>) {
     let hw = &q.hr * w;
-    let cw = c.dot(w);
-    let yy = (w.dot(&hw) - 2.0 * cw + rr).max(0.0);
+    (dual_bound_at(c.as_slice(), hw.as_slice(), w.as_slice(), rr, lower, upper), hw)
+}
+
+/// [`region_dual_bound`] given `H_r w` (`hw`).
+fn dual_bound_at(c: &[f64], hw: &[f64], w: &[f64], rr: f64, lower: &[f64], upper: &[f64]) -> f64 {
+    let cw: f64 = c.iter().zip(w).map(|(a, b)| a * b).sum();
+    let whw: f64 = w.iter().zip(hw).map(|(a, b)| a * b).sum();
+    let yy = (whw - 2.0 * cw + rr).max(0.0);
     let mut worst = 0.0;
     for i in 0..w.len() {
         let zi = c[i] - hw[i];
@@ -993,8 +1047,61 @@ fn region_dual_bound(q: &RegionDerived, c: &DVector<f64>, rr: f64, lower: &[f64]
         }
     }
     let a = rr - cw - worst;
-    let b = if yy > 0.0 && a > 0.0 && a.is_finite() { a * a / yy } else { 0.0 };
-    (b, hw)
+    if yy > 0.0 && a > 0.0 && a.is_finite() { a * a / yy } else { 0.0 }
+}
+
+/// [`region_bound`] for many candidates at once (no early stop): the
+/// columns of `c` (`D^T r`), `rr` (`||r||^2`) and `x` (the clamped
+/// unbounded weights, where the steps start), the products with `H_r`
+/// as one matrix product a step.
+#[allow(clippy::too_many_arguments)]
+fn region_bounds_batch(
+    derived: &RegionDerived,
+    lower: &[f64],
+    upper: &[f64],
+    c: &DMatrix<f64>,
+    rr: &[f64],
+    mut x: DMatrix<f64>,
+    iterations: usize,
+    accelerated: bool,
+) -> Vec<f64> {
+    let (n, k) = x.shape();
+    let mut z = x.clone();
+    let mut t = 1.0f64;
+    let step = 1.0 / derived.lmax;
+    let mut best = vec![0.0f64; k];
+    let mut hz = DMatrix::zeros(n, k);
+    let mut next = DMatrix::zeros(n, k);
+    for it in 0..=iterations {
+        hz.gemm(1.0, &derived.hr, &z, 0.0);
+        let (cs, zs, hs) = (c.as_slice(), z.as_slice(), hz.as_slice());
+        for j in 0..k {
+            let col = j * n..(j + 1) * n;
+            let b = dual_bound_at(&cs[col.clone()], &hs[col.clone()], &zs[col], rr[j], lower, upper);
+            best[j] = best[j].max(b);
+        }
+        if it == iterations {
+            break;
+        }
+        for j in 0..k {
+            for i in 0..n {
+                let at = j * n + i;
+                next.as_mut_slice()[at] = (zs[at] - step * (hs[at] - cs[at])).clamp(lower[i], upper[i]);
+            }
+        }
+        if accelerated {
+            let t_next = 0.5 * (1.0 + (1.0 + 4.0 * t * t).sqrt());
+            let m = (t - 1.0) / t_next;
+            for ((zv, nv), xv) in z.as_mut_slice().iter_mut().zip(next.as_slice()).zip(x.as_slice()) {
+                *zv = nv + (nv - xv) * m;
+            }
+            t = t_next;
+        } else {
+            z.copy_from(&next);
+        }
+        std::mem::swap(&mut x, &mut next);
+    }
+    best
 }
 
 /// [`Model::region_bound`] for a region's derived matrices and box.
@@ -1056,11 +1163,28 @@ pub struct FastOptions {
     pub dual_iterations: usize,
     /// Take those steps with Nesterov's momentum (FISTA).
     pub accelerated: bool,
+    /// Bound each candidate outside the box, as it is scored, by what of
+    /// its targets lies outside the span of the shapes' deltas.
+    pub span_bound: bool,
+    /// Best first: the region's box-fit bound is taken for every candidate
+    /// outside the box as it is scored (all together, matrix products),
+    /// and the exact fits go in the order of that bound, stopping where
+    /// it reaches the best energy so far (else in the order of the affine
+    /// score, the bound taken one candidate at a time, each stopping early).
+    pub best_first: bool,
 }
 
 impl Default for FastOptions {
     fn default() -> Self {
-        Self { neighbour_bounds: true, warm_from_nearest: true, gap_bounds: true, dual_iterations: 8, accelerated: true }
+        Self {
+            neighbour_bounds: true,
+            warm_from_nearest: true,
+            gap_bounds: false,
+            dual_iterations: 8,
+            accelerated: true,
+            span_bound: true,
+            best_first: false,
+        }
     }
 }
 
@@ -1093,6 +1217,12 @@ const NEIGHBOUR_RADIUS: usize = 2;
 
 struct Model<'a> {
     lin: LinearFit,
+    /// [`FastOptions::span_bound`].
+    span_bound: bool,
+    /// Steps of the region's box-fit bound taken as candidates are scored
+    /// (0: none; [`FastOptions::best_first`]).
+    scored_iterations: usize,
+    accelerated: bool,
     derived: Shared<RegionDerived>,
     layout: &'a Layout,
     beta: f64,
@@ -1162,17 +1292,15 @@ impl Model<'_> {
         for mut col in f.column_iter_mut() {
             col += &self.lin.b0;
         }
-        let to_points = |col: nalgebra::DVectorView<'_, f64>| -> Vec<Vec3> {
-            (0..m).map(|r| Vec3::new(col[3 * r], col[3 * r + 1], col[3 * r + 2])).collect()
-        };
         let (lower, upper) = (&self.lin.lower, &self.lin.upper);
         let mut out = Vec::with_capacity(k);
         let mut outside_cols = Vec::new();
+        let n = w.nrows();
         for j in 0..k {
-            let wj = w.column(j);
-            let in_bounds = (0..wj.len()).all(|i| wj[i] >= lower[i] - 1e-12 && wj[i] <= upper[i] + 1e-12);
-            let (p, fitted) = (to_points(pvs.column(j)), to_points(f.column(j)));
-            let e = energy(&p, &fitted, self.layout.closed(), self.beta);
+            let wj = &w.as_slice()[j * n..(j + 1) * n];
+            let in_bounds = wj.iter().zip(lower.iter().zip(upper)).all(|(x, (lo, hi))| *x >= lo - 1e-12 && *x <= hi + 1e-12);
+            let (pj, fj) = (&pvs.as_slice()[j * m3..(j + 1) * m3], &f.as_slice()[j * m3..(j + 1) * m3]);
+            let e = energy_with(m, |r| point_of(pj, r), |r| point_of(fj, r), self.layout.closed(), self.beta);
             if !in_bounds {
                 outside_cols.push(j);
             }
@@ -1190,26 +1318,33 @@ impl Model<'_> {
         // is feasible), and ||D (w_b - u)||^2 <= (w_b - u)^T H (w_b - u)
         // since H = D^T D + alpha I.
         let ko = outside_cols.len();
-        let n = w.nrows();
-        let mut r = DMatrix::zeros(m3, ko);
-        let mut d = DMatrix::zeros(n, ko);
-        for (a, &j) in outside_cols.iter().enumerate() {
-            r.set_column(a, &(pvs.column(j) - &self.lin.b0));
-            for i in 0..n {
-                d[(i, a)] = w[(i, j)].clamp(lower[i], upper[i]) - w[(i, j)];
+        let mut r = pvs.select_columns(&outside_cols);
+        for mut col in r.column_iter_mut() {
+            col -= &self.lin.b0;
+        }
+        let mut d = w.select_columns(&outside_cols);
+        for mut col in d.column_iter_mut() {
+            for (i, x) in col.iter_mut().enumerate() {
+                *x = x.clamp(lower[i], upper[i]) - *x;
             }
         }
-        let proj = &self.derived.qt * &r;
-        let hd = &self.lin.h * &d;
+        // `Q^T r` (only for the span bound) and `D^T r`, each one product.
+        let proj = self.span_bound.then(|| &self.derived.qt * &r);
         let c = &self.derived.dt * &r;
+        let hd = &self.lin.h * &d;
+        let rrs: Vec<f64> = r.column_iter().map(|col| col.norm_squared()).collect();
+        let region = (self.scored_iterations > 0).then(|| {
+            let x = w.select_columns(&outside_cols) + &d;
+            region_bounds_batch(&self.derived, lower, upper, &c, &rrs, x, self.scored_iterations, self.accelerated)
+        });
         let mut kept = Vec::with_capacity(ko);
         for (a, &j) in outside_cols.iter().enumerate() {
-            let rr = r.column(a).norm_squared();
-            let outside = (rr - proj.column(a).norm_squared()).max(0.0);
+            let rr = rrs[a];
+            let outside = proj.as_ref().map_or(0.0, |proj| (rr - proj.column(a).norm_squared()).max(0.0));
             let delta = d.column(a).dot(&hd.column(a)).max(0.0);
             let residual = (pvs.column(j) - f.column(j)).norm_squared();
             let near = (residual.sqrt() - delta.sqrt()).max(0.0).powi(2);
-            out[j].lb = outside.max(near);
+            out[j].lb = outside.max(near).max(region.as_ref().map_or(0.0, |b| b[a]));
             kept.push((j, Outside { pv: pvs.column(j).into_owned(), u: w.column(j).into_owned(), c: c.column(a).into_owned(), rr }));
         }
         (out, kept)
@@ -1312,7 +1447,15 @@ pub fn fast_search_with(
         ));
     };
     let derived = region_derived(&lin.d).ok_or_else(|| Error::invalid(owner, "SVD failed", "report this bug"))?;
-    let model = Model { lin, derived, layout, beta: settings.beta };
+    let model = Model {
+        lin,
+        span_bound: options.span_bound,
+        scored_iterations: if options.best_first { options.dual_iterations } else { 0 },
+        accelerated: options.accelerated,
+        derived,
+        layout,
+        beta: settings.beta,
+    };
     let shared = problem.fit.factor_cache();
     let mut own = sketchface_core::box_qp::FactorCache::new(512);
     let mut guard = shared.as_ref().and_then(|m| m.lock().ok());
@@ -1395,9 +1538,18 @@ pub fn fast_search_with(
             .filter(|(c, ev)| !ev.in_bounds && !ex.fitted.contains_key(c) && !ex.ruled_out.contains(c))
             .map(|(&c, &ev)| (c, ev))
             .collect();
-        outside.sort_by(|a, b| a.1.e.total_cmp(&b.1.e).then(a.0.cmp(&b.0)));
-        for (c, ev) in outside {
+        if options.best_first {
+            outside.sort_by(|a, b| a.1.lb.total_cmp(&b.1.lb).then(a.1.e.total_cmp(&b.1.e)).then(a.0.cmp(&b.0)));
+        } else {
+            outside.sort_by(|a, b| a.1.e.total_cmp(&b.1.e).then(a.0.cmp(&b.0)));
+        }
+        for (at, &(c, ev)) in outside.iter().enumerate() {
             if ev.lb >= ex.best.0 {
+                if options.best_first {
+                    // In the order of the bound: none after this can win.
+                    ex.ruled_out.extend(outside[at..].iter().map(|x| x.0));
+                    break;
+                }
                 ex.ruled_out.insert(c);
                 continue;
             }
@@ -1411,7 +1563,10 @@ pub fn fast_search_with(
                     Outside { c: model.lin.d.tr_mul(&r), rr: r.norm_squared(), pv, u }
                 }
             };
-            if options.dual_iterations > 0 && model.region_bound(&o, ex.best.0, options.dual_iterations, options.accelerated) >= ex.best.0 {
+            if !options.best_first
+                && options.dual_iterations > 0
+                && model.region_bound(&o, ex.best.0, options.dual_iterations, options.accelerated) >= ex.best.0
+            {
                 ex.pruned_dual += 1;
                 ex.ruled_out.insert(c);
                 continue;
@@ -1582,6 +1737,14 @@ mod tests {
                 for (iterations, accelerated) in [(0, false), (4, false), (8, true), (64, true)] {
                     let b = super::region_bound(&derived, &lin.lower, &lin.upper, &o, f64::INFINITY, iterations, accelerated);
                     assert!(b <= position + tol, "trial {trial} case {case}: region bound {b} > {position}");
+                    // The same steps for several candidates at once.
+                    let c2 = DMatrix::from_columns(&[o.c.clone(), o.c.clone()]);
+                    let x = DMatrix::from_columns(&[clamped.clone(), clamped.clone()]);
+                    let both = super::region_bounds_batch(&derived, &lin.lower, &lin.upper, &c2, &[o.rr, o.rr], x, iterations, accelerated);
+                    assert!(
+                        both.iter().all(|x| (x - b).abs() <= 1e-9 * (1.0 + b)),
+                        "trial {trial} case {case}: batch {both:?} against {b}"
+                    );
                     region_useful += usize::from(iterations == 64 && b > 0.5 * position);
                 }
                 cases += 1;
@@ -1590,6 +1753,32 @@ mod tests {
         }
         assert!(gap_useful > cases / 4, "gap bound useful on {gap_useful} of {} tries", 3 * cases);
         assert!(region_useful > cases / 4, "region bound useful on {region_useful} of {cases}");
+    }
+
+    #[test]
+    fn the_grid_finds_the_segment_a_binary_search_finds() {
+        // Random increasing arc lengths, some segments of zero length; `u`
+        // anywhere along them, at samples exactly, and at both ends.
+        let mut values = sketchface_core::testing::pseudo_random(200_000, 0.0, 1.0, 3).into_iter();
+        let mut rnd = || values.next().unwrap_or(0.5);
+        for trial in 0..200 {
+            let n = 2 + (rnd() * 300.0) as usize;
+            let mut s = vec![0.0];
+            for _ in 1..n {
+                let step = if rnd() < 0.1 { 0.0 } else { rnd() * (1.0 + trial as f64) };
+                s.push(s[s.len() - 1] + step);
+            }
+            let total = s[n - 1] + if trial % 2 == 0 { rnd() } else { 0.0 };
+            let grid = super::sample_grid(&s, total);
+            let mut us: Vec<f64> = (0..50).map(|_| rnd() * total).collect();
+            us.extend(s.iter().copied());
+            us.extend([0.0, total]);
+            for u in us {
+                let k = super::segment_at(&s, &grid, total, u);
+                // The last sample at or before u.
+                assert!(s[k] <= u && (k + 1 == n || s[k + 1] > u), "trial {trial}: u {u} gave {k}");
+            }
+        }
     }
 
     #[test]

@@ -68,18 +68,28 @@ fn sketchface_correspond_fast_params() -> &'static [sketchface::core::ParamSpec]
     &[sketchface::correspond::BETA, sketchface::correspond::SPACING, sketchface::correspond::STRIDE, sketchface::correspond::SEEDS]
 }
 
-const BEFORE: FastOptions =
-    FastOptions { neighbour_bounds: true, warm_from_nearest: true, gap_bounds: false, dual_iterations: 0, accelerated: false };
-const LEVERS: [(&str, FastOptions); 6] = [
+const BEFORE: FastOptions = FastOptions {
+    neighbour_bounds: true,
+    warm_from_nearest: true,
+    gap_bounds: false,
+    dual_iterations: 0,
+    accelerated: false,
+    span_bound: true,
+    best_first: false,
+};
+/// The region's box fit, one candidate at a time in the order of the affine score.
+const IN_ORDER: FastOptions = FastOptions { dual_iterations: 8, accelerated: true, ..BEFORE };
+const LEVERS: [(&str, FastOptions); 10] = [
     ("neighbour bounds, warm from the nearest fit (before)", BEFORE),
     ("+ gap bounds", FastOptions { gap_bounds: true, ..BEFORE }),
-    ("+ the region's box fit, 4 steps", FastOptions { gap_bounds: true, dual_iterations: 4, ..BEFORE }),
-    (
-        "+ the region's box fit, 8 accelerated steps (default)",
-        FastOptions { gap_bounds: true, dual_iterations: 8, accelerated: true, ..BEFORE },
-    ),
-    ("+ the region's box fit, 16 accelerated steps", FastOptions { gap_bounds: true, dual_iterations: 16, accelerated: true, ..BEFORE }),
-    ("+ the region's box fit, 32 accelerated steps", FastOptions { gap_bounds: true, dual_iterations: 32, accelerated: true, ..BEFORE }),
+    ("+ the region's box fit, 4 plain steps", FastOptions { dual_iterations: 4, accelerated: false, ..IN_ORDER }),
+    ("+ the region's box fit, 8 accelerated steps (default)", IN_ORDER),
+    ("+ the region's box fit, 16 accelerated steps", FastOptions { dual_iterations: 16, ..IN_ORDER }),
+    ("+ the region's box fit, 8 accelerated steps, + gap bounds", FastOptions { gap_bounds: true, ..IN_ORDER }),
+    ("+ the region's box fit, 8 accelerated steps, no span bound", FastOptions { span_bound: false, ..IN_ORDER }),
+    ("best first, 8 accelerated steps", FastOptions { best_first: true, ..IN_ORDER }),
+    ("best first, 16 accelerated steps", FastOptions { best_first: true, dual_iterations: 16, ..IN_ORDER }),
+    ("best first, 32 accelerated steps", FastOptions { best_first: true, dual_iterations: 32, ..IN_ORDER }),
 ];
 
 fn main() {
@@ -171,7 +181,8 @@ fn main() {
                     .all(|(a, b)| a.1.candidate == b.1.candidate && (a.1.energy - b.1.energy).abs() <= 1e-9 * b.1.energy.abs().max(1e-12));
             times[i].sort_by(f64::total_cmp);
             let median = times[i].get(times[i].len() / 2).copied().unwrap_or(f64::NAN);
-            println!("  {name}: correspond median {median:.1} ms a run; same choices as the first: {same}");
+            let fastest = times[i].first().copied().unwrap_or(f64::NAN);
+            println!("  {name}: correspond median {median:.1} ms a run, fastest {fastest:.1}; same choices as the first: {same}");
             let mut regions: Vec<String> = Vec::new();
             for (r, _) in &logs[i] {
                 if !regions.contains(r) {
