@@ -27,6 +27,7 @@ use std::sync::{Arc as Shared, Mutex};
 use rustc_hash::FxHashMap as HashMap;
 
 use nalgebra::{DMatrix, DVector};
+use sketchface_core::box_qp::matvec;
 use sketchface_core::{CorrespondenceProblem, Error, LandmarkSet, LiftedStroke, LinearFit, ParamDefault, ParamSpec, Params, Result, Vec3};
 
 /// How landmarks between anchors are spaced.
@@ -850,10 +851,10 @@ pub fn bounded_fit(
     start: &DVector<f64>,
     cache: Option<&mut sketchface_core::box_qp::FactorCache>,
 ) -> Result<(sketchface_core::box_qp::BoxQpSolution, DVector<f64>)> {
-    let g = &lin.h * u;
+    let g = matvec(&lin.h, u);
     let s = sketchface_core::box_qp::solve_box_qp_cached(&lin.h, &g, &lin.lower, &lin.upper, start, cache)
         .ok_or_else(|| Error::invalid("correspond.fast", "the bounded fit did not converge", "report this bug"))?;
-    let f = &lin.d * &s.w + &lin.b0;
+    let f = matvec(&lin.d, &s.w) + &lin.b0;
     Ok((s, f))
 }
 
@@ -907,7 +908,7 @@ pub fn gap_lower_bound(
     beta: f64,
 ) -> f64 {
     let d = wt - u;
-    let hd = &lin.h * &d;
+    let hd = matvec(&lin.h, &d);
     let f_wt = d.dot(&hd).max(0.0);
     let mut descent = 0.0;
     for i in 0..d.len() {
@@ -924,7 +925,7 @@ pub fn gap_lower_bound(
         return 0.0;
     }
     let delta = gap.sqrt();
-    let f = &lin.d * wt + &lin.b0;
+    let f = matvec(&lin.d, wt) + &lin.b0;
     let rho = (pv - &f).norm();
     let position = (rho - delta).max(0.0).powi(2);
     if beta == 0.0 {
@@ -1028,7 +1029,7 @@ fn region_derived(d: &DMatrix<f64>) -> Option<Shared<RegionDerived>> {
 /// `y^T r = ||r||^2 - c^T w`, `D^T y = c - H_r w`. Returns the bound and
 /// `H_r w`.
 fn region_dual_bound(q: &RegionDerived, c: &DVector<f64>, rr: f64, lower: &[f64], upper: &[f64], w: &DVector<f64>) -> (f64, DVector<f64>) {
-    let hw = &q.hr * w;
+    let hw = matvec(&q.hr, w);
     (dual_bound_at(c.as_slice(), hw.as_slice(), w.as_slice(), rr, lower, upper), hw)
 }
 
@@ -1381,7 +1382,7 @@ impl Model<'_> {
                 beaten = true;
             } else if f.root - dp >= target {
                 let du = u - &f.u;
-                let du_h = du.dot(&(&self.lin.h * &du)).max(0.0).sqrt();
+                let du_h = du.dot(&matvec(&self.lin.h, &du)).max(0.0).sqrt();
                 beaten = neighbour_root_bounds(f.root, dp, du_h).0 >= target;
             }
         }
