@@ -1154,7 +1154,9 @@ pub struct FastOptions {
     pub warm_from_nearest: bool,
     /// Bound a candidate through a fitted candidate's bounded weights
     /// taken as a feasible point of *its* fit ([`gap_lower_bound`]) and
-    /// skip its exact fit when the bound cannot win.
+    /// skip its exact fit when the bound cannot win. Off by default:
+    /// measured (BENCHMARKS.md), once the region's box fit runs it rules
+    /// out 2 fits a warm run on ICT and costs more than they did.
     pub gap_bounds: bool,
     /// Bound a candidate's position term by the box's best fit of its
     /// region alone ([`box_residual_lower_bound`]), its dual evaluated
@@ -1167,7 +1169,8 @@ pub struct FastOptions {
     /// Bound each candidate outside the box, as it is scored, by what of
     /// its targets lies outside the span of the shapes' deltas.
     pub span_bound: bool,
-    /// Best first: the region's box-fit bound is taken for every candidate
+    /// Best first (off by default: fewer fits, no faster, BENCHMARKS.md):
+    /// the region's box-fit bound is taken for every candidate
     /// outside the box as it is scored (all together, matrix products),
     /// and the exact fits go in the order of that bound, stopping where
     /// it reaches the best energy so far (else in the order of the affine

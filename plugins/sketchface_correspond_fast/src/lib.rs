@@ -10,8 +10,10 @@
 //!    `D`'s columns) bounds the true energy from below (no weights, bounded
 //!    or not, fit better than the least-squares projection); those whose
 //!    bound is below the best exact energy so far get the exact bounded F1
-//!    (the box QP of F1's Hessian, warm-started from the previous exact
-//!    solution), in order of their affine score.
+//!    (the box QP of F1's Hessian, warm-started from the nearest fitted
+//!    candidate), in order of their affine score, unless the region's own
+//!    box fit (a dual bound along a few projected-gradient steps) or a
+//!    fitted neighbour already bounds them at the best so far.
 //! 3. **Coarse to fine**: the anchors first on every `stride`-th sample,
 //!    then, level by level, around the `seeds` best at half the stride down
 //!    to full resolution, then a descent over neighbouring samples until no
