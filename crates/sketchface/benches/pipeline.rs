@@ -1,7 +1,8 @@
 //! The ICT five-region job (examples/ict-surprised): cold (load the rig,
 //! prepare, solve) once, then warm runs with one stroke changed (the lifting
-//! BVH and the F2 factorisation reused): search + F1 + F2 and the whole run;
-//! then previews of the mouth (its stroke moved, the others held).
+//! BVH and the F2 factorisation reused): the last region's stroke, then the
+//! first's (the mouth: every region searched again); then previews of the
+//! mouth (its stroke moved, the others held).
 //! `cargo bench -p sketchface --bench pipeline`.
 
 use std::sync::Arc;
@@ -35,7 +36,15 @@ fn bench(c: &mut Criterion) {
         cold.timings.lift_ms, cold.timings.correspond_ms, cold.timings.f1_ms, cold.timings.f2_prepare_ms, cold.timings.f2_solve_ms
     );
     let mut warm = job.clone();
-    let r = edits(c, &mut session, &mut warm, "warm run, one stroke changed");
+    // The last region's stroke edited: the first pass's searches of the
+    // regions before it are the problems they were (kept, not searched).
+    let last = warm.regions.len() - 1;
+    let r = edits(c, &mut session, &mut warm, last, "warm run, the last region's stroke changed");
+    eprintln!(
+        "last region edited, breakdown: lift {:.2} ms, correspond {:.2}, F1 {:.2}, F2 solve {:.2}, metrics {:.2}, total {:.1}",
+        r.timings.lift_ms, r.timings.correspond_ms, r.timings.f1_ms, r.timings.f2_solve_ms, r.timings.metrics_ms, r.timings.total_ms
+    );
+    let r = edits(c, &mut session, &mut warm, 0, "warm run, one stroke changed");
     eprintln!(
         "warm breakdown: lift {:.2} ms, correspond {:.2}, F1 {:.2}, F2 prepare (cached: {}) {:.3}, F2 solve {:.2}, metrics {:.2}, total {:.1}",
         r.timings.lift_ms,
@@ -51,19 +60,20 @@ fn bench(c: &mut Criterion) {
     // searched, from the held search's answer; the others are held.
     let held = r.search.clone().expect("a held search");
     warm.preview_of = Some((warm.regions[0].name.clone(), held));
-    let r = edits(c, &mut session, &mut warm, "preview of the mouth, its stroke moved");
+    let r = edits(c, &mut session, &mut warm, 0, "preview of the mouth, its stroke moved");
     eprintln!(
         "preview breakdown: lift {:.2} ms, correspond {:.2}, F1 {:.2}, F2 solve {:.2}, metrics {:.2}, total {:.1}",
         r.timings.lift_ms, r.timings.correspond_ms, r.timings.f1_ms, r.timings.f2_solve_ms, r.timings.metrics_ms, r.timings.total_ms
     );
 }
 
-/// Benchmarks runs of `job` with its first stroke moved half a pixel up and
-/// down each time; returns one more run's result.
+/// Benchmarks runs of `job` with region `region`'s stroke moved half a
+/// pixel up and down each time; returns one more such run's result.
 fn edits(
     c: &mut Criterion,
     session: &mut sketchface_pipeline::Session,
     job: &mut sketchface_pipeline::Job,
+    region: usize,
     name: &str,
 ) -> sketchface_pipeline::JobResult {
     let mut k = 0usize;
@@ -72,13 +82,19 @@ fn edits(
     g.bench_function(name, |b| {
         b.iter(|| {
             k += 1;
-            for p in &mut job.regions[0].stroke.points {
+            for p in &mut job.regions[region].stroke.points {
                 p.y += if k % 2 == 0 { 0.5 } else { -0.5 };
             }
             session.run(job, &NoProgress).unwrap()
         })
     });
     g.finish();
+    // One more edit of the same kind (not a rerun of the last one, whose
+    // first-pass searches are all kept).
+    k += 1;
+    for p in &mut job.regions[region].stroke.points {
+        p.y += if k % 2 == 0 { 0.5 } else { -0.5 };
+    }
     session.run(job, &NoProgress).unwrap()
 }
 

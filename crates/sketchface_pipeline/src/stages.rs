@@ -16,8 +16,8 @@ use std::time::Instant;
 
 use sketchface_core::box_qp::FactorCache;
 use sketchface_core::{
-    Camera, Correspondence, CorrespondenceProblem, CorrespondenceStrategy, DeformSetup, Error, Fit, FitSetup, FitTargets, LiftedStroke,
-    LinearFit, PreparedDeform, PreparedFit, Progress, Registry, Result, Rig, ScreenPlane, Stroke, Vec2, Vec3,
+    Camera, Correspondence, CorrespondenceProblem, CorrespondenceStrategy, DeformSetup, Error, Fit, FitSetup, FitTargets, LandmarkSet,
+    LiftedStroke, LinearFit, Params, PreparedDeform, PreparedFit, Progress, Registry, Result, Rig, ScreenPlane, Stroke, Vec2, Vec3,
 };
 use sketchface_eval::Distortion;
 use sketchface_lift::{DepthMode, Surface};
@@ -236,7 +236,33 @@ pub struct SearchFit {
     pub joint: Arc<dyn PreparedFit>,
     pub lin: Option<Arc<LinearFit>>,
     pub factors: Arc<Mutex<FactorCache>>,
+    /// The first pass's searches, each with all it depended on beyond this
+    /// fit ([`FirstSearch`]): an edit of one stroke leaves the first-pass
+    /// problems of the regions before it unchanged, and those are not
+    /// searched again.
+    first_searches: Arc<Mutex<Vec<(FirstSearch, Correspondence)>>>,
 }
+
+/// Everything a region's first-pass search (from scratch) depends on
+/// besides the search's fit: the strategy and its parameters, the region,
+/// its searched stroke and every landmark's held target. Equal keys are
+/// the same problem, so the same answer (a strategy answers a problem, the
+/// premise the second pass's skip rests on too).
+#[derive(Clone, PartialEq)]
+struct FirstSearch {
+    region: usize,
+    strategy: String,
+    params: Params,
+    name: String,
+    chain: LandmarkSet,
+    partial: bool,
+    stroke: LiftedStroke,
+    held: Vec<Vec3>,
+    length_scale: f64,
+}
+
+/// First-pass searches kept: two jobs' worth of ICT's five regions.
+const FIRST_SEARCHES_KEPT: usize = 10;
 
 impl SearchFit {
     /// Where a world point is for the search: on the image plane, or itself.
@@ -279,7 +305,7 @@ pub fn search_fit(caches: &mut Caches, fit: &dyn Fit, job: &Job, landmarks: &Lan
     let joint: Arc<dyn PreparedFit> = Arc::from(fit.prepare(&FitSetup { rig, landmarks: all, targets, params: &job.f1_params })?);
     let lin = joint.linear().map(Arc::new);
     let factors = Arc::new(Mutex::new(FactorCache::new(FACTOR_CACHE_CAPACITY)));
-    let found = SearchFit { plane, joint, lin, factors };
+    let found = SearchFit { plane, joint, lin, factors, first_searches: Arc::new(Mutex::new(Vec::new())) };
     caches.search = Some((key, found.clone()));
     Ok(found)
 }
@@ -418,7 +444,36 @@ pub fn correspond(
                     continue;
                 }
                 seen_at[k] = targets.clone();
-                let c = search(k, &targets, found[k].as_ref())?;
+                let c = if pass == 0 {
+                    let key = FirstSearch {
+                        region: k,
+                        strategy: job.strategy.clone(),
+                        params: job.strategy_params.clone(),
+                        name: r.name.clone(),
+                        chain: r.chain.clone(),
+                        partial: r.partial,
+                        stroke: strokes[k].clone(),
+                        held: targets.clone(),
+                        length_scale: job.rig.length_scale(),
+                    };
+                    let kept = fit.first_searches.lock().ok().and_then(|m| m.iter().find(|(x, _)| *x == key).map(|(_, c)| c.clone()));
+                    match kept {
+                        Some(c) => c,
+                        None => {
+                            let c = search(k, &targets, None)?;
+                            if let Ok(mut m) = fit.first_searches.lock() {
+                                m.retain(|(x, _)| x.region != k || x.name != key.name);
+                                if m.len() >= FIRST_SEARCHES_KEPT {
+                                    m.remove(0);
+                                }
+                                m.push((key, c.clone()));
+                            }
+                            c
+                        }
+                    }
+                } else {
+                    search(k, &targets, found[k].as_ref())?
+                };
                 targets[span].copy_from_slice(&c.targets);
                 found[k] = Some(c);
             }

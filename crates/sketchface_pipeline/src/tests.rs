@@ -1,6 +1,7 @@
 use std::sync::Arc;
 
 use sketchface_core::progress::NoProgress;
+use sketchface_core::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy};
 
 use super::*;
 
@@ -313,4 +314,65 @@ fn a_preview_searches_only_the_drawn_region_and_holds_the_others() {
     let fresh = Session::new(registry()).run(&drawn, &NoProgress).unwrap();
     assert_eq!(released.weights, fresh.weights);
     assert_eq!(released.positions, fresh.positions);
+}
+
+/// `correspond.fast`, counting its searches from scratch.
+struct CountingFast {
+    scratch: std::sync::atomic::AtomicUsize,
+}
+
+impl CorrespondenceStrategy for CountingFast {
+    fn id(&self) -> &'static str {
+        "test.counting_fast"
+    }
+    fn description(&self) -> &'static str {
+        "correspond.fast, counting its searches from scratch"
+    }
+    fn params(&self) -> &'static [sketchface_core::ParamSpec] {
+        sketchface_correspond_fast::PARAMS
+    }
+    fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> Result<Correspondence> {
+        self.scratch.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        sketchface_correspond_fast::Fast.correspond(problem)
+    }
+    fn correspond_again(&self, problem: &CorrespondenceProblem<'_>, previous: &Correspondence) -> Result<Correspondence> {
+        sketchface_correspond_fast::Fast.correspond_again(problem, previous)
+    }
+}
+
+#[test]
+fn an_edit_searches_again_only_from_the_region_it_changed() {
+    // The demo's five regions. The first pass searches the regions in turn,
+    // each against the neutral for the regions after it: after an edit of
+    // the fourth region's stroke, the first three regions' first searches
+    // are the problems they were and are not searched again; the result
+    // equals a fresh session's, bit for bit.
+    use std::sync::atomic::Ordering;
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let mut job = demo::demo_job(Arc::clone(&rig), sketchface_rig_builtin::builtin_camera());
+    job.strategy = "test.counting_fast".into();
+    let counting = Arc::new(CountingFast { scratch: 0.into() });
+    let mut reg = registry();
+    reg.register_correspondence(counting.clone());
+    let mut session = Session::new(reg);
+    session.run(&job, &NoProgress).unwrap();
+    assert_eq!(counting.scratch.load(Ordering::Relaxed), 5);
+    // Unchanged: nothing is searched from scratch.
+    session.run(&job, &NoProgress).unwrap();
+    assert_eq!(counting.scratch.load(Ordering::Relaxed), 5);
+    let edited = 3;
+    assert!(job.regions.len() == 5);
+    for p in &mut job.regions[edited].stroke.points {
+        p.y -= 1.5;
+    }
+    let r = session.run(&job, &NoProgress).unwrap();
+    assert_eq!(counting.scratch.load(Ordering::Relaxed), 5 + (5 - edited));
+    let mut fresh_registry = registry();
+    fresh_registry.register_correspondence(Arc::new(CountingFast { scratch: 0.into() }));
+    let fresh = Session::new(fresh_registry).run(&job, &NoProgress).unwrap();
+    assert_eq!(r.weights, fresh.weights);
+    assert_eq!(r.positions, fresh.positions);
+    for (a, b) in r.regions.iter().zip(&fresh.regions) {
+        assert_eq!(a.targets, b.targets, "{}", a.name);
+    }
 }

@@ -1,10 +1,10 @@
 //! What the fast search's exact fits cost, lever by lever (issue 23 item 1).
 //!
-//! `cargo run --release -p sketchface_tools --example search_stats -- [--edits N] [--seeds N] [--levers I,J,..] [JOB.rhai ...]`
+//! `cargo run --release -p sketchface_tools --example search_stats -- [--edits N] [--seeds N] [--levers I,J,..] [--edit K] [JOB.rhai ...]`
 //! (default: examples/ict-surprised/job.rhai, 20 edits). Each job runs with
 //! `strategy: "correspond.fast"` in one session per lever set; the sessions
-//! take turns on the same edits (the first region's stroke moved half a
-//! pixel up or down), so machine noise falls on all of them alike. Printed
+//! take turns on the same edits (the first region's stroke, or region K's,
+//! moved half a pixel up or down), so machine noise falls on all of them alike. Printed
 //! per lever set and region over the warm edits: candidates scored by F1's
 //! affine form, exact bounded fits, fits a neighbour's bound made
 //! unnecessary, active-set steps, and the median correspondence time; and
@@ -104,6 +104,11 @@ fn main() {
         seeds = args.get(i + 1).and_then(|s| s.parse::<f64>().ok());
         args.drain(i..(i + 2).min(args.len()));
     }
+    let mut edited = 0usize;
+    if let Some(i) = args.iter().position(|a| a == "--edit") {
+        edited = args.get(i + 1).and_then(|s| s.parse().ok()).unwrap_or(edited);
+        args.drain(i..(i + 2).min(args.len()));
+    }
     let mut only: Option<Vec<usize>> = None;
     if let Some(i) = args.iter().position(|a| a == "--levers") {
         only = args.get(i + 1).map(|s| s.split(',').filter_map(|x| x.parse().ok()).collect());
@@ -157,7 +162,11 @@ fn main() {
         }
         let mut times: Vec<Vec<f64>> = vec![Vec::new(); sessions.len()];
         for k in 0..edits {
-            for p in &mut job.regions[0].stroke.points {
+            let Some(region) = job.regions.get_mut(edited) else {
+                eprintln!("{}: no region {edited}", path.display());
+                return;
+            };
+            for p in &mut region.stroke.points {
                 p.y += if k % 2 == 0 { 0.5 } else { -0.5 };
             }
             for (i, (_, s)) in sessions.iter_mut().enumerate() {
