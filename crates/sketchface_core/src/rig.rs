@@ -249,7 +249,30 @@ pub struct Rig {
     pub source: Option<std::path::PathBuf>,
     /// [`Rig::exact_blends`], found on first use.
     exact_blends: std::sync::OnceLock<Arc<Vec<crate::selection::Blend>>>,
+    /// [`Rig::landmark_deltas`], per landmark list asked for.
+    landmark_deltas: LandmarkDeltas,
 }
+
+/// The shapes' deltas at landmark lists asked for ([`Rig::landmark_deltas`]).
+/// A clone starts empty: a rig cloned to be changed never sees deltas of
+/// the rig it came from.
+#[derive(Default)]
+struct LandmarkDeltas(std::sync::Mutex<Vec<(Vec<u32>, Arc<nalgebra::DMatrix<f64>>)>>);
+
+impl Clone for LandmarkDeltas {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl std::fmt::Debug for LandmarkDeltas {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("LandmarkDeltas")
+    }
+}
+
+/// Landmark lists whose deltas a rig keeps.
+const LANDMARK_DELTAS_KEPT: usize = 8;
 
 impl Rig {
     /// Builds a rig, checking names, indices, landmarks and groups.
@@ -313,6 +336,7 @@ impl Rig {
             notes: Vec::new(),
             source: None,
             exact_blends: Default::default(),
+            landmark_deltas: Default::default(),
         })
     }
 
@@ -321,6 +345,48 @@ impl Rig {
     /// `blink_l` and `blink_r`, visemes made from ARKit shapes), found once.
     pub fn exact_blends(&self) -> &[crate::selection::Blend] {
         self.exact_blends.get_or_init(|| Arc::new(crate::selection::blends(self, &[], 0.01)))
+    }
+
+    /// The shapes' deltas at `landmarks`: shapes x (3 landmarks), landmark
+    /// `k`'s x, y, z in columns `3k..3k + 3` (zero where a shape leaves it;
+    /// a vertex out of range reads as left). Kept per landmark list: F1
+    /// reads them every run, and finding them in each shape's sparse vertex
+    /// list is a cache miss per shape and landmark (about 1 ms a run on
+    /// ICT's 57 shapes and 68 landmarks).
+    pub fn landmark_deltas(&self, landmarks: &[u32]) -> Arc<nalgebra::DMatrix<f64>> {
+        if let Ok(kept) = self.landmark_deltas.0.lock()
+            && let Some((_, d)) = kept.iter().find(|(l, _)| l.as_slice() == landmarks)
+        {
+            return d.clone();
+        }
+        let (n, m) = (self.shapes.len(), landmarks.len());
+        let mut dt = nalgebra::DMatrix::zeros(n, 3 * m);
+        // Each shape's (sorted) vertices searched for the landmarks in
+        // vertex order, each search from where the last one ended.
+        let mut order: Vec<usize> = (0..m).collect();
+        order.sort_unstable_by_key(|&k| landmarks[k]);
+        for (s, shape) in self.shapes.iter().enumerate() {
+            let (indices, deltas) = (shape.indices(), shape.deltas());
+            let mut from = 0;
+            for &k in &order {
+                let v = landmarks[k];
+                from += indices[from..].partition_point(|&x| x < v);
+                if indices.get(from) == Some(&v) {
+                    let d = deltas[from];
+                    for c in 0..3 {
+                        dt[(s, 3 * k + c)] = d[c] as f64;
+                    }
+                }
+            }
+        }
+        let dt = Arc::new(dt);
+        if let Ok(mut kept) = self.landmark_deltas.0.lock() {
+            if kept.len() >= LANDMARK_DELTAS_KEPT {
+                kept.remove(0);
+            }
+            kept.push((landmarks.to_vec(), dt.clone()));
+        }
+        dt
     }
 
     /// The copies of vertices the exporter split (see [`crate::weld`]).
@@ -524,6 +590,30 @@ mod tests {
         assert_eq!(p[2], Vec3::new(0.0, 1.0, 0.5));
         assert_eq!(rig.shapes[1].delta(1), Vec3::x());
         assert_eq!(rig.shapes[1].delta(2), Vec3::zeros());
+    }
+
+    #[test]
+    fn landmark_deltas_are_each_shapes_deltas_kept_per_list_and_not_cloned() {
+        let rig = tri_rig();
+        // Landmarks out of vertex order, one moved by no shape of the two.
+        let landmarks = [2u32, 0, 1];
+        let d = rig.landmark_deltas(&landmarks);
+        for (s, shape) in rig.shapes.iter().enumerate() {
+            for (k, &v) in landmarks.iter().enumerate() {
+                let want = shape.delta(v as usize);
+                for c in 0..3 {
+                    assert_eq!(d[(s, 3 * k + c)], want[c], "shape {s} landmark {k}");
+                }
+            }
+        }
+        // Kept: the same matrix again; another list, its own.
+        assert!(Arc::ptr_eq(&d, &rig.landmark_deltas(&landmarks)));
+        assert_eq!(rig.landmark_deltas(&[1]).ncols(), 3);
+        // A clone changed afterwards reads its own deltas, not the kept ones.
+        let mut moved = rig.clone();
+        moved.shapes[0] = Shape::from_sparse("up", vec![2], vec![[0.0, 0.0, 3.0]]).unwrap();
+        assert_eq!(moved.landmark_deltas(&landmarks)[(0, 2)], 3.0);
+        assert_eq!(rig.landmark_deltas(&landmarks)[(0, 2)], 1.0);
     }
 
     #[test]

@@ -1686,22 +1686,9 @@ mod tests {
         let m3 = 3 * m;
         let (mut gap_useful, mut region_useful, mut cases) = (0, 0, 0);
         for trial in 0..24 {
-            let base = DMatrix::from_fn(m3 + held, 5, |_, _| rnd());
-            let all = DMatrix::from_fn(m3 + held, k, |r, c| base[(r, c % 5)] + 0.2 * rnd());
-            let d = all.rows(0, m3).into_owned();
             let alpha = 1e-3 * (1.0 + trial as f64);
-            let h = all.transpose() * &all + DMatrix::identity(k, k) * alpha;
-            let hinv = h.clone().try_inverse().unwrap();
-            let prior = DVector::from_fn(k, |_, _| -0.1 * rnd().abs());
-            let lin = sketchface_core::LinearFit {
-                g: &hinv * d.transpose(),
-                g0: &hinv * &prior,
-                d: d.clone(),
-                b0: DVector::from_fn(m3, |_, _| rnd()),
-                h: h.clone(),
-                lower: vec![0.0; k],
-                upper: vec![1.0; k],
-            };
+            let lin = random_fit(&mut rnd, m3, held, k, alpha);
+            let d = lin.d.clone();
             let derived = super::region_derived(&lin.d).unwrap();
             let closed = trial % 2 == 0;
             let beta = if trial % 4 < 2 { 0.0 } else { 0.5 };
@@ -1759,6 +1746,29 @@ mod tests {
         assert!(region_useful > cases / 4, "region bound useful on {region_useful} of {cases}");
     }
 
+    /// A random fit of the shape of a region's view of F1: `m3` rows of
+    /// the region's shape deltas (correlated, as real shapes are), `held`
+    /// more rows of other regions in the Hessian, `k` shapes, the prior
+    /// `alpha I` and an L1-like linear term, weights in [0, 1].
+    fn random_fit(rnd: &mut impl FnMut() -> f64, m3: usize, held: usize, k: usize, alpha: f64) -> sketchface_core::LinearFit {
+        use nalgebra::{DMatrix, DVector};
+        let base = DMatrix::from_fn(m3 + held, 5, |_, _| rnd());
+        let all = DMatrix::from_fn(m3 + held, k, |r, c| base[(r, c % 5)] + 0.2 * rnd());
+        let d = all.rows(0, m3).into_owned();
+        let h = all.transpose() * &all + DMatrix::identity(k, k) * alpha;
+        let hinv = h.clone().try_inverse().unwrap();
+        let prior = DVector::from_fn(k, |_, _| -0.1 * rnd().abs());
+        sketchface_core::LinearFit {
+            g: &hinv * d.transpose(),
+            g0: &hinv * &prior,
+            d: d.clone(),
+            b0: DVector::from_fn(m3, |_, _| rnd()),
+            h,
+            lower: vec![0.0; k],
+            upper: vec![1.0; k],
+        }
+    }
+
     #[test]
     fn the_grid_finds_the_segment_a_binary_search_finds() {
         // Random increasing arc lengths, some segments of zero length; `u`
@@ -1792,27 +1802,15 @@ mod tests {
         // targets, near and far: the exact bounded position terms obey
         // `neighbour_root_bounds`, and `||du||_H <= ||dp||` (the cheap
         // bound the search tries first).
-        use nalgebra::{DMatrix, DVector};
+        use nalgebra::DVector;
         let mut values = sketchface_core::testing::pseudo_random(400_000, -1.0, 1.0, 99).into_iter();
         let mut rnd = || values.next().unwrap_or(0.0);
         let (m3, k) = (30, 20);
         let mut checked = 0;
         for trial in 0..20 {
-            let base = DMatrix::from_fn(m3, 5, |_, _| rnd());
-            let d = DMatrix::from_fn(m3, k, |r, c| base[(r, c % 5)] + 0.2 * rnd());
             let alpha = 1e-3 * (1.0 + trial as f64);
-            let h = d.transpose() * &d + DMatrix::identity(k, k) * alpha;
-            let hinv = h.clone().try_inverse().unwrap();
-            let prior = DVector::from_fn(k, |_, _| -0.1 * rnd().abs());
-            let lin = sketchface_core::LinearFit {
-                g: &hinv * d.transpose(),
-                g0: &hinv * &prior,
-                d: d.clone(),
-                b0: DVector::from_fn(m3, |_, _| rnd()),
-                h: h.clone(),
-                lower: vec![0.0; k],
-                upper: vec![1.0; k],
-            };
+            let lin = random_fit(&mut rnd, m3, 0, k, alpha);
+            let h = lin.h.clone();
             let exact = |pv: &DVector<f64>| {
                 let u = &lin.g * pv + &lin.g0;
                 let (_, f) = super::bounded_fit(&lin, &u, &u, None).unwrap();

@@ -205,25 +205,7 @@ impl Dmb {
             }
         }
         let m = landmarks.len();
-        let mut dt = DMatrix::zeros(n, 3 * m);
-        // Each shape's (sorted) vertices searched for the landmarks in
-        // vertex order, each search from where the last one ended.
-        let mut order: Vec<usize> = (0..m).collect();
-        order.sort_unstable_by_key(|&k| landmarks[k]);
-        for (s, shape) in rig.shapes.iter().enumerate() {
-            let (indices, deltas) = (shape.indices(), shape.deltas());
-            let mut from = 0;
-            for &k in &order {
-                let v = landmarks[k];
-                from += indices[from..].partition_point(|&x| x < v);
-                if indices.get(from) == Some(&v) {
-                    let d = deltas[from];
-                    for c in 0..3 {
-                        dt[(s, 3 * k + c)] = d[c] as f64;
-                    }
-                }
-            }
-        }
+        let dt = (*rig.landmark_deltas(landmarks)).clone();
         let b0 = DVector::from_fn(3 * m, |r, _| rig.neutral.positions[landmarks[r / 3] as usize][r % 3]);
         let scale = rig.length_scale();
         let alpha_len = options.alpha * scale.powi(2);
