@@ -257,7 +257,10 @@ pub struct Rig {
 /// A clone starts empty: a rig cloned to be changed never sees deltas of
 /// the rig it came from.
 #[derive(Default)]
-struct LandmarkDeltas(std::sync::Mutex<Vec<(Vec<u32>, Arc<nalgebra::DMatrix<f64>>)>>);
+struct LandmarkDeltas(std::sync::Mutex<Vec<KeptDeltas>>);
+
+/// A landmark list and the shapes' deltas at it.
+type KeptDeltas = (Vec<u32>, Arc<nalgebra::DMatrix<f64>>);
 
 impl Clone for LandmarkDeltas {
     fn clone(&self) -> Self {
