@@ -29,14 +29,17 @@ use rustc_hash::FxHashMap as HashMap;
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
+/// A free-set factorisation of `H`, shared between the searches that use it.
+pub type Factor = std::sync::Arc<Cholesky<f64, Dyn>>;
+
 /// Factorisations of `H` restricted to free sets, kept between solves of
 /// box QPs that share `H` (the correspondence search solves hundreds whose
 /// active sets mostly repeat). Holds at most `2 capacity` free sets, in two
 /// generations: when the newer fills, the older is dropped (the ones in use
 /// lately survive, as in a least-recently-used cache).
 pub struct FactorCache {
-    factors: HashMap<Vec<bool>, Cholesky<f64, Dyn>>,
-    older: HashMap<Vec<bool>, Cholesky<f64, Dyn>>,
+    factors: HashMap<Vec<bool>, Factor>,
+    older: HashMap<Vec<bool>, Factor>,
     capacity: usize,
     /// Factorisations computed (cache misses).
     pub factored: usize,
@@ -50,19 +53,71 @@ impl FactorCache {
         Self { factors: HashMap::default(), older: HashMap::default(), capacity: capacity.max(1), factored: 0, reused: 0 }
     }
 
-    fn get(&mut self, key: &[bool]) -> Option<&Cholesky<f64, Dyn>> {
+    fn get(&mut self, key: &[bool]) -> Option<Factor> {
         if !self.factors.contains_key(key) {
             let f = self.older.remove(key)?;
             self.insert(key.to_vec(), f);
         }
-        self.factors.get(key)
+        self.factors.get(key).cloned()
     }
 
-    fn insert(&mut self, key: Vec<bool>, f: Cholesky<f64, Dyn>) {
+    fn insert(&mut self, key: Vec<bool>, f: Factor) {
         if self.factors.len() >= self.capacity {
             self.older = std::mem::take(&mut self.factors);
         }
         self.factors.insert(key, f);
+    }
+}
+
+/// Where a box QP finds and keeps its free-set factorisations: a cache of
+/// its own, or one shared between threads ([`SharedFactors`]), locked
+/// only while a factorisation is looked up or put in, so searches on
+/// several threads share it without waiting on each other's solves.
+pub trait FactorStore {
+    /// The factorisation of the free set `key` (true: free), if kept.
+    fn fetch(&mut self, key: &[bool]) -> Option<Factor>;
+    /// Keeps a new factorisation.
+    fn keep(&mut self, key: Vec<bool>, factor: Factor);
+}
+
+impl FactorStore for FactorCache {
+    fn fetch(&mut self, key: &[bool]) -> Option<Factor> {
+        let f = self.get(key);
+        if f.is_some() {
+            self.reused += 1;
+        }
+        f
+    }
+
+    fn keep(&mut self, key: Vec<bool>, factor: Factor) {
+        self.factored += 1;
+        self.insert(key, factor);
+    }
+}
+
+/// `cache` lent for one call (a trait object's lifetime cannot shrink
+/// through `Option::as_deref_mut`).
+fn reborrow<'b>(cache: &'b mut Option<&mut dyn FactorStore>) -> Option<&'b mut dyn FactorStore> {
+    match cache {
+        Some(c) => Some(&mut **c),
+        None => None,
+    }
+}
+
+/// A [`FactorCache`] behind a mutex, as a [`FactorStore`]. A poisoned lock
+/// (a panic elsewhere while it was held) only costs the cache: the solve
+/// factors for itself.
+pub struct SharedFactors<'a>(pub &'a std::sync::Mutex<FactorCache>);
+
+impl FactorStore for SharedFactors<'_> {
+    fn fetch(&mut self, key: &[bool]) -> Option<Factor> {
+        self.0.lock().ok()?.fetch(key)
+    }
+
+    fn keep(&mut self, key: Vec<bool>, factor: Factor) {
+        if let Ok(mut c) = self.0.lock() {
+            c.keep(key, factor);
+        }
     }
 }
 
@@ -141,7 +196,7 @@ pub fn solve_box_qp_cached(
     lower: &[f64],
     upper: &[f64],
     start: &DVector<f64>,
-    cache: Option<&mut FactorCache>,
+    cache: Option<&mut dyn FactorStore>,
 ) -> Option<BoxQpSolution> {
     solve_inner(h, g, lower, upper, start, cache, 10 * g.len() + 50)
 }
@@ -152,11 +207,11 @@ fn solve_inner(
     lower: &[f64],
     upper: &[f64],
     start: &DVector<f64>,
-    mut cache: Option<&mut FactorCache>,
+    mut cache: Option<&mut dyn FactorStore>,
     primal_dual_iterations: usize,
 ) -> Option<BoxQpSolution> {
     let n = g.len();
-    let (pd, pd_steps) = match primal_dual(h, g, lower, upper, start, cache.as_deref_mut(), primal_dual_iterations) {
+    let (pd, pd_steps) = match primal_dual(h, g, lower, upper, start, reborrow(&mut cache), primal_dual_iterations) {
         Ok(s) => return Some(s),
         Err(last) => last,
     };
@@ -174,7 +229,7 @@ fn solve_inner(
                 continue;
             }
             let rhs = DVector::from_fn(free.len(), |a, _| -grad[free[a]]);
-            let p = free_solve(h, &state, &free, &rhs, cache.as_deref_mut())?;
+            let p = free_solve(h, &state, &free, &rhs, reborrow(&mut cache))?;
             let mut alpha = 1.0;
             let mut blocking = None;
             for (a, &i) in free.iter().enumerate() {
@@ -252,24 +307,21 @@ fn free_solve(
     state: &[Bound],
     free: &[usize],
     rhs: &DVector<f64>,
-    cache: Option<&mut FactorCache>,
+    cache: Option<&mut dyn FactorStore>,
 ) -> Option<DVector<f64>> {
     let key: Vec<bool> = state.iter().map(|&b| b == Bound::Free).collect();
     let mut cache = cache;
-    if let Some(c) = cache.as_deref_mut()
-        && let Some(f) = c.get(&key)
+    if let Some(c) = reborrow(&mut cache)
+        && let Some(f) = c.fetch(&key)
     {
-        let p = f.solve(rhs);
-        c.reused += 1;
-        return Some(p);
+        return Some(f.solve(rhs));
     }
     let hff = DMatrix::from_fn(free.len(), free.len(), |a, b| h[(free[a], free[b])]);
     match hff.clone().cholesky() {
         Some(f) => {
             let p = f.solve(rhs);
             if let Some(c) = cache {
-                c.factored += 1;
-                c.insert(key, f);
+                c.keep(key, std::sync::Arc::new(f));
             }
             Some(p)
         }
@@ -294,7 +346,7 @@ fn primal_dual(
     lower: &[f64],
     upper: &[f64],
     start: &DVector<f64>,
-    mut cache: Option<&mut FactorCache>,
+    mut cache: Option<&mut dyn FactorStore>,
     max_iterations: usize,
 ) -> std::result::Result<BoxQpSolution, (DVector<f64>, usize)> {
     let n = g.len();
@@ -319,7 +371,7 @@ fn primal_dual(
         if !free.is_empty() {
             let grad = gradient(h, &w, g);
             let rhs = DVector::from_fn(free.len(), |a, _| -grad[free[a]]);
-            let Some(p) = free_solve(h, &state, &free, &rhs, cache.as_deref_mut()) else {
+            let Some(p) = free_solve(h, &state, &free, &rhs, reborrow(&mut cache)) else {
                 return Err((w, it));
             };
             for (a, &i) in free.iter().enumerate() {
@@ -456,7 +508,7 @@ mod tests {
         for k in 0..60 {
             let g = DVector::from_fn(n, |_, _| 20.0 * rnd());
             let start = if k % 2 == 0 { DVector::zeros(n) } else { last.clone() };
-            let pd = primal_dual(&h, &g, &lo, &hi, &start, Some(&mut cache), 10 * n + 50);
+            let pd = primal_dual(&h, &g, &lo, &hi, &start, Some(&mut cache as &mut dyn FactorStore), 10 * n + 50);
             let Ok(pd) = pd else { panic!("problem {k}: block pivoting did not settle") };
             assert!(kkt_violation(&h, &g, &lo, &hi, &pd.w) < 1e-8, "problem {k}");
             let primal = solve_inner(&h, &g, &lo, &hi, &DVector::zeros(n), None, 0).unwrap();
@@ -478,7 +530,7 @@ mod tests {
         for _ in 0..100 {
             let g = DVector::from_fn(n, |_, _| 3.0 * rnd());
             let plain = solve_box_qp(&h, &g, &lo, &hi, &DVector::zeros(n)).unwrap();
-            let cached = solve_box_qp_cached(&h, &g, &lo, &hi, &last, Some(&mut cache)).unwrap();
+            let cached = solve_box_qp_cached(&h, &g, &lo, &hi, &last, Some(&mut cache as &mut dyn FactorStore)).unwrap();
             assert!((&plain.w - &cached.w).amax() < 1e-9);
             assert!(kkt_violation(&h, &g, &lo, &hi, &cached.w) < 1e-9);
             last = cached.w;

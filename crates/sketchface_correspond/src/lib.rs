@@ -849,7 +849,7 @@ pub fn bounded_fit(
     lin: &LinearFit,
     u: &DVector<f64>,
     start: &DVector<f64>,
-    cache: Option<&mut sketchface_core::box_qp::FactorCache>,
+    cache: Option<&mut dyn sketchface_core::box_qp::FactorStore>,
 ) -> Result<(sketchface_core::box_qp::BoxQpSolution, DVector<f64>)> {
     let g = matvec(&lin.h, u);
     let s = sketchface_core::box_qp::solve_box_qp_cached(&lin.h, &g, &lin.lower, &lin.upper, start, cache)
@@ -1258,7 +1258,7 @@ impl Model<'_> {
         pv: DVector<f64>,
         u: DVector<f64>,
         start: Option<&DVector<f64>>,
-        cache: &mut sketchface_core::box_qp::FactorCache,
+        cache: &mut dyn sketchface_core::box_qp::FactorStore,
     ) -> Result<(f64, Fitted, usize)> {
         let (s, f) = bounded_fit(&self.lin, &u, start.unwrap_or(&u), Some(cache))?;
         let fitted: Vec<Vec3> = (0..p.len()).map(|k| Vec3::new(f[3 * k], f[3 * k + 1], f[3 * k + 2])).collect();
@@ -1460,10 +1460,13 @@ pub fn fast_search_with(
         layout,
         beta: settings.beta,
     };
+    // The fit's shared cache, locked only per lookup: the regions'
+    // searches may run on several threads (the pipeline's speculative
+    // passes) and share it.
     let shared = problem.fit.factor_cache();
     let mut own = sketchface_core::box_qp::FactorCache::new(512);
-    let mut guard = shared.as_ref().and_then(|m| m.lock().ok());
-    let factors = match guard.as_deref_mut() {
+    let mut locked = shared.as_deref().map(sketchface_core::box_qp::SharedFactors);
+    let factors: &mut dyn sketchface_core::box_qp::FactorStore = match locked.as_mut() {
         Some(f) => f,
         None => &mut own,
     };

@@ -276,6 +276,19 @@ pub struct Session {
     registry: Registry,
     /// Everything a warm edit reuses, keyed by what it depends on.
     caches: stages::Caches,
+    /// Whether the search's passes run regions speculatively in parallel
+    /// ([`Session::set_speculative`]).
+    speculative: bool,
+    speculation: Speculation,
+}
+
+/// What the search's speculative passes did over a session's runs: region
+/// searches run against guessed targets whose guess held (their answers
+/// taken) and whose guess did not (searched again).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Speculation {
+    pub taken: usize,
+    pub wasted: usize,
 }
 
 fn ms(t: Instant) -> f64 {
@@ -285,7 +298,21 @@ fn ms(t: Instant) -> f64 {
 impl Session {
     /// A session resolving strategies and deformers in `registry`.
     pub fn new(registry: Registry) -> Self {
-        Self { registry, caches: stages::Caches::default() }
+        Self { registry, caches: stages::Caches::default(), speculative: true, speculation: Speculation::default() }
+    }
+
+    /// Whether each search pass runs the regions after one whose answer
+    /// is known at once, on the rayon pool, against guessed targets (on by
+    /// default). The answers are the same either way (a guessed search is
+    /// taken only when its guess was exact); off, the regions go strictly
+    /// in turn, as measured against.
+    pub fn set_speculative(&mut self, on: bool) {
+        self.speculative = on;
+    }
+
+    /// What the speculative passes did so far.
+    pub fn speculation(&self) -> Speculation {
+        self.speculation
     }
 
     fn check(job: &Job) -> Result<()> {
@@ -369,8 +396,10 @@ impl Session {
         });
         let assignment = match held {
             Some((k, held)) => stages::correspond_one(strategy.as_ref(), job, &eff, &landmarks, &search, &lifted, k, held)?,
-            None => stages::correspond(strategy.as_ref(), job, &eff, &landmarks, &search, &lifted, progress)?,
+            None => stages::correspond(strategy.as_ref(), job, &eff, &landmarks, &search, &lifted, progress, self.speculative)?,
         };
+        self.speculation.taken += assignment.speculation.taken;
+        self.speculation.wasted += assignment.speculation.wasted;
         let found_search = Arc::new(HeldSearch {
             regions: eff.iter().map(|r| (r.name.clone(), r.chain.vertices.len())).collect(),
             targets: assignment.targets.clone(),

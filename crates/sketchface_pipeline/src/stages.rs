@@ -319,6 +319,8 @@ pub struct Assignment {
     pub pixels: Vec<Vec2>,
     /// Each region's correspondence.
     pub found: Vec<Correspondence>,
+    /// What the speculative passes did.
+    pub speculation: crate::Speculation,
 }
 
 /// A lifted stroke as the search sees it: on the image plane when the
@@ -376,6 +378,16 @@ fn search_region(
     }
 }
 
+/// What a region's turn in a pass came to.
+enum Step {
+    /// Its second search would hold what its first held: not searched.
+    Skipped,
+    /// The same first-pass problem as a kept search: its answer.
+    Kept(Correspondence),
+    /// Searched; in the first pass, with the problem to keep it under.
+    Searched(Correspondence, Option<FirstSearch>),
+}
+
 /// Where a region's search starts.
 #[derive(Clone, Copy)]
 enum Start<'a> {
@@ -401,12 +413,14 @@ pub fn correspond(
     fit: &SearchFit,
     lifted: &Lifted,
     progress: &dyn Progress,
+    speculative: bool,
 ) -> Result<Assignment> {
     let p0 = &job.rig.neutral.positions;
     let strokes: Vec<LiftedStroke> = lifted.strokes.iter().map(|l| searched_stroke(fit, l)).collect();
     let mut targets: Vec<Vec3> = landmarks.all.iter().map(|&v| fit.seen(&p0[v as usize])).collect();
     let mut found: Vec<Option<Correspondence>> = vec![None; regions.len()];
     let mut seen_at: Vec<Vec<Vec3>> = vec![Vec::new(); regions.len()];
+    let mut speculation = crate::Speculation::default();
     // One region's search, the others held at `held`.
     // The second pass starts each region from its first pass's answer
     // (`CorrespondenceStrategy::correspond_again`).
@@ -435,34 +449,104 @@ pub fn correspond(
                 found[k] = Some(c);
             }
         } else {
-            for (k, r) in regions.iter().enumerate() {
-                // A second search with the same held targets (a job of one
-                // region, or nothing else moved) would find the same answer.
-                let span = landmarks.span(k, r);
-                let held_same = || (0..targets.len()).all(|i| span.contains(&i) || seen_at[k][i] == targets[i]);
-                if pass == 1 && held_same() {
-                    continue;
+            // In turn (Gauss-Seidel), each region against the targets the
+            // regions before it just chose, but run speculatively: the
+            // regions after one whose answer is known search at once, on
+            // the rayon pool, against a guess of what the regions between
+            // will choose (in the first pass, what they chose in the last
+            // run, kept with their searches; in the second, their first
+            // answers, which the second pass mostly keeps). A guessed
+            // search is taken only when the targets it held are, exactly,
+            // those the regions before it then chose, so every answer is
+            // the sequential one's; where a guess was wrong, the regions
+            // from there search again.
+            let n = regions.len();
+            let guesses: Vec<Option<Vec<Vec3>>> = (0..n)
+                .map(|k| {
+                    if pass == 0 {
+                        let m = fit.first_searches.lock().ok()?;
+                        m.iter().find(|(x, _)| x.region == k && x.name == regions[k].name).map(|(_, c)| c.targets.clone())
+                    } else {
+                        Some(targets[landmarks.span(k, &regions[k])].to_vec())
+                    }
+                })
+                .collect();
+            // Region `k` against `held`: skipped (its second search would
+            // hold what its first held), kept (the same first-pass problem
+            // as a kept search), or searched.
+            let attempt = |k: usize, held: &[Vec3], seen_at: &[Vec<Vec3>], found: &[Option<Correspondence>]| -> Result<Step> {
+                let span = landmarks.span(k, &regions[k]);
+                if pass == 1 {
+                    if (0..held.len()).all(|i| span.contains(&i) || seen_at[k][i] == held[i]) {
+                        return Ok(Step::Skipped);
+                    }
+                    return Ok(Step::Searched(search(k, held, found[k].as_ref())?, None));
                 }
-                seen_at[k] = targets.clone();
-                let c = if pass == 0 {
-                    let key = FirstSearch {
-                        region: k,
-                        strategy: job.strategy.clone(),
-                        params: job.strategy_params.clone(),
-                        name: r.name.clone(),
-                        chain: r.chain.clone(),
-                        partial: r.partial,
-                        stroke: strokes[k].clone(),
-                        held: targets.clone(),
-                        length_scale: job.rig.length_scale(),
-                    };
-                    let kept = fit.first_searches.lock().ok().and_then(|m| m.iter().find(|(x, _)| *x == key).map(|(_, c)| c.clone()));
-                    match kept {
-                        Some(c) => c,
-                        None => {
-                            let c = search(k, &targets, None)?;
-                            if let Ok(mut m) = fit.first_searches.lock() {
-                                m.retain(|(x, _)| x.region != k || x.name != key.name);
+                let r = &regions[k];
+                let key = FirstSearch {
+                    region: k,
+                    strategy: job.strategy.clone(),
+                    params: job.strategy_params.clone(),
+                    name: r.name.clone(),
+                    chain: r.chain.clone(),
+                    partial: r.partial,
+                    stroke: strokes[k].clone(),
+                    held: held.to_vec(),
+                    length_scale: job.rig.length_scale(),
+                };
+                let kept = fit.first_searches.lock().ok().and_then(|m| m.iter().find(|(x, _)| *x == key).map(|(_, c)| c.clone()));
+                Ok(match kept {
+                    Some(c) => Step::Kept(c),
+                    None => Step::Searched(search(k, held, None)?, Some(key)),
+                })
+            };
+            // The first pass's region `k` may be the edited one, whose new
+            // answer the regions after it build on: it goes alone, then
+            // the regions after it together; the second pass's regions go
+            // together from the start.
+            let mut speculate = speculative && pass == 1;
+            let mut k = 0;
+            while k < n {
+                let mut batch: Vec<(usize, Vec<Vec3>)> = vec![(k, targets.clone())];
+                let mut kept_alone = false;
+                if speculate {
+                    let mut guessed = targets.clone();
+                    for j in k + 1..n {
+                        let Some(g) = &guesses[j - 1] else { break };
+                        guessed[landmarks.span(j - 1, &regions[j - 1])].copy_from_slice(g);
+                        batch.push((j, guessed.clone()));
+                    }
+                }
+                let steps: Vec<Result<Step>> = if batch.len() == 1 {
+                    let step = attempt(k, &batch[0].1, &seen_at, &found);
+                    // Alone, the first pass goes on in turn while a kept
+                    // search answers (the regions before an edited one):
+                    // the first region searched is the one the regions
+                    // after it must see.
+                    kept_alone = pass == 0 && matches!(step, Ok(Step::Kept(_)));
+                    vec![step]
+                } else {
+                    use rayon::prelude::*;
+                    batch.par_iter().map(|(j, held)| attempt(*j, held, &seen_at, &found)).collect()
+                };
+                let guessed = batch.len() - 1;
+                for (at, ((j, held), step)) in batch.into_iter().zip(steps).enumerate() {
+                    if at > 0 && held != targets {
+                        // A guess was wrong: region `j` goes on from the
+                        // targets the regions before it chose.
+                        speculation.wasted += guessed + 1 - at;
+                        break;
+                    }
+                    if at > 0 {
+                        speculation.taken += 1;
+                    }
+                    k = j + 1;
+                    let c = match step? {
+                        Step::Skipped => continue,
+                        Step::Kept(c) => c,
+                        Step::Searched(c, key) => {
+                            if let (Some(key), Ok(mut m)) = (key, fit.first_searches.lock()) {
+                                m.retain(|(x, _)| x.region != j || x.name != key.name);
                                 if m.len() >= FIRST_SEARCHES_KEPT {
                                     m.remove(0);
                                 }
@@ -470,12 +554,15 @@ pub fn correspond(
                             }
                             c
                         }
-                    }
-                } else {
-                    search(k, &targets, found[k].as_ref())?
-                };
-                targets[span].copy_from_slice(&c.targets);
-                found[k] = Some(c);
+                    };
+                    targets[landmarks.span(j, &regions[j])].copy_from_slice(&c.targets);
+                    seen_at[j] = held;
+                    found[j] = Some(c);
+                }
+                speculate = speculative && (pass == 1 || !speculate);
+                if pass == 0 && kept_alone {
+                    speculate = false;
+                }
             }
         }
         if progress.cancelled() {
@@ -485,7 +572,7 @@ pub fn correspond(
     let pixels = searched_pixels(job, fit, &targets);
     let found =
         found.into_iter().collect::<Option<Vec<_>>>().ok_or_else(|| Error::invalid("job", "a region was not solved", "report this bug"))?;
-    Ok(Assignment { targets, pixels, found })
+    Ok(Assignment { targets, pixels, found, speculation })
 }
 
 /// A preview's search: region `k` searched once, started from what `held`
@@ -517,7 +604,7 @@ pub fn correspond_one(
     let mut found = held.found.clone();
     found[k] = c;
     let pixels = searched_pixels(job, fit, &targets);
-    Ok(Assignment { targets, pixels, found })
+    Ok(Assignment { targets, pixels, found, speculation: crate::Speculation::default() })
 }
 
 /// F1's answer and the targets F2 pins the landmarks to.

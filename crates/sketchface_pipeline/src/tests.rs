@@ -376,3 +376,79 @@ fn an_edit_searches_again_only_from_the_region_it_changed() {
         assert_eq!(a.targets, b.targets, "{}", a.name);
     }
 }
+
+/// `correspond.fast` whose answer also depends, a little, on every held
+/// target (its first target moved by a millionth of the sum of `g0`): any
+/// guess that a region's answer stays as it was when another region moved
+/// is wrong.
+struct Nudged;
+
+impl CorrespondenceStrategy for Nudged {
+    fn id(&self) -> &'static str {
+        "test.nudged"
+    }
+    fn description(&self) -> &'static str {
+        "correspond.fast, its answer nudged by the held targets"
+    }
+    fn params(&self) -> &'static [sketchface_core::ParamSpec] {
+        sketchface_correspond_fast::PARAMS
+    }
+    fn correspond(&self, problem: &CorrespondenceProblem<'_>) -> Result<Correspondence> {
+        nudge(problem, sketchface_correspond_fast::Fast.correspond(problem)?)
+    }
+    fn correspond_again(&self, problem: &CorrespondenceProblem<'_>, previous: &Correspondence) -> Result<Correspondence> {
+        nudge(problem, sketchface_correspond_fast::Fast.correspond_again(problem, previous)?)
+    }
+}
+
+fn nudge(problem: &CorrespondenceProblem<'_>, mut c: Correspondence) -> Result<Correspondence> {
+    let g0 = problem.fit.linear().map_or(0.0, |l| l.g0.sum());
+    c.targets[0].x += 1e-6 * g0;
+    Ok(c)
+}
+
+#[test]
+fn speculative_passes_give_the_answers_of_regions_in_turn() {
+    // The demo's five regions, edited again and again (each stroke in
+    // turn, moved and bent by different amounts), in a session whose
+    // passes run regions speculatively and one whose regions go strictly
+    // in turn: every result equal bit for bit. With `correspond.fast` the
+    // guesses hold; with a strategy whose answers move with every held
+    // target they are wrong, searched again, and the results still equal.
+    for strategy in ["correspond.fast", "test.nudged"] {
+        let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+        let mut job = demo::demo_job(Arc::clone(&rig), sketchface_rig_builtin::builtin_camera());
+        job.strategy = strategy.into();
+        let session = || {
+            let mut reg = registry();
+            reg.register_correspondence(Arc::new(Nudged));
+            Session::new(reg)
+        };
+        let mut speculative = session();
+        let mut in_turn = session();
+        in_turn.set_speculative(false);
+        for edit in 0..12usize {
+            let k = (edit * 3) % job.regions.len();
+            let n = job.regions[k].stroke.points.len() as f64;
+            for (i, p) in job.regions[k].stroke.points.iter_mut().enumerate() {
+                let t = i as f64 / n;
+                p.y += [4.0, -6.5, 2.5][edit % 3] * (std::f64::consts::PI * t).sin();
+                p.x += [1.5, -0.5, 0.0, 3.0][edit % 4];
+            }
+            let a = speculative.run(&job, &NoProgress).unwrap();
+            let b = in_turn.run(&job, &NoProgress).unwrap();
+            assert_eq!(a.weights, b.weights, "{strategy}, edit {edit}");
+            assert_eq!(a.positions, b.positions, "{strategy}, edit {edit}");
+            for (x, y) in a.regions.iter().zip(&b.regions) {
+                assert_eq!(x.targets, y.targets, "{strategy}, edit {edit}: {}", x.name);
+            }
+        }
+        let s = speculative.speculation();
+        if strategy == "test.nudged" {
+            assert!(s.wasted > 0, "{strategy}: {s:?}");
+        } else {
+            assert!(s.taken > 0, "{strategy}: {s:?}");
+        }
+        assert_eq!(in_turn.speculation(), Speculation::default());
+    }
+}

@@ -10,6 +10,10 @@
 //! unnecessary, active-set steps, and the median correspondence time; and
 //! whether every search chose what the first lever set chose. `--levers`
 //! runs only the lever sets of those indices (0 the code before).
+//! `--speculation` compares instead two sessions with the default levers:
+//! the regions strictly in turn, and the pipeline's speculative passes
+//! (regions after a known answer searched at once on the rayon pool);
+//! the results must be equal, bit for bit.
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
@@ -114,8 +118,14 @@ fn main() {
         only = args.get(i + 1).map(|s| s.split(',').filter_map(|x| x.parse().ok()).collect());
         args.drain(i..(i + 2).min(args.len()));
     }
-    let levers: Vec<(&str, FastOptions)> =
-        LEVERS.iter().enumerate().filter(|(i, _)| only.as_ref().is_none_or(|o| o.contains(i))).map(|(_, l)| *l).collect();
+    let speculation = args.iter().any(|a| a == "--speculation");
+    args.retain(|a| a != "--speculation");
+    // (name, levers, whether the passes speculate)
+    let levers: Vec<(&str, FastOptions, bool)> = if speculation {
+        vec![("default levers, regions strictly in turn", IN_ORDER, false), ("default levers, speculative passes", IN_ORDER, true)]
+    } else {
+        LEVERS.iter().enumerate().filter(|(i, _)| only.as_ref().is_none_or(|o| o.contains(i))).map(|(_, (n, o))| (*n, *o, true)).collect()
+    };
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let jobs: Vec<PathBuf> =
         if args.is_empty() { vec![root.join("examples/ict-surprised/job.rhai")] } else { args.iter().map(PathBuf::from).collect() };
@@ -145,11 +155,13 @@ fn main() {
         }
         let mut sessions: Vec<(Arc<Recorder>, sketchface_pipeline::Session)> = levers
             .iter()
-            .map(|(_, options)| {
+            .map(|(_, options, speculative)| {
                 let rec = Arc::new(Recorder { options: *options, log: Mutex::new(Vec::new()) });
                 let mut registry = sketchface::default_registry();
                 registry.register_correspondence(rec.clone());
-                (rec, sketchface_pipeline::Session::new(registry))
+                let mut session = sketchface_pipeline::Session::new(registry);
+                session.set_speculative(*speculative);
+                (rec, session)
             })
             .collect();
         // Cold runs (not counted).
@@ -161,6 +173,7 @@ fn main() {
             rec.log.lock().map(|mut l| l.clear()).ok();
         }
         let mut times: Vec<Vec<f64>> = vec![Vec::new(); sessions.len()];
+        let mut results_equal = true;
         for k in 0..edits {
             let Some(region) = job.regions.get_mut(edited) else {
                 eprintln!("{}: no region {edited}", path.display());
@@ -169,9 +182,16 @@ fn main() {
             for p in &mut region.stroke.points {
                 p.y += if k % 2 == 0 { 0.5 } else { -0.5 };
             }
+            let mut first: Option<Vec<f64>> = None;
             for (i, (_, s)) in sessions.iter_mut().enumerate() {
                 match s.run(&job, &NoProgress) {
-                    Ok(r) => times[i].push(r.timings.correspond_ms),
+                    Ok(r) => {
+                        times[i].push(r.timings.correspond_ms);
+                        match &first {
+                            Some(w) => results_equal &= *w == r.weights,
+                            None => first = Some(r.weights),
+                        }
+                    }
                     Err(e) => {
                         eprintln!("{}: {e}", path.display());
                         return;
@@ -179,10 +199,11 @@ fn main() {
                 }
             }
         }
-        println!("{} ({} warm edits)", path.display(), edits);
+        println!("{} ({} warm edits, region {edited} edited)", path.display(), edits);
+        println!("  every session's weights equal after every edit: {results_equal}");
         let logs: Vec<Vec<(String, FastSearch)>> =
             sessions.iter().map(|(r, _)| r.log.lock().map(|l| l.clone()).unwrap_or_default()).collect();
-        for (i, (name, _)) in levers.iter().enumerate() {
+        for (i, (name, _, _)) in levers.iter().enumerate() {
             let same = logs[i].len() == logs[0].len()
                 && logs[i]
                     .iter()
@@ -192,6 +213,10 @@ fn main() {
             let median = times[i].get(times[i].len() / 2).copied().unwrap_or(f64::NAN);
             let fastest = times[i].first().copied().unwrap_or(f64::NAN);
             println!("  {name}: correspond median {median:.1} ms a run, fastest {fastest:.1}; same choices as the first: {same}");
+            let sp = sessions[i].1.speculation();
+            if sp != Default::default() {
+                println!("    speculative searches: {} taken, {} guessed wrong (searched again)", sp.taken, sp.wasted);
+            }
             let mut regions: Vec<String> = Vec::new();
             for (r, _) in &logs[i] {
                 if !regions.contains(r) {
