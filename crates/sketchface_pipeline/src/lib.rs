@@ -298,14 +298,17 @@ fn ms(t: Instant) -> f64 {
 impl Session {
     /// A session resolving strategies and deformers in `registry`.
     pub fn new(registry: Registry) -> Self {
-        Self { registry, caches: stages::Caches::default(), speculative: true, speculation: Speculation::default() }
+        Self { registry, caches: stages::Caches::default(), speculative: false, speculation: Speculation::default() }
     }
 
     /// Whether each search pass runs the regions after one whose answer
-    /// is known at once, on the rayon pool, against guessed targets (on by
-    /// default). The answers are the same either way (a guessed search is
-    /// taken only when its guess was exact); off, the regions go strictly
-    /// in turn, as measured against.
+    /// is known at once, on the rayon pool, against guessed targets (off
+    /// by default). The answers are the same either way: a guessed search
+    /// is taken only when its guess was exact. Measured on this project's
+    /// 2-core machine (BENCHMARKS.md, issue 23) it is no faster: the
+    /// searches slow each other by about 1.45x when two run at once, and
+    /// the region edited is searched alone; it is here for machines with
+    /// more cores, and for measuring.
     pub fn set_speculative(&mut self, on: bool) {
         self.speculative = on;
     }

@@ -241,6 +241,9 @@ pub struct SearchFit {
     /// problems of the regions before it unchanged, and those are not
     /// searched again.
     first_searches: Arc<Mutex<Vec<(FirstSearch, Correspondence)>>>,
+    /// The last run's targets per region (index, name, first answer,
+    /// final answer): the second pass's guesses.
+    last_targets: Arc<Mutex<Vec<LastTargets>>>,
 }
 
 /// Everything a region's first-pass search (from scratch) depends on
@@ -260,6 +263,10 @@ struct FirstSearch {
     held: Vec<Vec3>,
     length_scale: f64,
 }
+
+/// A region's targets in the last run: its index and name, its first
+/// answer, its final one.
+type LastTargets = (usize, String, Vec<Vec3>, Vec<Vec3>);
 
 /// First-pass searches kept: two jobs' worth of ICT's five regions.
 const FIRST_SEARCHES_KEPT: usize = 10;
@@ -305,7 +312,14 @@ pub fn search_fit(caches: &mut Caches, fit: &dyn Fit, job: &Job, landmarks: &Lan
     let joint: Arc<dyn PreparedFit> = Arc::from(fit.prepare(&FitSetup { rig, landmarks: all, targets, params: &job.f1_params })?);
     let lin = joint.linear().map(Arc::new);
     let factors = Arc::new(Mutex::new(FactorCache::new(FACTOR_CACHE_CAPACITY)));
-    let found = SearchFit { plane, joint, lin, factors, first_searches: Arc::new(Mutex::new(Vec::new())) };
+    let found = SearchFit {
+        plane,
+        joint,
+        lin,
+        factors,
+        first_searches: Arc::new(Mutex::new(Vec::new())),
+        last_targets: Arc::new(Mutex::new(Vec::new())),
+    };
     caches.search = Some((key, found.clone()));
     Ok(found)
 }
@@ -385,7 +399,7 @@ enum Step {
     /// The same first-pass problem as a kept search: its answer.
     Kept(Correspondence),
     /// Searched; in the first pass, with the problem to keep it under.
-    Searched(Correspondence, Option<FirstSearch>),
+    Searched(Correspondence, Option<Box<FirstSearch>>),
 }
 
 /// Where a region's search starts.
@@ -401,10 +415,13 @@ enum Start<'a> {
 /// The correspondence search, two passes over the regions, each with the
 /// others held at their current targets. A region's second search is
 /// skipped when the targets it holds are those of its first (one region,
-/// or nothing else moved): it would find the same answer.
+/// or nothing else moved): it would find the same answer. With
+/// `speculative`, regions run speculatively in parallel
+/// ([`crate::Session::set_speculative`]), with the same answers.
 ///
 /// # Errors
 /// A strategy's error, or [`Error::Cancelled`].
+#[allow(clippy::too_many_arguments)]
 pub fn correspond(
     strategy: &dyn CorrespondenceStrategy,
     job: &Job,
@@ -421,6 +438,7 @@ pub fn correspond(
     let mut found: Vec<Option<Correspondence>> = vec![None; regions.len()];
     let mut seen_at: Vec<Vec<Vec3>> = vec![Vec::new(); regions.len()];
     let mut speculation = crate::Speculation::default();
+    let mut first_answers: Vec<Vec<Vec3>> = Vec::new();
     // One region's search, the others held at `held`.
     // The second pass starts each region from its first pass's answer
     // (`CorrespondenceStrategy::correspond_again`).
@@ -467,7 +485,18 @@ pub fn correspond(
                         let m = fit.first_searches.lock().ok()?;
                         m.iter().find(|(x, _)| x.region == k && x.name == regions[k].name).map(|(_, c)| c.targets.clone())
                     } else {
-                        Some(targets[landmarks.span(k, &regions[k])].to_vec())
+                        // What the last run's second pass chose for it
+                        // when its first answer is the last run's (an
+                        // edit of another stroke mostly leaves it), else
+                        // its first answer.
+                        let span = landmarks.span(k, &regions[k]);
+                        let first = &targets[span.clone()];
+                        let last = fit.last_targets.lock().ok().and_then(|m| {
+                            m.iter()
+                                .find(|(i, name, f, _)| *i == k && *name == regions[k].name && f.as_slice() == first)
+                                .map(|(_, _, _, t)| t.clone())
+                        });
+                        Some(last.unwrap_or_else(|| targets[span].to_vec()))
                     }
                 })
                 .collect();
@@ -497,7 +526,7 @@ pub fn correspond(
                 let kept = fit.first_searches.lock().ok().and_then(|m| m.iter().find(|(x, _)| *x == key).map(|(_, c)| c.clone()));
                 Ok(match kept {
                     Some(c) => Step::Kept(c),
-                    None => Step::Searched(search(k, held, None)?, Some(key)),
+                    None => Step::Searched(search(k, held, None)?, Some(Box::new(key))),
                 })
             };
             // The first pass's region `k` may be the edited one, whose new
@@ -550,7 +579,7 @@ pub fn correspond(
                                 if m.len() >= FIRST_SEARCHES_KEPT {
                                     m.remove(0);
                                 }
-                                m.push((key, c.clone()));
+                                m.push((*key, c.clone()));
                             }
                             c
                         }
@@ -565,9 +594,19 @@ pub fn correspond(
                 }
             }
         }
+        if pass == 0 {
+            first_answers = regions.iter().enumerate().map(|(k, r)| targets[landmarks.span(k, r)].to_vec()).collect();
+        }
         if progress.cancelled() {
             return Err(Error::Cancelled);
         }
+    }
+    if let Ok(mut m) = fit.last_targets.lock() {
+        *m = regions
+            .iter()
+            .enumerate()
+            .filter_map(|(k, r)| Some((k, r.name.clone(), first_answers.get(k)?.clone(), targets[landmarks.span(k, r)].to_vec())))
+            .collect();
     }
     let pixels = searched_pixels(job, fit, &targets);
     let found =

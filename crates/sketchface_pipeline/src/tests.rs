@@ -425,8 +425,8 @@ fn speculative_passes_give_the_answers_of_regions_in_turn() {
             Session::new(reg)
         };
         let mut speculative = session();
+        speculative.set_speculative(true);
         let mut in_turn = session();
-        in_turn.set_speculative(false);
         for edit in 0..12usize {
             let k = (edit * 3) % job.regions.len();
             let n = job.regions[k].stroke.points.len() as f64;

@@ -26,6 +26,8 @@ use sketchface::correspond::{FastOptions, FastSearch, Layout, Settings, fast_sea
 struct Recorder {
     options: FastOptions,
     log: Mutex<Vec<(String, FastSearch)>>,
+    /// Per search: region, from scratch (else again), milliseconds.
+    times: Mutex<Vec<(String, bool, f64)>>,
 }
 
 impl CorrespondenceStrategy for Recorder {
@@ -53,7 +55,12 @@ impl Recorder {
         let layout = Layout::new(problem, settings.spacing)?;
         let (stride, seeds) = search_params(self.id(), problem, &layout)?;
         let starts = previous.map(|p| layout.anchors_near(&p.stroke_positions)).unwrap_or_default();
+        let t = std::time::Instant::now();
         let s = fast_search_with(problem, &layout, &settings, stride, seeds, self.options, &starts)?;
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        if let Ok(mut times) = self.times.lock() {
+            times.push((problem.region.to_owned(), previous.is_none(), ms));
+        }
         self.log
             .lock()
             .map_err(|_| sketchface::core::Error::invalid("search_stats", "poisoned", "rerun"))?
@@ -156,7 +163,7 @@ fn main() {
         let mut sessions: Vec<(Arc<Recorder>, sketchface_pipeline::Session)> = levers
             .iter()
             .map(|(_, options, speculative)| {
-                let rec = Arc::new(Recorder { options: *options, log: Mutex::new(Vec::new()) });
+                let rec = Arc::new(Recorder { options: *options, log: Mutex::new(Vec::new()), times: Mutex::new(Vec::new()) });
                 let mut registry = sketchface::default_registry();
                 registry.register_correspondence(rec.clone());
                 let mut session = sketchface_pipeline::Session::new(registry);
@@ -171,6 +178,7 @@ fn main() {
                 return;
             }
             rec.log.lock().map(|mut l| l.clear()).ok();
+            rec.times.lock().map(|mut l| l.clear()).ok();
         }
         let mut times: Vec<Vec<f64>> = vec![Vec::new(); sessions.len()];
         let mut results_equal = true;
@@ -213,6 +221,33 @@ fn main() {
             let median = times[i].get(times[i].len() / 2).copied().unwrap_or(f64::NAN);
             let fastest = times[i].first().copied().unwrap_or(f64::NAN);
             println!("  {name}: correspond median {median:.1} ms a run, fastest {fastest:.1}; same choices as the first: {same}");
+            if speculation {
+                // The regions' searches one by one: what a machine with a
+                // core per region would take, every guess right (the
+                // first region alone, then the others' first searches at
+                // once, then every second search at once).
+                let times = sessions[i].0.times.lock().map(|t| t.clone()).unwrap_or_default();
+                let median = |region: &str, scratch: bool| {
+                    let mut v: Vec<f64> = times.iter().filter(|(r, s, _)| r == region && *s == scratch).map(|x| x.2).collect();
+                    v.sort_by(f64::total_cmp);
+                    v.get(v.len() / 2).copied().unwrap_or(0.0)
+                };
+                let names: Vec<String> = job.regions.iter().map(|r| r.name.clone()).collect();
+                let mut line = String::new();
+                for n in &names {
+                    line += &format!(" {n} {:.2}/{:.2}", median(n, true), median(n, false));
+                }
+                println!("    median search ms, from scratch/again:{line}");
+                let edited_first = median(&names[edited], true);
+                let rest_first = names.iter().enumerate().filter(|(k, _)| *k > edited).map(|(_, n)| median(n, true)).fold(0.0, f64::max);
+                let again = names.iter().map(|n| median(n, false)).fold(0.0, f64::max);
+                let serial: f64 = names.iter().enumerate().filter(|(k, _)| *k >= edited).map(|(_, n)| median(n, true)).sum::<f64>()
+                    + names.iter().map(|n| median(n, false)).sum::<f64>();
+                println!(
+                    "    in turn {serial:.1} ms of searches; a core per region, every guess right: {:.1} ms ({edited_first:.1} + {rest_first:.1} + {again:.1})",
+                    edited_first + rest_first + again
+                );
+            }
             let sp = sessions[i].1.speculation();
             if sp != Default::default() {
                 println!("    speculative searches: {} taken, {} guessed wrong (searched again)", sp.taken, sp.wasted);
