@@ -131,6 +131,32 @@ pub fn painter_triangles(
     (vertices, order.into_iter().map(|(_, t)| t).collect())
 }
 
+/// `x.floor()`, inline: on the baseline x86-64 target (no SSE4.1) `floor`
+/// and `ceil` are calls into libm, a quarter of a render's time at the
+/// monitor's sizes (measured, BENCHMARKS.md issue 23). Exact for every
+/// value: those beyond 2^52 (and infinities, NaN) are already whole and
+/// go to `floor` itself.
+#[inline(always)]
+fn floor(x: f64) -> f64 {
+    if x.abs() < 4_503_599_627_370_496.0 {
+        let t = x as i64 as f64;
+        if t > x { t - 1.0 } else { t }
+    } else {
+        x.floor()
+    }
+}
+
+/// `x.ceil()`, inline, as [`floor`].
+#[inline(always)]
+fn ceil(x: f64) -> f64 {
+    if x.abs() < 4_503_599_627_370_496.0 {
+        let t = x as i64 as f64;
+        if t < x { t + 1.0 } else { t }
+    } else {
+        x.ceil()
+    }
+}
+
 /// Renders triangles (#T by 3 indices into `positions`) seen by `camera`.
 /// `colors`, when given, holds one colour per vertex and replaces
 /// `style.color`.
@@ -161,10 +187,10 @@ pub fn render(camera: &Camera, positions: &[Vec3], triangles: &[[u32; 3]], color
         if area.abs() < 1e-12 {
             continue;
         }
-        let x0 = pa.x.min(pb.x).min(pc.x).floor().max(0.0) as i64;
-        let x1 = pa.x.max(pb.x).max(pc.x).ceil().min(w as f64 - 1.0) as i64;
-        let y0 = pa.y.min(pb.y).min(pc.y).floor().max(0.0) as i64;
-        let y1 = pa.y.max(pb.y).max(pc.y).ceil().min(h as f64 - 1.0) as i64;
+        let x0 = floor(pa.x.min(pb.x).min(pc.x)).max(0.0) as i64;
+        let x1 = ceil(pa.x.max(pb.x).max(pc.x)).min(w as f64 - 1.0) as i64;
+        let y0 = floor(pa.y.min(pb.y).min(pc.y)).max(0.0) as i64;
+        let y1 = ceil(pa.y.max(pb.y).max(pc.y)).min(h as f64 - 1.0) as i64;
         // The barycentric weights are affine in the pixel centre; per row,
         // only the span where all three can be >= 0 is visited (a pixel
         // of margin each side; the exact test below decides).
@@ -180,9 +206,9 @@ pub fn render(camera: &Camera, positions: &[Vec3], triangles: &[[u32; 3]], color
             let (mut lo, mut hi) = (x0 as f64, x1 as f64);
             for (sl, t) in rows {
                 if sl > 0.0 {
-                    lo = lo.max((-t / sl - 0.5).floor() - 1.0);
+                    lo = lo.max(floor(-t / sl - 0.5) - 1.0);
                 } else if sl < 0.0 {
-                    hi = hi.min((-t / sl - 0.5).ceil() + 1.0);
+                    hi = hi.min(ceil(-t / sl - 0.5) + 1.0);
                 } else if t < 0.0 {
                     hi = lo - 1.0;
                 }
@@ -364,6 +390,23 @@ pub fn save_png(img: &RgbImage, path: &Path) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn inline_floor_and_ceil_equal_the_standard_ones() {
+        let mut xs =
+            vec![0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.5, -2.5, 1e-300, -1e-300, 4.5e15, -4.5e15, 4.503599627370497e15, 1e300, -1e300];
+        xs.extend([f64::INFINITY, f64::NEG_INFINITY, f64::MAX, f64::MIN, 0.49999999999999994, -0.49999999999999994]);
+        let mut v = 0.37f64;
+        for _ in 0..10_000 {
+            v = (v * 7919.0 + 0.123).fract();
+            xs.push((v - 0.5) * 4096.0);
+        }
+        for x in xs {
+            assert_eq!(floor(x), x.floor(), "{x}");
+            assert_eq!(ceil(x), x.ceil(), "{x}");
+        }
+        assert!(floor(f64::NAN).is_nan() && ceil(f64::NAN).is_nan());
+    }
 
     #[test]
     fn text_is_drawn_inside_its_box() {
