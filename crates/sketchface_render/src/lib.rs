@@ -110,7 +110,7 @@ pub fn painter_triangles(
             depth.push(d);
             let front = -n.dot(&fwd) >= 0.0;
             let base = if front { colors.map_or(style.color, |cs| cs[v]) } else { style.inside };
-            (q, lighting.shade(base, n, front).map(|x| (x.clamp(0.0, 1.0) * 255.0).round() as u8))
+            (q, lighting.shade(base, n, front).map(to_byte))
         })
         .collect::<Vec<_>>();
     let (w, h) = (camera.width as f64, camera.height as f64);
@@ -144,6 +144,20 @@ fn floor(x: f64) -> f64 {
     } else {
         x.floor()
     }
+}
+
+/// A colour channel in `0..=1` (clamped) as a byte, rounded half away
+/// from zero: `(x.clamp(0, 1) * 255).round() as u8`, inline (`roundf` is
+/// a libm call on the baseline target, three a pixel). Exact: below 2^23
+/// the fraction `v - trunc(v)` of an `f32` is exact.
+#[inline(always)]
+fn to_byte(x: f32) -> u8 {
+    let v = x.clamp(0.0, 1.0) * 255.0;
+    if v.is_nan() {
+        return 0;
+    }
+    let t = v as u32;
+    (if v - t as f32 >= 0.5 { t + 1 } else { t }) as u8
 }
 
 /// `x.ceil()`, inline, as [`floor`].
@@ -270,7 +284,7 @@ pub fn render(camera: &Camera, positions: &[Vec3], triangles: &[[u32; 3]], color
                 }
             }
             let n = (ss * ss) as f32;
-            img.put_pixel(x, y, Rgb(acc.map(|c| ((c / n).clamp(0.0, 1.0) * 255.0).round() as u8)));
+            img.put_pixel(x, y, Rgb(acc.map(|c| to_byte(c / n))));
         }
     }
     img
@@ -392,7 +406,7 @@ pub fn save_png(img: &RgbImage, path: &Path) -> Result<()> {
 mod tests {
 
     #[test]
-    fn inline_floor_and_ceil_equal_the_standard_ones() {
+    fn inline_floor_ceil_and_rounding_equal_the_standard_ones() {
         let mut xs =
             vec![0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.5, -2.5, 1e-300, -1e-300, 4.5e15, -4.5e15, 4.503599627370497e15, 1e300, -1e300];
         xs.extend([f64::INFINITY, f64::NEG_INFINITY, f64::MAX, f64::MIN, 0.49999999999999994, -0.49999999999999994]);
@@ -406,6 +420,18 @@ mod tests {
             assert_eq!(ceil(x), x.ceil(), "{x}");
         }
         assert!(floor(f64::NAN).is_nan() && ceil(f64::NAN).is_nan());
+        let mut c = -0.25f32;
+        while c < 1.25 {
+            for x in [c, f32::from_bits(c.to_bits() + 1), f32::from_bits(c.to_bits().saturating_sub(1))] {
+                assert_eq!(to_byte(x), (x.clamp(0.0, 1.0) * 255.0).round() as u8, "{x}");
+            }
+            c += 1.0 / 4096.0;
+        }
+        for k in 0..=255u32 {
+            let half = (k as f32 + 0.5) / 255.0;
+            assert_eq!(to_byte(half), (half.clamp(0.0, 1.0) * 255.0).round() as u8, "{half}");
+        }
+        assert_eq!(to_byte(f32::NAN), f32::NAN.clamp(0.0, 1.0) as u8);
     }
 
     #[test]
