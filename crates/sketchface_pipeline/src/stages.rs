@@ -392,6 +392,13 @@ fn search_region(
     }
 }
 
+/// Whether a region (its landmarks `span`) holds every other landmark
+/// where it held them before (`seen`): its search again would find the
+/// same answer.
+fn holds_as_before(span: std::ops::Range<usize>, seen: &[Vec3], held: &[Vec3]) -> bool {
+    (0..held.len()).all(|i| span.contains(&i) || seen[i] == held[i])
+}
+
 /// What a region's turn in a pass came to.
 enum Step {
     /// Its second search would hold what its first held: not searched.
@@ -454,7 +461,7 @@ pub fn correspond(
             let todo: Vec<usize> = (0..regions.len())
                 .filter(|&k| {
                     let span = landmarks.span(k, &regions[k]);
-                    pass == 0 || !(0..held.len()).all(|i| span.contains(&i) || seen_at[k][i] == held[i])
+                    pass == 0 || !holds_as_before(span, &seen_at[k], &held)
                 })
                 .collect();
             let earlier = found.clone();
@@ -479,7 +486,8 @@ pub fn correspond(
             // the sequential one's; where a guess was wrong, the regions
             // from there search again.
             let n = regions.len();
-            let guesses: Vec<Option<Vec<Vec3>>> = (0..n)
+            // (Guesses only when speculating.)
+            let guesses: Vec<Option<Vec<Vec3>>> = (0..if speculative { n } else { 0 })
                 .map(|k| {
                     if pass == 0 {
                         let m = fit.first_searches.lock().ok()?;
@@ -506,7 +514,7 @@ pub fn correspond(
             let attempt = |k: usize, held: &[Vec3], seen_at: &[Vec<Vec3>], found: &[Option<Correspondence>]| -> Result<Step> {
                 let span = landmarks.span(k, &regions[k]);
                 if pass == 1 {
-                    if (0..held.len()).all(|i| span.contains(&i) || seen_at[k][i] == held[i]) {
+                    if holds_as_before(span, &seen_at[k], held) {
                         return Ok(Step::Skipped);
                     }
                     return Ok(Step::Searched(search(k, held, found[k].as_ref())?, None));
@@ -594,14 +602,14 @@ pub fn correspond(
                 }
             }
         }
-        if pass == 0 {
+        if speculative && pass == 0 {
             first_answers = regions.iter().enumerate().map(|(k, r)| targets[landmarks.span(k, r)].to_vec()).collect();
         }
         if progress.cancelled() {
             return Err(Error::Cancelled);
         }
     }
-    if let Ok(mut m) = fit.last_targets.lock() {
+    if speculative && let Ok(mut m) = fit.last_targets.lock() {
         *m = regions
             .iter()
             .enumerate()
