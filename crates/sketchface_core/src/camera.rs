@@ -46,10 +46,45 @@ pub struct Camera {
 }
 
 /// Orthonormal view frame: right, true up, forward (towards the target).
+#[derive(Clone, Copy, Debug)]
 struct Frame {
     right: Vec3,
     up: Vec3,
     forward: Vec3,
+}
+
+/// A camera's projection with its frame and focal length worked out:
+/// [`Camera::projector`].
+#[derive(Clone, Copy, Debug)]
+pub struct Projector {
+    frame: Frame,
+    eye: Vec3,
+    focal: f64,
+    centre: (f64, f64),
+    perspective: bool,
+}
+
+impl Projector {
+    /// As [`Camera::to_view`].
+    #[inline]
+    pub fn to_view(&self, p: &Vec3) -> Vec3 {
+        let fr = &self.frame;
+        let d = p - self.eye;
+        Vec3::new(d.dot(&fr.right), d.dot(&fr.up), d.dot(&fr.forward))
+    }
+
+    /// As [`Camera::project`].
+    #[inline]
+    pub fn project(&self, p: &Vec3) -> (Vec2, f64) {
+        let v = self.to_view(p);
+        let f = self.focal;
+        let (cx, cy) = self.centre;
+        if self.perspective {
+            (Vec2::new(cx + f * v.x / v.z, cy - f * v.y / v.z), v.z)
+        } else {
+            (Vec2::new(cx + f * v.x, cy - f * v.y), v.z)
+        }
+    }
 }
 
 impl Camera {
@@ -148,21 +183,26 @@ impl Camera {
 
     /// View-space coordinates `(x right, y up, depth along the view)`.
     pub fn to_view(&self, p: &Vec3) -> Vec3 {
-        let fr = self.frame();
-        let d = p - self.eye;
-        Vec3::new(d.dot(&fr.right), d.dot(&fr.up), d.dot(&fr.forward))
+        self.projector().to_view(p)
     }
 
     /// Projects a world point to pixels; also returns its depth along the
     /// view direction (negative behind a perspective camera, where the pixel
     /// is meaningless).
     pub fn project(&self, p: &Vec3) -> (Vec2, f64) {
-        let v = self.to_view(p);
-        let f = self.focal();
-        let (cx, cy) = (0.5 * self.width as f64, 0.5 * self.height as f64);
-        match self.projection {
-            Projection::Perspective { .. } => (Vec2::new(cx + f * v.x / v.z, cy - f * v.y / v.z), v.z),
-            Projection::Orthographic { .. } => (Vec2::new(cx + f * v.x, cy - f * v.y), v.z),
+        self.projector().project(p)
+    }
+
+    /// [`Camera::project`] for many points: the camera's frame and focal
+    /// length are worked out once, not per point (the same results, bit
+    /// for bit).
+    pub fn projector(&self) -> Projector {
+        Projector {
+            frame: self.frame(),
+            eye: self.eye,
+            focal: self.focal(),
+            centre: (0.5 * self.width as f64, 0.5 * self.height as f64),
+            perspective: matches!(self.projection, Projection::Perspective { .. }),
         }
     }
 

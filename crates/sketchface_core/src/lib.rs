@@ -37,7 +37,7 @@ pub mod tidy;
 pub mod units;
 pub mod weld;
 
-pub use camera::{Camera, Projection, Ray, ScreenPlane};
+pub use camera::{Camera, Projection, Projector, Ray, ScreenPlane};
 pub use correspond::{Correspondence, CorrespondenceProblem, CorrespondenceStrategy, LandmarkFit, LiftedStroke, LinearFit};
 pub use deform::{DeformResult, DeformSetup, Deformer, PreparedDeform};
 pub use error::{Error, Result};

@@ -1,6 +1,7 @@
 //! Monitor frame time with the ICT face shown (examples/ict-surprised),
 //! headless (egui_kittest, no GPU painting): frames that re-render the
-//! viewport (the view orbits every frame) and frames that reuse it, with
+//! viewport (the view orbits every frame; timed until the new face is on
+//! screen, as it renders off the UI thread) and frames that reuse it, with
 //! the face rendered in software and as triangles for the GPU (the
 //! headless harness tessellates them but draws nothing).
 //! `cargo bench -p sketchface_monitor --bench frame`.
@@ -33,9 +34,16 @@ fn main() {
         v.sort_by(f64::total_cmp);
         (v[v.len() / 2], v[v.len() - 1])
     };
+    // A frame, and the frames after it until the face it asked for is on
+    // screen (the face renders off the UI thread): the time until the
+    // change is seen.
     let step = |h: &mut Harness<'_, Monitor>| {
         let t = Instant::now();
         h.step();
+        while !h.state().face_is_current() {
+            std::thread::sleep(Duration::from_micros(200));
+            h.step();
+        }
         t.elapsed().as_secs_f64() * 1e3
     };
     for gpu in [false, true] {

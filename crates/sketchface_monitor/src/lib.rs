@@ -11,6 +11,7 @@
 
 mod native;
 mod view;
+mod worker;
 
 use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
@@ -39,12 +40,16 @@ pub enum Tool {
     Pick,
 }
 
+/// The face on screen.
 struct Cached {
-    key: (usize, u64, Shown, [u64; 3], [u32; 2], bool),
+    key: worker::Key,
     /// The face: a texture the software renderer drew, or a mesh the GPU
     /// draws (pixel coordinates of `camera`; placed on screen each frame).
     face: Face,
     camera: sketchface_core::Camera,
+    /// The run it shows: the landmarks and strokes drawn over it are this
+    /// run's, so they stay on the face while a newer one renders.
+    outcome: Arc<sketchface_live::Outcome>,
     render_ms: f64,
 }
 
@@ -66,6 +71,10 @@ pub struct Monitor {
     pub region: Option<String>,
     drawing: Vec<Vec2>,
     cached: Option<Cached>,
+    /// Renders the face off the UI thread.
+    renderer: worker::RenderWorker,
+    /// The face asked of the renderer and not yet shown.
+    pending: Option<worker::Key>,
     /// Whether the face is drawn by the GPU as triangles (egui's meshes,
     /// back to front) rather than rendered in software into a texture.
     pub gpu: bool,
@@ -122,9 +131,12 @@ impl Monitor {
             }
         })?;
         let strategies = app.registry().correspondence_ids();
+        let renderer = worker::RenderWorker::start(Arc::clone(&repaint))?;
         Ok(Self {
             live,
             repaint,
+            renderer,
+            pending: None,
             selected: 0,
             shown: Shown::Final,
             orbit: Orbit::default(),
@@ -157,6 +169,19 @@ impl Monitor {
     pub fn frame_times(&self) -> (f64, f64) {
         let mean = if self.frame_ms.is_empty() { 0.0 } else { self.frame_ms.iter().sum::<f64>() / self.frame_ms.len() as f64 };
         (mean, self.cached.as_ref().map_or(0.0, |c| c.render_ms))
+    }
+
+    /// The run whose face is on screen (its count of runs), once one is.
+    /// The face is rendered off the UI thread, so it can be a run or a
+    /// frame behind [`JobStatus::runs`].
+    pub fn shown_run(&self) -> Option<u64> {
+        self.cached.as_ref().map(|c| c.key.1)
+    }
+
+    /// Whether the face on screen is the one the last frame asked for (the
+    /// run, mesh, view and size); false while the newer one renders.
+    pub fn face_is_current(&self) -> bool {
+        self.cached.is_some() && self.pending.is_none()
     }
 
     /// Where the face was drawn in the last frame (screen points).
@@ -225,6 +250,7 @@ impl Monitor {
             if ui.selectable_label(self.selected == i, &name).clicked() && self.selected != i {
                 self.selected = i;
                 self.cached = None;
+                self.pending = None;
                 self.region = None;
             }
             let state = match (&s.phase, &s.stage) {
@@ -430,25 +456,44 @@ impl Monitor {
             [w, h],
             self.gpu,
         );
-        if self.cached.as_ref().is_none_or(|c| c.key != key) {
-            let t = Instant::now();
-            let positions = self.shown.positions(&o);
-            let style = sketchface_render::Style::default();
-            let colors = sketchface_render::rig_colors(&job.rig, &style);
-            let triangles = job.rig.neutral.topology.triangles();
-            let (face, camera) = if self.gpu {
-                // At the displayed size in physical pixels, whatever the drag.
-                let w = ((size.x * ppp).round() as u32).max(8);
-                let h = ((w as f32 / aspect).round() as u32).max(8);
-                let camera = self.orbit.camera(&job.camera, w, h);
-                (Face::Mesh(Arc::new(view::face_mesh(&camera, positions, triangles, colors.as_deref(), &style))), camera)
-            } else {
-                let frame = view::render(&job.camera, &self.orbit, positions, triangles, colors.as_deref(), w, h);
-                (Face::Texture(ui.ctx().load_texture("face", frame.image, egui::TextureOptions::LINEAR)), frame.camera)
+        // The newest face the renderer finished; then, if it is not the one
+        // wanted now, ask for that (the UI goes on with the one it has).
+        if let Some(r) = self.renderer.take().filter(|r| r.key.0 == self.selected) {
+            if self.pending == Some(r.key) {
+                self.pending = None;
+            }
+            let face = match r.picture {
+                worker::Picture::Image(image) => match self.cached.take().map(|c| c.face) {
+                    Some(Face::Texture(mut texture)) => {
+                        texture.set(image, egui::TextureOptions::LINEAR);
+                        Face::Texture(texture)
+                    }
+                    _ => Face::Texture(ui.ctx().load_texture("face", image, egui::TextureOptions::LINEAR)),
+                },
+                worker::Picture::Mesh(mesh) => Face::Mesh(mesh),
             };
-            self.cached = Some(Cached { key, face, camera, render_ms: t.elapsed().as_secs_f64() * 1e3 });
+            self.cached = Some(Cached { key: r.key, face, camera: r.camera, outcome: r.outcome, render_ms: r.render_ms });
         }
-        let Some(c) = &self.cached else { return };
+        if self.cached.as_ref().is_none_or(|c| c.key != key) && self.pending != Some(key) {
+            // The GPU lays the mesh out at the displayed size in physical
+            // pixels, whatever the drag.
+            let (width, height) = if self.gpu {
+                let w = ((size.x * ppp).round() as u32).max(8);
+                (w, ((w as f32 / aspect).round() as u32).max(8))
+            } else {
+                (w, h)
+            };
+            let outcome = Arc::clone(&o);
+            self.renderer.request(worker::Request { key, outcome, shown: self.shown, orbit: self.orbit, width, height, gpu: self.gpu });
+            self.pending = Some(key);
+        }
+        if self.cached.as_ref().is_some_and(|c| c.key == key) {
+            self.pending = None;
+        }
+        let Some(c) = &self.cached else {
+            ui.centered_and_justified(|ui| ui.label("rendering…"));
+            return;
+        };
         let sense = egui::Sense::click_and_drag();
         let response = match &c.face {
             Face::Texture(texture) => ui.add(egui::Image::new((texture.id(), size)).sense(sense)),
@@ -470,16 +515,18 @@ impl Monitor {
         let rect = response.rect;
         self.viewport_rect = Some(rect);
         let camera = c.camera.clone();
+        // The run on screen, which the overlays are drawn for.
+        let on_screen = Arc::clone(&c.outcome);
         let painter = ui.painter_at(rect);
 
         // Strokes: the artist's 2D strokes in the job's view; their lifted
         // points (the correspondence targets) when orbiting.
         let orange = Pen::new(2.0, Color32::from_rgb(255, 140, 30));
-        for (k, r) in job.regions.iter().enumerate() {
+        for (k, r) in on_screen.job.regions.iter().enumerate() {
             let pts: Vec<Pos2> = if self.orbit.is_home() {
                 r.stroke.points.iter().map(|p| view::pixel_to_screen(&job.camera, rect, p)).collect()
             } else {
-                o.result.regions[k].targets.iter().map(|p| view::to_screen(&camera, rect, p)).collect()
+                on_screen.result.regions[k].targets.iter().map(|p| view::to_screen(&camera, rect, p)).collect()
             };
             let mut pts = pts;
             if r.stroke.closed && !pts.is_empty() {
@@ -488,8 +535,8 @@ impl Monitor {
             painter.add(egui::Shape::line(pts, orange));
         }
         // Landmarks of the mesh shown.
-        let positions = self.shown.positions(&o);
-        for r in &job.regions {
+        let positions = c.key.2.positions(&on_screen);
+        for r in &on_screen.job.regions {
             for &v in &r.chain.vertices {
                 painter.circle_filled(view::to_screen(&camera, rect, &positions[v as usize]), 2.0, Color32::from_rgb(60, 220, 230));
             }

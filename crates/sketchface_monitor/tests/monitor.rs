@@ -133,6 +133,9 @@ fn a_drawn_stroke_writes_the_regions_file_and_the_result_updates() {
     assert!(h.state().status()[0].runs >= 3, "no preview ran while drawing ({} runs)", h.state().status()[0].runs);
     let second = h.state().status()[0].last.clone().unwrap();
     assert_eq!(second.redo, sketchface_live::Redo::Strokes);
+    // The face on screen comes to be the newest run's (it renders off the
+    // UI thread, the frames going on meanwhile).
+    step_until(&mut h, "the newest run's face", |m| m.shown_run() == Some(m.status()[0].runs) && m.face_is_current());
     let new = &second.job.regions[mouth].stroke;
     assert!(new.points.len() >= screen.len() - 1);
     // It starts where the button went down.

@@ -67,6 +67,7 @@ impl Lighting {
         Self { light, half, curve }
     }
 
+    #[inline(always)]
     fn display(&self, x: f64) -> f32 {
         let t = x.clamp(0.0, 1.0) * Self::CURVE as f64;
         let i = (t as usize).min(Self::CURVE - 1);
@@ -76,12 +77,15 @@ impl Lighting {
 
     /// `base` lit with normal `n` (turned to the camera when the surface's
     /// back is seen, `front` false).
+    #[inline(always)]
     fn shade(&self, base: [f32; 3], n: &Vec3, front: bool) -> [f32; 3] {
         let nn = if front { *n } else { -n };
         let diffuse = nn.dot(&self.light).max(0.0);
         let spec = nn.dot(&self.half).max(0.0).powi(40) * 0.18;
         let shade = 0.22 + 0.78 * diffuse;
-        base.map(|c| self.display(c as f64 * shade + spec))
+        // Written out: `base.map(..)` was not inlined (a call a pixel).
+        let [r, g, b] = base;
+        [self.display(r as f64 * shade + spec), self.display(g as f64 * shade + spec), self.display(b as f64 * shade + spec)]
     }
 }
 
@@ -100,13 +104,14 @@ pub fn painter_triangles(
     let normals = vertex_normals(positions, triangles);
     let lighting = Lighting::new(camera);
     let fwd = camera.forward();
+    let projector = camera.projector();
     let mut depth = Vec::with_capacity(positions.len());
     let vertices = positions
         .iter()
         .zip(&normals)
         .enumerate()
         .map(|(v, (p, n))| {
-            let (q, d) = camera.project(p);
+            let (q, d) = projector.project(p);
             depth.push(d);
             let front = -n.dot(&fwd) >= 0.0;
             let base = if front { colors.map_or(style.color, |cs| cs[v]) } else { style.inside };
@@ -181,7 +186,8 @@ pub fn render(camera: &Camera, positions: &[Vec3], triangles: &[[u32; 3]], color
     cam.width = w;
     cam.height = h;
     let normals = vertex_normals(positions, triangles);
-    let projected: Vec<(Vec2, f64)> = positions.iter().map(|p| cam.project(p)).collect();
+    let projector = cam.projector();
+    let projected: Vec<(Vec2, f64)> = positions.iter().map(|p| projector.project(p)).collect();
     // Pass 1: visibility only (depth, triangle, barycentrics), so hidden
     // fragments (the back of the head, teeth, eyeballs behind the skin)
     // cost no shading. Pass 2 shades each covered sample once.
@@ -198,49 +204,65 @@ pub fn render(camera: &Camera, positions: &[Vec3], triangles: &[[u32; 3]], color
             continue;
         }
         let area = (pb - pa).perp(&(pc - pa));
-        if area.abs() < 1e-12 {
+        if !(area.abs() >= 1e-12 && area.is_finite()) {
             continue;
         }
-        let x0 = floor(pa.x.min(pb.x).min(pc.x)).max(0.0) as i64;
-        let x1 = ceil(pa.x.max(pb.x).max(pc.x)).min(w as f64 - 1.0) as i64;
-        let y0 = floor(pa.y.min(pb.y).min(pc.y)).max(0.0) as i64;
-        let y1 = ceil(pa.y.max(pb.y).max(pc.y)).min(h as f64 - 1.0) as i64;
-        // The barycentric weights are affine in the pixel centre; per row,
-        // only the span where all three can be >= 0 is visited (a pixel
-        // of margin each side; the exact test below decides).
-        let weight = |q: Vec2| ((pb - q).perp(&(pc - q)) / area, (pc - q).perp(&(pa - q)) / area);
+        // Only pixels whose centre (x + 0.5, y + 0.5) lies in the
+        // triangle's box can be covered: most triangles of a face seen at
+        // the monitor's sizes are a pixel or two across, and many cover
+        // no centre at all.
+        let x0 = ceil(pa.x.min(pb.x).min(pc.x) - 0.5).max(0.0) as i64;
+        let x1 = floor(pa.x.max(pb.x).max(pc.x) - 0.5).min(w as f64 - 1.0) as i64;
+        let y0 = ceil(pa.y.min(pb.y).min(pc.y) - 0.5).max(0.0) as i64;
+        let y1 = floor(pa.y.max(pb.y).max(pc.y) - 0.5).min(h as f64 - 1.0) as i64;
+        if x0 > x1 || y0 > y1 {
+            continue;
+        }
+        // The barycentric weights and the depth are affine in the pixel
+        // centre: w(x, y) = wx x + wy y + w0.
+        let inv = 1.0 / area;
+        let weight = |q: Vec2| ((pb - q).perp(&(pc - q)) * inv, (pc - q).perp(&(pa - q)) * inv);
         let (a0, b0) = weight(Vec2::zeros());
         let (ax, bx) = weight(Vec2::x());
         let (ay, by) = weight(Vec2::y());
         let (ax, ay, bx, by) = (ax - a0, ay - a0, bx - b0, by - b0);
+        let (cx, cy, c0) = (-ax - bx, -ay - by, 1.0 - a0 - b0);
+        let narrow = x1 - x0 < 6;
         for y in y0..=y1 {
             let yc = y as f64 + 0.5;
             // w(x) = s x + t for the three weights at this row.
-            let rows = [(ax, ay * yc + a0), (bx, by * yc + b0), (-ax - bx, 1.0 - (ay + by) * yc - a0 - b0)];
-            let (mut lo, mut hi) = (x0 as f64, x1 as f64);
-            for (sl, t) in rows {
-                if sl > 0.0 {
-                    lo = lo.max(floor(-t / sl - 0.5) - 1.0);
-                } else if sl < 0.0 {
-                    hi = hi.min(ceil(-t / sl - 0.5) + 1.0);
-                } else if t < 0.0 {
-                    hi = lo - 1.0;
+            let rows = [(ax, ay * yc + a0), (bx, by * yc + b0), (cx, cy * yc + c0)];
+            let (mut lo, mut hi) = (x0, x1);
+            if !narrow {
+                // Per row, only the span where all three can be >= 0 is
+                // visited (a pixel of margin each side; the exact test
+                // below decides).
+                let (mut l, mut r) = (x0 as f64, x1 as f64);
+                for (sl, t) in rows {
+                    if sl > 0.0 {
+                        l = l.max(floor(-t / sl - 0.5) - 1.0);
+                    } else if sl < 0.0 {
+                        r = r.min(ceil(-t / sl - 0.5) + 1.0);
+                    } else if t < 0.0 {
+                        r = l - 1.0;
+                    }
                 }
+                if l.is_nan() || r.is_nan() || l > r {
+                    continue;
+                }
+                (lo, hi) = ((l as i64).max(x0), (r as i64).min(x1));
             }
-            if lo.is_nan() || hi.is_nan() || lo > hi {
-                continue;
-            }
-            for x in (lo as i64).max(x0)..=(hi as i64).min(x1) {
-                let p = Vec2::new(x as f64 + 0.5, yc);
-                let wa = (pb - p).perp(&(pc - p)) / area;
-                let wb = (pc - p).perp(&(pa - p)) / area;
-                let wc = 1.0 - wa - wb;
+            let row = (y as u32 * w) as usize;
+            let [(sa, ta), (sb, tb), (sc, tc)] = rows;
+            for x in lo..=hi {
+                let xc = x as f64 + 0.5;
+                let (wa, wb, wc) = (sa * xc + ta, sb * xc + tb, sc * xc + tc);
                 if wa < 0.0 || wb < 0.0 || wc < 0.0 {
                     continue;
                 }
                 // Perspective-correct depth is close enough for shading.
                 let d = wa * da + wb * db + wc * dc;
-                let k = (y as u32 * w + x as u32) as usize;
+                let k = row + x as usize;
                 if d >= depth[k] {
                     continue;
                 }
@@ -463,6 +485,46 @@ mod tests {
         assert_eq!(*img.get_pixel(20, 30), bg);
         let lit = img.get_pixel(20, 20).0;
         assert!(lit[0] > lit[2], "skin colour is warm: {lit:?}");
+    }
+
+    #[test]
+    fn small_and_large_triangles_cover_exactly_the_pixel_centres_inside_them() {
+        // One pixel per world unit: (X, Y, 0) lands on pixel (20 + X, 20 - Y).
+        let cam = Camera::look_at(Vec3::new(0.0, 0.0, 10.0), Vec3::zeros(), Vec3::y(), Projection::Orthographic { height: 40.0 }, 40, 40)
+            .unwrap();
+        let style = Style { supersample: 1, ..Style::default() };
+        let bg = Rgb(style.background);
+        let mut seed = 0x2545f491u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut covered_total = 0;
+        for k in 0..400 {
+            // Sizes from a fraction of a pixel to most of the image.
+            let size = [0.6, 1.5, 4.0, 30.0][k % 4];
+            let c = Vec2::new(next() * 30.0 + 5.0, next() * 30.0 + 5.0);
+            let px: Vec<Vec2> = (0..3).map(|_| c + Vec2::new(next() - 0.5, next() - 0.5) * size).collect();
+            let p: Vec<Vec3> = px.iter().map(|q| Vec3::new(q.x - 20.0, 20.0 - q.y, 0.0)).collect();
+            let img = render(&cam, &p, &[[0, 1, 2]], None, &style);
+            let area = (px[1] - px[0]).perp(&(px[2] - px[0]));
+            for y in 0..40u32 {
+                for x in 0..40u32 {
+                    let q = Vec2::new(x as f64 + 0.5, y as f64 + 0.5);
+                    let e = [0, 1, 2].map(|i| (px[(i + 1) % 3] - q).perp(&(px[(i + 2) % 3] - q)) / area);
+                    // Centres on an edge (to rounding) may go either way.
+                    if e.iter().any(|w| w.abs() < 1e-9) {
+                        continue;
+                    }
+                    let inside = e.iter().all(|&w| w > 0.0);
+                    covered_total += usize::from(inside);
+                    assert_eq!(*img.get_pixel(x, y) != bg, inside, "triangle {k} {px:?}, pixel ({x}, {y})");
+                }
+            }
+        }
+        assert!(covered_total > 3_000, "{covered_total} pixels covered in all");
     }
 
     #[test]

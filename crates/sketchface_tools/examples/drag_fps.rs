@@ -1,6 +1,7 @@
 //! Frames and updated results a second while a stroke is dragged, in a
 //! real window (eframe, OpenGL through glow): on a machine without a GPU,
-//! under Xvfb with Mesa's software OpenGL.
+//! under Xvfb with Mesa's software OpenGL. A result counts once its face
+//! is on screen (results that arrive are counted too).
 //!
 //! `xvfb-run -a -s "-screen 0 1600x1000x24" cargo run --release -p sketchface_tools --example drag_fps [JOB.rhai]`
 //! (default: examples/ict-surprised). Once the job has run, the mouth's
@@ -19,8 +20,14 @@ struct Drag {
     next: usize,
     started: Option<Instant>,
     frames: u32,
+    /// New faces shown, and the run whose face is on screen.
     updates: u32,
     last_runs: u64,
+    /// New results arrived (seen by the UI, shown or not).
+    results: u32,
+    last_results: u64,
+    /// Each arrived result's time from its request to its result.
+    run_ms: Vec<f64>,
     frame_ms: Vec<f64>,
     last_frame: Option<Instant>,
     deadline: Instant,
@@ -80,7 +87,8 @@ impl eframe::App for Drag {
                     .map(|p| egui::pos2(rect.min.x + p.x as f32 * scale, rect.min.y + (p.y as f32 - 8.0) * scale))
                     .collect();
                 self.started = Some(Instant::now());
-                self.last_runs = s.runs;
+                self.last_runs = self.monitor.shown_run().unwrap_or(s.runs);
+                self.last_results = s.runs;
             }
             Some(t0) => {
                 let now = Instant::now();
@@ -89,21 +97,37 @@ impl eframe::App for Drag {
                 }
                 self.last_frame = Some(now);
                 self.frames += 1;
-                if s.runs != self.last_runs {
+                // A new result counts once its face is on screen (the face
+                // renders off the UI thread); results that arrive and are
+                // passed over before their face is drawn do not.
+                if let Some(run) = self.monitor.shown_run()
+                    && run != self.last_runs
+                {
                     self.updates += 1;
-                    self.last_runs = s.runs;
+                    self.last_runs = run;
+                }
+                if s.runs != self.last_results {
+                    self.results += 1;
+                    self.last_results = s.runs;
+                    if let Some(o) = &s.last {
+                        self.run_ms.push(o.latency.total_ms);
+                    }
                 }
                 if t0.elapsed().as_secs_f64() >= SECONDS && !self.done {
                     self.done = true;
                     let mut ms = self.frame_ms.clone();
                     ms.sort_by(f64::total_cmp);
                     let median = ms.get(ms.len() / 2).copied().unwrap_or(0.0);
+                    let mut runs = self.run_ms.clone();
+                    runs.sort_by(f64::total_cmp);
+                    let run_median = runs.get(runs.len() / 2).copied().unwrap_or(0.0);
                     println!(
-                        "dragging for {SECONDS} s: {} frames ({:.1} a second, median frame {median:.1} ms), {} updated results ({:.1} a second), GPU face: {}",
+                        "dragging for {SECONDS} s: {} frames ({:.1} a second, median frame {median:.1} ms), {} updated results shown ({:.1} a second; {} arrived, each {run_median:.1} ms from request to result, median), GPU face: {}",
                         self.frames,
                         self.frames as f64 / SECONDS,
                         self.updates,
                         self.updates as f64 / SECONDS,
+                        self.results,
                         self.monitor.gpu
                     );
                     ctx.send_viewport_cmd(egui::ViewportCommand::Close);
@@ -132,6 +156,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         frames: 0,
         updates: 0,
         last_runs: 0,
+        results: 0,
+        last_results: 0,
+        run_ms: Vec::new(),
         frame_ms: Vec::new(),
         last_frame: None,
         deadline: Instant::now() + Duration::from_secs(180),

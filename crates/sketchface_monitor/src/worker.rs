@@ -1,0 +1,134 @@
+//! The face rendered off the UI thread. The UI asks for the face it wants
+//! (a run's outcome, the mesh shown, the orbit, the size) and goes on
+//! drawing the last face it got; the worker renders the newest request
+//! (older ones waiting are dropped) and asks for a repaint when done. So a
+//! frame never waits for a render, and while a stroke is dragged the
+//! renders and the previews run beside the UI rather than in its frames.
+
+use std::panic::AssertUnwindSafe;
+use std::sync::mpsc::{Receiver, Sender};
+use std::sync::{Arc, Mutex, OnceLock};
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+use sketchface_core::{Camera, Error, Result};
+use sketchface_live::Outcome;
+
+use crate::view::{self, Orbit, Shown};
+
+/// What a face is rendered for: the job, its run, the mesh shown, the
+/// orbit (bits of yaw, pitch, zoom), the size in pixels and whether the GPU
+/// draws it. A face is current when its key is the one the UI wants.
+pub(crate) type Key = (usize, u64, Shown, [u64; 3], [u32; 2], bool);
+
+/// A face to render.
+pub(crate) struct Request {
+    pub key: Key,
+    pub outcome: Arc<Outcome>,
+    pub shown: Shown,
+    pub orbit: Orbit,
+    /// The image's size (software) or the size of the pixels the mesh is
+    /// laid out in (GPU).
+    pub width: u32,
+    pub height: u32,
+    pub gpu: bool,
+}
+
+/// A face rendered: an image, or a mesh for egui's painter.
+pub(crate) enum Picture {
+    Image(egui::ColorImage),
+    Mesh(Arc<egui::Mesh>),
+}
+
+pub(crate) struct Rendered {
+    pub key: Key,
+    /// The run the face shows (its landmarks and strokes are drawn over it).
+    pub outcome: Arc<Outcome>,
+    pub picture: Picture,
+    pub camera: Camera,
+    pub render_ms: f64,
+}
+
+/// The render thread and the slot its newest face waits in.
+pub(crate) struct RenderWorker {
+    tx: Option<Sender<Request>>,
+    done: Arc<Mutex<Option<Rendered>>>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl RenderWorker {
+    /// Starts the thread; `repaint` is the UI's context once known (a
+    /// finished face asks it for a frame).
+    ///
+    /// # Errors
+    /// When the thread cannot start.
+    pub fn start(repaint: Arc<OnceLock<egui::Context>>) -> Result<Self> {
+        let (tx, rx) = std::sync::mpsc::channel::<Request>();
+        let done: Arc<Mutex<Option<Rendered>>> = Arc::new(Mutex::new(None));
+        let slot = Arc::clone(&done);
+        let thread = std::thread::Builder::new()
+            .name("sketchface-render".into())
+            .spawn(move || serve(&rx, &slot, &repaint))
+            .map_err(|e| Error::invalid("monitor", format!("cannot start the render thread: {e}"), "check the system's limits"))?;
+        Ok(Self { tx: Some(tx), done, thread: Some(thread) })
+    }
+
+    /// Asks for a face (a newer request replaces one not yet started).
+    pub fn request(&self, request: Request) {
+        if let Some(tx) = &self.tx {
+            let _ = tx.send(request);
+        }
+    }
+
+    /// The newest face finished since the last call.
+    pub fn take(&self) -> Option<Rendered> {
+        self.done.lock().ok().and_then(|mut d| d.take())
+    }
+}
+
+impl Drop for RenderWorker {
+    fn drop(&mut self) {
+        // Closing the channel ends the thread after its render.
+        self.tx = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn serve(rx: &Receiver<Request>, done: &Mutex<Option<Rendered>>, repaint: &OnceLock<egui::Context>) {
+    while let Ok(mut request) = rx.recv() {
+        // Only the newest request matters.
+        while let Ok(newer) = rx.try_recv() {
+            request = newer;
+        }
+        // A render cannot fail on any mesh (non-finite points are skipped),
+        // but a panic here would leave the UI without faces for good.
+        let Ok(rendered) = std::panic::catch_unwind(AssertUnwindSafe(|| render(request))) else { continue };
+        if let Ok(mut d) = done.lock() {
+            *d = Some(rendered);
+        }
+        if let Some(ctx) = repaint.get() {
+            ctx.request_repaint();
+        }
+    }
+}
+
+/// Renders a request: in software into an image, or as a mesh for the GPU.
+pub(crate) fn render(r: Request) -> Rendered {
+    let t = Instant::now();
+    let o = &r.outcome;
+    let job = &o.job;
+    let positions = r.shown.positions(o);
+    let style = sketchface_render::Style::default();
+    let colors = sketchface_render::rig_colors(&job.rig, &style);
+    let triangles = job.rig.neutral.topology.triangles();
+    let (picture, camera) = if r.gpu {
+        let camera = r.orbit.camera(&job.camera, r.width, r.height);
+        (Picture::Mesh(Arc::new(view::face_mesh(&camera, positions, triangles, colors.as_deref(), &style))), camera)
+    } else {
+        let frame = view::render(&job.camera, &r.orbit, positions, triangles, colors.as_deref(), r.width, r.height);
+        (Picture::Image(frame.image), frame.camera)
+    };
+    Rendered { key: r.key, outcome: r.outcome, picture, camera, render_ms: t.elapsed().as_secs_f64() * 1e3 }
+}
