@@ -21,7 +21,7 @@ use egui::{Color32, Pos2, Stroke as Pen};
 use sketchface_core::{Result, Stroke, Vec2};
 use sketchface_live::{JobStatus, Live, LiveOptions, Overrides, Phase, Step};
 
-pub use native::{run_native, software_opengl};
+pub use native::{clear_color, native_options, run_native, software_opengl};
 pub use view::{Orbit, Shown};
 
 /// The job the monitor opens when none is named: the built-in demo job.
@@ -78,6 +78,11 @@ pub struct Monitor {
     /// Whether the face is drawn by the GPU as triangles (egui's meshes,
     /// back to front) rather than rendered in software into a texture.
     pub gpu: bool,
+    /// Whether the panels paint their background (egui's default). Off,
+    /// they leave it to the window's clear colour, which must then be the
+    /// panels' fill ([`clear_color`]): the window as before, with a third
+    /// of the pixels to fill on a software renderer.
+    pub panel_fills: bool,
     /// Last message (saved strokes, errors of saving).
     pub message: Option<String>,
     /// Live parameters being edited, per job.
@@ -145,6 +150,7 @@ impl Monitor {
             drawing: Vec::new(),
             cached: None,
             gpu: true,
+            panel_fills: true,
             message: None,
             edits: vec![Overrides::default(); n],
             strategies,
@@ -208,10 +214,16 @@ impl Monitor {
         } else if undo {
             self.undo_stroke();
         }
-        egui::Panel::top("toolbar").show(ui, |ui| self.toolbar(ui));
-        egui::Panel::left("jobs").default_size(300.0).show(ui, |ui| self.jobs_panel(ui, &status));
-        egui::Panel::right("parameters").default_size(300.0).show(ui, |ui| self.side_panel(ui, &status));
-        egui::CentralPanel::default().show(ui, |ui| self.viewport(ui, &status));
+        // Without their own fills the panels show the window's clear
+        // colour (the same colour): a software OpenGL renderer then fills
+        // far fewer pixels a frame.
+        let style = ui.style().clone();
+        let fill = |frame: egui::Frame| if self.panel_fills { frame } else { frame.fill(Color32::TRANSPARENT) };
+        let (side, central) = (fill(egui::Frame::side_top_panel(&style)), fill(egui::Frame::central_panel(&style)));
+        egui::Panel::top("toolbar").frame(side).show(ui, |ui| self.toolbar(ui));
+        egui::Panel::left("jobs").frame(side).default_size(300.0).show(ui, |ui| self.jobs_panel(ui, &status));
+        egui::Panel::right("parameters").frame(side).default_size(300.0).show(ui, |ui| self.side_panel(ui, &status));
+        egui::CentralPanel::default().frame(central).show(ui, |ui| self.viewport(ui, &status));
         self.frame_ms.push_back(t0.elapsed().as_secs_f64() * 1e3);
         if self.frame_ms.len() > 60 {
             self.frame_ms.pop_front();

@@ -19,6 +19,10 @@ struct App {
 }
 
 impl eframe::App for App {
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        clear_color(visuals)
+    }
+
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         self.monitor.ui(ui);
         let Some(path) = self.screenshot.clone() else { return };
@@ -27,9 +31,13 @@ impl eframe::App for App {
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
             return;
         }
-        // Once every job has run (and a few frames have settled), take the
-        // screenshot, save it, and close.
-        let settled = self.monitor.status().iter().all(|s| matches!(s.phase, Phase::Ready | Phase::Failed));
+        // Once every job has run and its face is on screen (and a few
+        // frames have settled), take the screenshot, save it, and close.
+        // The face renders off the UI thread: wait for it too (a job that
+        // never ran has none to wait for).
+        let status = self.monitor.status();
+        let shown = status.get(self.monitor.selected).is_none_or(|s| s.last.is_none()) || self.monitor.face_is_current();
+        let settled = shown && status.iter().all(|s| matches!(s.phase, Phase::Ready | Phase::Failed));
         self.frames_ready = if settled { self.frames_ready + 1 } else { 0 };
         if self.frames_ready > 5 && !self.requested {
             self.requested = true;
@@ -73,6 +81,24 @@ pub fn software_opengl(cc: &eframe::CreationContext<'_>) -> bool {
     ["llvmpipe", "softpipe", "swiftshader", "software"].iter().any(|s| renderer.contains(s))
 }
 
+/// The window's clear colour for a monitor without panel fills
+/// ([`Monitor::panel_fills`] off): the panels' own fill, so the window looks
+/// as with them.
+pub fn clear_color(visuals: &egui::Visuals) -> [f32; 4] {
+    visuals.panel_fill.to_normalized_gamma_f32()
+}
+
+/// The monitor's window options: its title and size, and no dithering
+/// (the face is an 8-bit image already; on a software renderer the
+/// dithering was a fifth of a frame, BENCHMARKS.md issue 23).
+pub fn native_options(title: &str) -> eframe::NativeOptions {
+    eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default().with_title(title).with_inner_size([1400.0, 860.0]),
+        dithering: false,
+        ..Default::default()
+    }
+}
+
 /// Opens the monitor on `jobs` (script, output folder), run with `plugins`
 /// (the command line's [`sketchface::App`]). With `screenshot`,
 /// saves a PNG of the window once every job has run, then quits.
@@ -91,16 +117,13 @@ pub fn run_native(plugins: &sketchface::App, jobs: Vec<(PathBuf, PathBuf)>, scre
         saved: Arc::clone(&saved),
         frames_ready: 0,
     };
-    let options = eframe::NativeOptions {
-        viewport: egui::ViewportBuilder::default().with_title("sketchface monitor").with_inner_size([1400.0, 860.0]),
-        ..Default::default()
-    };
     eframe::run_native(
         "sketchface monitor",
-        options,
+        native_options("sketchface monitor"),
         Box::new(|cc| {
             let mut app = app;
             app.monitor.gpu = !software_opengl(cc);
+            app.monitor.panel_fills = false;
             Ok(Box::new(app))
         }),
     )

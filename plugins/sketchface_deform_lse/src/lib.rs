@@ -141,7 +141,8 @@ impl Deformer for LseDeformer {
         let satellites = satellites(setup.rig.method_topology(), &setup.rig.neutral.positions, &constrained, roi.as_deref(), tie);
         constrained.extend(satellites.iter().map(|s| s.0));
         let lse = Lse::new(setup.rig.method_topology(), &setup.rig.neutral.positions, &constrained, roi.as_deref(), &options)?;
-        let adaptive = (spread > 0.0 && options.falloff > 0.0).then(|| Adaptive::new(setup.rig, constrained, roi, options, spread));
+        let adaptive =
+            (spread > 0.0 && options.falloff > 0.0).then(|| Arc::new(Adaptive::new(setup.rig, constrained, roi, options, spread)));
         Ok(Box::new(PreparedLse { base: Arc::new(lse), adaptive, rig: Arc::clone(setup.rig), landmarks, satellites }))
     }
 }
@@ -178,6 +179,9 @@ pub struct Adaptive {
     /// Per group, indices into `constrained`.
     groups: Vec<Vec<usize>>,
     cache: std::sync::Mutex<Vec<(Vec<u8>, Arc<Lse>)>>,
+    /// Levels being prepared for previews on a thread of their own (one
+    /// at a time).
+    building: std::sync::Mutex<Vec<Vec<u8>>>,
 }
 
 /// How far a group's falloff holds, in its falloffs: beyond, the base
@@ -200,7 +204,16 @@ pub const CACHED: usize = 6;
 impl Adaptive {
     fn new(rig: &Arc<sketchface_core::Rig>, constrained: Vec<u32>, roi: Option<Vec<u32>>, options: LseOptions, spread: f64) -> Self {
         let groups = group_landmarks(&rig.neutral.positions, &constrained, 2.0 * options.falloff);
-        Self { rig: Arc::clone(rig), constrained, roi, options, spread, groups, cache: std::sync::Mutex::new(Vec::new()) }
+        Self {
+            rig: Arc::clone(rig),
+            constrained,
+            roi,
+            options,
+            spread,
+            groups,
+            cache: std::sync::Mutex::new(Vec::new()),
+            building: std::sync::Mutex::new(Vec::new()),
+        }
     }
 
     /// The level of each group for these targets (all 0: the base system).
@@ -240,36 +253,89 @@ impl Adaptive {
         field
     }
 
-    /// The system for these targets: prepared on first use, then kept.
-    fn system(&self, input: &[Vec3], targets: &[Vec3]) -> Result<Option<Arc<Lse>>> {
-        // A non-finite target is the base system's error, found before any
-        // wide system is prepared for it.
+    /// Whether these targets want a wide system: their levels, `None` for
+    /// the base system (all levels 0, or a non-finite point, which is the
+    /// base system's error, found before any wide system is prepared).
+    fn wanted(&self, input: &[Vec3], targets: &[Vec3]) -> Option<Vec<u8>> {
         if targets.iter().chain(self.constrained.iter().map(|&v| &input[v as usize])).any(|p| !p.iter().all(|c| c.is_finite())) {
-            return Ok(None);
+            return None;
         }
         let levels = self.levels(input, targets);
-        if levels.iter().all(|&l| l == 0) {
-            return Ok(None);
-        }
+        levels.iter().any(|&l| l > 0).then_some(levels)
+    }
+
+    /// The system of `levels` if prepared (it becomes the most recent).
+    fn cached(&self, levels: &[u8]) -> Option<Arc<Lse>> {
         let mut cache = self.cache.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        if let Some(k) = cache.iter().position(|(key, _)| *key == levels) {
-            let hit = cache.remove(k);
-            let lse = Arc::clone(&hit.1);
-            cache.push(hit);
-            return Ok(Some(lse));
-        }
+        let k = cache.iter().position(|(key, _)| key == levels)?;
+        let hit = cache.remove(k);
+        let lse = Arc::clone(&hit.1);
+        cache.push(hit);
+        Some(lse)
+    }
+
+    /// Prepares the system of `levels` and keeps it.
+    fn prepare(&self, levels: &[u8]) -> Result<Arc<Lse>> {
         let mut options = self.options.clone();
-        options.falloff_field = Some(self.field(&levels).into());
+        options.falloff_field = Some(self.field(levels).into());
         if options.reach > 0.0 {
             options.reach = options.reach.min(WIDE_REACH);
         }
         let lse =
             Arc::new(Lse::new(self.rig.method_topology(), &self.rig.neutral.positions, &self.constrained, self.roi.as_deref(), &options)?);
-        if cache.len() >= CACHED {
-            cache.remove(0);
+        let mut cache = self.cache.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if !cache.iter().any(|(key, _)| key == levels) {
+            if cache.len() >= CACHED {
+                cache.remove(0);
+            }
+            cache.push((levels.to_vec(), Arc::clone(&lse)));
         }
-        cache.push((levels, Arc::clone(&lse)));
-        Ok(Some(lse))
+        Ok(lse)
+    }
+
+    /// The system for these targets: prepared on first use, then kept.
+    fn system(&self, input: &[Vec3], targets: &[Vec3]) -> Result<Option<Arc<Lse>>> {
+        let Some(levels) = self.wanted(input, targets) else { return Ok(None) };
+        match self.cached(&levels) {
+            Some(lse) => Ok(Some(lse)),
+            None => self.prepare(&levels).map(Some),
+        }
+    }
+
+    /// The system for a preview, which never waits for one to be prepared:
+    /// the wanted one if kept; else it is prepared on a thread of its own
+    /// (for the previews after this one; unless another is being prepared)
+    /// and this preview takes the kept system nearest in levels, or the
+    /// base system (`None`). Any of them
+    /// puts the landmarks exactly on their targets; they differ in how
+    /// widely the correction spreads.
+    fn preview_system(self: &Arc<Self>, input: &[Vec3], targets: &[Vec3]) -> Option<Arc<Lse>> {
+        let levels = self.wanted(input, targets)?;
+        if let Some(lse) = self.cached(&levels) {
+            return Some(lse);
+        }
+        // One at a time: a drag that passes through many levels prepares
+        // the one wanted when the last is done, not all of them at once on
+        // the cores the previews need.
+        let mut building = self.building.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if building.is_empty() {
+            building.push(levels.clone());
+            let (me, wanted) = (Arc::clone(self), levels.clone());
+            let started = std::thread::Builder::new().name("sketchface-lse-prepare".into()).spawn(move || {
+                // A system that cannot be prepared is the full run's error
+                // to report, when it asks for it.
+                let _ = me.prepare(&wanted);
+                me.building.lock().unwrap_or_else(std::sync::PoisonError::into_inner).retain(|l| *l != wanted);
+            });
+            if started.is_err() {
+                building.retain(|l| *l != levels);
+            }
+        }
+        drop(building);
+        let cache = self.cache.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let distance = |key: &[u8]| key.iter().zip(&levels).map(|(a, b)| a.abs_diff(*b) as u32).sum::<u32>();
+        // The nearest; of equals, the most recently used (last).
+        cache.iter().rev().min_by_key(|(key, _)| distance(key)).map(|(_, lse)| Arc::clone(lse))
     }
 }
 
@@ -304,7 +370,7 @@ fn group_landmarks(rest: &[Vec3], constrained: &[u32], gap: f64) -> Vec<Vec<usiz
 
 struct PreparedLse {
     base: Arc<Lse>,
-    adaptive: Option<Adaptive>,
+    adaptive: Option<Arc<Adaptive>>,
     rig: Arc<sketchface_core::Rig>,
     /// The landmarks given (the first of the constrained vertices).
     landmarks: Vec<u32>,
@@ -376,19 +442,22 @@ fn satellites(
 
 impl PreparedDeform for PreparedLse {
     fn solve(&self, input: &[Vec3], targets: &[Vec3], _start_weights: Option<&[f64]>) -> Result<DeformResult> {
-        self.solve_passes(input, targets, None)
+        self.solve_passes(input, targets, false)
     }
 
     /// A preview skips the rotation-refinement passes: the linearised
     /// solve, landmarks still exact.
+    /// Nor does it wait for a wide system to be prepared (see
+    /// `Adaptive::preview_system`).
     fn solve_preview(&self, input: &[Vec3], targets: &[Vec3], _start_weights: Option<&[f64]>) -> Result<DeformResult> {
-        self.solve_passes(input, targets, Some(0))
+        self.solve_passes(input, targets, true)
     }
 }
 
 impl PreparedLse {
-    /// The solve, with `passes` refinement passes (`None`: as prepared).
-    fn solve_passes(&self, input: &[Vec3], targets: &[Vec3], passes: Option<usize>) -> Result<DeformResult> {
+    /// The solve; a `preview` skips the refinement passes and takes a wide
+    /// system only if one is ready.
+    fn solve_passes(&self, input: &[Vec3], targets: &[Vec3], preview: bool) -> Result<DeformResult> {
         if targets.len() != self.landmarks.len() {
             return Err(sketchface_core::Error::invalid(
                 "deform.lse",
@@ -411,14 +480,17 @@ impl PreparedLse {
         };
         // A wrong count or a non-finite value is the base system's error.
         let system = match &self.adaptive {
-            Some(a) if targets.len() == a.constrained.len() && input.len() == self.rig.vertex_count() => a.system(input, targets)?,
+            Some(a) if targets.len() == a.constrained.len() && input.len() == self.rig.vertex_count() => {
+                if preview {
+                    a.preview_system(input, targets)
+                } else {
+                    a.system(input, targets)?
+                }
+            }
             _ => None,
         };
         let lse = system.as_ref().unwrap_or(&self.base);
-        let mut positions = match passes {
-            Some(k) => lse.solve_with_passes(input, targets, k)?,
-            None => lse.solve(input, targets)?,
-        };
+        let mut positions = if preview { lse.solve_with_passes(input, targets, 0)? } else { lse.solve(input, targets)? };
         self.rig.spread_to_copies(&mut positions);
         Ok(DeformResult { positions, weights: None })
     }

@@ -250,6 +250,51 @@ fn reach_follows_the_correction_small_ones_stay_local_large_ones_spread() {
 }
 
 #[test]
+fn a_preview_never_waits_for_a_wide_system_and_takes_it_once_prepared() {
+    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+    let mut constrained = Vec::new();
+    for name in ["mouth", "eye_l", "eye_r", "brow_r", "brow_l"] {
+        constrained.extend(&rig.landmarks[name].vertices);
+    }
+    let brow = rig.landmarks["brow_l"].vertices.clone();
+    let roi = rig.groups["face"].clone();
+    let p = &rig.neutral.positions;
+    let prepare = |spread: f64| {
+        let params = sketchface_core::Params::new().with("spread", sketchface_core::ParamValue::Number(spread));
+        LseDeformer
+            .prepare(&sketchface_core::DeformSetup { rig: &rig, constrained: &constrained, roi: Some(&roi), params: &params })
+            .unwrap()
+    };
+    let (adaptive, fixed) = (prepare(DEFAULT_SPREAD), prepare(0.0));
+    let l = rig.length_scale();
+    let big: Vec<Vec3> =
+        constrained.iter().map(|&v| p[v as usize] + Vec3::new(0.0, if brow.contains(&v) { 1.5 * l } else { 0.01 * l }, 0.0)).collect();
+    let exact = |out: &[Vec3]| constrained.iter().enumerate().all(|(k, &v)| (out[v as usize] - big[k]).norm() < 1e-9 * l);
+    // Nothing wide is prepared yet: the first preview is the base system's
+    // (bit for bit), the landmarks exact all the same.
+    let base = fixed.solve_preview(p, &big, None).unwrap().positions;
+    let first = adaptive.solve_preview(p, &big, None).unwrap().positions;
+    assert!(first == base && exact(&first));
+    // The wide system is prepared meanwhile; a later preview takes it.
+    let end = std::time::Instant::now() + std::time::Duration::from_secs(300);
+    let wide = loop {
+        let now = adaptive.solve_preview(p, &big, None).unwrap().positions;
+        if now != base {
+            break now;
+        }
+        assert!(std::time::Instant::now() < end, "the wide system was never prepared");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    assert!(exact(&wide));
+    let ((fw, sw), (fb, sb)) = (folds_and_stretch(&rig, p, &wide, &roi), folds_and_stretch(&rig, p, &base, &roi));
+    assert!(fw < fb && sw < sb, "wide: {fw} folds, stretch {sw}; base: {fb} folds, stretch {sb}");
+    // And the full solve, which waits for it, finds it kept: its answer is
+    // the same as a fresh deformer's.
+    let full = adaptive.solve(p, &big, None).unwrap().positions;
+    assert_eq!(full, prepare(DEFAULT_SPREAD).solve(p, &big, None).unwrap().positions);
+}
+
+#[test]
 fn the_iterative_solve_agrees_with_the_factor_and_starts_from_its_last_answer() {
     // A 41 x 41 bumpy grid, corrections near its middle: each setting of
     // the method (transforms or not, refinement passes, falloff) solved by
