@@ -95,6 +95,9 @@ pub struct Monitor {
     viewport_rect: Option<egui::Rect>,
     /// The view is being dragged: render at half resolution meanwhile.
     orbiting: bool,
+    /// The face's size while a stroke is drawn, a fraction of the displayed
+    /// size ([`next_draw_scale`]).
+    draw_scale: f64,
     /// The vertex under the pointer (Pick tool).
     pub hovered: Option<u32>,
     /// Vertices picked per region, in order (Pick tool), until saved.
@@ -158,6 +161,7 @@ impl Monitor {
             frame_ms: std::collections::VecDeque::new(),
             viewport_rect: None,
             orbiting: false,
+            draw_scale: 0.5,
             hovered: None,
             picks: std::collections::BTreeMap::new(),
             undo: vec![Vec::new(); n],
@@ -182,6 +186,12 @@ impl Monitor {
     /// frame behind [`JobStatus::runs`].
     pub fn shown_run(&self) -> Option<u64> {
         self.cached.as_ref().map(|c| c.key.1)
+    }
+
+    /// The face's size while drawing, as a fraction of the displayed size
+    /// (it follows the render's time: [`next_draw_scale`]).
+    pub fn draw_scale(&self) -> f64 {
+        self.draw_scale
     }
 
     /// Whether the face on screen is the one the last frame asked for (the
@@ -453,14 +463,22 @@ impl Monitor {
             return;
         }
         // Render at the displayed size in physical pixels (at most 1024),
-        // at half that while the view is dragged around or a stroke is
-        // drawn (each preview's result is rendered again: at full size the
-        // render, not the preview, set how many a second were shown).
+        // at half that while the view is dragged around, and while a stroke
+        // is drawn at the size whose render fits the drawing budget (each
+        // preview's result is rendered again: the render, not the preview,
+        // set how many a second were shown).
         let ppp = ui.ctx().pixels_per_point();
-        let scale = if self.orbiting || !self.drawing.is_empty() { 0.5 } else { 1.0 };
-        let w = ((size.x * ppp * scale).round() as u32).clamp(8, 1024);
+        let drawing = !self.drawing.is_empty();
+        let scale = if drawing {
+            self.draw_scale
+        } else if self.orbiting {
+            0.5
+        } else {
+            1.0
+        };
+        let w = ((size.x * ppp * scale as f32).round() as u32).clamp(8, 1024);
         let h = ((w as f32 / aspect).round() as u32).max(8);
-        let key = (
+        let mut key = (
             self.selected,
             s.runs,
             self.shown,
@@ -468,6 +486,16 @@ impl Monitor {
             [w, h],
             self.gpu,
         );
+        if drawing {
+            // While drawing, this run's face at any size will do: the size
+            // is chosen for a new run only (a face is never rendered twice
+            // for a change of size alone).
+            let same = |k: &worker::Key| (k.0, k.1, k.2, k.3, k.5) == (key.0, key.1, key.2, key.3, key.5);
+            if let Some(k) = self.pending.filter(same).or_else(|| self.cached.as_ref().map(|c| c.key).filter(same)) {
+                key.4 = k.4;
+            }
+        }
+        let [w, h] = key.4;
         // The newest face the renderer finished; then, if it is not the one
         // wanted now, ask for that (the UI goes on with the one it has).
         if let Some(r) = self.renderer.take().filter(|r| r.key.0 == self.selected) {
@@ -484,6 +512,9 @@ impl Monitor {
                 },
                 worker::Picture::Mesh(mesh) => Face::Mesh(mesh),
             };
+            if drawing && !self.gpu {
+                self.draw_scale = next_draw_scale(self.draw_scale, r.render_ms);
+            }
             self.cached = Some(Cached { key: r.key, face, camera: r.camera, outcome: r.outcome, render_ms: r.render_ms });
         }
         if self.cached.as_ref().is_none_or(|c| c.key != key) && self.pending != Some(key) {
@@ -715,6 +746,24 @@ impl Monitor {
     }
 }
 
+/// How long a face's render may take while a stroke is drawn: about what
+/// lets 30 previews a second be shown on a machine whose other core runs
+/// the previews (BENCHMARKS.md, issue 23).
+pub const DRAW_RENDER_MS: f64 = 10.0;
+
+/// The face's size while drawing (a fraction of the displayed size, 0.25
+/// to 1) after a render at `scale` took `render_ms`: a render's time goes
+/// as its pixels, so the size that would have taken [`DRAW_RENDER_MS`],
+/// half-way there from `scale` (geometrically) so one slow render does not
+/// halve the picture.
+pub fn next_draw_scale(scale: f64, render_ms: f64) -> f64 {
+    if !(render_ms > 0.0 && scale > 0.0) {
+        return scale.clamp(0.25, 1.0);
+    }
+    let fits = scale * (DRAW_RENDER_MS / render_ms).sqrt();
+    (scale * fits).sqrt().clamp(0.25, 1.0)
+}
+
 /// A slider's range for a declared number: the declared range, cut to
 /// four times the default's size above (a range declared to 1000 for
 /// safety is no use on a slider), logarithmic where declared so; `None`
@@ -732,5 +781,33 @@ fn slider_range(p: &sketchface::core::ParamSpec) -> Option<(f64, f64, bool, bool
         }
         ParamKind::Integer { min, max } => Some((min as f64, (max as f64).min((4.0 * size).max(10.0)), false, true)),
         _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_drawing_size_follows_the_render_time_within_its_bounds() {
+        // A render on budget keeps its size; four times the budget halves
+        // the pixels' side over two renders (half-way each time), a quarter
+        // of it doubles it.
+        assert_eq!(next_draw_scale(0.5, DRAW_RENDER_MS), 0.5);
+        let once = next_draw_scale(0.8, 4.0 * DRAW_RENDER_MS);
+        assert!((once - 0.8 / 2f64.sqrt()).abs() < 1e-12, "{once}");
+        assert!((next_draw_scale(0.3, DRAW_RENDER_MS / 4.0) - 0.3 * 2f64.sqrt()).abs() < 1e-12);
+        // Repeated, it settles where the render fits (time going as pixels).
+        let mut s = 1.0;
+        for _ in 0..40 {
+            s = next_draw_scale(s, DRAW_RENDER_MS * (s / 0.4).powi(2));
+        }
+        assert!((s - 0.4).abs() < 1e-6, "{s}");
+        // Never below a quarter or above the displayed size; nonsense times
+        // keep the size.
+        assert_eq!(next_draw_scale(0.3, 1e6), 0.25);
+        assert_eq!(next_draw_scale(0.9, 1e-6), 1.0);
+        assert_eq!(next_draw_scale(0.6, 0.0), 0.6);
+        assert_eq!(next_draw_scale(0.6, f64::NAN), 0.6);
     }
 }

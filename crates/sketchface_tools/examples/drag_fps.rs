@@ -177,6 +177,11 @@ impl eframe::App for Drag {
                         self.results,
                         self.monitor.gpu
                     );
+                    println!(
+                        "the face while drawing: {:.2} of the displayed size, its last render {:.1} ms",
+                        self.monitor.draw_scale(),
+                        self.monitor.frame_times().1
+                    );
                     let idle = self.idle.map_or(0, |i| i.1);
                     let secs = self.idle_seconds;
                     println!("before the drag, nothing changing: {idle} frames in {secs} s ({:.1} a second)", f64::from(idle) / secs);
