@@ -153,16 +153,14 @@ fn floor(x: f64) -> f64 {
 
 /// A colour channel in `0..=1` (clamped) as a byte, rounded half away
 /// from zero: `(x.clamp(0, 1) * 255).round() as u8`, inline (`roundf` is
-/// a libm call on the baseline target, three a pixel). Exact: below 2^23
-/// the fraction `v - trunc(v)` of an `f32` is exact.
+/// a libm call on the baseline target, three a pixel) and without a branch
+/// (a tenth of a small render was the mispredicted one). Exact: an `f32`
+/// below 256 plus 0.5 is exact in `f64`, so truncating it rounds half up,
+/// which is half away from zero for these values; `as` takes NaN to 0.
 #[inline(always)]
 fn to_byte(x: f32) -> u8 {
     let v = x.clamp(0.0, 1.0) * 255.0;
-    if v.is_nan() {
-        return 0;
-    }
-    let t = v as u32;
-    (if v - t as f32 >= 0.5 { t + 1 } else { t }) as u8
+    (f64::from(v) + 0.5) as u8
 }
 
 /// `x.ceil()`, inline, as [`floor`].
