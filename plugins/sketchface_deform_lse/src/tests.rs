@@ -199,24 +199,51 @@ fn folds_and_stretch(rig: &sketchface_core::Rig, input: &[Vec3], out: &[Vec3], r
     (folds, stretch)
 }
 
+/// The built-in rig with every region's landmarks constrained (brow_l's
+/// last), its face group the ROI, and F2 prepared with `spread`.
+struct Spread {
+    rig: Arc<sketchface_core::Rig>,
+    constrained: Vec<u32>,
+    brow: Vec<u32>,
+    roi: Vec<u32>,
+}
+
+impl Spread {
+    fn new() -> Self {
+        let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
+        let mut constrained = Vec::new();
+        for name in ["mouth", "eye_l", "eye_r", "brow_r"] {
+            constrained.extend(&rig.landmarks[name].vertices);
+        }
+        let brow = rig.landmarks["brow_l"].vertices.clone();
+        constrained.extend(&brow);
+        let roi = rig.groups["face"].clone();
+        Self { rig, constrained, brow, roi }
+    }
+
+    fn prepare(&self, spread: f64) -> Box<dyn sketchface_core::PreparedDeform> {
+        let params = sketchface_core::Params::new().with("spread", sketchface_core::ParamValue::Number(spread));
+        let setup = sketchface_core::DeformSetup { rig: &self.rig, constrained: &self.constrained, roi: Some(&self.roi), params: &params };
+        LseDeformer.prepare(&setup).unwrap()
+    }
+
+    /// brow_l raised by one and a half length scales past F1, the rest by
+    /// a hundredth.
+    fn brow_raised(&self) -> Vec<Vec3> {
+        let (p, l) = (&self.rig.neutral.positions, self.rig.length_scale());
+        self.constrained
+            .iter()
+            .map(|&v| p[v as usize] + Vec3::new(0.0, if self.brow.contains(&v) { 1.5 * l } else { 0.01 * l }, 0.0))
+            .collect()
+    }
+}
+
 #[test]
 fn reach_follows_the_correction_small_ones_stay_local_large_ones_spread() {
-    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
-    let mut constrained = Vec::new();
-    for name in ["mouth", "eye_l", "eye_r", "brow_r"] {
-        constrained.extend(&rig.landmarks[name].vertices);
-    }
-    let brow = rig.landmarks["brow_l"].vertices.clone();
-    constrained.extend(&brow);
-    let roi = rig.groups["face"].clone();
+    let setup = Spread::new();
+    let Spread { rig, constrained, roi, .. } = &setup;
     let p = &rig.neutral.positions;
-    let prepare = |spread: f64| {
-        let params = sketchface_core::Params::new().with("spread", sketchface_core::ParamValue::Number(spread));
-        LseDeformer
-            .prepare(&sketchface_core::DeformSetup { rig: &rig, constrained: &constrained, roi: Some(&roi), params: &params })
-            .unwrap()
-    };
-    let (adaptive, fixed) = (prepare(DEFAULT_SPREAD), prepare(0.0));
+    let (adaptive, fixed) = (setup.prepare(DEFAULT_SPREAD), setup.prepare(0.0));
     let l = rig.length_scale();
     // A small correction (a tenth of the falloff) is the base system's: the same answer.
     let small: Vec<Vec3> = constrained.iter().map(|&v| p[v as usize] + Vec3::new(0.0, 0.01 * l, 0.0)).collect();
@@ -226,13 +253,12 @@ fn reach_follows_the_correction_small_ones_stay_local_large_ones_spread() {
     // the mouth and the other brow held): the brow's correction spreads
     // (no fold where a fixed falloff folds 33, a fifth of the stretch), and
     // every constraint lands exactly.
-    let big: Vec<Vec3> =
-        constrained.iter().map(|&v| p[v as usize] + Vec3::new(0.0, if brow.contains(&v) { 1.5 * l } else { 0.01 * l }, 0.0)).collect();
+    let big = setup.brow_raised();
     let (a, f) = (adaptive.solve(p, &big, None).unwrap().positions, fixed.solve(p, &big, None).unwrap().positions);
     for (k, &v) in constrained.iter().enumerate() {
         assert!((a[v as usize] - big[k]).norm() < 1e-9 * l, "constraint {v}");
     }
-    let ((fa, sa), (ff, sf)) = (folds_and_stretch(&rig, p, &a, &roi), folds_and_stretch(&rig, p, &f, &roi));
+    let ((fa, sa), (ff, sf)) = (folds_and_stretch(rig, p, &a, roi), folds_and_stretch(rig, p, &f, roi));
     eprintln!(
         "brow raised 1.5 length scales: spread {DEFAULT_SPREAD}: {fa} folds, stretch {sa:.2}; fixed falloff: {ff} folds, stretch {sf:.2}"
     );
@@ -251,24 +277,12 @@ fn reach_follows_the_correction_small_ones_stay_local_large_ones_spread() {
 
 #[test]
 fn a_preview_never_waits_for_a_wide_system_and_takes_it_once_prepared() {
-    let rig = Arc::new(sketchface_rig_builtin::builtin_rig().unwrap());
-    let mut constrained = Vec::new();
-    for name in ["mouth", "eye_l", "eye_r", "brow_r", "brow_l"] {
-        constrained.extend(&rig.landmarks[name].vertices);
-    }
-    let brow = rig.landmarks["brow_l"].vertices.clone();
-    let roi = rig.groups["face"].clone();
+    let setup = Spread::new();
+    let Spread { rig, constrained, roi, .. } = &setup;
     let p = &rig.neutral.positions;
-    let prepare = |spread: f64| {
-        let params = sketchface_core::Params::new().with("spread", sketchface_core::ParamValue::Number(spread));
-        LseDeformer
-            .prepare(&sketchface_core::DeformSetup { rig: &rig, constrained: &constrained, roi: Some(&roi), params: &params })
-            .unwrap()
-    };
-    let (adaptive, fixed) = (prepare(DEFAULT_SPREAD), prepare(0.0));
+    let (adaptive, fixed) = (setup.prepare(DEFAULT_SPREAD), setup.prepare(0.0));
     let l = rig.length_scale();
-    let big: Vec<Vec3> =
-        constrained.iter().map(|&v| p[v as usize] + Vec3::new(0.0, if brow.contains(&v) { 1.5 * l } else { 0.01 * l }, 0.0)).collect();
+    let big = setup.brow_raised();
     let exact = |out: &[Vec3]| constrained.iter().enumerate().all(|(k, &v)| (out[v as usize] - big[k]).norm() < 1e-9 * l);
     // Nothing wide is prepared yet: the first preview is the base system's
     // (bit for bit), the landmarks exact all the same.
@@ -286,12 +300,12 @@ fn a_preview_never_waits_for_a_wide_system_and_takes_it_once_prepared() {
         std::thread::sleep(std::time::Duration::from_millis(20));
     };
     assert!(exact(&wide));
-    let ((fw, sw), (fb, sb)) = (folds_and_stretch(&rig, p, &wide, &roi), folds_and_stretch(&rig, p, &base, &roi));
+    let ((fw, sw), (fb, sb)) = (folds_and_stretch(rig, p, &wide, roi), folds_and_stretch(rig, p, &base, roi));
     assert!(fw < fb && sw < sb, "wide: {fw} folds, stretch {sw}; base: {fb} folds, stretch {sb}");
     // And the full solve, which waits for it, finds it kept: its answer is
     // the same as a fresh deformer's.
     let full = adaptive.solve(p, &big, None).unwrap().positions;
-    assert_eq!(full, prepare(DEFAULT_SPREAD).solve(p, &big, None).unwrap().positions);
+    assert_eq!(full, setup.prepare(DEFAULT_SPREAD).solve(p, &big, None).unwrap().positions);
 }
 
 #[test]
