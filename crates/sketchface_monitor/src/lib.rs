@@ -75,6 +75,8 @@ pub struct Monitor {
     renderer: worker::RenderWorker,
     /// The face asked of the renderer and not yet shown.
     pending: Option<worker::Key>,
+    /// The last face whose render failed (not asked for again).
+    unrenderable: Option<worker::Key>,
     /// Whether the face is drawn by the GPU as triangles (egui's meshes,
     /// back to front) rather than rendered in software into a texture.
     pub gpu: bool,
@@ -145,6 +147,7 @@ impl Monitor {
             repaint,
             renderer,
             pending: None,
+            unrenderable: None,
             selected: 0,
             shown: Shown::Final,
             orbit: Orbit::default(),
@@ -498,7 +501,19 @@ impl Monitor {
         let [w, h] = key.4;
         // The newest face the renderer finished; then, if it is not the one
         // wanted now, ask for that (the UI goes on with the one it has).
-        if let Some(r) = self.renderer.take().filter(|r| r.key.0 == self.selected) {
+        let finished = match self.renderer.take() {
+            Some(worker::Done::Face(r)) => Some(r),
+            Some(worker::Done::Failed(k)) => {
+                if self.pending == Some(k) {
+                    self.pending = None;
+                }
+                self.unrenderable = Some(k);
+                self.message = Some("the face could not be rendered (a bug: please report it with the job)".into());
+                None
+            }
+            None => None,
+        };
+        if let Some(r) = finished.filter(|r| r.key.0 == self.selected) {
             if self.pending == Some(r.key) {
                 self.pending = None;
             }
@@ -517,7 +532,7 @@ impl Monitor {
             }
             self.cached = Some(Cached { key: r.key, face, camera: r.camera, outcome: r.outcome, render_ms: r.render_ms });
         }
-        if self.cached.as_ref().is_none_or(|c| c.key != key) && self.pending != Some(key) {
+        if self.cached.as_ref().is_none_or(|c| c.key != key) && self.pending != Some(key) && self.unrenderable != Some(key) {
             // The GPU lays the mesh out at the displayed size in physical
             // pixels, whatever the drag.
             let (width, height) = if self.gpu {

@@ -49,10 +49,17 @@ pub(crate) struct Rendered {
     pub render_ms: f64,
 }
 
+/// What became of a request: its face, or the key of one whose render
+/// panicked (a bug; the UI says so and does not ask for it again).
+pub(crate) enum Done {
+    Face(Rendered),
+    Failed(Key),
+}
+
 /// The render thread and the slot its newest face waits in.
 pub(crate) struct RenderWorker {
     tx: Option<Sender<Request>>,
-    done: Arc<Mutex<Option<Rendered>>>,
+    done: Arc<Mutex<Option<Done>>>,
     thread: Option<JoinHandle<()>>,
 }
 
@@ -64,7 +71,7 @@ impl RenderWorker {
     /// When the thread cannot start.
     pub fn start(repaint: Arc<OnceLock<egui::Context>>) -> Result<Self> {
         let (tx, rx) = std::sync::mpsc::channel::<Request>();
-        let done: Arc<Mutex<Option<Rendered>>> = Arc::new(Mutex::new(None));
+        let done: Arc<Mutex<Option<Done>>> = Arc::new(Mutex::new(None));
         let slot = Arc::clone(&done);
         let thread = std::thread::Builder::new()
             .name("sketchface-render".into())
@@ -80,8 +87,8 @@ impl RenderWorker {
         }
     }
 
-    /// The newest face finished since the last call.
-    pub fn take(&self) -> Option<Rendered> {
+    /// The newest face finished (or render failed) since the last call.
+    pub fn take(&self) -> Option<Done> {
         self.done.lock().ok().and_then(|mut d| d.take())
     }
 }
@@ -96,17 +103,21 @@ impl Drop for RenderWorker {
     }
 }
 
-fn serve(rx: &Receiver<Request>, done: &Mutex<Option<Rendered>>, repaint: &OnceLock<egui::Context>) {
+fn serve(rx: &Receiver<Request>, done: &Mutex<Option<Done>>, repaint: &OnceLock<egui::Context>) {
     while let Ok(mut request) = rx.recv() {
         // Only the newest request matters.
         while let Ok(newer) = rx.try_recv() {
             request = newer;
         }
-        // A render cannot fail on any mesh (non-finite points are skipped),
-        // but a panic here would leave the UI without faces for good.
-        let Ok(rendered) = std::panic::catch_unwind(AssertUnwindSafe(|| render(request))) else { continue };
+        // A render cannot fail on any mesh (non-finite points are skipped);
+        // a panic would be a bug, reported rather than taking the thread.
+        let key = request.key;
+        let result = match std::panic::catch_unwind(AssertUnwindSafe(|| render(request))) {
+            Ok(rendered) => Done::Face(rendered),
+            Err(_) => Done::Failed(key),
+        };
         if let Ok(mut d) = done.lock() {
-            *d = Some(rendered);
+            *d = Some(result);
         }
         if let Some(ctx) = repaint.get() {
             ctx.request_repaint();
