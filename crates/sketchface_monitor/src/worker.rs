@@ -143,3 +143,70 @@ pub(crate) fn render(r: Request) -> Rendered {
     };
     Rendered { key: r.key, outcome: r.outcome, picture, camera, render_ms: t.elapsed().as_secs_f64() * 1e3 }
 }
+
+#[cfg(test)]
+mod tests {
+    use std::time::{Duration, Instant};
+
+    use sketchface_core::progress::NoProgress;
+    use sketchface_live::{Latency, Redo};
+    use sketchface_pipeline::{Session, demo};
+
+    use super::*;
+
+    fn demo_outcome() -> Arc<Outcome> {
+        let rig = Arc::new(sketchface::builtin_rig().unwrap());
+        let job = demo::demo_job(Arc::clone(&rig), sketchface::builtin_camera());
+        let result = Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap();
+        let latency = Latency::default();
+        Arc::new(Outcome { job, result, redo: Redo::Run, trigger: "test".into(), latency, out_dir: None })
+    }
+
+    fn request(outcome: &Arc<Outcome>, run: u64, width: u32) -> Request {
+        let key = (0, run, Shown::Final, [0; 3], [width, width], false);
+        let orbit = Orbit::default();
+        Request { key, outcome: Arc::clone(outcome), shown: Shown::Final, orbit, width, height: width, gpu: false }
+    }
+
+    /// Waits for the worker's next answer.
+    fn next(worker: &RenderWorker) -> Done {
+        let end = Instant::now() + Duration::from_secs(120);
+        loop {
+            if let Some(d) = worker.take() {
+                return d;
+            }
+            assert!(Instant::now() < end, "the render worker never answered");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    #[test]
+    fn the_newest_request_is_rendered_and_a_render_that_panics_is_reported() {
+        let outcome = demo_outcome();
+        let worker = RenderWorker::start(Arc::new(OnceLock::new())).unwrap();
+        // Three asked at once: whatever renders first, the last answer is
+        // the newest request's, at its size, the pixels of a direct render.
+        for run in 1..=3 {
+            worker.request(request(&outcome, run, 40 + 20 * run as u32));
+        }
+        let last = loop {
+            match next(&worker) {
+                Done::Face(r) if r.key.1 == 3 => break r,
+                Done::Face(r) => assert!(r.key.1 < 3),
+                Done::Failed(k) => panic!("{k:?} failed"),
+            }
+        };
+        let Picture::Image(image) = &last.picture else { panic!("a software render is an image") };
+        assert_eq!(image.size, [100, 100]);
+        let Picture::Image(direct) = render(request(&outcome, 3, 100)).picture else { unreachable!() };
+        assert!(image.pixels == direct.pixels, "the worker's face differs from a render on this thread");
+        // An outcome whose positions do not fit its triangles panics the
+        // renderer: the worker answers with the key and goes on.
+        let mut broken = (*outcome).clone();
+        broken.result.positions.truncate(10);
+        worker.request(request(&Arc::new(broken), 4, 50));
+        assert!(matches!(next(&worker), Done::Failed(k) if k.1 == 4));
+        worker.request(request(&outcome, 5, 50));
+        assert!(matches!(next(&worker), Done::Face(r) if r.key.1 == 5));
+    }
+}
