@@ -780,7 +780,8 @@ pub fn f2(caches: &mut Caches, registry: &Registry, job: &Job, landmarks: &Landm
 /// [`Job::repair`]: F2's folds against F1 repaired on the method's
 /// (welded) mesh, inside the ROI, landmarks held; copies follow. A
 /// preview tries the narrowest patch only (2 rings: what mends most
-/// folds, BENCHMARKS.md), so a fold nothing mends does not slow the drag.
+/// folds, BENCHMARKS.md) with 3 ARAP steps rather than 10 (the same folds
+/// on the truth set), so a fold nothing mends does not slow the drag.
 fn repair_folds(job: &Job, landmarks: &Landmarks, f1: &F1, positions: &mut [Vec3]) -> Result<()> {
     let rig = &job.rig;
     let roi = job.roi.as_ref().map(|r| rig.representatives(r));
@@ -798,7 +799,7 @@ fn repair_folds(job: &Job, landmarks: &Landmarks, f1: &F1, positions: &mut [Vec3
         positions,
         &movable,
         if job.preview_of.is_some() { job.repair.min(2) } else { job.repair },
-        10,
+        if job.preview_of.is_some() { 3 } else { 10 },
     )?;
     rig.spread_to_copies(positions);
     Ok(())
