@@ -179,9 +179,9 @@ pub struct Adaptive {
     /// Per group, indices into `constrained`.
     groups: Vec<Vec<usize>>,
     cache: std::sync::Mutex<Vec<(Vec<u8>, Arc<Lse>)>>,
-    /// Levels being prepared for previews on a thread of their own (one
-    /// at a time).
-    building: std::sync::Mutex<Vec<Vec<u8>>>,
+    /// Whether a system is being prepared for previews on a thread of its
+    /// own (one at a time).
+    preparing: std::sync::atomic::AtomicBool,
 }
 
 /// How far a group's falloff holds, in its falloffs: beyond, the base
@@ -212,7 +212,7 @@ impl Adaptive {
             spread,
             groups,
             cache: std::sync::Mutex::new(Vec::new()),
-            building: std::sync::Mutex::new(Vec::new()),
+            preparing: std::sync::atomic::AtomicBool::new(false),
         }
     }
 
@@ -317,21 +317,19 @@ impl Adaptive {
         // One at a time: a drag that passes through many levels prepares
         // the one wanted when the last is done, not all of them at once on
         // the cores the previews need.
-        let mut building = self.building.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        if building.is_empty() {
-            building.push(levels.clone());
+        use std::sync::atomic::Ordering;
+        if self.preparing.compare_exchange(false, true, Ordering::AcqRel, Ordering::Acquire).is_ok() {
             let (me, wanted) = (Arc::clone(self), levels.clone());
             let started = std::thread::Builder::new().name("sketchface-lse-prepare".into()).spawn(move || {
                 // A system that cannot be prepared is the full run's error
                 // to report, when it asks for it.
                 let _ = me.prepare(&wanted);
-                me.building.lock().unwrap_or_else(std::sync::PoisonError::into_inner).retain(|l| *l != wanted);
+                me.preparing.store(false, Ordering::Release);
             });
             if started.is_err() {
-                building.retain(|l| *l != levels);
+                self.preparing.store(false, Ordering::Release);
             }
         }
-        drop(building);
         let cache = self.cache.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         let distance = |key: &[u8]| key.iter().zip(&levels).map(|(a, b)| a.abs_diff(*b) as u32).sum::<u32>();
         // The nearest; of equals, the most recently used (last).
