@@ -380,7 +380,7 @@ impl Layout {
     /// The stroke point at arc length `u` (wrapped on a closed stroke).
     pub fn point_at(&self, u: f64) -> Vec3 {
         let n = self.stroke.len();
-        let u = if self.stroke_closed { u.rem_euclid(self.total) } else { u.clamp(0.0, self.total) };
+        let u = if self.stroke_closed { wrap(u, self.total) } else { u.clamp(0.0, self.total) };
         let k = segment_at(&self.s, &self.grid, self.total, u);
         if k + 1 < n {
             let (s0, s1) = (self.s[k], self.s[k + 1]);
@@ -399,6 +399,24 @@ impl Layout {
     /// each lies on the stroke (arc length).
     pub fn place(&self, c: Candidate) -> (Vec<Vec3>, Vec<f64>) {
         let mut u = vec![0.0; self.m];
+        self.arc_lengths(c, &mut u);
+        let p = u.iter().map(|&x| self.point_at(x)).collect();
+        (p, u)
+    }
+
+    /// [`Layout::place`]'s targets written into `out`, stacked (`x, y, z`
+    /// per landmark), `u` a buffer of one entry per landmark.
+    fn place_stacked(&self, c: Candidate, u: &mut [f64], out: &mut [f64]) {
+        self.arc_lengths(c, u);
+        for (x, o) in u.iter().zip(out.chunks_exact_mut(3)) {
+            let p = self.point_at(*x);
+            o.copy_from_slice(&[p.x, p.y, p.z]);
+        }
+    }
+
+    /// Where each landmark of candidate `c` lies on the stroke (arc
+    /// length), into `u` (one per landmark).
+    fn arc_lengths(&self, c: Candidate, u: &mut [f64]) {
         let ua = self.s[c.a];
         let ub = self.s[c.b];
         let dir = c.dir as f64;
@@ -432,8 +450,6 @@ impl Layout {
                 }
             }
         }
-        let p = u.iter().map(|&x| self.point_at(x)).collect();
-        (p, u)
     }
 
     /// Whether the chain is closed (for the bend term).
@@ -449,6 +465,24 @@ impl Layout {
     /// Whether the stroke is used as a closed loop.
     pub fn stroke_closed(&self) -> bool {
         self.stroke_closed
+    }
+}
+
+/// `u.rem_euclid(total)` (`total > 0`) to the bit, without its `fmod`
+/// for the arc lengths a candidate's landmarks take, which lie within one
+/// loop of the range: in `[0, total)` it is `u`; in `[total, 2 total)`,
+/// `u - total`, exact (Sterbenz), as `fmod`'s result is; in `(-total, 0)`,
+/// `fmod` gives `u` and `rem_euclid` adds `total` (at `-total` it gives
+/// `-0.0`, left to `rem_euclid`).
+fn wrap(u: f64, total: f64) -> f64 {
+    if (0.0..total).contains(&u) {
+        u
+    } else if (total..2.0 * total).contains(&u) {
+        u - total
+    } else if u > -total && u < 0.0 {
+        u + total
+    } else {
+        u.rem_euclid(total)
     }
 }
 
@@ -516,7 +550,40 @@ fn energy_with(m: usize, t: impl Fn(usize) -> Vec3, f: impl Fn(usize) -> Vec3, c
     if beta == 0.0 {
         return pos;
     }
-    pos + beta * (0..m).map(|i| (bend_at(&t, m, closed, i) - bend_at(&f, m, closed, i)).abs()).sum::<f64>()
+    pos + beta * bend_difference(m, &t, &f, closed)
+}
+
+/// `sum over i of |bend_t(i) - bend_f(i)|` ([`bend_at`] of both point
+/// sets, in the order of `i`), each chain segment's vector and length
+/// taken once for the two bends it enters rather than once for each:
+/// `a - b` is exactly `-(b - a)` in floating point and a negated vector
+/// has the same length, so every bend, and the sum, is [`bend_at`]'s to
+/// the bit (test `the_streamed_bends_are_bend_at_to_the_bit`).
+fn bend_difference(m: usize, t: &impl Fn(usize) -> Vec3, f: &impl Fn(usize) -> Vec3, closed: bool) -> f64 {
+    // An open chain's ends bend 0, adding nothing.
+    let (first, last) = if closed { (0, m) } else { (1, m.saturating_sub(1)) };
+    if first >= last {
+        return 0.0;
+    }
+    // Segment `k` runs from point `k` to point `k + 1` (wrapping).
+    let segment = |at: &dyn Fn(usize) -> Vec3, k: usize| {
+        let s = at((k + 1) % m) - at(k);
+        (s, s.norm())
+    };
+    // The bend at a point from the segments before and after it, as
+    // [`bend_at`] computes it (`u = a - b`, `v = c - b`).
+    let turn = |(before, nu): (Vec3, f64), (v, nv): (Vec3, f64)| {
+        let u = -before;
+        if nu == 0.0 || nv == 0.0 { 0.0 } else { u.dot(&v) / (nu * nv) }
+    };
+    let (mut tb, mut fb) = (segment(t, (first + m - 1) % m), segment(f, (first + m - 1) % m));
+    let mut sum = 0.0f64;
+    for i in first..last {
+        let (ta, fa) = (segment(t, i), segment(f, i));
+        sum += (turn(tb, ta) - turn(fb, fa)).abs();
+        (tb, fb) = (ta, fa);
+    }
+    sum
 }
 
 /// Landmark `k` of a stacked column.
@@ -1279,14 +1346,9 @@ impl Model<'_> {
         let m3 = self.lin.d.nrows();
         let m = m3 / 3;
         let mut pvs = DMatrix::zeros(m3, k);
-        for (j, &c) in cs.iter().enumerate() {
-            let (p, _) = self.layout.place(c);
-            let mut col = pvs.column_mut(j);
-            for (r, x) in p.iter().enumerate() {
-                col[3 * r] = x.x;
-                col[3 * r + 1] = x.y;
-                col[3 * r + 2] = x.z;
-            }
+        let mut u = vec![0.0; self.layout.m];
+        for (&c, col) in cs.iter().zip(pvs.as_mut_slice().chunks_exact_mut(m3)) {
+            self.layout.place_stacked(c, &mut u, col);
         }
         let mut w = &self.lin.g * &pvs;
         for mut col in w.column_iter_mut() {
@@ -1342,11 +1404,17 @@ impl Model<'_> {
             region_bounds_batch(&self.derived, lower, upper, &c, &rrs, x, self.scored_iterations, self.accelerated)
         });
         let mut kept = Vec::with_capacity(ko);
+        let mut diff = DVector::zeros(m3);
         for (a, &j) in outside_cols.iter().enumerate() {
             let rr = rrs[a];
             let outside = proj.as_ref().map_or(0.0, |proj| (rr - proj.column(a).norm_squared()).max(0.0));
             let delta = d.column(a).dot(&hd.column(a)).max(0.0);
-            let residual = (pvs.column(j) - f.column(j)).norm_squared();
+            // (Into one buffer: the difference `pvs - f` a column takes, its
+            // norm as before.)
+            for ((x, p), q) in diff.iter_mut().zip(pvs.column(j).iter()).zip(f.column(j).iter()) {
+                *x = p - q;
+            }
+            let residual = diff.norm_squared();
             let near = (residual.sqrt() - delta.sqrt()).max(0.0).powi(2);
             out[j].lb = outside.max(near).max(region.as_ref().map_or(0.0, |b| b[a]));
             kept.push((j, Outside { pv: pvs.column(j).into_owned(), u: w.column(j).into_owned(), c: c.column(a).into_owned(), rr }));
@@ -1670,7 +1738,7 @@ pub fn search_params(owner: &str, problem: &CorrespondenceProblem<'_>, layout: &
 mod tests {
     use sketchface_core::Vec2;
 
-    use super::{point_at_index, settle, settle_spaced};
+    use super::{Vec3, bend_at, bend_difference, point_at_index, settle, settle_spaced, wrap};
 
     #[test]
     fn the_gap_and_region_bounds_stay_under_the_exact_energy_and_meet_it_at_the_answer() {
@@ -1769,6 +1837,46 @@ mod tests {
             h,
             lower: vec![0.0; k],
             upper: vec![1.0; k],
+        }
+    }
+
+    #[test]
+    fn wrapping_an_arc_length_is_rem_euclid_to_the_bit() {
+        let mut seed = 11u64;
+        let mut rnd = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..20_000 {
+            let total = 0.001 + 100.0 * rnd();
+            let u = (rnd() * 8.0 - 4.0) * total;
+            for u in [u, total, 2.0 * total, -total, 0.0, -0.0, f64::from_bits(total.to_bits() - 1), -f64::MIN_POSITIVE] {
+                assert_eq!(wrap(u, total).to_bits(), u.rem_euclid(total).to_bits(), "u {u}, total {total}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_streamed_bends_are_bend_at_to_the_bit() {
+        let mut seed = 7u64;
+        let mut rnd = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for m in 0..40 {
+            for closed in [false, true] {
+                let mut t: Vec<Vec3> = (0..m).map(|_| Vec3::new(rnd(), rnd(), rnd()) * 10.0).collect();
+                let f: Vec<Vec3> = t.iter().map(|p| p + Vec3::new(rnd(), rnd(), rnd()) * 0.01).collect();
+                if m > 3 {
+                    // A repeated point: a zero-length segment.
+                    t[2] = t[1];
+                }
+                let by_point: f64 = (0..m).map(|i| (bend_at(|k| t[k], m, closed, i) - bend_at(|k| f[k], m, closed, i)).abs()).sum();
+                let streamed = bend_difference(m, &|k| t[k], &|k| f[k], closed);
+                // (`+ 0.0`: an empty `sum` may be -0.0, which adds to a
+                // position term as 0.0 does.)
+                assert_eq!((by_point + 0.0).to_bits(), (streamed + 0.0).to_bits(), "m {m}, closed {closed}");
+            }
         }
     }
 
