@@ -322,7 +322,11 @@ fn fast_agrees_with_exhaustive_on_random_strokes() {
     // The strokes are hard enough to tell: one seed misses on some.
     let d = random_stroke_disagreements(&[Params::new(), Params::new().with("seeds", ParamValue::Number(1.0))]);
     eprintln!("correspond.fast above correspond.exhaustive on {} of 1,000 random strokes ({} with one seed)", d[0], d[1]);
-    assert!(d[0] <= DISAGREEMENTS, "{} of 1,000 (was {DISAGREEMENTS})", d[0]);
+    // (`<=`: the count must not grow past what was measured; clippy flags
+    // it while that count is 0.)
+    #[allow(clippy::absurd_extreme_comparisons)]
+    let within = d[0] <= DISAGREEMENTS;
+    assert!(within, "{} of 1,000 (was {DISAGREEMENTS})", d[0]);
     assert!(d[1] > 0, "one seed agreed everywhere: the strokes no longer test the search");
 }
 
