@@ -125,7 +125,34 @@ impl FactorStore for SharedFactors<'_> {
 /// as it has columns): four columns at a time over plain slices, about
 /// 1.5x nalgebra's matrix-vector product at the sizes here (57 x 57,
 /// 240 x 57), where the search's bounds and fits spend their time.
+///
+/// On x86-64 CPUs with AVX2 the same loop runs compiled for it, four
+/// doubles to an instruction rather than two: each entry is the same
+/// products added in the same order (no fused multiply-add), so the same
+/// bits (test `matvec_is_the_same_with_and_without_avx2`).
 pub fn matvec_into(a: &DMatrix<f64>, x: &[f64], out: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        unsafe { matvec_into_avx2(a, x, out) };
+        return;
+    }
+    matvec_into_plain(a, x, out);
+}
+
+/// [`matvec_into`] compiled for AVX2.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn matvec_into_avx2(a: &DMatrix<f64>, x: &[f64], out: &mut [f64]) {
+    matvec_into_plain(a, x, out);
+}
+
+/// [`matvec_into`]'s loop.
+#[inline(always)]
+fn matvec_into_plain(a: &DMatrix<f64>, x: &[f64], out: &mut [f64]) {
     let (r, c) = a.shape();
     debug_assert!(x.len() == c && out.len() == r);
     let s = a.as_slice();
@@ -454,6 +481,22 @@ mod tests {
             let (mine, theirs) = (super::matvec(&a, &x), &a * &x);
             let worst = (mine - theirs).amax();
             assert!(worst <= 1e-12 * c as f64, "{r}x{c}: {worst}");
+        }
+    }
+
+    #[test]
+    fn matvec_is_the_same_with_and_without_avx2() {
+        // `matvec_into` takes the AVX2 build where the CPU has it; the
+        // plain loop, inlined here, is built for the baseline target.
+        let values = crate::testing::pseudo_random(60_000, -1.0, 1.0, 9);
+        let mut it = values.into_iter();
+        for (r, c) in [(1, 1), (3, 5), (57, 57), (240, 57), (57, 240), (7, 9), (61, 13)] {
+            let a = DMatrix::from_fn(r, c, |_, _| it.next().unwrap_or(0.3) * 1e3);
+            let x: Vec<f64> = (0..c).map(|_| it.next().unwrap_or(0.7)).collect();
+            let (mut fast, mut plain) = (vec![0.0; r], vec![0.0; r]);
+            matvec_into(&a, &x, &mut fast);
+            matvec_into_plain(&a, &x, &mut plain);
+            assert!(fast.iter().zip(&plain).all(|(p, q)| p.to_bits() == q.to_bits()), "{r}x{c}");
         }
     }
 
