@@ -238,3 +238,60 @@ fn the_own_rig_example_runs_in_its_three_commands() {
     eprintln!("own-rig example: mean error {:.3} mm (neutral {:.3} mm)", mean * 1e3, neutral * 1e3);
     assert!(mean < 0.3 * neutral, "the result ({mean} m) is not much closer to the truth than the neutral ({neutral} m)");
 }
+
+/// Issue 36: which way the face looks is found, never assumed. The
+/// built-in head turned 180 and 90 degrees about +Y in its file: `info`
+/// says where it looks, `rig init` finds the same chains on the same
+/// vertices with `l` and `r` the character's own sides, its camera in
+/// front of the face, and a known expression comes back as well as on the
+/// head as built.
+#[test]
+fn the_builtin_head_turned_in_its_file_is_found_facing_where_it_looks() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut bare = sketchface::builtin_rig().unwrap();
+    bare.landmarks.clear();
+    bare.groups.clear();
+    let face = sketchface::builtin_rig().unwrap().groups["face"].clone();
+    let truth = [("mouthSmile_L", 0.7), ("jawOpen", 0.3), ("eyeBlink_L", 0.6), ("browUp_R", 0.8)];
+    let mut upright: Option<(Vec<(String, LandmarkSet)>, f64)> = None;
+    for (yaw, forward, left) in [(0.0, "+Z", "+X"), (180.0, "-Z", "-X"), (90.0, "+X", "-Z")] {
+        let sub = dir.path().join(format!("turned{yaw}"));
+        let r = sketchface::core::nalgebra::Rotation3::from_axis_angle(&Vec3::y_axis(), f64::to_radians(yaw)).into_inner();
+        let turned = bare.rotated(&r).unwrap();
+        sketchface::save_rig(&sketchface::default_registry(), &turned, &sub.join("head"), &NoProgress).unwrap();
+        let info = support::sketchface(&["info", sub.join("head").to_str().unwrap()]);
+        let text = String::from_utf8_lossy(&info.stdout);
+        assert!(text.contains(&format!("facing     toward {forward}, up +Y, its left {left}")), "turned {yaw}:\n{text}");
+        let script = rig_init(&sub, "head", &[]);
+        assert!(script.contains(&format!("The face looks toward {forward}, up +Y")), "{script}");
+        let job = write_job(&sub, "found", "rig_found");
+        let rig = sketchface::load_rig(
+            &sketchface::default_registry(),
+            sub.join("head").to_str().unwrap(),
+            &RigReadOptions::default(),
+            &NoProgress,
+        )
+        .unwrap();
+        let (found, camera) = chains(&job, &rig);
+        // The camera looks at the face from in front of it.
+        let fwd = r * Vec3::z();
+        assert!((camera.eye - camera.target).normalize().dot(&fwd) > 0.99, "turned {yaw}: camera at {:?}", camera.eye);
+        // `eye_l` is on the character's left.
+        let side = |name: &str| {
+            let set = &found.iter().find(|(n, _)| n == name).unwrap().1;
+            set.vertices.iter().map(|&v| rig.neutral.positions[v as usize].dot(&(r * Vec3::x()))).sum::<f64>() / set.vertices.len() as f64
+        };
+        assert!(side("eye_l") > 0.0 && side("brow_l") > 0.0 && side("eye_r") < 0.0 && side("brow_r") < 0.0, "turned {yaw}");
+        let err = recover(&job, &truth, &face);
+        match &upright {
+            None => upright = Some((found, err)),
+            Some((first, first_err)) => {
+                for ((name, a), (_, b)) in first.iter().zip(&found) {
+                    assert_eq!(a.vertices, b.vertices, "turned {yaw}: {name} is not the chain found upright");
+                }
+                eprintln!("turned {yaw}: error {err:.4} cm (upright {first_err:.4} cm)");
+                assert!((err - first_err).abs() < 0.05 * first_err + 1e-4, "turned {yaw}: {err} against {first_err} upright");
+            }
+        }
+    }
+}

@@ -1,5 +1,5 @@
 # Turns a glb avatar (tests/support/blender_avatar.py's) into a VRM 0.x
-# file as VRoid/UniVRM write one: the head's targets under VRoid's Fcl_
+# file as VRoid/UniVRM write one: facing -Z, the head's targets under VRoid's Fcl_
 # names, kept in the primitive's extras.targetNames (not the mesh's), and
 # the VRM extension's blend-shape groups binding them (presets a i u e o,
 # blink, blink_l, blink_r, joy, angry, and a custom Surprised), weights
@@ -58,6 +58,11 @@ groups = [
 for g in groups:
     g.update({"materialValues": [], "isBinary": False})
 gltf.setdefault("extensionsUsed", []).append("VRM")
+# UniVRM 0.x writes the model facing -Z (Unity's forward): the avatar,
+# modelled facing +Z, is turned 180 degrees about +Y under a new root.
+scene = gltf["scenes"][gltf.get("scene", 0)]
+gltf["nodes"].append({"name": "VRM0 forward", "rotation": [0.0, 1.0, 0.0, 0.0], "children": scene["nodes"]})
+scene["nodes"] = [len(gltf["nodes"]) - 1]
 gltf.setdefault("extensions", {})["VRM"] = {
     "exporterVersion": "sketchface-test", "specVersion": "0.0",
     "meta": {"title": "test avatar", "version": "1", "author": "sketchface tests", "allowedUserName": "Everyone", "licenseName": "CC0"},

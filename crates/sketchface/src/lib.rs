@@ -21,7 +21,9 @@ pub use sketchface_correspond as correspond;
 pub use sketchface_eval as eval;
 pub use sketchface_geometry as geometry;
 pub use sketchface_lift as lift;
-pub use sketchface_rig_builtin::{BUILTIN, builtin_camera, builtin_rig};
+pub use sketchface_rig_builtin::{
+    BUILTIN, TOON, TOON_LOWPOLY, built_in, built_in_camera, builtin_camera, builtin_rig, is_built_in, toon_camera, toon_rig,
+};
 
 /// Every plugin that ships with sketchface, registered explicitly.
 ///
@@ -64,7 +66,7 @@ pub fn default_registry() -> Registry {
     r
 }
 
-/// Loads a rig: `builtin`, a folder of OBJ files, an `.obj`, `.gltf` or
+/// Loads a rig: `builtin` (or another rig built in code, `toon`), a folder of OBJ files, an `.obj`, `.gltf` or
 /// `.glb` file, through whichever registered mesh IO handles it.
 ///
 /// # Errors
@@ -72,8 +74,8 @@ pub fn default_registry() -> Registry {
 /// [`Error::NoIoForPath`] when no plugin handles it; whatever the reader
 /// reports for bad content.
 pub fn load_rig(registry: &Registry, rig: &str, options: &RigReadOptions, progress: &dyn Progress) -> Result<Rig> {
-    if rig == BUILTIN {
-        return builtin_rig();
+    if let Some(r) = built_in(rig) {
+        return r;
     }
     let path = Path::new(rig);
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, "cannot open the rig", e))?;

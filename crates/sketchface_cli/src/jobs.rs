@@ -33,7 +33,8 @@ pub fn run(app: &App, job: &Path, out: Option<PathBuf>) -> Result<()> {
     let (j, r) = run_job(app, job, &mut rigs, &mut session)?;
     let out = out.unwrap_or_else(|| default_out(job));
     let waiting = |lock: &Path| eprintln!("waiting for another run to finish writing {} ({})", out.display(), lock.display());
-    sketchface_outputs::write_outputs_waiting(app.registry(), &j, &r, &out, &waiting).with_context(|| format!("writing {}", out.display()))?;
+    sketchface_outputs::write_outputs_waiting(app.registry(), &j, &r, &out, &waiting)
+        .with_context(|| format!("writing {}", out.display()))?;
     print_table(&[(job.display().to_string(), r.clone())]);
     if let Some(w) = r.fold_warning(&j) {
         eprintln!("{w}");

@@ -309,8 +309,13 @@ struct Info {
     memory_bytes: usize,
     /// The meshes the file holds (glTF), and which one is taken as the face.
     meshes: Vec<MeshInfo>,
-    /// Shapes that move no vertex of the face's part (accessories): they
-    /// set neither the face size nor the length scale.
+    /// Which way the face looks (as the file says, or found).
+    facing: sketchface::core::facing::Facing,
+    /// Shapes that toggle a part (shrink it to a point, move it away):
+    /// not expressions, left out of F1 unless a job names them.
+    toggles: std::collections::BTreeMap<String, String>,
+    /// Shapes that move no vertex of the face's part (accessories, toggles):
+    /// they set neither the face size nor the length scale.
     not_face_shapes: Vec<String>,
     /// What the reader noticed (extensions not needed, names it gave).
     notes: Vec<String>,
@@ -347,6 +352,8 @@ fn info(rig: &Rig) -> Info {
         groups: rig.groups.iter().map(|(k, g)| (k.clone(), g.len())).collect(),
         memory_bytes: rig.heap_bytes(),
         meshes: mesh_info(rig),
+        facing: rig.facing(),
+        toggles: rig.toggles().iter().map(|t| (rig.shapes[t.shape].name.clone(), t.why.clone())).collect(),
         not_face_shapes: {
             let keep = sketchface::core::units::face_shapes(&rig.neutral, &rig.shapes);
             rig.shapes.iter().zip(keep).filter(|(_, k)| !k).map(|(s, _)| s.name.clone()).collect()
@@ -424,6 +431,12 @@ fn print_info(i: &Info) -> std::io::Result<()> {
             )?;
         }
     }
+    let f = &i.facing;
+    let dir = sketchface::core::facing::Facing::describe;
+    writeln!(o, "facing     toward {}, up {}, its left {} ({})", dir(&f.forward), dir(&f.up), dir(&f.left()), f.how)?;
+    for (name, why) in &i.toggles {
+        writeln!(o, "toggle     {name}: {why}")?;
+    }
     if !i.not_face_shapes.is_empty() {
         writeln!(o, "not face   {} (move no vertex of the face's part: no say in the face size or scale)", i.not_face_shapes.join(", "))?;
     }
@@ -484,7 +497,7 @@ fn run(cli: Cli, app: &App) -> Result<()> {
                 }
                 None => (rig.unwrap_or_default(), neutral),
             };
-            let is_builtin = rig.0 == sketchface::BUILTIN;
+            let made = sketchface::built_in_camera(&rig.0);
             let r = load(app, &rig.0, rig.1, unit)?;
             let w = match &weights {
                 Some(path) => weights::read(path, &r)?,
@@ -498,11 +511,8 @@ fn run(cli: Cli, app: &App) -> Result<()> {
             let cam = match (&job_view, camera) {
                 (Some((c, _)), _) => c.clone(),
                 (None, CameraChoice::Ict) => Camera::ict_framing(),
-                (None, CameraChoice::Auto) if is_builtin => sketchface::builtin_camera(),
-                _ => {
-                    let (lo, hi) = r.neutral.bounds();
-                    Camera::front_framing(lo, hi, 1024, 1024)
-                }
+                (None, CameraChoice::Auto) if made.is_some() => made.clone().unwrap_or_else(sketchface::builtin_camera),
+                _ => Camera::facing_framing(&r.neutral.positions, &r.facing(), 1024, 1024),
             };
             let style = sketchface_render::Style::default();
             let colors = sketchface_render::rig_colors(&r, &style);

@@ -134,6 +134,18 @@ impl Camera {
         }
     }
 
+    /// [`Camera::front_framing`] of `points` for a face that looks the way
+    /// `facing` says: the camera in front of it, its up the face's up.
+    pub fn facing_framing(points: &[Vec3], facing: &crate::facing::Facing, width: u32, height: u32) -> Self {
+        let r = facing.to_face_frame();
+        let turned: Vec<Vec3> = points.iter().map(|p| r * p).collect();
+        let (lo, hi) = crate::mesh::bounds(&turned);
+        let mut cam = Self::front_framing(lo, hi, width, height);
+        let back = r.transpose();
+        (cam.eye, cam.target, cam.up) = (back * cam.eye, back * cam.target, back * cam.up);
+        cam
+    }
+
     /// Checks the camera (see [`Camera::look_at`]).
     ///
     /// # Errors

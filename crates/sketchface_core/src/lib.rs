@@ -22,6 +22,7 @@ pub mod camera;
 pub mod correspond;
 pub mod deform;
 pub mod error;
+pub mod facing;
 pub mod fit;
 pub mod io;
 pub mod mesh;
@@ -34,6 +35,7 @@ pub mod selection;
 pub mod sketch;
 pub mod testing;
 pub mod tidy;
+pub mod toggles;
 pub mod units;
 pub mod weld;
 

@@ -249,6 +249,12 @@ pub struct Rig {
     pub source: Option<std::path::PathBuf>,
     /// [`Rig::exact_blends`], found on first use.
     exact_blends: std::sync::OnceLock<Arc<Vec<crate::selection::Blend>>>,
+    /// Which way the face looks where the file says it (VRM).
+    declared_facing: Option<crate::facing::Facing>,
+    /// [`Rig::facing`] found from the geometry, on first use.
+    found_facing: std::sync::OnceLock<crate::facing::Facing>,
+    /// [`Rig::toggles`], found on first use.
+    toggles: std::sync::OnceLock<Arc<Vec<crate::toggles::Toggle>>>,
     /// [`Rig::landmark_deltas`], per landmark list asked for.
     landmark_deltas: LandmarkDeltas,
 }
@@ -339,6 +345,9 @@ impl Rig {
             notes: Vec::new(),
             source: None,
             exact_blends: Default::default(),
+            declared_facing: None,
+            found_facing: Default::default(),
+            toggles: Default::default(),
             landmark_deltas: Default::default(),
         })
     }
@@ -348,6 +357,28 @@ impl Rig {
     /// `blink_l` and `blink_r`, visemes made from ARKit shapes), found once.
     pub fn exact_blends(&self) -> &[crate::selection::Blend] {
         self.exact_blends.get_or_init(|| Arc::new(crate::selection::blends(self, &[], 0.01)))
+    }
+
+    /// Which way the face looks: as the file says (VRM 0.x faces -Z, VRM
+    /// 1.0 +Z), else found from the geometry ([`crate::facing::find`]),
+    /// once.
+    pub fn facing(&self) -> crate::facing::Facing {
+        match &self.declared_facing {
+            Some(f) => f.clone(),
+            None => self.found_facing.get_or_init(|| crate::facing::find(&self.neutral, &self.shapes)).clone(),
+        }
+    }
+
+    /// The same rig with the way its face looks stated (builder style).
+    pub fn with_facing(mut self, facing: crate::facing::Facing) -> Self {
+        self.declared_facing = Some(facing);
+        self
+    }
+
+    /// The shapes that toggle a part ([`crate::toggles`]: shrink it to a
+    /// point or move it away), found once.
+    pub fn toggles(&self) -> &[crate::toggles::Toggle] {
+        self.toggles.get_or_init(|| Arc::new(crate::toggles::toggles(&self.neutral, &self.shapes)))
     }
 
     /// The shapes' deltas at `landmarks`: shapes x (3 landmarks), landmark
@@ -487,6 +518,49 @@ impl Rig {
         rig.unit_source = self.unit_source;
         rig.parts = self.parts.clone();
         rig.notes = self.notes.clone();
+        rig.declared_facing = self.declared_facing.clone();
+        Ok(rig)
+    }
+
+    /// The rig turned by the rotation `r` about the origin (positions and
+    /// deltas `r p`, `r d`, in `f32` as stored; a stated facing turned
+    /// with it). Landmarks, groups, the unit and the parts are kept.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] when `r` is not a rotation (orthonormal, determinant 1).
+    pub fn rotated(&self, r: &nalgebra::Matrix3<f64>) -> Result<Self> {
+        let orthonormal = (r.transpose() * r - nalgebra::Matrix3::identity()).norm() < 1e-9 && (r.determinant() - 1.0).abs() < 1e-9;
+        if !orthonormal {
+            return Err(Error::invalid(
+                format!("rig `{}`", self.name),
+                "the turn is not a rotation",
+                "give an orthonormal matrix of determinant 1",
+            ));
+        }
+        let positions = self.neutral.positions.iter().map(|p| r * p).collect();
+        let neutral = Mesh::new(&self.name, positions, self.neutral.topology.clone())?;
+        let shapes = self
+            .shapes
+            .iter()
+            .map(|s| {
+                let deltas: Vec<[f32; 3]> = s
+                    .deltas
+                    .iter()
+                    .map(|d| {
+                        let q = r * Vec3::new(d[0] as f64, d[1] as f64, d[2] as f64);
+                        [q.x as f32, q.y as f32, q.z as f32]
+                    })
+                    .collect();
+                Shape { name: s.name.clone(), indices: s.indices.clone(), max_displacement: largest(&deltas), deltas }
+            })
+            .collect();
+        let mut rig = Self::new(self.name.clone(), neutral, shapes, self.landmarks.clone(), self.groups.clone())?;
+        rig.unit = self.unit;
+        rig.unit_source = self.unit_source;
+        rig.parts = self.parts.clone();
+        rig.notes = self.notes.clone();
+        rig.declared_facing =
+            self.declared_facing.as_ref().map(|f| crate::facing::Facing { forward: r * f.forward, up: r * f.up, ..f.clone() });
         Ok(rig)
     }
 

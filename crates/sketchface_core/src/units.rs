@@ -128,18 +128,24 @@ pub fn animated_vertices(vertex_count: usize, shapes: &[crate::Shape]) -> Vec<bo
 /// and those that move only vertices inside the face's box (the bounding
 /// box of what the first kind animates: eyeballs, teeth, a pupil). A shape
 /// that moves other parts out there (a "hide hair" or "hide earrings"
-/// shape, an accessory's own motion) or moves nothing is not the face's,
-/// and sets neither [`face_size`] nor [`length_scale`]. All `true` when at
-/// most one part moves.
+/// shape, an accessory's own motion), a toggle ([`crate::toggles`]: a part
+/// shrunk to a point or moved away, wherever it lives) or a shape that
+/// moves nothing is not the face's, and sets neither [`face_size`] nor
+/// [`length_scale`]. All `true` when at most one part moves and no shape
+/// toggles.
 pub fn face_shapes(neutral: &Mesh, shapes: &[crate::Shape]) -> Vec<bool> {
     let n = neutral.vertex_count();
+    let mut toggle = vec![false; shapes.len()];
+    for t in crate::toggles::toggles(neutral, shapes) {
+        toggle[t.shape] = true;
+    }
     let label = parts(neutral);
     let parts_count = label.iter().copied().max().map_or(0, |m| m as usize + 1);
     // Per part: how many shapes move it, and how many entries.
     let mut by_shapes = vec![0usize; parts_count];
     let mut entries = vec![0usize; parts_count];
     let mut seen = vec![usize::MAX; parts_count];
-    for (k, s) in shapes.iter().enumerate() {
+    for (k, s) in shapes.iter().enumerate().filter(|(k, _)| !toggle[*k]) {
         for &v in s.indices() {
             let Some(&l) = label.get(v as usize) else { continue };
             let l = l as usize;
@@ -151,11 +157,12 @@ pub fn face_shapes(neutral: &Mesh, shapes: &[crate::Shape]) -> Vec<bool> {
         }
     }
     let moving = by_shapes.iter().filter(|&&c| c > 0).count();
-    if moving <= 1 || n == 0 {
+    if n == 0 || (moving <= 1 && !toggle.contains(&true)) {
         return vec![true; shapes.len()];
     }
     let face = (0..parts_count).max_by_key(|&l| (by_shapes[l], entries[l])).unwrap_or(0) as u32;
-    let mut keep: Vec<bool> = shapes.iter().map(|s| s.indices().iter().any(|&v| label.get(v as usize) == Some(&face))).collect();
+    let mut keep: Vec<bool> =
+        shapes.iter().zip(&toggle).map(|(s, t)| !t && s.indices().iter().any(|&v| label.get(v as usize) == Some(&face))).collect();
     let touching: Vec<crate::Shape> = shapes.iter().zip(&keep).filter(|(_, k)| **k).map(|(s, _)| s.clone()).collect();
     let moved = animated_vertices(n, &touching);
     let mut lo = Vec3::repeat(f64::INFINITY);
@@ -169,7 +176,7 @@ pub fn face_shapes(neutral: &Mesh, shapes: &[crate::Shape]) -> Vec<bool> {
     let slack = 1e-9 * (hi - lo).norm();
     let inside = |p: &Vec3| (0..3).all(|c| p[c] >= lo[c] - slack && p[c] <= hi[c] + slack);
     for (k, s) in shapes.iter().enumerate() {
-        if !keep[k] {
+        if !keep[k] && !toggle[k] {
             let max = s.stats().max_displacement;
             let mut any = false;
             keep[k] = s.iter().filter(|(_, d)| d.norm() > 0.01 * max).all(|(v, _)| {

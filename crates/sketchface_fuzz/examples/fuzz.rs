@@ -35,7 +35,12 @@ fn main() -> std::process::ExitCode {
             r.largest_allocation as f64 / 1e6
         );
         for (bytes, input) in r.huge.iter().take(2) {
-            println!("  allocation of {:.1} MB on ({} bytes): {:?}", *bytes as f64 / 1e6, input.len(), String::from_utf8_lossy(&input[..input.len().min(600)]));
+            println!(
+                "  allocation of {:.1} MB on ({} bytes): {:?}",
+                *bytes as f64 / 1e6,
+                input.len(),
+                String::from_utf8_lossy(&input[..input.len().min(600)])
+            );
         }
         for (what, input) in r.panics.iter().take(3) {
             println!("  panic: {what}\n  input ({} bytes): {:?}", input.len(), String::from_utf8_lossy(&input[..input.len().min(400)]));

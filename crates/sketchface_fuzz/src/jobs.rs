@@ -76,11 +76,15 @@ pub fn small_face() -> Rig {
     landmarks.insert("mouth".to_owned(), LandmarkSet { vertices: mouth, closed: true, corners: vec![at(8, 6), at(16, 6)] });
     landmarks.insert("eye_l".to_owned(), LandmarkSet { vertices: rectangle(15, 19, 14, 16), closed: true, corners: Vec::new() });
     landmarks.insert("eye_r".to_owned(), LandmarkSet { vertices: rectangle(5, 9, 14, 16), closed: true, corners: Vec::new() });
-    landmarks.insert("brow_l".to_owned(), LandmarkSet { vertices: (14..=20).map(|i| at(i, 19)).collect(), closed: false, corners: Vec::new() });
-    landmarks.insert("brow_r".to_owned(), LandmarkSet { vertices: (4..=10).map(|i| at(i, 19)).collect(), closed: false, corners: Vec::new() });
+    landmarks
+        .insert("brow_l".to_owned(), LandmarkSet { vertices: (14..=20).map(|i| at(i, 19)).collect(), closed: false, corners: Vec::new() });
+    landmarks
+        .insert("brow_r".to_owned(), LandmarkSet { vertices: (4..=10).map(|i| at(i, 19)).collect(), closed: false, corners: Vec::new() });
     let all: Vec<u32> = (0..(N * N) as u32).collect();
     let groups = [("skin".to_owned(), all.clone()), ("face".to_owned(), all)].into_iter().collect();
-    Rig::new("small face", mesh, shapes, landmarks, groups).expect("the small face").with_unit(sketchface_core::LengthUnit::Centimetre, sketchface_core::UnitSource::Declared)
+    Rig::new("small face", mesh, shapes, landmarks, groups)
+        .expect("the small face")
+        .with_unit(sketchface_core::LengthUnit::Centimetre, sketchface_core::UnitSource::Declared)
 }
 
 /// Strokes drawn from the small face posed by `weights` (each region's
@@ -92,7 +96,12 @@ pub fn small_face_strokes(rig: &Rig, weights: &[f64]) -> Vec<Stroke> {
         .iter()
         .map(|(name, set)| Stroke {
             region: name.clone(),
-            points: set.vertices.iter().enumerate().map(|(k, &v)| camera.project(&posed[v as usize]).0 + Vec2::new(0.3 * (k % 3) as f64, 0.2)).collect(),
+            points: set
+                .vertices
+                .iter()
+                .enumerate()
+                .map(|(k, &v)| camera.project(&posed[v as usize]).0 + Vec2::new(0.3 * (k % 3) as f64, 0.2))
+                .collect(),
             closed: set.closed,
         })
         .collect()
@@ -191,7 +200,20 @@ pub fn job_svg() -> Target {
         "job-svg",
         "strokes.svg",
         svg_seeds(&rig),
-        vec![b"<polyline id=\"mouth\" points=\"", b"<path d=\"M", b" L ", b" C ", b" Z", b"id=\"eye_l\"", b"data-region=\"brow_r\"", b"transform=\"scale(", b"<g>", b"</g>", b",", b" "],
+        vec![
+            b"<polyline id=\"mouth\" points=\"",
+            b"<path d=\"M",
+            b" L ",
+            b" C ",
+            b" Z",
+            b"id=\"eye_l\"",
+            b"data-region=\"brow_r\"",
+            b"transform=\"scale(",
+            b"<g>",
+            b"</g>",
+            b",",
+            b" ",
+        ],
     )
 }
 
@@ -202,7 +224,19 @@ pub fn job_json() -> Target {
     open[1] = 1.0;
     open[2] = 1.0;
     let seeds = vec![json_seed(&small_face_strokes(&rig, &vec![0.0; rig.shapes.len()])), json_seed(&small_face_strokes(&rig, &open))];
-    strokes_target("job-json", "strokes.json", seeds, vec![b"\"region\": \"mouth\"", b"\"closed\": true", b"[0, 0]", b"[1e9, -1e9]", b"], [", b"{\"region\": \"brow_l\", \"points\": [[1, 2], [3, 4]]}, "])
+    strokes_target(
+        "job-json",
+        "strokes.json",
+        seeds,
+        vec![
+            b"\"region\": \"mouth\"",
+            b"\"closed\": true",
+            b"[0, 0]",
+            b"[1e9, -1e9]",
+            b"], [",
+            b"{\"region\": \"brow_l\", \"points\": [[1, 2], [3, 4]]}, ",
+        ],
+    )
 }
 
 /// Fuzzed job scripts, evaluated, built and run on the small face (with
@@ -215,7 +249,10 @@ pub fn job_script_run() -> Target {
     let session = RefCell::new(Session::new(sketchface::default_registry()));
     let seed = JOB.replace("STROKES", "strokes.svg");
     let variants = [
-        seed.replace("strategy: \"correspond.fast\", samples: 48", "strategy: \"correspond.refine\", samples: 32, deformer: \"deform.lse\", spread: 2, falloff: 0.4"),
+        seed.replace(
+            "strategy: \"correspond.fast\", samples: 48",
+            "strategy: \"correspond.refine\", samples: 32, deformer: \"deform.lse\", spread: 2, falloff: 0.4",
+        ),
         seed.replace("samples: 48", "samples: 40, prior: \"plain\", depth: \"neutral\", settle: true"),
     ];
     Target {
@@ -250,4 +287,3 @@ pub fn job_script_run() -> Target {
         }),
     }
 }
-

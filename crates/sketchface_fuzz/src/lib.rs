@@ -308,15 +308,26 @@ fn watchdog(
             let file = options.out_dir.join(format!("hang-{name}-{}.bin", r.k));
             let kept = std::fs::create_dir_all(&options.out_dir).and_then(|()| std::fs::write(&file, &r.input));
             match kept {
-                Ok(()) => say(&format!("fuzz: {name}: execution {} has run {ms:.0} ms (a hang); its input is saved at {}", r.k, file.display())),
-                Err(e) => say(&format!("fuzz: {name}: execution {} has run {ms:.0} ms (a hang); its input could not be saved at {}: {e}", r.k, file.display())),
+                Ok(()) => {
+                    say(&format!("fuzz: {name}: execution {} has run {ms:.0} ms (a hang); its input is saved at {}", r.k, file.display()))
+                }
+                Err(e) => say(&format!(
+                    "fuzz: {name}: execution {} has run {ms:.0} ms (a hang); its input could not be saved at {}: {e}",
+                    r.k,
+                    file.display()
+                )),
             }
             if let Ok(mut s) = saved.lock() {
                 s.push(file);
             }
         }
         if ms > options.abort_ms {
-            say(&format!("fuzz: {name}: execution {} has not returned after {:.0} s: stopping (its input is in {})", r.k, ms / 1e3, options.out_dir.display()));
+            say(&format!(
+                "fuzz: {name}: execution {} has not returned after {:.0} s: stopping (its input is in {})",
+                r.k,
+                ms / 1e3,
+                options.out_dir.display()
+            ));
             std::process::exit(101);
         }
     }
@@ -338,7 +349,8 @@ pub fn fuzz_with(target: &Target, execs: u64, seed: u64, options: &Options) -> R
     let saved: Arc<Mutex<Vec<PathBuf>>> = Arc::default();
     let stop = Arc::new(AtomicBool::new(false));
     let dog = {
-        let (name, options, running, saved, stop) = (target.name, options.clone(), Arc::clone(&running), Arc::clone(&saved), Arc::clone(&stop));
+        let (name, options, running, saved, stop) =
+            (target.name, options.clone(), Arc::clone(&running), Arc::clone(&saved), Arc::clone(&stop));
         std::thread::Builder::new().name("fuzz-watchdog".into()).spawn(move || watchdog(name, options, running, saved, stop)).ok()
     };
     let mut report = fuzz_watched(target, execs, seed, &running, options);

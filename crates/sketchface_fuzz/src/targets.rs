@@ -27,7 +27,18 @@ const SMALL_OBJ_MOVED: &[u8] =
 
 /// Every target, by name.
 pub fn all() -> Vec<Target> {
-    vec![obj(), gltf(), svg(), stroke_json(), rig_json(), job_script(), geometry(), crate::jobs::job_svg(), crate::jobs::job_json(), crate::jobs::job_script_run()]
+    vec![
+        obj(),
+        gltf(),
+        svg(),
+        stroke_json(),
+        rig_json(),
+        job_script(),
+        geometry(),
+        crate::jobs::job_svg(),
+        crate::jobs::job_json(),
+        crate::jobs::job_script_run(),
+    ]
 }
 
 /// The target named `name`.

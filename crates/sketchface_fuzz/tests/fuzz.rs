@@ -62,7 +62,8 @@ fn the_watchdog_reports_a_hang_while_it_runs_with_its_input() {
             // Wait (up to 20 s) for the watchdog to save this very input.
             let end = std::time::Instant::now() + std::time::Duration::from_secs(20);
             while std::time::Instant::now() < end {
-                let saved = std::fs::read_dir(&dir).into_iter().flatten().flatten().any(|e| std::fs::read(e.path()).is_ok_and(|b| b == bytes));
+                let saved =
+                    std::fs::read_dir(&dir).into_iter().flatten().flatten().any(|e| std::fs::read(e.path()).is_ok_and(|b| b == bytes));
                 if saved {
                     return true;
                 }

@@ -377,7 +377,7 @@ impl LiveJob {
         self.stroke_files.dedup();
         let mut rig_files = Vec::new();
         let built = sketchface_script::build_job(&mut loaded, &self.registry, &mut |p, n| {
-            if p != sketchface::BUILTIN {
+            if !sketchface::is_built_in(p) {
                 rig_files.push(canonical(Path::new(p)));
             }
             rigs.get(p, n, progress)

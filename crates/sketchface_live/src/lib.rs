@@ -84,7 +84,7 @@ impl Rigs {
     /// The rig readers' errors.
     pub fn get(&mut self, path: &str, neutral: Option<&str>, progress: &dyn Progress) -> Result<Arc<Rig>> {
         let key = (path.to_owned(), neutral.map(str::to_owned));
-        let now = if path == sketchface::BUILTIN { Stamp::new() } else { stamp(Path::new(path)) };
+        let now = if sketchface::is_built_in(path) { Stamp::new() } else { stamp(Path::new(path)) };
         if let Some((r, was)) = self.rigs.get(&key)
             && *was == now
         {
@@ -642,7 +642,8 @@ impl Worker {
                 }
             }
         }
-        let stale: Vec<PathBuf> = self.watched.iter().filter(|(p, i)| i.is_none() && !ancestors.contains(*p)).map(|(p, _)| p.clone()).collect();
+        let stale: Vec<PathBuf> =
+            self.watched.iter().filter(|(p, i)| i.is_none() && !ancestors.contains(*p)).map(|(p, _)| p.clone()).collect();
         for p in stale {
             let _ = self.watcher.unwatch(&p);
             self.watched.remove(&p);

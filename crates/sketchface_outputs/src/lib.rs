@@ -72,7 +72,13 @@ pub fn write_outputs_timed(registry: &Registry, job: &Job, result: &JobResult, d
 ///
 /// # Errors
 /// As [`write_outputs`].
-pub fn write_outputs_waiting(registry: &Registry, job: &Job, result: &JobResult, dir: &Path, waiting: &dyn Fn(&Path)) -> Result<OutputTimes> {
+pub fn write_outputs_waiting(
+    registry: &Registry,
+    job: &Job,
+    result: &JobResult,
+    dir: &Path,
+    waiting: &dyn Fn(&Path),
+) -> Result<OutputTimes> {
     let t = Instant::now();
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, "cannot create the output folder", e))?;
     // One run writes the set at a time: two runs into the same folder leave

@@ -6,11 +6,11 @@
 //! strokes were drawn from (`truth.json`), each mesh's face error; the
 //! triangles F2 folded against F1 are outlined in red on the final panel.
 
-use sketchface_render::RgbImage;
 use sketchface_core::{Vec2, Vec3};
+use sketchface_render::RgbImage;
 
-use sketchface_pipeline::{Job, JobResult};
 use sketchface_pipeline::report::face_errors;
+use sketchface_pipeline::{Job, JobResult};
 
 const PANEL: u32 = 512;
 

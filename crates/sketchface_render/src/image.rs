@@ -157,7 +157,8 @@ mod tests {
         let mut big = RgbImage::new(4, 4);
         let small = RgbImage::from_pixel(3, 3, Rgb([9, 9, 9]));
         big.replace(&small, 2, -1);
-        let lit: Vec<(u32, u32)> = (0..4).flat_map(|y| (0..4).map(move |x| (x, y))).filter(|&(x, y)| big.get_pixel(x, y).0 == [9, 9, 9]).collect();
+        let lit: Vec<(u32, u32)> =
+            (0..4).flat_map(|y| (0..4).map(move |x| (x, y))).filter(|&(x, y)| big.get_pixel(x, y).0 == [9, 9, 9]).collect();
         assert_eq!(lit, vec![(2, 0), (3, 0), (2, 1), (3, 1)]);
         let c = big.crop(2, 1, 10, 10);
         assert_eq!((c.width(), c.height()), (2, 3));

@@ -33,18 +33,45 @@ impl Default for Style {
 }
 
 /// Per-vertex colours for a rig: `style.color` everywhere, `style.inside`
-/// on its `mouth_bag` group (the inside of the mouth). `None` when the rig
-/// has no such group.
+/// on its `mouth_bag` group (the inside of the mouth), and the parts of a
+/// stylized head in the colours a toon shader paints them, by the part's
+/// name as VRoid and most exporters name them (eye white, iris, highlight,
+/// eyeline, lashes, brows, the mouth's inside, hair). For the picture
+/// only: nothing in the method reads a part's name. `None` when nothing
+/// is coloured otherwise.
 pub fn rig_colors(rig: &sketchface_core::Rig, style: &Style) -> Option<Vec<[f32; 3]>> {
-    rig.groups.get("mouth_bag").map(|bag| {
-        let mut c = vec![style.color; rig.vertex_count()];
-        for &v in bag {
-            if let Some(slot) = c.get_mut(v as usize) {
-                *slot = style.inside;
-            }
+    let mut c: Option<Vec<[f32; 3]>> = None;
+    let mut paint = |range: std::ops::Range<usize>, colour: [f32; 3]| {
+        let c = c.get_or_insert_with(|| vec![style.color; rig.vertex_count()]);
+        for slot in c.get_mut(range).into_iter().flatten() {
+            *slot = colour;
         }
-        c
-    })
+    };
+    for part in &rig.parts {
+        let name = part.name.to_ascii_lowercase();
+        let colour = if name.contains("white") || name.contains("highlight") {
+            Some([0.95, 0.95, 0.97])
+        } else if name.contains("iris") || name.contains("pupil") {
+            Some([0.25, 0.32, 0.55])
+        } else if ["eyeline", "lash", "brow"].iter().any(|k| name.contains(k)) {
+            Some([0.2, 0.14, 0.13])
+        } else if name.contains("mouth") || name.contains("teeth") || name.contains("tongue") {
+            Some(style.inside)
+        } else if name.contains("hair") {
+            Some([0.45, 0.28, 0.2])
+        } else {
+            None
+        };
+        if let Some(colour) = colour {
+            paint(part.first as usize..(part.first + part.count) as usize, colour);
+        }
+    }
+    if let Some(bag) = rig.groups.get("mouth_bag") {
+        for &v in bag {
+            paint(v as usize..v as usize + 1, style.inside);
+        }
+    }
+    c
 }
 
 /// The renderer's light: a key light from the upper left, a highlight,
@@ -61,7 +88,12 @@ impl Lighting {
     const CURVE: usize = 1024;
 
     fn new(camera: &Camera) -> Self {
-        let light = (Vec3::new(-0.35, 0.45, 1.0)).normalize();
+        // From the camera's upper left, whichever way the camera looks
+        // (a face looking toward -z is lit as one looking toward +z).
+        let forward = camera.forward();
+        let right = forward.cross(&camera.up).normalize();
+        let up = right.cross(&forward);
+        let light = (-0.35 * right + 0.45 * up - forward).normalize();
         let half = (light - camera.forward()).normalize();
         let curve = (0..=Self::CURVE).map(|i| ((i as f64 / Self::CURVE as f64).powf(1.0 / 1.15)) as f32).collect();
         Self { light, half, curve }

@@ -20,6 +20,7 @@
 
 mod chart;
 mod shapes;
+pub mod toon;
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -27,9 +28,35 @@ use std::sync::Arc;
 use sketchface_core::{Camera, LandmarkSet, Mesh, Projection, Result, Rig, Shape, Topology, Vec3};
 
 pub use chart::HeadLayout;
+pub use toon::{TOON, TOON_LOWPOLY, toon_camera, toon_lowpoly_rig, toon_rig};
 
 /// The word that selects the built-in rig wherever a rig path is accepted.
 pub const BUILTIN: &str = "builtin";
+
+/// Whether a rig argument names a rig built in code (`builtin`, `toon`,
+/// `toon-lowpoly`) rather than a path.
+pub fn is_built_in(name: &str) -> bool {
+    matches!(name, BUILTIN | TOON | TOON_LOWPOLY)
+}
+
+/// The rig built in code under `name`, if it names one.
+pub fn built_in(name: &str) -> Option<Result<Rig>> {
+    match name {
+        BUILTIN => Some(builtin_rig()),
+        TOON => Some(toon_rig()),
+        TOON_LOWPOLY => Some(toon_lowpoly_rig()),
+        _ => None,
+    }
+}
+
+/// The camera made for a rig built in code, if `name` names one.
+pub fn built_in_camera(name: &str) -> Option<Camera> {
+    match name {
+        BUILTIN => Some(builtin_camera()),
+        TOON | TOON_LOWPOLY => Some(toon_camera()),
+        _ => None,
+    }
+}
 
 /// Builds the built-in rig (deterministic; a few milliseconds).
 ///

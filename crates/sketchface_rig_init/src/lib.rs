@@ -11,15 +11,17 @@
 //!   holes in the skin where eyes and mouth are open; else what the shapes
 //!   do (the vertices `eyeBlink`, `jawOpen`, `mouthSmile`, `browInnerUp`,
 //!   `browOuterUp` shapes move most, names matched as ARKit, ICT, Blender
-//!   and FACS spell them: [`names`]); geometry as the last resort. The
-//!   face is taken to look toward +z with y up (OBJ and glTF heads as
-//!   exported); `l` and `r` are the character's own sides (+x is its left).
+//!   and FACS spell them: [`names`]); geometry as the last resort. Found
+//!   in the face's own frame: the rig turned so that its face
+//!   ([`Rig::facing`]: as a VRM says, else from the geometry) looks toward
+//!   +z with y up; `l` and `r` are the character's own sides.
 //! * **Camera**: a front view framing the chains with the face around them.
 
 pub mod chains;
 pub mod names;
 pub mod surface;
 
+use sketchface_core::facing::Facing;
 use sketchface_core::{Camera, Error, Projection, Result, Rig, Vec3};
 
 pub use chains::FoundChain;
@@ -38,6 +40,8 @@ pub struct RigInit {
     pub notes: Vec<String>,
     /// Shapes proposed to leave out of F1: blends of the basic ones.
     pub blends: Vec<ProposedBlend>,
+    /// Which way the face looks (the chains' `l` and `r` are its own sides).
+    pub facing: Facing,
 }
 
 /// A shape `rig init` proposes to leave out of F1, and why.
@@ -81,6 +85,23 @@ pub fn propose_blends(rig: &Rig) -> Vec<ProposedBlend> {
 /// [`Error::Invalid`] when the rig has no faces, or no chain at all could
 /// be found (nothing moves and there are no holes).
 pub fn init_rig(rig: &Rig) -> Result<RigInit> {
+    let facing = rig.facing();
+    if facing.is_front() {
+        return init_front(rig, facing);
+    }
+    // Found in the face's own frame (left +x, up +y, looking toward +z),
+    // the camera turned back: the vertices are the same.
+    let r = facing.to_face_frame();
+    let turned = rig.rotated(&r)?;
+    let mut init = init_front(&turned, facing)?;
+    let back = r.transpose();
+    let c = &mut init.camera;
+    (c.eye, c.target, c.up) = (back * c.eye, back * c.target, back * c.up);
+    Ok(init)
+}
+
+/// [`init_rig`] on a rig whose face looks toward +z with y up.
+fn init_front(rig: &Rig, facing: Facing) -> Result<RigInit> {
     let n = rig.vertex_count();
     if rig.neutral.topology.triangles().is_empty() {
         return Err(Error::invalid(format!("rig `{}`", rig.name), "the mesh has no faces", "give a face mesh with its faces"));
@@ -190,7 +211,7 @@ pub fn init_rig(rig: &Rig) -> Result<RigInit> {
     let all: Vec<Vec3> = walked.iter().flatten().map(|&v| p[v as usize]).collect();
     let mut camera = surface::front_camera(&all, 0.6);
     camera.projection = Projection::Perspective { fov_y_degrees: 25.0 };
-    Ok(RigInit { skin, chains: kept, walked, camera, notes, blends: propose_blends(rig) })
+    Ok(RigInit { skin, chains: kept, walked, camera, notes, blends: propose_blends(rig), facing })
 }
 
 /// A walked chain without its turn-backs and stair steps: where the walk
@@ -258,10 +279,14 @@ pub fn script(init: &RigInit, rig: &Rig, rig_path: &str, neutral: Option<&str>) 
     let mut s = String::new();
     let esc = |t: &str| t.replace('\\', "\\\\").replace('"', "\\\"");
     s += &format!(
-        "// Rig script written by `sketchface rig init` for {rig_path}\n// ({} vertices, {} shapes, unit {}). Check the chains with\n// `sketchface rig init ... --preview chains.png` or `sketchface render --landmarks`;\n// fix one by editing its picks (vertex ids: the monitor shows them on hover).\n// l and r are the character's own left (+x) and right; the face looks toward +z.\n\n",
+        "// Rig script written by `sketchface rig init` for {rig_path}\n// ({} vertices, {} shapes, unit {}). Check the chains with\n// `sketchface rig init ... --preview chains.png` or `sketchface render --landmarks`;\n// fix one by editing its picks (vertex ids: the monitor shows them on hover).\n// The face looks toward {}, up {} ({}); l and r are the\n// character's own left ({}) and right.\n\n",
         rig.vertex_count(),
         rig.shapes.len(),
-        rig.unit
+        rig.unit,
+        Facing::describe(&init.facing.forward),
+        Facing::describe(&init.facing.up),
+        init.facing.how,
+        Facing::describe(&init.facing.left()),
     );
     let call = match neutral {
         Some(nm) => format!("rig(\"{}\", \"{}\")", esc(rig_path), esc(nm)),
@@ -284,13 +309,16 @@ pub fn script(init: &RigInit, rig: &Rig, rig_path: &str, neutral: Option<&str>) 
         Projection::Orthographic { .. } => 25.0,
     };
     s += &format!(
-        "// A front view framing the chains.\nfn camera() {{ #{{ eye: [{}, {}, {}], target: [{}, {}, {}], up: [0.0, 1.0, 0.0], fov: {}, width: {}, height: {} }} }}\n",
+        "// A front view framing the chains.\nfn camera() {{ #{{ eye: [{}, {}, {}], target: [{}, {}, {}], up: [{}, {}, {}], fov: {}, width: {}, height: {} }} }}\n",
         num(c.eye.x),
         num(c.eye.y),
         num(c.eye.z),
         num(c.target.x),
         num(c.target.y),
         num(c.target.z),
+        num(c.up.x),
+        num(c.up.y),
+        num(c.up.z),
         num(fov),
         c.width,
         c.height

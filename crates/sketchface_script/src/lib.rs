@@ -34,7 +34,9 @@ use std::sync::atomic::AtomicBool;
 use sketchface_core::{Error, Result};
 
 pub use engine::{MAX_ARRAY, MAX_OPERATIONS, definitions, definitions_with};
-pub use spec::{JobSpec, build_job, build_job_from_parts, job_camera, job_rig_path, job_surfaces, read_region_strokes, region_chains, stroke_files};
+pub use spec::{
+    JobSpec, build_job, build_job_from_parts, job_camera, job_rig_path, job_surfaces, read_region_strokes, region_chains, stroke_files,
+};
 
 /// A job script after evaluation.
 #[derive(Clone, Debug)]
@@ -142,7 +144,11 @@ pub fn job_from_json(value: serde_json::Value, context: &str) -> Result<JobSpec>
 /// degenerate camera.
 pub fn camera_from_json(value: serde_json::Value, context: &str) -> Result<sketchface_core::Camera> {
     let spec: spec::CameraSpec = serde_json::from_value(value).map_err(|e| {
-        Error::invalid(context, format!("not a camera: {e}"), "give #{ eye, target, up, fov (or ortho), width, height } or #{ preset: \"builtin\" }")
+        Error::invalid(
+            context,
+            format!("not a camera: {e}"),
+            "give #{ eye, target, up, fov (or ortho), width, height } or #{ preset: \"builtin\" }",
+        )
     })?;
     spec::camera_without_rig(&spec, context)
 }
@@ -225,7 +231,11 @@ pub fn rig_script(script: &str, regions: &[String]) -> Result<RigScript> {
     let has = |name: &str| zero_arg.iter().any(|f| f == name);
     for needed in ["rig", "camera"] {
         if !has(needed) {
-            return Err(Error::invalid(script, format!("the rig script has no `{needed}()`"), "a rig script defines rig() and camera() (see scripts/rigs/builtin.rhai)"));
+            return Err(Error::invalid(
+                script,
+                format!("the rig script has no `{needed}()`"),
+                "a rig script defines rig() and camera() (see scripts/rigs/builtin.rhai)",
+            ));
         }
     }
     let offered: Vec<String> = zero_arg.iter().filter(|f| !["rig", "camera", "skin", "roi"].contains(&f.as_str())).cloned().collect();

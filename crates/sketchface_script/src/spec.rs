@@ -410,18 +410,18 @@ fn camera(spec: &CameraSpec, rig: Option<&Rig>, script: &Path) -> Result<Camera>
         CameraSpec::Preset { preset } => match preset.as_str() {
             "ict" => Camera::ict_framing(),
             "builtin" => sketchface_rig_builtin::builtin_camera(),
+            "toon" => sketchface_rig_builtin::toon_camera(),
             "front" => {
                 let Some(rig) = rig else {
                     return Err(Error::invalid(script.display().to_string(), "the `front` preset frames a rig", "give a look-at camera"));
                 };
-                let (lo, hi) = rig.neutral.bounds();
-                Camera::front_framing(lo, hi, 1024, 1024)
+                Camera::facing_framing(&rig.neutral.positions, &rig.facing(), 1024, 1024)
             }
             other => {
                 return Err(Error::invalid(
                     script.display().to_string(),
                     format!("unknown camera preset `{other}`"),
-                    "use `builtin`, `ict` or `front`, or a look-at map",
+                    "use `builtin`, `toon`, `ict` or `front`, or a look-at map",
                 ));
             }
         },
@@ -472,7 +472,7 @@ pub fn job_camera(loaded: &LoadedJob, rig: &Rig) -> Result<Camera> {
 /// outside the job's folder.
 pub fn job_rig_path(loaded: &LoadedJob) -> Result<String> {
     let spec = &loaded.spec;
-    if spec.rig.path == "builtin" || spec.rig.data {
+    if sketchface_rig_builtin::is_built_in(&spec.rig.path) || spec.rig.data {
         return Ok(spec.rig.path.clone());
     }
     let job_dir = loaded.path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new(".")).to_owned();

@@ -441,5 +441,9 @@ pub(crate) fn read_doc(doc: &Doc, options: &RigReadOptions) -> Result<Read> {
         .map_err(|e| Error::parse(path, None, e.to_string(), "the sketchface extras do not match this mesh"))?
         .with_unit(unit, source)
         .with_parts(parts, notes);
+    let rig = match crate::vrm::facing(doc) {
+        Some(f) => rig.with_facing(f),
+        None => rig,
+    };
     Ok(Read { rig, pieces, target_names: names_of })
 }

@@ -16,6 +16,22 @@ use sketchface_core::Result;
 
 use crate::doc::Doc;
 
+/// Which way a VRM avatar looks, as its version says: VRM 0.x
+/// (`extensions.VRM`) faces -Z, VRM 1.0 (`extensions.VRMC_vrm`) +Z, both
+/// with +Y up. `None` for other glTF files (found from the geometry).
+pub fn facing(doc: &Doc) -> Option<sketchface_core::facing::Facing> {
+    use sketchface_core::{Vec3, facing::Facing};
+    let ext = &doc.root.extensions;
+    if ext.contains_key("VRMC_vrm") {
+        Some(Facing::declared(Vec3::z(), Vec3::y(), "the file is VRM 1.0 (VRMC_vrm), which faces +Z"))
+    } else if let Some(v) = ext.get("VRM") {
+        let version = v.get("specVersion").and_then(Value::as_str).unwrap_or("0.0");
+        Some(Facing::declared(-Vec3::z(), Vec3::y(), format!("the file is VRM {version} (extensions.VRM), which faces -Z")))
+    } else {
+        None
+    }
+}
+
 /// A group: its name and its binds as (mesh, target, weight in 0..1).
 struct Group {
     name: String,

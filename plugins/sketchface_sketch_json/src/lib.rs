@@ -50,14 +50,7 @@ impl SketchSource for JsonStrokes {
 
     fn read(&self, path: &Path) -> Result<Vec<Stroke>> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, "cannot read", e))?;
-        let file: File = serde_json::from_slice(&bytes).map_err(|e| {
-            Error::parse(
-                path,
-                Some(e.line()),
-                e.to_string(),
-                FORMAT,
-            )
-        })?;
+        let file: File = serde_json::from_slice(&bytes).map_err(|e| Error::parse(path, Some(e.line()), e.to_string(), FORMAT))?;
         if file.strokes.is_empty() {
             return Err(Error::parse(path, None, "no strokes", "add at least one stroke"));
         }
@@ -82,7 +75,8 @@ impl SketchSource for JsonStrokes {
             None => json!({ "strokes": [] }),
             Some(bytes) => serde_json::from_slice(bytes).map_err(|e| Error::parse(path, Some(e.line()), e.to_string(), FORMAT))?,
         };
-        let list = doc.get_mut("strokes").and_then(Value::as_array_mut).ok_or_else(|| Error::parse(path, None, "no `strokes` list", FORMAT))?;
+        let list =
+            doc.get_mut("strokes").and_then(Value::as_array_mut).ok_or_else(|| Error::parse(path, None, "no `strokes` list", FORMAT))?;
         let ctx = path.display().to_string();
         for s in strokes {
             s.validate(&ctx)?;
@@ -144,7 +138,11 @@ mod tests {
             {"region": "mouth", "points": [[5, 5], [6, 6]]}], "zoom": 2}"#;
         std::fs::write(&p, old).unwrap();
         assert_eq!(JsonStrokes.read(&p).unwrap().len(), 3);
-        let mouth = Stroke { region: "mouth".into(), points: vec![Vec2::new(10.5, 20.0), Vec2::new(30.0, 40.0), Vec2::new(50.0, 20.0)], closed: true };
+        let mouth = Stroke {
+            region: "mouth".into(),
+            points: vec![Vec2::new(10.5, 20.0), Vec2::new(30.0, 40.0), Vec2::new(50.0, 20.0)],
+            closed: true,
+        };
         let eye = Stroke { region: "eye_l".into(), points: vec![Vec2::new(1.0, 1.0), Vec2::new(2.0, 1.5)], closed: false };
         let new = JsonStrokes.write(&p, Some(old.as_bytes()), &[mouth.clone(), eye.clone()], (100, 100)).unwrap();
         std::fs::write(&p, &new).unwrap();
@@ -154,7 +152,14 @@ mod tests {
         assert_eq!(keys, ["tool", "strokes", "zoom"]);
         assert_eq!(v["tool"], "penlab 2");
         assert_eq!(v["strokes"][0]["pressure"], serde_json::json!([0.5, 0.7]));
-        assert_eq!(JsonStrokes.read(&p).unwrap(), vec![mouth, Stroke { region: "brow_l".into(), points: vec![Vec2::new(9.0, 9.0), Vec2::new(10.0, 8.0)], closed: false }, eye.clone()]);
+        assert_eq!(
+            JsonStrokes.read(&p).unwrap(),
+            vec![
+                mouth,
+                Stroke { region: "brow_l".into(), points: vec![Vec2::new(9.0, 9.0), Vec2::new(10.0, 8.0)], closed: false },
+                eye.clone()
+            ]
+        );
         // A new file; a file that is not one is refused, naming it.
         let fresh = JsonStrokes.write(&p, None, std::slice::from_ref(&eye), (100, 100)).unwrap();
         std::fs::write(&p, fresh).unwrap();

@@ -28,8 +28,26 @@ const REDRAWN: [(&str, &[&str]); 2] = [
     (
         "http://sodipodi.sourceforge.net/DTD/sodipodi-0.dtd",
         &[
-            "type", "nodetypes", "cx", "cy", "rx", "ry", "start", "end", "open", "arc-type", "sides", "r1", "r2", "arg1", "arg2", "argument",
-            "revolution", "radius", "expansion", "t0",
+            "type",
+            "nodetypes",
+            "cx",
+            "cy",
+            "rx",
+            "ry",
+            "start",
+            "end",
+            "open",
+            "arc-type",
+            "sides",
+            "r1",
+            "r2",
+            "arg1",
+            "arg2",
+            "argument",
+            "revolution",
+            "radius",
+            "expansion",
+            "t0",
         ],
     ),
     ("http://www.inkscape.org/namespaces/inkscape", &["original-d", "path-effect", "flatsided", "rounded", "randomized"]),
@@ -169,7 +187,13 @@ fn number(v: f64) -> String {
 fn path_data(points: &[Vec2], closed: bool) -> String {
     let mut d = String::new();
     for (k, p) in points.iter().enumerate() {
-        d += if k == 0 { "M " } else if k == 1 { " L " } else { " " };
+        d += if k == 0 {
+            "M "
+        } else if k == 1 {
+            " L "
+        } else {
+            " "
+        };
         d += &format!("{},{}", number(p.x), number(p.y));
     }
     if closed {
@@ -204,7 +228,8 @@ fn reshape(text: &str, node: usvg::roxmltree::Node, points: &[Vec2], closed: boo
     let geometry = |a: &usvg::roxmltree::Attribute| {
         a.namespace().is_none() && !keeps_points && (GEOMETRY.contains(&a.name()) || (tag == "line" && a.name() == "y2"))
     };
-    let redrawn = |a: &usvg::roxmltree::Attribute| REDRAWN.iter().any(|(uri, names)| a.namespace() == Some(*uri) && names.contains(&a.name()));
+    let redrawn =
+        |a: &usvg::roxmltree::Attribute| REDRAWN.iter().any(|(uri, names)| a.namespace() == Some(*uri) && names.contains(&a.name()));
     let mut placed = false;
     for a in node.attributes() {
         if keeps_points && a.namespace().is_none() && a.name() == "points" {
@@ -266,7 +291,8 @@ fn check(out: &str, path: &Path, before: &[Found], written: &[Stroke]) -> Result
             return fail(format!("not give region `{}` its new stroke", s.region));
         }
     }
-    let others = |list: Vec<&Stroke>| list.into_iter().filter(|x| !written.iter().any(|w| w.region == x.region)).cloned().collect::<Vec<_>>();
+    let others =
+        |list: Vec<&Stroke>| list.into_iter().filter(|x| !written.iter().any(|w| w.region == x.region)).cloned().collect::<Vec<_>>();
     let kept_before = others(before.iter().filter(|f| f.element != PROBE).map(|f| &f.stroke).collect());
     let kept_after = others(after.iter().collect());
     if kept_before != kept_after {
@@ -356,8 +382,12 @@ mod tests {
         assert!(out.contains("width=\"640\"") && out.contains("d=\"M 1,2 L 3.5,4\""), "{out}");
         assert_eq!(strokes(&out)[0].region, "brow_l");
         // A self-closing root is opened.
-        let out = edit(r#"<svg xmlns="http://www.w3.org/2000/svg" width="9" height="9"/>"#, Path::new("t.svg"), &[stroke("x", &[(1.0, 1.0), (2.0, 2.0)], false)])
-            .unwrap();
+        let out = edit(
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="9" height="9"/>"#,
+            Path::new("t.svg"),
+            &[stroke("x", &[(1.0, 1.0), (2.0, 2.0)], false)],
+        )
+        .unwrap();
         assert_eq!(strokes(&out).len(), 1);
     }
 }

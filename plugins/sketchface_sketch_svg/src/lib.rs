@@ -239,7 +239,11 @@ fn walk<'a>(group: &'a usvg::Group, inherited: Inherited<'a>, names: &'a HashMap
                 let t = p.abs_transform();
                 let map = (t.sx as f64, t.ky as f64, t.kx as f64, t.sy as f64, t.tx as f64, t.ty as f64);
                 for (points, closed) in flatten(p.data(), &map) {
-                    out.push(Found { stroke: Stroke { region: region.to_owned(), points, closed }, element: p.id().to_owned(), transform: map });
+                    out.push(Found {
+                        stroke: Stroke { region: region.to_owned(), points, closed },
+                        element: p.id().to_owned(),
+                        transform: map,
+                    });
                 }
             }
             _ => {}
@@ -254,8 +258,7 @@ fn strokes_of(text: &str, path: &Path, every_drawn: bool) -> Result<(Vec<Found>,
     let a = region_attributes(text, path, every_drawn)?;
     let mut options = usvg::Options::default();
     // The render the artist drew over is embedded or linked: never load it.
-    options.image_href_resolver =
-        usvg::ImageHrefResolver { resolve_data: Box::new(|_, _, _| None), resolve_string: Box::new(|_, _| None) };
+    options.image_href_resolver = usvg::ImageHrefResolver { resolve_data: Box::new(|_, _, _| None), resolve_string: Box::new(|_, _| None) };
     let tree = usvg::Tree::from_data(a.text.as_bytes(), &options)
         .map_err(|e| Error::parse(path, None, format!("not a usable SVG: {e}"), "save the drawing again as plain or Inkscape SVG"))?;
     let mut found = Vec::new();
@@ -475,7 +478,8 @@ mod in_place {
         doc.descendants()
             .filter(|n| n.is_element())
             .map(|n| {
-                let attrs = n.attributes().map(|a| (format!("{}:{}", a.namespace().unwrap_or(""), a.name()), a.value().to_owned())).collect();
+                let attrs =
+                    n.attributes().map(|a| (format!("{}:{}", a.namespace().unwrap_or(""), a.name()), a.value().to_owned())).collect();
                 let tag = format!("{}:{}", n.tag_name().namespace().unwrap_or(""), n.tag_name().name());
                 (tag, attrs, n.text().unwrap_or("").trim().to_owned())
             })
@@ -501,7 +505,13 @@ mod in_place {
         };
         // Five saves: the mouth twice (open, then closed), eye_l, a region
         // the file lacks, the mouth again.
-        let saves = [stroke("mouth", 610.0, false), stroke("mouth", 612.0, true), stroke("eye_l", 400.0, false), stroke("jaw", 700.0, false), stroke("mouth", 615.0, false)];
+        let saves = [
+            stroke("mouth", 610.0, false),
+            stroke("mouth", 612.0, true),
+            stroke("eye_l", 400.0, false),
+            stroke("jaw", 700.0, false),
+            stroke("mouth", 615.0, false),
+        ];
         for s in &saves {
             let old = std::fs::read(&path).unwrap();
             let new = SvgStrokes.write(&path, Some(&old), std::slice::from_ref(s), (1024, 1024)).unwrap();
@@ -517,7 +527,8 @@ mod in_place {
             assert_eq!(got[0].closed, last(r).closed);
             assert!(got[0].points.iter().zip(&last(r).points).all(|(a, b)| (a - b).norm() < 1e-3), "{r}");
         }
-        let others = |v: &[Stroke]| v.iter().filter(|s| !["mouth", "eye_l", "jaw"].contains(&s.region.as_str())).cloned().collect::<Vec<_>>();
+        let others =
+            |v: &[Stroke]| v.iter().filter(|s| !["mouth", "eye_l", "jaw"].contains(&s.region.as_str())).cloned().collect::<Vec<_>>();
         assert_eq!(others(&before), others(&after));
         // Element by element: the same but the saved paths' `d`, one path added.
         let (a, b) = (elements(&original), elements(&text));
