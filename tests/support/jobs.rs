@@ -60,8 +60,11 @@ pub fn recover(job: &Path, weights: &[(&str, f64)], measure: &[u32]) -> f64 {
     let mut loaded = load(job);
     let mut r = rigs();
     let path = &loaded.spec.rig.path;
-    let path =
-        if path == "builtin" || loaded.spec.rig.data { path.clone() } else { job.parent().unwrap().join(path).display().to_string() };
+    let path = if sketchface::is_built_in(path) || loaded.spec.rig.data {
+        path.clone()
+    } else {
+        job.parent().unwrap().join(path).display().to_string()
+    };
     let rig = r(&path, loaded.spec.rig.neutral.as_deref()).unwrap();
     let map: std::collections::BTreeMap<String, f64> = weights.iter().map(|(k, v)| ((*k).to_owned(), *v)).collect();
     let posed = rig.evaluate(&rig.weights_from_map(&map).unwrap());
@@ -90,10 +93,73 @@ pub fn recover_against_neutral(job: &Path, weights: &[(&str, f64)], measure: &[u
     let err = recover(job, weights, measure);
     let loaded = load(job);
     let path = &loaded.spec.rig.path;
-    let path =
-        if path == "builtin" || loaded.spec.rig.data { path.clone() } else { job.parent().unwrap().join(path).display().to_string() };
+    let path = if sketchface::is_built_in(path) || loaded.spec.rig.data {
+        path.clone()
+    } else {
+        job.parent().unwrap().join(path).display().to_string()
+    };
     let rig = rigs()(&path, loaded.spec.rig.neutral.as_deref()).unwrap();
     let map: std::collections::BTreeMap<String, f64> = weights.iter().map(|(k, v)| ((*k).to_owned(), *v)).collect();
     let posed = rig.evaluate(&rig.weights_from_map(&map).unwrap());
+    (err, sketchface::eval::error_3d(&rig.neutral.positions, &posed, Some(measure)).0)
+}
+
+/// The rig a job script names, read as the job reads it.
+pub fn job_rig(job: &Path) -> Arc<Rig> {
+    let loaded = load(job);
+    let path = &loaded.spec.rig.path;
+    let path = if sketchface::is_built_in(path) || loaded.spec.rig.data {
+        path.clone()
+    } else {
+        job.parent().unwrap().join(path).display().to_string()
+    };
+    rigs()(&path, loaded.spec.rig.neutral.as_deref()).unwrap()
+}
+
+/// Strokes drawn from `weights` along `drawn`'s chains (as `drawn`'s camera
+/// sees the posed rig), solved with `solved`'s chains, camera and
+/// settings: the mean 3D error over `measure` against the posed rig, and
+/// the neutral's. The two jobs are on the same rig.
+pub fn recover_drawn(
+    solved: &Path,
+    drawn: &[(String, LandmarkSet)],
+    camera: &Camera,
+    weights: &[(&str, f64)],
+    measure: &[u32],
+) -> (f64, f64) {
+    let rig = job_rig(solved);
+    let map: std::collections::BTreeMap<String, f64> = weights.iter().map(|(k, v)| ((*k).to_owned(), *v)).collect();
+    let posed = rig.evaluate(&rig.weights_from_map(&map).unwrap());
+    let mut loaded = load(solved);
+    let regions: Vec<String> = sketchface_script::region_chains(&loaded, &rig).unwrap().into_iter().map(|(n, _)| n).collect();
+    let strokes: Vec<Stroke> = drawn
+        .iter()
+        .filter(|(name, _)| regions.contains(name))
+        .map(|(name, set)| {
+            let px: Vec<Vec2> = set.vertices.iter().map(|&v| camera.project(&posed[v as usize]).0).collect();
+            Stroke { region: name.clone(), points: sketchface::core::sketch::resample(&px, set.closed, 64), closed: set.closed }
+        })
+        .collect();
+    // The strokes in the solving job's camera: drawn on the same pixels
+    // only when both cameras are one; else re-projected through the posed
+    // points.
+    let solve_camera = sketchface_script::job_camera(&loaded, &rig).unwrap();
+    let strokes: Vec<Stroke> = if &solve_camera == camera {
+        strokes
+    } else {
+        drawn
+            .iter()
+            .filter(|(name, _)| regions.contains(name))
+            .map(|(name, set)| {
+                let px: Vec<Vec2> = set.vertices.iter().map(|&v| solve_camera.project(&posed[v as usize]).0).collect();
+                Stroke { region: name.clone(), points: sketchface::core::sketch::resample(&px, set.closed, 64), closed: set.closed }
+            })
+            .collect()
+    };
+    std::fs::write(solved.with_extension("svg"), sketchface_pipeline::demo::strokes_svg(&solve_camera, &strokes)).unwrap();
+    let mut r = rigs();
+    let built = sketchface_script::build_job(&mut loaded, &sketchface::default_registry(), &mut r).unwrap();
+    let result = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&built, &NoProgress).unwrap();
+    let err = sketchface::eval::error_3d(&result.positions, &posed, Some(measure)).0;
     (err, sketchface::eval::error_3d(&rig.neutral.positions, &posed, Some(measure)).0)
 }

@@ -734,6 +734,21 @@ fn jaw_share(v: &V) -> f64 {
     below * lateral
 }
 
+/// A painted mouth opened: the lower lip's line and the skin just below it
+/// down by `amount` degrees, the upper lip's up by a third of it, nothing
+/// beyond a ring or two (a low-poly avatar's `a`).
+fn painted_open(v: &V, amount: f64) -> Motion {
+    if v.kind != Kind::Skin {
+        return (0.0, 0.0, 0.0);
+    }
+    let line = mouth_line(v.phi);
+    let near = gauss((v.theta - line) / 5.0) * (1.0 - smoothstep(MOUTH_HALF - 2.0, MOUTH_HALF + 5.0, v.phi.abs()));
+    let inside = v.phi.abs() <= MOUTH_HALF;
+    let half = if inside { mouth_open(v.phi).max(1e-3) } else { 0.4 + 0.3 * (v.phi.abs() - MOUTH_HALF) };
+    let below = 1.0 - smoothstep(line - half, line + half, v.theta);
+    (0.0, amount * near * (below * -1.0 + (1.0 - below) / 3.0), 0.0)
+}
+
 /// A mouth motion near the corner on `side`.
 fn corner(v: &V, side: f64, dphi: f64, dtheta: f64) -> Motion {
     if !matches!(v.kind, Kind::Skin | Kind::MouthInside) {
@@ -862,12 +877,13 @@ fn shapes(b: &Build, neutral: &[Vec3], style: Style) -> Vec<(String, Vec<Vec3>)>
         ("HdieEarRings".to_owned(), s.translate(&[Kind::Earring], Vec3::new(0.0, 0.0, -4.0))),
     ];
     if style == Style::Painted {
+        let open = s.field(|v| painted_open(v, 3.0));
         let mut out: Vec<(String, Vec<Vec3>)> = vec![
-            ("a".into(), mix(n, &[(&jaw, 1.0), (&upper_lip, 0.6)])),
-            ("i".into(), mix(n, &[(&smile_l, 0.5), (&smile_r, 0.5), (&wide_mouth, 0.8), (&jaw, 0.2)])),
-            ("u".into(), mix(n, &[(&pucker, 1.0), (&jaw, 0.15)])),
-            ("e".into(), mix(n, &[(&jaw, 0.5), (&wide_mouth, 0.6)])),
-            ("o".into(), mix(n, &[(&jaw, 0.7), (&pucker, 0.6)])),
+            ("a".into(), open.clone()),
+            ("i".into(), mix(n, &[(&smile_l, 0.5), (&smile_r, 0.5), (&wide_mouth, 0.8), (&open, 0.2)])),
+            ("u".into(), mix(n, &[(&pucker, 1.0), (&open, 0.15)])),
+            ("e".into(), mix(n, &[(&open, 0.5), (&wide_mouth, 0.6)])),
+            ("o".into(), mix(n, &[(&open, 0.7), (&pucker, 0.6)])),
             ("blink".into(), mix(n, &[(&blink_l, 1.0), (&blink_r, 1.0)])),
             ("blink_l".into(), blink_l),
             ("blink_r".into(), blink_r),

@@ -115,6 +115,7 @@ fn init_front(rig: &Rig, facing: Facing) -> Result<RigInit> {
     let moving: Vec<Vec3> = (0..n).filter(|&v| in_part[v] && motion[v] > 1e-3).map(|v| p[v]).collect();
     let framing = surface::front_camera(if moving.is_empty() { &part_points } else { &moving }, 0.1);
     let skin_mask = surface::visible(rig, &in_part, &framing);
+    let front_mask = surface::visible_straight_on(rig, &in_part, &framing);
     // Holes of the mesh itself first (eye and mouth openings of a face
     // whose eyeballs and mouth are parts of their own), then those of what
     // the camera sees (lips of a face closed by a mouth bag); each loop
@@ -125,86 +126,84 @@ fn init_front(rig: &Rig, facing: Facing) -> Result<RigInit> {
     let seen = surface::boundary_loops(rig, &skin_mask);
     tiers.extend(std::iter::repeat_n(1u8, seen.len()));
     loops.extend(seen);
+    let front_loops = surface::boundary_loops(rig, &front_mask);
     let face_pts = if moving.is_empty() { &part_points } else { &moving };
     let (lo, hi) = sketchface_core::mesh::bounds(face_pts);
     let mut xs: Vec<f64> = face_pts.iter().map(|q| q.x).collect();
     xs.sort_by(f64::total_cmp);
     let frame = chains::Frame { centre_x: xs.get(xs.len() / 2).copied().unwrap_or(0.5 * (lo.x + hi.x)), size: (hi - lo).norm() };
-    let normals = sketchface_core::mesh::vertex_normals(p, rig.method_topology().triangles());
+    // What every part shows of itself to the front (a brow under a fringe).
+    let everything = vec![true; n];
+    let own_seen = surface::visible_behind(rig, &everything, &framing, false);
     let scene = chains::Scene {
         rig,
         skin: &skin_mask,
+        front: &front_mask,
         loops: &loops,
         tiers: &tiers,
+        front_loops: &front_loops,
         frame,
         cues: chains::cues(rig),
-        view_from: framing.eye,
-        normals,
+        labels: &labels,
+        skin_label: part,
+        own_seen: &own_seen,
+        adjacency: rig.method_topology().vertex_neighbors(),
     };
     // The skin written for lifting and F2 covers, beyond what the camera
     // sees, every vertex of the part the face's shapes move and a margin
     // around them (twice the largest motion), where the part itself does
     // not hide it: the forehead under a fringe of hair, the chin a dropped
     // jaw reaches. A stroke drawn where a shape can take a feature lands
-    // on it; the chains are found on what the camera sees.
+    // on it; the chains are found on what the camera sees. Parts a chain
+    // lies on (brow strips) join it whole.
     let face_shapes = sketchface_core::units::face_shapes(&rig.neutral, &rig.shapes);
     let face: Vec<sketchface_core::Shape> = rig.shapes.iter().zip(&face_shapes).filter(|(_, k)| **k).map(|(s, _)| s.clone()).collect();
     let moved = sketchface_core::units::animated_vertices(n, &face);
     let reach = face.iter().map(|s| s.stats().max_displacement).fold(0.0, f64::max);
     let near = surface::grow(rig, &in_part, &moved, 2.0 * reach);
     let own = surface::visible_behind(rig, &in_part, &framing, false);
-    let written: Vec<bool> = (0..n).map(|v| skin_mask[v] || (near[v] && own[v])).collect();
-    let skin: Vec<u32> = (0..n as u32).filter(|&v| written[v as usize]).collect();
 
     let mut notes = Vec::new();
     let mut found: Vec<FoundChain> = Vec::new();
-    let mouth = chains::mouth(&scene);
-    let eye_l = chains::eye(&scene, names::Side::Left);
-    let eye_r = chains::eye(&scene, names::Side::Right);
-    let brow_l = chains::brow(&scene, names::Side::Left, eye_l.as_ref());
-    let brow_r = chains::brow(&scene, names::Side::Right, eye_r.as_ref());
-    for (name, c) in [("mouth", mouth), ("eye_l", eye_l), ("eye_r", eye_r), ("brow_l", brow_l), ("brow_r", brow_r)] {
-        match c {
-            Some(c) => found.push(c),
-            None => notes.push(format!("{name}: not found (no hole, no shape that moves it); pick it in the monitor")),
+    let mut take = |c: std::result::Result<FoundChain, String>, notes: &mut Vec<String>| match c {
+        Ok(c) => {
+            found.push(c.clone());
+            Some(c)
         }
-    }
-    // Walk each chain on the skin; a thinned hole loop that does not walk
-    // back onto itself is written with every vertex instead.
+        Err(note) => {
+            notes.push(note);
+            None
+        }
+    };
+    let mouth = take(chains::mouth(&scene), &mut notes);
+    let eye_l = take(chains::eye(&scene, names::Side::Left, mouth.as_ref()), &mut notes);
+    let eye_r = take(chains::eye(&scene, names::Side::Right, mouth.as_ref()), &mut notes);
+    take(chains::brow(&scene, names::Side::Left, eye_l.as_ref()), &mut notes);
+    take(chains::brow(&scene, names::Side::Right, eye_r.as_ref()), &mut notes);
+    let (checked, more) = chains::check(&scene, found);
+    notes.extend(more);
+    let strips: Vec<u32> = checked.iter().filter_map(|c| c.part).collect();
+    let written: Vec<bool> = (0..n).map(|v| skin_mask[v] || (near[v] && own[v]) || strips.contains(&labels[v])).collect();
+    let skin: Vec<u32> = (0..n as u32).filter(|&v| written[v as usize]).collect();
+    // Written as every vertex of the straightened chain; one off the skin
+    // (lips that meet, lids that close: the line may be hidden from the
+    // front) is written without it.
     let mut walked = Vec::new();
     let mut kept = Vec::new();
-    for mut c in found {
-        let walk = |picks: &[u32]| sketchface_geometry::chain::walk_chain(rig.method_topology(), p, picks, c.closed, Some(&skin));
-        // Off the skin if it must (lips that meet, lids that close: the
-        // chain's line may be hidden from the front), written without it.
-        let anywhere = |picks: &[u32]| sketchface_geometry::chain::walk_chain(rig.method_topology(), p, picks, c.closed, None);
-        let first = walk(&c.picks).map(|w| (w, true)).or_else(|e| anywhere(&c.picks).map(|w| (w, false)).map_err(|_| e));
-        match first {
-            Ok((w, on_skin)) => {
-                // Written as every vertex of the straightened walk.
-                let w = straighten(rig, &w, c.closed, &c.corners);
-                c.picks = w.clone();
-                c.on_skin = on_skin;
-                walked.push(w);
-                kept.push(c);
-            }
-            Err(e) => {
-                let dense = loops.iter().find(|l| c.picks.iter().all(|v| l.contains(v))).cloned();
-                match dense.map(|d| (walk(&d), d)) {
-                    Some((Ok(w), d)) => {
-                        c.picks = d;
-                        walked.push(w);
-                        kept.push(c);
-                    }
-                    _ => notes.push(format!("{}: found ({}) but its picks do not walk on the skin: {e}", c.region, c.how)),
-                }
-            }
-        }
+    for mut c in checked {
+        let w = straighten(rig, &c.picks, c.closed, &c.corners);
+        c.on_skin = w.iter().all(|&v| written[v as usize]);
+        c.picks = w.clone();
+        walked.push(w);
+        kept.push(c);
     }
     if kept.is_empty() {
         return Err(Error::invalid(
             format!("rig `{}`", rig.name),
-            "no landmark chain could be found: the skin has no eye or mouth opening and no shape is named like a blink, jaw, smile or brow shape",
+            format!(
+                "no landmark chain could be found: the skin has no eye or mouth opening and no shape is named like a blink, jaw, smile or brow shape ({})",
+                notes.join("; ")
+            ),
             "write the chains by hand (scripts/README.md) or pick them in the monitor",
         ));
     }
@@ -220,14 +219,16 @@ fn init_front(rig: &Rig, facing: Facing) -> Result<RigInit> {
 /// more), the vertex in the step is dropped when
 /// its two neighbours share an edge, so the chain still runs along mesh
 /// edges (never a vertex of `keep`: the mouth corners). Repeated until
-/// none is left.
+/// none is left, or the chain is 12 vertices long.
 pub fn straighten(rig: &Rig, walked: &[u32], closed: bool, keep: &[u32]) -> Vec<u32> {
     let topo = rig.method_topology();
     let (off, nb) = topo.vertex_neighbors();
     let adjacent = |a: u32, b: u32| nb[off[a as usize] as usize..off[a as usize + 1] as usize].contains(&b);
     let p = &rig.neutral.positions;
     let mut w = walked.to_vec();
-    let min = if closed { 3 } else { 2 };
+    // A short chain (a coarse mesh's painted eye, a low-poly mouth) is its
+    // line already: every vertex stays.
+    let min = 12;
     loop {
         let n = w.len();
         if n <= min {

@@ -66,11 +66,25 @@ pub fn split_side(name: &str) -> (String, Option<Side>) {
     (lower, None)
 }
 
-/// What a shape's stem says it does.
+/// What a shape's stem says it does. Besides ARKit, ICT, Blender and FACS
+/// names, VRoid's fixed `Fcl_` names: `Fcl_EYE_Close_L` (a wink) and
+/// `Fcl_EYE_Joy_L` (a closed happy eye) close the lid as a blink does,
+/// `Fcl_MTH_A` opens the jaw, `Fcl_MTH_Joy` smiles, `Fcl_BRW_Surprised`
+/// raises the brows and `Fcl_BRW_Angry` lowers them.
 pub fn action(stem: &str) -> Option<Action> {
     let has = |words: &[&str]| words.iter().any(|w| stem.contains(w));
     let is = |words: &[&str]| words.contains(&stem);
-    if has(&["blink", "eyeclose", "eyesclose", "closeeye", "lidclose"]) || is(&["au45", "au43"]) {
+    if let Some(rest) = stem.strip_prefix("fcl") {
+        return match rest {
+            "eyeclose" | "eyejoy" => Some(Action::Blink),
+            "mtha" => Some(Action::JawOpen),
+            "mthjoy" | "mthfun" => Some(Action::Smile),
+            "brwsurprised" | "brwfun" => Some(Action::BrowUp),
+            "brwangry" => Some(Action::BrowDown),
+            _ => None,
+        };
+    }
+    if has(&["blink", "eyeclose", "eyesclose", "closeeye", "lidclose", "wink"]) || is(&["au45", "au43"]) {
         Some(Action::Blink)
     } else if has(&["jawopen", "mouthopen", "jawdrop", "openjaw"]) || is(&["au26", "au27"]) {
         Some(Action::JawOpen)
@@ -190,6 +204,18 @@ mod tests {
         assert_eq!(action("browdown"), Some(Action::BrowDown));
         assert_eq!(action("browup"), Some(Action::BrowUp));
         assert_eq!(action("jawforward"), None);
+        for (name, want, side) in [
+            ("Fcl_EYE_Close_L", Action::Blink, Some(Side::Left)),
+            ("Fcl_EYE_Joy_R", Action::Blink, Some(Side::Right)),
+            ("Fcl_MTH_A", Action::JawOpen, None),
+            ("Fcl_BRW_Angry", Action::BrowDown, None),
+            ("wink_L", Action::Blink, Some(Side::Left)),
+        ] {
+            let (stem, s) = split_side(name);
+            assert_eq!((action(&stem), s), (Some(want), side), "{name}");
+        }
+        assert_eq!(action(&split_side("Fcl_EYE_Iris_Hide").0), None);
+        assert_eq!(action(&split_side("Fcl_EYE_Close").0), Some(Action::Blink));
         assert_eq!(action("eyelookup"), None);
         assert_eq!(vrm_action(&split_side("aa").0), Some(Action::JawOpen));
         assert_eq!(vrm_action(&split_side("Surprised").0), Some(Action::BrowUp));

@@ -31,10 +31,11 @@ pub fn components(rig: &Rig) -> Vec<u32> {
 
 /// How much the shapes move each vertex: the sum over shapes of the
 /// displacement, each shape divided by its own largest (so a jaw shape
-/// does not drown a blink).
+/// does not drown a blink). Toggles ([`sketchface_core::toggles`]) do not count.
 pub fn motion(rig: &Rig) -> Vec<f64> {
     let mut m = vec![0.0; rig.vertex_count()];
-    for s in &rig.shapes {
+    let toggles: Vec<usize> = rig.toggles().iter().map(|t| t.shape).collect();
+    for (_, s) in rig.shapes.iter().enumerate().filter(|(k, _)| !toggles.contains(k)) {
         let max = s.stats().max_displacement;
         if max > 0.0 {
             for (i, d) in s.iter() {
@@ -70,6 +71,19 @@ pub fn visible(rig: &Rig, part: &[bool], front: &Camera) -> Vec<bool> {
 /// [`visible`], with every part in the way (`all`) or only `part` itself
 /// (what hair, a fringe or a hat would hide is then seen).
 pub fn visible_behind(rig: &Rig, part: &[bool], front: &Camera, all: bool) -> Vec<bool> {
+    const VIEWS: [(f64, f64); 7] = [(0.0, 0.0), (35.0, 0.0), (-35.0, 0.0), (70.0, 0.0), (-70.0, 0.0), (0.0, 15.0), (0.0, -15.0)];
+    visible_from(rig, part, front, all, &VIEWS)
+}
+
+/// The vertices of `part` the camera straight in front sees (everything
+/// in the way): where the viewer sees an opening's edge (the lips' contour
+/// where they roll into the mouth, their meeting line where they meet).
+pub fn visible_straight_on(rig: &Rig, part: &[bool], front: &Camera) -> Vec<bool> {
+    visible_from(rig, part, front, true, &[(0.0, 0.0)])
+}
+
+/// [`visible_behind`] from the views `(yaw, pitch)` (degrees) around `front`.
+fn visible_from(rig: &Rig, part: &[bool], front: &Camera, all: bool, views: &[(f64, f64)]) -> Vec<bool> {
     let p = &rig.neutral.positions;
     let n = p.len();
     let verts: Vec<u32> = (0..n as u32).filter(|&v| part[v as usize]).collect();
@@ -90,7 +104,7 @@ pub fn visible_behind(rig: &Rig, part: &[bool], front: &Camera, all: bool) -> Ve
     let target = front.target;
     let arm = front.eye - target;
     let mut eyes = Vec::new();
-    for (yaw, pitch) in [(0.0, 0.0), (35.0, 0.0), (-35.0, 0.0), (70.0, 0.0), (-70.0, 0.0), (0.0, 15.0), (0.0, -15.0)] {
+    for &(yaw, pitch) in views {
         let r = nalgebra::Rotation3::from_euler_angles(f64::to_radians(pitch), f64::to_radians(yaw), 0.0);
         eyes.push(target + r * arm);
     }
