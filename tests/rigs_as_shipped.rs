@@ -201,7 +201,12 @@ fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
         assert!((size - 26.2).abs() < 0.5, "{}: face size {size} cm", file.display());
         let script = support::jobs::rig_init(here, file.file_name().unwrap().to_str().unwrap(), &[]);
         if !is_vrm {
-            assert!(script.contains("exclude: [\"viseme_aa\", \"viseme_O\", \"viseme_PP\", \"viseme_I\", \"viseme_SS\"]"), "{script}");
+            // The hair cap's hide shape is a toggle (it shrinks a part of its
+            // own); the visemes are blends of the ARKit shapes.
+            assert!(
+                script.contains("exclude: [\"hide_hair\", \"viseme_aa\", \"viseme_O\", \"viseme_PP\", \"viseme_I\", \"viseme_SS\"]"),
+                "{script}"
+            );
         }
         assert!(
             REGIONS_FOUND.iter().all(|r| script.contains(&format!("fn {r}() {{ "))),

@@ -194,3 +194,99 @@ fn the_low_poly_toon_head_as_built() {
     assert!(r.lines_px.iter().all(|(_, d)| *d < 10.0), "{:?}", r.lines_px);
     let _ = (r.head, r.errors, r.drawn);
 }
+
+/// The toon heads as files: the glb `sketchface convert` writes, and
+/// VRoid-style exports of it (tests/support/toon_exports.py).
+fn exports(dir: &Path, head: &str) -> (PathBuf, PathBuf, PathBuf) {
+    let glb = dir.join(format!("{head}.glb"));
+    let out = support::sketchface(&["convert", head, glb.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let parts = support::sketchface(&["info", head, "--json"]);
+    let parts_path = dir.join("parts.json");
+    std::fs::write(&parts_path, &parts.stdout).unwrap();
+    let run = std::process::Command::new("python3")
+        .arg(support::root().join("tests/support/toon_exports.py"))
+        .args([glb.as_os_str(), parts_path.as_os_str(), dir.as_os_str()])
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "toon_exports.py: {}", String::from_utf8_lossy(&run.stderr));
+    (glb, dir.join("toon_vrm0.vrm"), dir.join("toon_vrm1.vrm"))
+}
+
+/// `truth` (vertex ids of `from`) as the vertices of `to` nearest them.
+fn mapped(truth: &[(String, LandmarkSet)], from: &Rig, to: &Rig) -> Vec<(String, LandmarkSet)> {
+    let near = |v: u32| -> u32 {
+        let p = from.neutral.positions[v as usize] * from.unit.metres() / to.unit.metres();
+        (0..to.vertex_count() as u32)
+            .min_by(|&a, &b| (to.neutral.positions[a as usize] - p).norm().total_cmp(&(to.neutral.positions[b as usize] - p).norm()))
+            .unwrap()
+    };
+    truth
+        .iter()
+        .map(|(n, s)| {
+            let vs: Vec<u32> = s.vertices.iter().map(|&v| near(v)).collect();
+            (n.clone(), LandmarkSet { vertices: vs, closed: s.closed, corners: s.corners.iter().map(|&v| near(v)).collect() })
+        })
+        .collect()
+}
+
+fn in_dir(dir: &Path, file: &Path) -> (PathBuf, String) {
+    let sub = dir.join(file.file_stem().unwrap());
+    std::fs::create_dir_all(&sub).unwrap();
+    let to = sub.join(file.file_name().unwrap());
+    std::fs::copy(file, &to).unwrap();
+    (sub, file.file_name().unwrap().to_string_lossy().into_owned())
+}
+
+#[test]
+fn the_toon_head_as_vrm_0_and_1_and_as_a_meshopt_glb() {
+    let dir = tempfile::tempdir().unwrap();
+    let (glb, vrm0, vrm1) = exports(dir.path(), "toon");
+    let packed = dir.path().join("packed.glb");
+    support::run_tool(
+        "gltfpack",
+        &[std::ffi::OsStr::new("-i"), glb.as_os_str(), std::ffi::OsStr::new("-o"), packed.as_os_str(), std::ffi::OsStr::new("-cc")],
+    );
+    let toon = sketchface::toon_rig().unwrap();
+    let truth = own_lines(&toon);
+    for (file, facing) in [(&vrm0, "-Z"), (&vrm1, "+Z"), (&packed, "+Z")] {
+        let info = support::sketchface(&["info", file.to_str().unwrap()]);
+        let text = String::from_utf8_lossy(&info.stdout);
+        assert!(text.contains(&format!("facing     toward {facing}, up +Y")), "{}:\n{text}", file.display());
+        for t in ["Fcl_EYE_Iris_Hide", "Fcl_EYE_Highlight_Hide", "HideHairBalls", "HideBlush", "HdieEarRings"] {
+            assert!(text.contains(&format!("toggle     {t}:")), "{}: {t} not listed as a toggle:\n{text}", file.display());
+        }
+        let (sub, name) = in_dir(dir.path(), file);
+        let rig = sketchface::load_rig(
+            &sketchface::default_registry(),
+            sub.join(&name).to_str().unwrap(),
+            &Default::default(),
+            &sketchface::core::progress::NoProgress,
+        )
+        .unwrap();
+        let lines = if file == &packed { mapped(&truth, &toon, &rig) } else { truth.clone() };
+        let r = onboard(&sub, &name, &lines, &TOON_EXPRESSIONS);
+        assert!(r.lines_px.iter().all(|(_, d)| *d < 6.0), "{name}: {:?}", r.lines_px);
+    }
+}
+
+#[test]
+fn the_low_poly_toon_head_as_vrm_0() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, vrm0, _) = exports(dir.path(), "toon-lowpoly");
+    let rig = sketchface::built_in("toon-lowpoly").unwrap().unwrap();
+    let info = support::sketchface(&["info", vrm0.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(text.contains("facing     toward -Z, up +Y, its left -X"), "{text}");
+    // The toggles shrink parts of the face's own mesh: the face is the
+    // head's size, not 90 cm.
+    let cm: f64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("face size").and_then(|r| r.split('(').nth(1)).and_then(|r| r.split(" cm").next()))
+        .and_then(|x| x.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no face size in:\n{text}"));
+    assert!((15.0..25.0).contains(&cm), "face size {cm} cm:\n{text}");
+    let (sub, name) = in_dir(dir.path(), &vrm0);
+    let r = onboard(&sub, &name, &own_lines(&rig), &LOWPOLY_EXPRESSIONS);
+    assert!(r.lines_px.iter().all(|(_, d)| *d < 10.0), "{:?}", r.lines_px);
+}

@@ -26,6 +26,12 @@ impl ShapeSelection {
         self.only.is_none() && self.exclude.is_empty()
     }
 
+    /// Whether `only` names `shape` (by name or pattern): how a job asks
+    /// for a toggle, which F1 otherwise leaves out.
+    pub fn names_in_only(&self, shape: &str) -> bool {
+        self.only.as_ref().is_some_and(|only| only.iter().any(|p| wildmatch::WildMatch::new(p).matches(shape)))
+    }
+
     /// Per shape of `rig`, whether F1 may use it.
     ///
     /// # Errors

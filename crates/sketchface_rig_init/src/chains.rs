@@ -196,13 +196,25 @@ impl<'a> Scene<'a> {
         lp.iter().map(|&v| (self.pos(v) - p).norm()).fold(f64::INFINITY, f64::min)
     }
 
-    /// Holes small enough to be a feature (under a third of the face).
+    /// Holes small enough to be a feature (under a third of the face), at
+    /// six places or more (a loop whose vertices sit on a few points, lips
+    /// collapsed onto their corners, outlines nothing).
     fn feature_loops(&self, tier: u8) -> impl Iterator<Item = &Vec<u32>> {
         self.loops
             .iter()
             .zip(self.tiers)
-            .filter(move |(l, t)| **t == tier && l.len() >= 6 && self.diameter(l) < 0.33 * self.frame.size)
+            .filter(move |(l, t)| **t == tier && self.places(l) >= 6 && self.diameter(l) < 0.33 * self.frame.size)
             .map(|(l, _)| l)
+    }
+
+    /// How many distinct places a list of vertices sits at (within a
+    /// millionth of the face).
+    fn places(&self, vs: &[u32]) -> usize {
+        let q = 1e-6 * self.frame.size.max(f64::MIN_POSITIVE);
+        let mut keys: Vec<[i64; 3]> = vs.iter().map(|&v| self.pos(v).map(|c| (c / q).round() as i64).into()).collect();
+        keys.sort_unstable();
+        keys.dedup();
+        keys.len()
     }
 
     fn neighbours(&self, v: u32) -> &[u32] {
@@ -827,18 +839,25 @@ pub fn brow(scene: &Scene<'_>, side: Side, eye: Option<&FoundChain>) -> Result<F
         if side == Side::Right {
             line.reverse();
         }
-        if line.len() >= 2 {
-            if let Some(w) = scene.walk_line(&line, scene.skin) {
+        let how = format!("the ridge of what `{}` move on the skin above the eye", names.join("`, `"));
+        if let Some(w) = (line.len() >= 2).then(|| scene.walk_line(&line, scene.skin)).flatten().filter(|w| w.len() >= 3) {
+            let w = crate::straighten(scene.rig, &w, false, &[]);
+            return Ok(FoundChain { region, picks: w, closed: false, corners: Vec::new(), how, on_skin: true, part: None });
+        }
+        // A ridge too short to walk (a quantized or coarse mesh): from the
+        // inner to the outer end of what the brow shapes move, through the
+        // ridge's own vertices where they lie between.
+        let sx = |v: &u32| Frame::sign(side) * scene.pos(*v).x;
+        let inner = moved.iter().copied().min_by(|a, b| sx(a).total_cmp(&sx(b)));
+        let outer = moved.iter().copied().max_by(|a, b| sx(a).total_cmp(&sx(b)));
+        if let (Some(i), Some(o)) = (inner, outer) {
+            let mut picks = vec![i];
+            picks.extend(line.iter().copied().filter(|v| *v != i && *v != o && sx(v) > sx(&i) && sx(v) < sx(&o)));
+            picks.push(o);
+            if let Some(w) = scene.walk_line(&picks, scene.skin).filter(|w| w.len() >= 3) {
                 let w = crate::straighten(scene.rig, &w, false, &[]);
-                return Ok(FoundChain {
-                    region,
-                    picks: w,
-                    closed: false,
-                    corners: Vec::new(),
-                    how: format!("the middle of what `{}` move on the skin above the eye", names.join("`, `")),
-                    on_skin: true,
-                    part: None,
-                });
+                let how = format!("from the inner to the outer end of what `{}` move on the skin above the eye", names.join("`, `"));
+                return Ok(FoundChain { region, picks: w, closed: false, corners: Vec::new(), how, on_skin: true, part: None });
             }
         }
     }

@@ -42,6 +42,9 @@ pub struct RigInit {
     pub blends: Vec<ProposedBlend>,
     /// Which way the face looks (the chains' `l` and `r` are its own sides).
     pub facing: Facing,
+    /// Shapes that toggle a part (hide or shrink it), and why: left out of
+    /// F1 (written into the script's exclusion).
+    pub toggles: Vec<(String, String)>,
 }
 
 /// A shape `rig init` proposes to leave out of F1, and why.
@@ -210,7 +213,8 @@ fn init_front(rig: &Rig, facing: Facing) -> Result<RigInit> {
     let all: Vec<Vec3> = walked.iter().flatten().map(|&v| p[v as usize]).collect();
     let mut camera = surface::front_camera(&all, 0.6);
     camera.projection = Projection::Perspective { fov_y_degrees: 25.0 };
-    Ok(RigInit { skin, chains: kept, walked, camera, notes, blends: propose_blends(rig), facing })
+    let toggles = rig.toggles().iter().map(|t| (rig.shapes[t.shape].name.clone(), t.why.clone())).collect();
+    Ok(RigInit { skin, chains: kept, walked, camera, notes, blends: propose_blends(rig), facing, toggles })
 }
 
 /// A walked chain without its turn-backs and stair steps: where the walk
@@ -293,15 +297,25 @@ pub fn script(init: &RigInit, rig: &Rig, rig_path: &str, neutral: Option<&str>) 
         Some(nm) => format!("rig(\"{}\", \"{}\")", esc(rig_path), esc(nm)),
         None => format!("rig(\"{}\")", esc(rig_path)),
     };
-    if init.blends.is_empty() {
+    if init.blends.is_empty() && init.toggles.is_empty() {
         s += &format!("fn rig() {{ {call} }}\n");
     } else {
-        s += "// Shapes left out of F1: blends of the basic shapes (least squares over\n// their deltas; residual relative to the shape). Delete a name to let F1 use it.\n";
-        for b in &init.blends {
-            let mix: Vec<String> = b.of.iter().map(|(n, w)| format!("{w:.2} {n}")).collect();
-            s += &format!("//   {}: {} (residual {:.1} %)\n", b.name, mix.join(" + "), 100.0 * b.residual);
+        let mut names: Vec<String> = Vec::new();
+        if !init.toggles.is_empty() {
+            s += "// Shapes left out of F1: toggles, which hide or shrink a part rather than\n// make an expression (F1 leaves them out unless a job's `shapes.only` names them).\n";
+            for (name, why) in &init.toggles {
+                s += &format!("//   {name}: {why}\n");
+                names.push(format!("\"{}\"", esc(name)));
+            }
         }
-        let names: Vec<String> = init.blends.iter().map(|b| format!("\"{}\"", esc(&b.name))).collect();
+        if !init.blends.is_empty() {
+            s += "// Shapes left out of F1: blends of the basic shapes (least squares over\n// their deltas; residual relative to the shape). Delete a name to let F1 use it.\n";
+            for b in &init.blends {
+                let mix: Vec<String> = b.of.iter().map(|(n, w)| format!("{w:.2} {n}")).collect();
+                s += &format!("//   {}: {} (residual {:.1} %)\n", b.name, mix.join(" + "), 100.0 * b.residual);
+                names.push(format!("\"{}\"", esc(&b.name)));
+            }
+        }
         s += &format!("fn rig() {{ let r = {call}; r.shapes = #{{ exclude: [{}] }}; r }}\n", names.join(", "));
     }
     let c = &init.camera;
@@ -345,7 +359,7 @@ pub fn script(init: &RigInit, rig: &Rig, rig_path: &str, neutral: Option<&str>) 
                     s += &format!("// (it runs off the skin seen from the front: walked on the whole mesh)\nfn {name}() {{ {body} }}\n");
                 }
             }
-            None => s += &format!("// {name}: not found; write it as `fn {name}() {{ on_skin(chain([..picks..], closed)) }}`.\n"),
+            None => s += &format!("// {name}: not found; write its function as on_skin(chain([..picks..], closed)).\n"),
         }
     }
     for n in &init.notes {

@@ -612,10 +612,14 @@ pub fn build_job_from_parts(
     let lookup_deformer = |id: &str| registry.deformer(id).map(|d| d.params());
     let (id, p) = choose(&ctx, "strategy", "correspond.", &job.strategy, spec.strategy.as_ref(), strategy_params, &lookup_strategy)?;
     (job.strategy, job.strategy_params) = (id, p);
-    // Shapes F1 may not use are held at 0 (bounds 0..0).
-    if let Some(sel) = spec.shapes.as_ref().or(spec.rig.shapes.as_ref()).filter(|s| !s.is_all()) {
-        let keep = sel.resolve(&rig, &ctx)?;
-        let unbounded = !bounded || spec.fit.as_ref().and_then(|f| f.params.0.get("bounded")) == Some(&ParamValue::Bool(false));
+    // Shapes F1 may not use are held at 0 (bounds 0..0): those the
+    // selection leaves out, and the rig's toggles (a part hidden or shrunk,
+    // not an expression) unless the selection's `only` names them.
+    let unbounded = !bounded || spec.fit.as_ref().and_then(|f| f.params.0.get("bounded")) == Some(&ParamValue::Bool(false));
+    let selection = spec.shapes.as_ref().or(spec.rig.shapes.as_ref());
+    let mut keep = vec![true; rig.shapes.len()];
+    if let Some(sel) = selection.filter(|s| !s.is_all()) {
+        keep = sel.resolve(&rig, &ctx)?;
         if unbounded {
             return Err(Error::invalid(
                 ctx,
@@ -623,6 +627,15 @@ pub fn build_job_from_parts(
                 "drop `bounded: false`, or the `shapes` selection",
             ));
         }
+    }
+    if !unbounded {
+        for t in rig.toggles() {
+            if !selection.is_some_and(|s| s.names_in_only(&rig.shapes[t.shape].name)) {
+                keep[t.shape] = false;
+            }
+        }
+    }
+    if keep.iter().any(|k| !k) {
         let held: Vec<String> = rig.shapes.iter().zip(&keep).filter(|(_, k)| !**k).map(|(s, _)| format!("{}=0..0", s.name)).collect();
         f1 = f1.with("bounds", ParamValue::Text(held.join(", ")));
     }
