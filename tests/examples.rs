@@ -15,8 +15,9 @@ use sketchface::core::progress::NoProgress;
 /// expression the strokes were drawn from) and the triangles F2 folds
 /// against F1, as measured (BENCHMARKS.md, "Beyond the blendshapes"). A
 /// run may come within 1.3x of the error and at most the folds.
-const MEASURED: [(&str, f64, usize); 26] = [
+const MEASURED: [(&str, f64, usize); 27] = [
     ("ict-open-mouth", 0.0402, 0),
+    ("toon-wink", 0.0068, 0),
     ("ict-smile", 0.0379, 1),
     ("ict-surprised", 0.0283, 0),
     ("truth-00", 0.0136, 0),

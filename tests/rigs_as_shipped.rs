@@ -202,11 +202,10 @@ fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
         let script = support::jobs::rig_init(here, file.file_name().unwrap().to_str().unwrap(), &[]);
         if !is_vrm {
             // The hair cap's hide shape is a toggle (it shrinks a part of its
-            // own); the visemes are blends of the ARKit shapes.
-            assert!(
-                script.contains("exclude: [\"hide_hair\", \"viseme_aa\", \"viseme_O\", \"viseme_PP\", \"viseme_I\", \"viseme_SS\"]"),
-                "{script}"
-            );
+            // own); the visemes, blends of the ARKit shapes, are left out as a
+            // family.
+            assert!(script.contains("exclude: [\"hide_hair\", \"viseme_*\"]"), "{script}");
+            assert!(script.contains("//   viseme_aa [viseme_*]: 0.70 jawOpen + 0.20 mouthStretch (residual"), "{script}");
         }
         assert!(
             REGIONS_FOUND.iter().all(|r| script.contains(&format!("fn {r}() {{ "))),
@@ -332,4 +331,49 @@ fn a_missing_blender_fails_in_ci() {
     let msg = ci.expect_err("a missing bpy passed in CI");
     let msg = msg.downcast_ref::<String>().cloned().unwrap_or_default();
     assert!(msg.contains("pip install bpy") && msg.contains("the avatar was not checked"), "{msg}");
+}
+
+/// Issue 36, item 8: a smile is fitted as a smile on a rig whose visemes
+/// are sculpted from its ARKit shapes (near blends, not exact ones, as a
+/// web avatar's are). `rig init` proposes the family's exclusion with the
+/// residuals stated, and without it the prior prefers the basic shapes.
+#[test]
+fn a_smile_on_a_rig_with_sculpted_visemes_is_fitted_as_a_smile() {
+    let dir = tempfile::tempdir().unwrap();
+    let objs = dir.path().join("head-obj");
+    sketchface::save_rig(&sketchface::default_registry(), &sketchface::builtin_rig().unwrap(), &objs, &NoProgress).unwrap();
+    let avatar = dir.path().join("avatar.glb");
+    if !support::blender_script("blender_avatar.py", &[objs.as_os_str(), avatar.as_os_str(), OsStr::new("--sculpted")]) {
+        return;
+    }
+    let rig = read(&avatar, None);
+    let near: Vec<&str> = rig.near_blends().iter().map(|b| rig.shapes[b.shape].name.as_str()).collect();
+    assert!(near.contains(&"viseme_CH") && near.len() == 6, "near blends: {near:?}");
+    let script = support::jobs::rig_init(dir.path(), "avatar.glb", &[]);
+    assert!(script.contains("\"viseme_*\"") && script.contains("viseme_CH [viseme_*]"), "{script}");
+    let moved: Vec<u32> = {
+        let keep = sketchface::core::units::face_shapes(&rig.neutral, &rig.shapes);
+        let face: Vec<_> = rig.shapes.iter().zip(keep).filter(|(_, k)| *k).map(|(s, _)| s.clone()).collect();
+        let m = sketchface::core::units::animated_vertices(rig.vertex_count(), &face);
+        (0..rig.vertex_count() as u32).filter(|&v| m[v as usize]).collect()
+    };
+    let smile = [("mouthSmileLeft", 0.8), ("mouthSmileRight", 0.8), ("jawOpen", 0.2)];
+    // On a 30 cm head: the region the shapes move scaled to 15 cm across.
+    let norm = 0.15 / rig.face_size();
+    let job = support::jobs::write_job(dir.path(), "found", "rig_found");
+    let (err, neutral) = support::jobs::recover_against_neutral(&job, &smile, &moved);
+    eprintln!("sculpted visemes, excluded: smile {:.3} mm on a 30 cm head (neutral {:.3})", err * 1e3 * norm, neutral * 1e3 * norm);
+    assert!(err * 1e3 * norm <= 0.6, "smile {} mm", err * 1e3 * norm);
+    // Without the exclusion: the prior alone.
+    let plain = std::fs::read_to_string(dir.path().join("rig_found.rhai")).unwrap();
+    let plain: String = plain
+        .lines()
+        .map(|l| if l.starts_with("fn rig()") { "fn rig() { rig(\"avatar.glb\") }".to_owned() } else { l.to_owned() })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(dir.path().join("rig_plain.rhai"), plain).unwrap();
+    let job = support::jobs::write_job(dir.path(), "plain", "rig_plain");
+    let (err, _) = support::jobs::recover_against_neutral(&job, &smile, &moved);
+    eprintln!("sculpted visemes, left in: smile {:.3} mm on a 30 cm head", err * 1e3 * norm);
+    assert!(err * 1e3 * norm <= 0.6, "smile {} mm with the visemes left in", err * 1e3 * norm);
 }

@@ -7,7 +7,7 @@
 # scaled 0.01 (the head is modelled in centimetres: the skin folds the scale
 # in, as Mixamo-style and VRoid exports do).
 #
-# Usage: python3 blender_avatar.py OBJ_DIR OUT.glb
+# Usage: python3 blender_avatar.py OBJ_DIR OUT.glb [--sculpted]
 import json
 import math
 import os
@@ -15,7 +15,8 @@ import sys
 
 import bpy
 
-src, out = sys.argv[-2], sys.argv[-1]
+args = [a for a in sys.argv[1:] if a != "--sculpted"]
+src, out = args[-2], args[-1]
 
 ARKIT = {
     "jawOpen": "jawOpen",
@@ -79,6 +80,13 @@ for name in sorted(os.listdir(src)):
     for i, p in enumerate(vs):
         k.data[i].co = to_blender(p)
     deltas[ARKIT[stem]] = [(b[0] - a[0], b[1] - a[1], b[2] - a[2]) for a, b in zip(neutral, vs)]
+# --sculpted: visemes sculpted from the ARKit shapes, as
+# a web avatar's are, not exact blends: each also pushes the lips forward by
+# 0.6 of how far its blend moves them (a least-squares residual of about
+# half), and a sixth, viseme_CH, smiles with a little jaw.
+sculpted = "--sculpted" in sys.argv
+if sculpted:
+    VISEMES["viseme_CH"] = {"mouthSmileLeft": 0.5, "mouthSmileRight": 0.5, "jawOpen": 0.3}
 for vname, mix in VISEMES.items():
     k = head.shape_key_add(name=vname, from_mix=False)
     for i, p in enumerate(neutral):
@@ -86,6 +94,9 @@ for vname, mix in VISEMES.items():
         for s, w in mix.items():
             d = deltas[s][i]
             q = [q[c] + w * d[c] for c in range(3)]
+        if sculpted:
+            moved = sum((q[c] - p[c]) ** 2 for c in range(3)) ** 0.5
+            q[2] += 0.6 * moved
         k.data[i].co = to_blender(q)
 
 # Extent of the head (glTF frame, cm).

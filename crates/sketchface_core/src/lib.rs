@@ -32,6 +32,7 @@ pub mod progress;
 pub mod registry;
 pub mod rig;
 pub mod selection;
+pub mod shape_names;
 pub mod sketch;
 pub mod testing;
 pub mod tidy;

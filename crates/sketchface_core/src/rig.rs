@@ -249,6 +249,8 @@ pub struct Rig {
     pub source: Option<std::path::PathBuf>,
     /// [`Rig::exact_blends`], found on first use.
     exact_blends: std::sync::OnceLock<Arc<Vec<crate::selection::Blend>>>,
+    /// [`Rig::near_blends`], found on first use.
+    near_blends: std::sync::OnceLock<Arc<Vec<crate::selection::Blend>>>,
     /// Which way the face looks where the file says it (VRM).
     declared_facing: Option<crate::facing::Facing>,
     /// [`Rig::facing`] found from the geometry, on first use.
@@ -279,6 +281,9 @@ impl std::fmt::Debug for LandmarkDeltas {
         f.write_str("LandmarkDeltas")
     }
 }
+
+/// The largest residual of a near blend ([`Rig::near_blends`]).
+pub const NEAR_BLEND: f64 = 0.6;
 
 /// Landmark lists whose deltas a rig keeps.
 const LANDMARK_DELTAS_KEPT: usize = 8;
@@ -345,6 +350,7 @@ impl Rig {
             notes: Vec::new(),
             source: None,
             exact_blends: Default::default(),
+            near_blends: Default::default(),
             declared_facing: None,
             found_facing: Default::default(),
             toggles: Default::default(),
@@ -357,6 +363,26 @@ impl Rig {
     /// `blink_l` and `blink_r`, visemes made from ARKit shapes), found once.
     pub fn exact_blends(&self) -> &[crate::selection::Blend] {
         self.exact_blends.get_or_init(|| Arc::new(crate::selection::blends(self, &[], 0.01)))
+    }
+
+    /// Shapes of families made for other uses ([`crate::shape_names::runtime_family`]:
+    /// visemes, VRM presets, VRoid's `Fcl_` groups) that the rig's basic
+    /// shapes ([`crate::shape_names::is_standard`]) explain within 60 %
+    /// (relative least-squares residual against all of them), where the rig carries at least 8
+    /// basic shapes: near blends, which F1's animator prior makes pay more
+    /// than the basic shapes for the same motion. Found once.
+    pub fn near_blends(&self) -> &[crate::selection::Blend] {
+        self.near_blends.get_or_init(|| {
+            let basic: Vec<bool> = self.shapes.iter().map(|s| crate::shape_names::is_standard(&s.name)).collect();
+            if basic.iter().filter(|&&b| b).count() < 8 {
+                return Arc::new(Vec::new());
+            }
+            let basis: Vec<usize> = (0..self.shapes.len()).filter(|&k| basic[k]).collect();
+            let family: Vec<usize> = (0..self.shapes.len())
+                .filter(|&k| !basic[k] && crate::shape_names::runtime_family(&self.shapes[k].name).is_some())
+                .collect();
+            Arc::new(crate::selection::explained_by(self, &basis, &family).into_iter().filter(|b| b.residual <= NEAR_BLEND).collect())
+        })
     }
 
     /// Which way the face looks: as the file says (VRM 0.x faces -Z, VRM

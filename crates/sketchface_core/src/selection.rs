@@ -98,6 +98,52 @@ pub struct Blend {
 /// (a VRM `blink` of `blink_l` and `blink_r`).
 pub fn blends(rig: &Rig, basic: &[bool], tolerance: f64) -> Vec<Blend> {
     let n = rig.shapes.len();
+    let g = gram(rig);
+    let mut order: Vec<usize> = (0..n).filter(|&k| g[(k, k)] > 0.0).collect();
+    order.sort_by_key(|&k| (!basic.get(k).copied().unwrap_or(false), rig.shapes[k].indices().len(), k));
+    let mut basis: Vec<usize> = Vec::new();
+    let mut out = Vec::new();
+    for &s in &order {
+        if let Some(b) = explain(&g, &basis, s).filter(|b| b.residual <= tolerance) {
+            out.push(b);
+            continue;
+        }
+        basis.push(s);
+    }
+    out.sort_by_key(|b| b.shape);
+    out
+}
+
+/// Each of `shapes` explained by the whole of `basis` (least squares over
+/// the deltas), whatever its residual: how near a blend of them it is.
+pub fn explained_by(rig: &Rig, basis: &[usize], shapes: &[usize]) -> Vec<Blend> {
+    let g = gram(rig);
+    let basis: Vec<usize> = basis.iter().copied().filter(|&k| g[(k, k)] > 0.0).collect();
+    shapes.iter().filter_map(|&s| if g[(s, s)] > 0.0 { explain(&g, &basis, s) } else { None }).collect()
+}
+
+/// Shape `s` as the least-squares blend of `basis` (`None` for an empty
+/// basis or a singular one).
+fn explain(g: &nalgebra::DMatrix<f64>, basis: &[usize], s: usize) -> Option<Blend> {
+    if basis.is_empty() {
+        return None;
+    }
+    let b = nalgebra::DMatrix::from_fn(basis.len(), basis.len(), |i, j| g[(basis[i], basis[j])]);
+    let rhs = nalgebra::DVector::from_fn(basis.len(), |i, _| g[(basis[i], s)]);
+    // A tiny ridge keeps a near-dependent basis solvable.
+    let ridge = 1e-12 * b.diagonal().max();
+    let b = b + nalgebra::DMatrix::identity(basis.len(), basis.len()) * ridge;
+    let c = b.cholesky()?.solve(&rhs);
+    let explained = rhs.dot(&c);
+    let residual = ((g[(s, s)] - explained).max(0.0) / g[(s, s)]).sqrt();
+    let mut of: Vec<(usize, f64)> = basis.iter().copied().zip(c.iter().copied()).filter(|(_, w)| w.abs() > 1e-6).collect();
+    of.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+    Some(Blend { shape: s, residual, of })
+}
+
+/// The Gram matrix of the shapes' deltas (sparse dot products).
+fn gram(rig: &Rig) -> nalgebra::DMatrix<f64> {
+    let n = rig.shapes.len();
     // Gram matrix of the deltas (sparse dot products).
     let mut dense = vec![[0f32; 3]; rig.vertex_count()];
     let mut g = nalgebra::DMatrix::<f64>::zeros(n, n);
@@ -122,33 +168,7 @@ pub fn blends(rig: &Rig, basic: &[bool], tolerance: f64) -> Vec<Blend> {
             dense[*v as usize] = [0.0; 3];
         }
     }
-    let mut order: Vec<usize> = (0..n).filter(|&k| g[(k, k)] > 0.0).collect();
-    order.sort_by_key(|&k| (!basic.get(k).copied().unwrap_or(false), rig.shapes[k].indices().len(), k));
-    let mut basis: Vec<usize> = Vec::new();
-    let mut out = Vec::new();
-    for &s in &order {
-        if !basis.is_empty() {
-            let b = nalgebra::DMatrix::from_fn(basis.len(), basis.len(), |i, j| g[(basis[i], basis[j])]);
-            let rhs = nalgebra::DVector::from_fn(basis.len(), |i, _| g[(basis[i], s)]);
-            // A tiny ridge keeps a near-dependent basis solvable.
-            let ridge = 1e-12 * b.diagonal().max();
-            let b = b + nalgebra::DMatrix::identity(basis.len(), basis.len()) * ridge;
-            if let Some(ch) = b.cholesky() {
-                let c = ch.solve(&rhs);
-                let explained = rhs.dot(&c);
-                let residual = ((g[(s, s)] - explained).max(0.0) / g[(s, s)]).sqrt();
-                if residual <= tolerance {
-                    let mut of: Vec<(usize, f64)> = basis.iter().copied().zip(c.iter().copied()).filter(|(_, w)| w.abs() > 1e-6).collect();
-                    of.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
-                    out.push(Blend { shape: s, residual, of });
-                    continue;
-                }
-            }
-        }
-        basis.push(s);
-    }
-    out.sort_by_key(|b| b.shape);
-    out
+    g
 }
 
 #[cfg(test)]

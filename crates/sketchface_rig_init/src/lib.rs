@@ -55,30 +55,56 @@ pub struct ProposedBlend {
     pub residual: f64,
     /// The basic shapes that explain it most, with their weights.
     pub of: Vec<(String, f64)>,
+    /// The family made for another use it belongs to (`viseme_*`,
+    /// `Fcl_MTH_*`, `VRM presets`), if any.
+    pub family: Option<String>,
 }
 
 /// Shapes that are blends of the rig's basic ones (see
 /// [`sketchface_core::selection::blends`]): exact blends always; where the
 /// rig carries at least 8 shapes a standard names, any shape no standard
-/// names that they explain within 35 % (visemes and presets sculpted from
-/// them), so F1 fits with the basic shapes.
+/// names that they explain within 35 %, and the members of families made
+/// for other uses (visemes, VRM presets, VRoid's `Fcl_` groups) they
+/// explain within 60 % ([`Rig::near_blends`]), so F1 fits with the basic
+/// shapes first.
 pub fn propose_blends(rig: &Rig) -> Vec<ProposedBlend> {
     let basic: Vec<bool> = rig.shapes.iter().map(|s| names::is_standard(&s.name)).collect();
     let standard = basic.iter().filter(|&&b| b).count();
     let exact = sketchface_core::selection::blends(rig, &basic, 0.01);
     let loose = if standard >= 8 { sketchface_core::selection::blends(rig, &basic, 0.35) } else { Vec::new() };
+    let toggles: Vec<usize> = rig.toggles().iter().map(|t| t.shape).collect();
     let mut out: Vec<ProposedBlend> = Vec::new();
-    for b in exact.iter().chain(loose.iter().filter(|b| !basic[b.shape])) {
-        if out.iter().any(|o| o.name == rig.shapes[b.shape].name) {
+    for b in exact.iter().chain(loose.iter().filter(|b| !basic[b.shape])).chain(rig.near_blends()) {
+        if toggles.contains(&b.shape) || out.iter().any(|o| o.name == rig.shapes[b.shape].name) {
             continue;
         }
         out.push(ProposedBlend {
             name: rig.shapes[b.shape].name.clone(),
             residual: b.residual,
             of: b.of.iter().filter(|(_, w)| w.abs() > 0.05).take(4).map(|&(k, w)| (rig.shapes[k].name.clone(), w)).collect(),
+            family: names::runtime_family(&rig.shapes[b.shape].name),
         });
     }
     out.sort_by_key(|b| rig.shape_index(&b.name));
+    out
+}
+
+/// The exclusion `rig init` writes for the proposed blends: a family's
+/// glob (`viseme_*`) where every shape it matches is proposed, else the
+/// names.
+fn exclusion(blends: &[ProposedBlend], rig: &Rig) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for b in blends {
+        let glob = b.family.as_ref().filter(|f| f.ends_with('*')).filter(|f| {
+            let sel = sketchface_core::ShapeSelection { only: Some(vec![(*f).clone()]), exclude: Vec::new() };
+            sel.resolve(rig, "")
+                .is_ok_and(|m| rig.shapes.iter().zip(m).filter(|(_, m)| *m).all(|(s, _)| blends.iter().any(|p| p.name == s.name)))
+        });
+        let item = glob.cloned().unwrap_or_else(|| b.name.clone());
+        if !out.contains(&item) {
+            out.push(item);
+        }
+    }
     out
 }
 
@@ -309,12 +335,13 @@ pub fn script(init: &RigInit, rig: &Rig, rig_path: &str, neutral: Option<&str>) 
             }
         }
         if !init.blends.is_empty() {
-            s += "// Shapes left out of F1: blends of the basic shapes (least squares over\n// their deltas; residual relative to the shape). Delete a name to let F1 use it.\n";
+            s += "// Shapes left out of F1: blends of the basic shapes, exact or near (least\n// squares over their deltas; residual relative to the shape), and families made\n// for other uses (visemes, VRM presets, VRoid's Fcl_ groups) the basic shapes\n// nearly make. Delete a name or pattern to let F1 use it.\n";
             for b in &init.blends {
                 let mix: Vec<String> = b.of.iter().map(|(n, w)| format!("{w:.2} {n}")).collect();
-                s += &format!("//   {}: {} (residual {:.1} %)\n", b.name, mix.join(" + "), 100.0 * b.residual);
-                names.push(format!("\"{}\"", esc(&b.name)));
+                let family = b.family.as_ref().map(|f| format!(" [{f}]")).unwrap_or_default();
+                s += &format!("//   {}{family}: {} (residual {:.1} %)\n", b.name, mix.join(" + "), 100.0 * b.residual);
             }
+            names.extend(exclusion(&init.blends, rig).iter().map(|n| format!("\"{}\"", esc(n))));
         }
         s += &format!("fn rig() {{ let r = {call}; r.shapes = #{{ exclude: [{}] }}; r }}\n", names.join(", "));
     }

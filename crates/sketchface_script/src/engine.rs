@@ -21,12 +21,13 @@ pub const MAX_OPERATIONS: u64 = 1_000_000;
 pub const MAX_ARRAY: usize = 200_000;
 
 /// The shipped rig scripts, built into the binary: an installed
-/// `sketchface` imports `rigs/ict` and `rigs/builtin` after the checkout
+/// `sketchface` imports `rigs/ict`, `rigs/builtin` and `rigs/toon` after the checkout
 /// is gone. A file of the same name in the job's folder or the scripts
 /// folder wins.
 pub const EMBEDDED: &[(&str, &str)] = &[
     ("rigs/builtin.rhai", include_str!("../../../scripts/rigs/builtin.rhai")),
     ("rigs/ict.rhai", include_str!("../../../scripts/rigs/ict.rhai")),
+    ("rigs/toon.rhai", include_str!("../../../scripts/rigs/toon.rhai")),
 ];
 
 /// Imports only from the job's folder and the project's `scripts/`, then

@@ -401,8 +401,10 @@ impl Dmb {
 ///
 /// A shape that is an exact blend of others ([`Rig::exact_blends`]: a
 /// viseme made of ARKit shapes, a VRM `blink` of `blink_l` and `blink_r`)
-/// pays a quarter more than its basic shapes together would for the same
-/// motion, so where both explain a stroke the basic shapes win.
+/// or a near blend of the basic shapes ([`Rig::near_blends`]: a viseme or
+/// preset sculpted from them, explained within 60 %) pays a quarter more
+/// than its basic shapes together would for the same motion, so where
+/// both explain a stroke the basic shapes win.
 fn motion_cost(rig: &Rig, options: &DmbOptions) -> DVector<f64> {
     let n = rig.shapes.len();
     let scale = rig.length_scale();
@@ -414,7 +416,7 @@ fn motion_cost(rig: &Rig, options: &DmbOptions) -> DVector<f64> {
         options.sparsity * scale * rig.shapes[k].max_displacement()
     });
     if options.sparsity > 0.0 {
-        for b in rig.exact_blends() {
+        for b in rig.exact_blends().iter().chain(rig.near_blends()) {
             if cost[b.shape] > 0.0 {
                 let basic: f64 = b.of.iter().map(|&(j, c)| c.abs() * options.sparsity * scale * rig.shapes[j].max_displacement()).sum();
                 cost[b.shape] = cost[b.shape].max(1.25 * basic);
