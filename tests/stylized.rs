@@ -123,6 +123,13 @@ fn onboard(dir: &Path, rig_arg: &str, truth: &[(String, LandmarkSet)], expressio
         );
         lines_px.push((name.clone(), d));
     }
+    // The mouth corners where the generator put them.
+    let (f, t) = (&chains_found.iter().find(|(n, _)| n == "mouth").unwrap().1, &truth.iter().find(|(n, _)| n == "mouth").unwrap().1);
+    let at = |v: u32| camera.project(&rig.neutral.positions[v as usize]).0;
+    for &c in &t.corners {
+        let d = f.corners.iter().map(|&k| (at(k) - at(c)).norm()).fold(f64::INFINITY, f64::min);
+        assert!(d < 3.0, "{rig_arg}: no mouth corner found within 3 px of the generator's {c} ({d} px; found {:?})", f.corners);
+    }
     let measure = moved(&rig);
     let mm = rig.unit.metres() * 1000.0;
     // Errors on a 30 cm head: the region the shapes move scaled to 15 cm across.
@@ -184,6 +191,33 @@ fn the_toon_head_as_built() {
     let rig = sketchface::toon_rig().unwrap();
     let r = onboard(dir.path(), "toon", &own_lines(&rig), &TOON_EXPRESSIONS);
     assert!(r.lines_px.iter().all(|(_, d)| *d < 6.0), "{:?}", r.lines_px);
+    // A stroke drawn over the fringe lifts onto the brow (or the skin
+    // below it), never onto the hair: the written lifting surface holds the
+    // brow strips whole and no hair, and a ray through each brow vertex
+    // that a fringe strand hides meets the brow.
+    let found = dir.path().join("found.rhai");
+    let loaded = support::jobs::load(&found);
+    let skin: Vec<u32> = sketchface_script::job_surfaces(&loaded, &rig).unwrap().0.unwrap();
+    let part = |name: &str| rig.parts.iter().find(|p| p.name == name).map(|p| p.first..p.first + p.count).unwrap();
+    assert!(part("FaceBrow").all(|v| skin.contains(&v)), "a brow vertex is not on the lifting surface");
+    assert!(!skin.iter().any(|v| part("Hair").contains(v)), "hair on the lifting surface");
+    let camera = sketchface_script::job_camera(&loaded, &rig).unwrap();
+    let everything = sketchface::lift::Surface::new(&rig.neutral.positions, rig.neutral.topology.triangles(), None).unwrap();
+    let lifting = sketchface::lift::Surface::new(&rig.neutral.positions, rig.neutral.topology.triangles(), Some(&skin)).unwrap();
+    let mut hidden = 0;
+    for v in part("FaceBrow") {
+        let p = rig.neutral.positions[v as usize];
+        let ray = camera.ray(&camera.project(&p).0);
+        let first = everything.cast(&ray).unwrap();
+        if first.distance < (p - ray.origin).norm() - 0.05 {
+            hidden += 1;
+            let hit = lifting.cast(&ray).unwrap();
+            let at = ray.origin + ray.direction * hit.distance;
+            assert!((at - p).norm() < 0.1, "brow vertex {v}: lifted {} cm away from it", (at - p).norm());
+        }
+    }
+    eprintln!("toon: {hidden} of 96 brow vertices hidden by the fringe lift onto the brow");
+    assert!(hidden >= 10, "the fringe hides only {hidden} brow vertices: the check checks nothing");
 }
 
 #[test]

@@ -135,11 +135,14 @@ impl<'a> Scene<'a> {
     }
 
     /// The vertex of `mask` a shape of `action` moves most on `side` (the
-    /// character's), and its displacement; shapes whose name names the
-    /// other side are skipped.
+    /// character's), and its displacement: of the shapes named for that
+    /// side where there are any, else of those named for neither.
     fn peak_in(&self, action: Action, side: Side, mask: &dyn Fn(usize) -> bool) -> Option<Peak<'a>> {
         let mut best: Option<(u32, Vec3, &str, f64)> = None;
-        for cue in self.cues.iter().filter(|c| c.action == action && c.side.is_none_or(|s| s == side)) {
+        // Shapes named for this side first (a `mouthSmileLeft` is the
+        // corner's; a both-sided preset may move a jaw most).
+        let sided = self.cues.iter().any(|c| c.action == action && c.side == Some(side));
+        for cue in self.cues.iter().filter(|c| c.action == action && if sided { c.side == Some(side) } else { c.side.is_none() }) {
             for (i, d) in self.rig.shapes[cue.shape].iter() {
                 if !mask(i) || self.frame.side_of(&self.pos(i as u32)) != side {
                     continue;
@@ -839,26 +842,32 @@ pub fn brow(scene: &Scene<'_>, side: Side, eye: Option<&FoundChain>) -> Result<F
         if side == Side::Right {
             line.reverse();
         }
-        let how = format!("the ridge of what `{}` move on the skin above the eye", names.join("`, `"));
-        if let Some(w) = (line.len() >= 2).then(|| scene.walk_line(&line, scene.skin)).flatten().filter(|w| w.len() >= 3) {
+        // The brow's whole length: where the ridge stops short of the ends of
+        // what the brow shapes move (by a fifth of it or more), it is carried
+        // on to them, each end the vertex moved most within a tenth of the
+        // length of that end.
+        let sx = |v: &u32| Frame::sign(side) * scene.pos(*v).x;
+        let (lo, hi) = moved.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(sx(v)), b.max(sx(v))));
+        let length = hi - lo;
+        let end = |near: f64| {
+            moved.iter().copied().filter(|v| (sx(v) - near).abs() <= 0.1 * length).max_by(|a, b| m[*a as usize].total_cmp(&m[*b as usize]))
+        };
+        let mut picks = line.clone();
+        if let (Some(&first), Some(&last)) = (line.first(), line.last()) {
+            if sx(&first) - lo > 0.2 * length {
+                picks.splice(0..0, end(lo));
+            }
+            if hi - sx(&last) > 0.2 * length {
+                picks.extend(end(hi));
+            }
+        } else {
+            picks = end(lo).into_iter().chain(end(hi)).collect();
+        }
+        picks.dedup();
+        let how = format!("the ridge of what `{}` move on the skin above the eye, from its inner to its outer end", names.join("`, `"));
+        if let Some(w) = (picks.len() >= 2).then(|| scene.walk_line(&picks, scene.skin)).flatten().filter(|w| w.len() >= 3) {
             let w = crate::straighten(scene.rig, &w, false, &[]);
             return Ok(FoundChain { region, picks: w, closed: false, corners: Vec::new(), how, on_skin: true, part: None });
-        }
-        // A ridge too short to walk (a quantized or coarse mesh): from the
-        // inner to the outer end of what the brow shapes move, through the
-        // ridge's own vertices where they lie between.
-        let sx = |v: &u32| Frame::sign(side) * scene.pos(*v).x;
-        let inner = moved.iter().copied().min_by(|a, b| sx(a).total_cmp(&sx(b)));
-        let outer = moved.iter().copied().max_by(|a, b| sx(a).total_cmp(&sx(b)));
-        if let (Some(i), Some(o)) = (inner, outer) {
-            let mut picks = vec![i];
-            picks.extend(line.iter().copied().filter(|v| *v != i && *v != o && sx(v) > sx(&i) && sx(v) < sx(&o)));
-            picks.push(o);
-            if let Some(w) = scene.walk_line(&picks, scene.skin).filter(|w| w.len() >= 3) {
-                let w = crate::straighten(scene.rig, &w, false, &[]);
-                let how = format!("from the inner to the outer end of what `{}` move on the skin above the eye", names.join("`, `"));
-                return Ok(FoundChain { region, picks: w, closed: false, corners: Vec::new(), how, on_skin: true, part: None });
-            }
         }
     }
     // Without brow shapes: a line above the eye at half the eye's width.
