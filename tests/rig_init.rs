@@ -90,10 +90,10 @@ fn the_builtin_head_as_a_bare_obj_folder_and_as_a_glb_in_metres() {
     let (found, _) = chains(&found_job, &builtin);
     let (real, camera) = chains(&real_job, &builtin);
     let gaps = compare(&builtin, &found, &real, &camera);
-    // Measured: eyes 1.0 px (0.3 mm: the lid loops), brows 19.5 px (6.6
-    // mm: the brow shapes' peaks lie above the hand-made brow line), the
-    // mouth 12 px (3.5 mm: found is the opening's outline as the camera
-    // sees it; hand-made the outer lip loop).
+    // Measured: eyes 1.0 px (0.3 mm: the lid loops), brows 19.2 px (6.6
+    // mm: the ridge of the brow shapes' motion lies above the hand-made
+    // brow line), the mouth 18.5 px (4.6 mm: found is the lip line where
+    // the lips meet; hand-made the outer lip loop).
     for (name, px, _) in &gaps {
         let limit = if name.starts_with("eye") { 3.0 } else { 25.0 };
         assert!(*px < limit, "{name}: {px} px from the hand-made chain");
@@ -177,8 +177,9 @@ fn ict_without_its_landmark_file() {
     let (found, _) = chains(&found_job, &rig);
     let (real, camera) = chains(&real_job, &rig);
     let gaps = compare(&rig, &found, &real, &camera);
-    // Measured: eyes 0.72 px (0.28 mm), brows 30 px (9 mm), the mouth 19.6
-    // px (5.4 mm: the opening's outline against the outer lip loop).
+    // Measured: eyes 0.66 px (0.25 mm), brows 12.8 px (4.1 mm: the ridge of
+    // the brow shapes' motion), the mouth 21.4 px (6.6 mm: the lip line as
+    // the front camera sees it, against the hand-made outer lip loop).
     for (name, px, _) in &gaps {
         let limit = if name.starts_with("eye") { 3.0 } else { 40.0 };
         assert!(*px < limit, "{name}: {px} px from the hand-made chain");
@@ -195,9 +196,9 @@ fn ict_without_its_landmark_file() {
     let on_found = recover(&found_job, &truth, &face);
     let on_real = recover(&real_job, &truth, &face);
     eprintln!("mean 3D error over the face area: {on_found:.4} cm on the generated script, {on_real:.4} cm on the hand-made one");
-    // Measured 0.288 cm against 0.150 cm: the aim (about as well) is missed
-    // on ICT (it was 0.497 with the mouth at the hole's own boundary, the
-    // inner lip that turns away from the camera). See BENCHMARKS.md.
+    // Measured 0.048 cm against 0.051 cm on the hand-made chains (issue 36:
+    // the chains on the lines artists draw; it was 0.288 against 0.150 with
+    // the first ring out from the mouth's hole). See BENCHMARKS.md.
     assert!(on_found < 0.35 && on_found < 2.5 * on_real, "generated {on_found} vs hand-made {on_real}");
 }
 
