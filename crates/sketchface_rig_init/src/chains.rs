@@ -864,6 +864,13 @@ pub fn brow(scene: &Scene<'_>, side: Side, eye: Option<&FoundChain>) -> Result<F
             picks = end(lo).into_iter().chain(end(hi)).collect();
         }
         picks.dedup();
+        // Through a few of them (the ridge's vertices step up and down
+        // between columns; the walk between far picks runs straight).
+        if picks.len() > 7 {
+            let k = picks.len();
+            picks = (0..7).map(|i| picks[i * (k - 1) / 6]).collect();
+            picks.dedup();
+        }
         let how = format!("the ridge of what `{}` move on the skin above the eye, from its inner to its outer end", names.join("`, `"));
         if let Some(w) = (picks.len() >= 2).then(|| scene.walk_line(&picks, scene.skin)).flatten().filter(|w| w.len() >= 3) {
             let w = crate::straighten(scene.rig, &w, false, &[]);
