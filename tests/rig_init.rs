@@ -9,39 +9,12 @@ mod support;
 use sketchface::core::progress::NoProgress;
 use sketchface::core::{Camera, LandmarkSet, Rig, RigReadOptions, Vec2, Vec3};
 
-use support::jobs::{REGIONS, chains, recover, rig_init, write_job};
+use support::jobs::{REGIONS, chains, mean_distance, recover, rig_init, write_job};
 
 fn point_segment_3d(p: &Vec3, a: &Vec3, b: &Vec3) -> f64 {
     let ab = b - a;
     let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-300)).clamp(0.0, 1.0);
     (a + t * ab - p).norm()
-}
-
-/// Mean distance from the points of `a` to the polyline `b`, both ways
-/// averaged: in the units of the points.
-fn mean_distance<const D: usize>(
-    a: &[sketchface::core::nalgebra::SVector<f64, D>],
-    b: &[sketchface::core::nalgebra::SVector<f64, D>],
-    closed: bool,
-) -> f64 {
-    let one = |a: &[sketchface::core::nalgebra::SVector<f64, D>], b: &[sketchface::core::nalgebra::SVector<f64, D>]| {
-        let n = b.len();
-        let segs = if closed { n } else { n - 1 };
-        a.iter()
-            .map(|p| {
-                (0..segs)
-                    .map(|k| {
-                        let (x, y) = (b[k], b[(k + 1) % n]);
-                        let ab = y - x;
-                        let t = ((p - x).dot(&ab) / ab.norm_squared().max(1e-300)).clamp(0.0, 1.0);
-                        (x + ab * t - p).norm()
-                    })
-                    .fold(f64::INFINITY, f64::min)
-            })
-            .sum::<f64>()
-            / a.len() as f64
-    };
-    0.5 * (one(a, b) + one(b, a))
 }
 
 /// Per region: how far the found chain is from the hand-made one, in

@@ -15,29 +15,7 @@ use std::path::{Path, PathBuf};
 
 use sketchface::core::{Camera, LandmarkSet, Rig, Vec2};
 
-use support::jobs::{REGIONS, chains, job_rig, recover_against_neutral, recover_drawn, rig_init, write_job};
-
-/// Mean distance from the points of `a` to the polyline `b`, both ways.
-fn mean_distance(a: &[Vec2], b: &[Vec2], closed: bool) -> f64 {
-    let one = |a: &[Vec2], b: &[Vec2]| {
-        let n = b.len();
-        let segs = if closed { n } else { n - 1 };
-        a.iter()
-            .map(|p| {
-                (0..segs)
-                    .map(|k| {
-                        let (x, y) = (b[k], b[(k + 1) % n]);
-                        let ab = y - x;
-                        let t = ((p - x).dot(&ab) / ab.norm_squared().max(1e-300)).clamp(0.0, 1.0);
-                        (x + ab * t - p).norm()
-                    })
-                    .fold(f64::INFINITY, f64::min)
-            })
-            .sum::<f64>()
-            / a.len() as f64
-    };
-    0.5 * (one(a, b) + one(b, a))
-}
+use support::jobs::{REGIONS, chains, job_rig, mean_distance, recover_against_neutral, recover_drawn, rig_init, write_job};
 
 /// The face shapes' moved vertices (toggles and accessories left out).
 fn moved(rig: &Rig) -> Vec<u32> {

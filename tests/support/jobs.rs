@@ -91,14 +91,7 @@ pub fn recover(job: &Path, weights: &[(&str, f64)], measure: &[u32]) -> f64 {
 /// [`recover`], and the neutral's error over the same vertices.
 pub fn recover_against_neutral(job: &Path, weights: &[(&str, f64)], measure: &[u32]) -> (f64, f64) {
     let err = recover(job, weights, measure);
-    let loaded = load(job);
-    let path = &loaded.spec.rig.path;
-    let path = if sketchface::is_built_in(path) || loaded.spec.rig.data {
-        path.clone()
-    } else {
-        job.parent().unwrap().join(path).display().to_string()
-    };
-    let rig = rigs()(&path, loaded.spec.rig.neutral.as_deref()).unwrap();
+    let rig = job_rig(job);
     let map: std::collections::BTreeMap<String, f64> = weights.iter().map(|(k, v)| ((*k).to_owned(), *v)).collect();
     let posed = rig.evaluate(&rig.weights_from_map(&map).unwrap());
     (err, sketchface::eval::error_3d(&rig.neutral.positions, &posed, Some(measure)).0)
@@ -162,4 +155,31 @@ pub fn recover_drawn(
     let result = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&built, &NoProgress).unwrap();
     let err = sketchface::eval::error_3d(&result.positions, &posed, Some(measure)).0;
     (err, sketchface::eval::error_3d(&rig.neutral.positions, &posed, Some(measure)).0)
+}
+
+/// Mean distance from the points of `a` to the polyline `b`, both ways
+/// averaged, in the units of the points.
+pub fn mean_distance<const D: usize>(
+    a: &[sketchface::core::nalgebra::SVector<f64, D>],
+    b: &[sketchface::core::nalgebra::SVector<f64, D>],
+    closed: bool,
+) -> f64 {
+    let one = |a: &[sketchface::core::nalgebra::SVector<f64, D>], b: &[sketchface::core::nalgebra::SVector<f64, D>]| {
+        let n = b.len();
+        let segs = if closed { n } else { n - 1 };
+        a.iter()
+            .map(|p| {
+                (0..segs)
+                    .map(|k| {
+                        let (x, y) = (b[k], b[(k + 1) % n]);
+                        let ab = y - x;
+                        let t = ((p - x).dot(&ab) / ab.norm_squared().max(1e-300)).clamp(0.0, 1.0);
+                        (x + ab * t - p).norm()
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .sum::<f64>()
+            / a.len() as f64
+    };
+    0.5 * (one(a, b) + one(b, a))
 }

@@ -539,12 +539,19 @@ impl Rig {
                 Shape { name: s.name.clone(), indices: s.indices.clone(), max_displacement: largest(&deltas), deltas }
             })
             .collect();
+        let mut rig = self.remade(neutral, shapes)?;
+        rig.declared_facing = self.declared_facing.clone();
+        Ok(rig)
+    }
+
+    /// This rig's name, landmarks, groups, unit, parts and notes on a new
+    /// neutral and shapes (measured again).
+    fn remade(&self, neutral: Mesh, shapes: Vec<Shape>) -> Result<Self> {
         let mut rig = Self::new(self.name.clone(), neutral, shapes, self.landmarks.clone(), self.groups.clone())?;
         rig.unit = self.unit;
         rig.unit_source = self.unit_source;
         rig.parts = self.parts.clone();
         rig.notes = self.notes.clone();
-        rig.declared_facing = self.declared_facing.clone();
         Ok(rig)
     }
 
@@ -580,11 +587,7 @@ impl Rig {
                 Shape { name: s.name.clone(), indices: s.indices.clone(), max_displacement: largest(&deltas), deltas }
             })
             .collect();
-        let mut rig = Self::new(self.name.clone(), neutral, shapes, self.landmarks.clone(), self.groups.clone())?;
-        rig.unit = self.unit;
-        rig.unit_source = self.unit_source;
-        rig.parts = self.parts.clone();
-        rig.notes = self.notes.clone();
+        let mut rig = self.remade(neutral, shapes)?;
         rig.declared_facing =
             self.declared_facing.as_ref().map(|f| crate::facing::Facing { forward: r * f.forward, up: r * f.up, ..f.clone() });
         Ok(rig)
