@@ -109,7 +109,7 @@ pub fn find(neutral: &Mesh, shapes: &[Shape]) -> Facing {
     if !w.iter().any(|&x| x > 0.0) {
         return fallback("no shape moves the face: taken as looking toward +Z with +Y up");
     }
-    let label = crate::units::parts(neutral);
+    let label = crate::mesh::parts(neutral);
     let mut by_part: std::collections::HashMap<u32, f64> = std::collections::HashMap::new();
     for (l, x) in label.iter().zip(&w) {
         *by_part.entry(*l).or_default() += x;

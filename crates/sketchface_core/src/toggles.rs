@@ -46,7 +46,7 @@ pub fn toggles(neutral: &Mesh, shapes: &[Shape]) -> Vec<Toggle> {
     if n == 0 {
         return Vec::new();
     }
-    let label = crate::units::parts(neutral);
+    let label = crate::mesh::parts(neutral);
     let count = label.iter().copied().max().map_or(0, |m| m as usize + 1);
     let mut members: Vec<Vec<u32>> = vec![Vec::new(); count];
     for (v, &l) in label.iter().enumerate() {

@@ -188,50 +188,7 @@ pub fn face_shapes(neutral: &Mesh, shapes: &[crate::Shape]) -> Vec<bool> {
     keep
 }
 
-/// Connected parts of the neutral's surface, coincident vertices joined
-/// (an exporter's split copies): a label per vertex, numbered from 0 in
-/// order of first vertex.
-pub fn parts(neutral: &Mesh) -> Vec<u32> {
-    let n = neutral.vertex_count();
-    let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn find(p: &mut [u32], mut v: u32) -> u32 {
-        while p[v as usize] != v {
-            p[v as usize] = p[p[v as usize] as usize];
-            v = p[v as usize];
-        }
-        v
-    }
-    let union = |p: &mut Vec<u32>, a: u32, b: u32| {
-        let (ra, rb) = (find(p, a), find(p, b));
-        if ra != rb {
-            let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
-            p[hi as usize] = lo;
-        }
-    };
-    for t in neutral.topology.triangles() {
-        union(&mut parent, t[0], t[1]);
-        union(&mut parent, t[1], t[2]);
-    }
-    let mut first: std::collections::HashMap<[u64; 3], u32> = std::collections::HashMap::new();
-    for (v, p) in neutral.positions.iter().enumerate() {
-        let f = *first.entry([p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]).or_insert(v as u32);
-        if f != v as u32 {
-            union(&mut parent, f, v as u32);
-        }
-    }
-    let mut label = vec![u32::MAX; n];
-    let mut next = 0u32;
-    let mut out = vec![0u32; n];
-    for v in 0..n as u32 {
-        let r = find(&mut parent, v) as usize;
-        if label[r] == u32::MAX {
-            label[r] = next;
-            next += 1;
-        }
-        out[v as usize] = label[r];
-    }
-    out
-}
+pub use crate::mesh::parts;
 
 /// The shapes that [`face_shapes`] keeps.
 fn the_face_shapes(neutral: &Mesh, shapes: &[crate::Shape]) -> Vec<crate::Shape> {
