@@ -173,6 +173,73 @@ fn ict_without_its_landmark_file() {
     // the chains on the lines artists draw; it was 0.288 against 0.150 with
     // the first ring out from the mouth's hole). See BENCHMARKS.md.
     assert!(on_found < 0.35 && on_found < 2.5 * on_real, "generated {on_found} vs hand-made {on_real}");
+
+    // Issue 36, item 6: strokes drawn along the lines an artist draws,
+    // found independently of rig init (the Multi-PIE landmarks: the inner
+    // lip contour 60..67 where the lips meet, the lid margins, the brows),
+    // solved with the chains rig init wrote. All five regions: within 0.7
+    // mm on a 30 cm head (measured 0.32, 0.16 with chains on those lines:
+    // the written brows, the ridge of the brow shapes' motion, lie 4 mm
+    // above ICT's brow landmarks). The mouth and eyes: within 1.3 times the
+    // error of chains on those lines, plus 0.1 mm.
+    let script = |name: &str, import: &str, regions: &[(&str, &str)]| {
+        let path = dir.path().join(format!("{name}.rhai"));
+        let list: Vec<String> = regions.iter().map(|(r, c)| format!("#{{ name: \"{r}\", landmarks: {c} }}")).collect();
+        std::fs::write(
+            &path,
+            format!(
+                "import \"{import}\" as rig;\nfn lip_line() {{ let l = rig::lm(); rig::on_face(loop_with_corners(rig::picks(60, 8), [l[60], l[64]])) }}\n#{{ rig: rig::rig(), camera: rig::camera(), lifting_surface: rig::skin(), roi: rig::roi(), strokes: \"{name}.svg\", regions: [{}] }}\n",
+                list.join(", ")
+            ),
+        )
+        .unwrap();
+        path
+    };
+    let five = [
+        ("mouth", "lip_line()"),
+        ("eye_l", "rig::eye_l()"),
+        ("eye_r", "rig::eye_r()"),
+        ("brow_l", "rig::brow_l()"),
+        ("brow_r", "rig::brow_r()"),
+    ];
+    let lines_job = script("lines", "rigs/ict", &five);
+    let lines3_job = script("lines3", "rigs/ict", &five[..3]);
+    let found3_job = {
+        let path = dir.path().join("found3.rhai");
+        let text = std::fs::read_to_string(&found_job)
+            .unwrap()
+            .replace(", #{ name: \"brow_l\", landmarks: rig::brow_l() }, #{ name: \"brow_r\", landmarks: rig::brow_r() }", "")
+            .replace("found.svg", "found3.svg");
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let (lines, lines_camera) = chains(&lines_job, &rig);
+    let _ = compare(&rig, &found, &lines, &lines_camera);
+    let norm = 15.0 / rig.face_size();
+    for (name, weights) in [
+        ("the expression above", &truth[..]),
+        ("a dropped jaw", &[("jawOpen", 0.45)][..]),
+        (
+            "a frown and a wink",
+            &[("browDown_L", 0.6), ("browDown_R", 0.6), ("eyeBlink_L", 0.8), ("mouthFrown_L", 0.5), ("mouthFrown_R", 0.5)][..],
+        ),
+    ] {
+        let (with_found, neutral) = support::jobs::recover_drawn(&found_job, &lines, &lines_camera, weights, &face);
+        let (with_lines, _) = support::jobs::recover_drawn(&lines_job, &lines, &lines_camera, weights, &face);
+        let (a, b) = (with_found * 10.0 * norm, with_lines * 10.0 * norm);
+        let (f3, _) = support::jobs::recover_drawn(&found3_job, &lines, &lines_camera, weights, &face);
+        let (l3, _) = support::jobs::recover_drawn(&lines3_job, &lines, &lines_camera, weights, &face);
+        eprintln!(
+            "ICT, {name} drawn on the lines artists draw: {a:.3} mm on a 30 cm head with the written chains, {b:.3} mm with chains on those lines (neutral {:.3}); mouth and eyes alone {:.3} against {:.3} mm",
+            neutral * 10.0 * norm,
+            f3 * 10.0 * norm,
+            l3 * 10.0 * norm,
+        );
+        assert!(a <= 0.7, "{name}: {a} mm with the written chains (chains on the lines {b} mm)");
+        // (Plus 0.1 mm: against 0.01 mm, 1.3 times is rounding.)
+        let (f3, l3) = (f3 * 10.0 * norm, l3 * 10.0 * norm);
+        assert!(f3 <= 1.3 * l3 + 0.1, "{name}: mouth and eyes {f3} mm with the written chains against {l3} mm");
+    }
 }
 
 #[test]
