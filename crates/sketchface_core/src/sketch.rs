@@ -73,6 +73,34 @@ impl Stroke {
     }
 }
 
+/// How far outside the camera's picture a stroke point may lie, in
+/// pictures (its larger side): a stroke an artist drew overshoots the
+/// picture by a little; a point 400,000 px away is a typo or a broken
+/// export, and drawing it would walk 400,000 px.
+pub const FAR_OUTSIDE: f64 = 10.0;
+
+impl Stroke {
+    /// Checks that every point lies within [`FAR_OUTSIDE`] pictures of the
+    /// camera's `width` x `height` picture.
+    ///
+    /// # Errors
+    /// [`crate::Error::Invalid`] naming `source` (the file), the region and
+    /// the point.
+    pub fn check_on_picture(&self, width: u32, height: u32, source: &str) -> Result<()> {
+        let (w, h) = (width as f64, height as f64);
+        let far = FAR_OUTSIDE * w.max(h);
+        let outside = |p: &Vec2| (-p.x).max(p.x - w).max(-p.y).max(p.y - h).max(0.0);
+        if let Some((k, p)) = self.points.iter().enumerate().find(|(_, p)| outside(p) > far) {
+            return Err(crate::Error::invalid(
+                format!("{source}: stroke for region `{}`", self.region),
+                format!("point {k} at ({:.2}, {:.2}) is {:.0} px outside the {width} x {height} picture", p.x, p.y, outside(p)),
+                "draw the stroke over the picture (`sketchface render --job`); a point this far off is a typo or a broken export",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Checks the strokes' regions against the job's. A stroke file may hold
 /// regions the job does not use (one file shared by several jobs): each
 /// such region is a note. A name close to one of the job's (`mout`,

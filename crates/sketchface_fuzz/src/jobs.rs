@@ -138,7 +138,9 @@ fn rig_loader(rig: Arc<Rig>) -> impl FnMut(&str, Option<&str>) -> sketchface_cor
 /// Whole jobs on fuzzed stroke files (`file` is `strokes.svg` or
 /// `strokes.json`): the job is loaded once from good strokes, then each
 /// input is written as the stroke file, read again (as `watch` does on a
-/// save) and run.
+/// save), run, and its outputs written (result.obj, result.glb,
+/// report.json and report.png: drawing a stroke point far off the picture
+/// once took hours).
 fn strokes_target(name: &'static str, file: &'static str, seeds: Vec<Vec<u8>>, dictionary: Vec<&'static [u8]>) -> Target {
     let rig = Arc::new(small_face());
     let registry = sketchface::default_registry();
@@ -165,7 +167,8 @@ fn strokes_target(name: &'static str, file: &'static str, seeds: Vec<Vec<u8>>, d
                 region.stroke = stroke;
                 region.notes = notes;
             }
-            live.session.run(&job, &NoProgress).is_ok()
+            let Ok(result) = live.session.run(&job, &NoProgress) else { return false };
+            sketchface_outputs::write_outputs(&registry, &job, &result, &scratch.path().join("out")).is_ok()
         }),
     }
 }
@@ -176,10 +179,15 @@ fn svg_seeds(rig: &Rig) -> Vec<Vec<u8>> {
     let mut open = zero.clone();
     open[0] = 0.8;
     open[3] = 1.5;
-    vec![
+    let mut seeds = vec![
         sketchface_pipeline::demo::strokes_svg(&camera, &small_face_strokes(rig, &zero)).into_bytes(),
         sketchface_pipeline::demo::strokes_svg(&camera, &small_face_strokes(rig, &open)).into_bytes(),
-    ]
+    ];
+    // The built-in job's strokes with one point 6.4e12 px off the picture
+    // (found by mutation: it hung report.png's drawing), where shared/ has it.
+    let far = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/fuzz/far-point-hangs-report.svg");
+    seeds.extend(std::fs::read(far));
+    seeds
 }
 
 fn json_seed(strokes: &[Stroke]) -> Vec<u8> {

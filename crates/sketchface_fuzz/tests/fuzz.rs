@@ -104,3 +104,36 @@ fn every_targets_first_seed_is_accepted() {
         );
     }
 }
+
+/// Issue 37: the built-in job's strokes with one point 6.4e12 px off the
+/// picture (`shared/data/fuzz/far-point-hangs-report.svg`) once ran past
+/// two minutes, drawing report.png. It is now a seed of `job-svg`, which
+/// goes on through the outputs, and it is refused as it is read, naming
+/// the point.
+#[test]
+fn the_far_point_that_hung_the_report_is_a_seed_and_is_refused() {
+    let far = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/fuzz/far-point-hangs-report.svg");
+    let Ok(bytes) = std::fs::read(&far) else {
+        assert!(std::env::var("CI").map_or(true, |v| v != "true"), "{} is missing in CI", far.display());
+        eprintln!("SKIPPED (not in CI): {} is missing", far.display());
+        return;
+    };
+    let target = sketchface_fuzz::targets::all().into_iter().find(|t| t.name == "job-svg").unwrap();
+    assert!(target.seeds.contains(&bytes), "the far point is not among job-svg's seeds");
+    let scratch = sketchface_fuzz::Scratch::new();
+    assert!(!(target.run)(&bytes, &scratch), "a stroke point 6.4e12 px off the picture was accepted");
+    // The message names the point.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(&far, dir.path().join("strokes.svg")).unwrap();
+    let job = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/builtin-surprise/job.rhai");
+    std::fs::copy(&job, dir.path().join("job.rhai")).unwrap();
+    let mut loaded =
+        sketchface_script::load_job(&dir.path().join("job.rhai"), std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false))).unwrap();
+    let registry = sketchface::default_registry();
+    let mut rigs = |p: &str, _: Option<&str>| {
+        sketchface::load_rig(&registry, p, &Default::default(), &sketchface_core::progress::NoProgress).map(std::sync::Arc::new)
+    };
+    let Err(e) = sketchface_script::build_job(&mut loaded, &registry, &mut rigs) else { panic!("the far point was accepted") };
+    let e = e.to_string();
+    assert!(e.contains("strokes.svg") && e.contains("px outside the 1024 x 1024 picture") && e.contains("point 39"), "{e}");
+}

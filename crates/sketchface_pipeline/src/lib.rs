@@ -341,6 +341,9 @@ impl Session {
             }
         }
         job.camera.validate()?;
+        for r in &job.regions {
+            r.stroke.check_on_picture(job.camera.width, job.camera.height, &format!("region `{}`", r.name))?;
+        }
         // (A stroke of billions of samples is a typo, and would exhaust
         // memory before anything could say so: found by fuzzing.)
         if !(4..=MAX_SAMPLES).contains(&job.samples) {

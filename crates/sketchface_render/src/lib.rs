@@ -352,11 +352,23 @@ fn blend(img: &mut RgbImage, x: i64, y: i64, color: [u8; 3], alpha: f64) {
     }
 }
 
+/// The pixel columns and rows of the box `lo..hi` (pixels) that lie in the
+/// picture (empty where none does).
+fn clipped(img: &RgbImage, lo: Vec2, hi: Vec2) -> (std::ops::RangeInclusive<i64>, std::ops::RangeInclusive<i64>) {
+    let (w, h) = (img.width() as f64, img.height() as f64);
+    let range = |a: f64, b: f64, n: f64| -> std::ops::RangeInclusive<i64> {
+        let (a, b) = (a.floor().max(0.0), b.ceil().min(n - 1.0));
+        if a.is_nan() || b.is_nan() || a > b { 1..=0 } else { a as i64..=b as i64 }
+    };
+    (range(lo.x, hi.x, w), range(lo.y, hi.y, h))
+}
+
 /// Draws a filled disc (antialiased edge).
 pub fn draw_disc(img: &mut RgbImage, centre: Vec2, radius: f64, color: [u8; 3]) {
     let r = radius + 1.0;
-    for y in (centre.y - r).floor() as i64..=(centre.y + r).ceil() as i64 {
-        for x in (centre.x - r).floor() as i64..=(centre.x + r).ceil() as i64 {
+    let (xs, ys) = clipped(img, centre - Vec2::repeat(r), centre + Vec2::repeat(r));
+    for y in ys {
+        for x in xs.clone() {
             let d = (Vec2::new(x as f64 + 0.5, y as f64 + 0.5) - centre).norm();
             blend(img, x, y, color, (radius + 0.5 - d).clamp(0.0, 1.0));
         }
@@ -419,8 +431,11 @@ pub fn draw_polyline(img: &mut RgbImage, points: &[Vec2], closed: bool, width: f
         let hi = a.sup(&b) + Vec2::repeat(r + 1.0);
         let ab = b - a;
         let len2 = ab.norm_squared().max(1e-12);
-        for y in lo.y.floor() as i64..=hi.y.ceil() as i64 {
-            for x in lo.x.floor() as i64..=hi.x.ceil() as i64 {
+        // Only the pixels of the picture: a segment to a point far off it
+        // is walked where it can be seen.
+        let (xs, ys) = clipped(img, lo, hi);
+        for y in ys {
+            for x in xs.clone() {
                 let p = Vec2::new(x as f64 + 0.5, y as f64 + 0.5);
                 let t = ((p - a).dot(&ab) / len2).clamp(0.0, 1.0);
                 let d = (p - (a + ab * t)).norm();
@@ -499,6 +514,21 @@ mod tests {
 
     use super::*;
     use sketchface_core::Projection;
+
+    #[test]
+    fn a_line_to_a_point_far_off_the_picture_is_drawn_where_it_is_seen_and_fast() {
+        // 402,650 px away (the fuzzed SVG of issue 37): walking the
+        // segment's box would take hours; clipped, it is the picture.
+        let mut img = RgbImage::new(64, 64);
+        let far = Vec2::new(6442949672953.62, 30.0);
+        draw_polyline(&mut img, &[Vec2::new(10.0, 30.0), far], false, 2.0, [255, 0, 0]);
+        draw_disc(&mut img, far, 5.0, [0, 255, 0]);
+        // The visible part of the line is drawn, right to the edge.
+        assert_eq!(img.get_pixel(63, 30).0, [255, 0, 0]);
+        assert_eq!(img.get_pixel(12, 30).0, [255, 0, 0]);
+        assert_eq!(img.get_pixel(5, 30).0, [0, 0, 0]);
+        assert!(img.pixels().iter().all(|p| p.0[1] == 0), "the far disc drew on the picture");
+    }
 
     #[test]
     fn a_square_facing_the_camera_covers_its_projection_and_nothing_else() {

@@ -721,7 +721,14 @@ pub fn build_job_from_parts(
             "give one stroke (or several to be joined) per region",
         ));
     }
+    let job_dir = script.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     for ((r, chain), (stroke, notes)) in spec.regions.iter().zip(chains).zip(strokes) {
+        let file = r
+            .strokes
+            .as_deref()
+            .or(spec.strokes.as_deref())
+            .map_or_else(|| script.display().to_string(), |f| job_dir.join(f).display().to_string());
+        stroke.check_on_picture(job.camera.width, job.camera.height, &file)?;
         job.regions.push(RegionJob { name: r.name.clone(), chain, stroke, notes, partial: r.partial.unwrap_or(false) });
     }
     Ok(job)
