@@ -271,3 +271,74 @@ fn picked_vertices_are_saved_into_the_rig_script_and_the_chain_follows() {
     assert_eq!((new[0], *new.last().unwrap()), (wanted[0], wanted[2]));
     assert!(new.contains(&wanted[1]));
 }
+
+/// Issue 37: a stroke drawn in the monitor is saved in place whether it is
+/// closed or open. Each region of the built-in job is drawn with the
+/// mouse, the closed ones (mouth, eyes) as a loop that ends where it
+/// began, as an artist draws a mouth; the file reads back with each
+/// stroke as drawn, closed or open, and the other regions kept.
+#[test]
+fn closed_and_open_strokes_drawn_in_the_monitor_are_saved_in_place() {
+    draw_every_region("builtin-surprise");
+    let ict = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ict-facekit/generic_neutral_mesh.obj");
+    if ict.is_file() || std::env::var("SKETCHFACE_ICT_DIR").is_ok() {
+        draw_every_region("ict-surprised");
+    } else {
+        assert!(std::env::var("CI").map_or(true, |v| v != "true"), "ICT-FaceKit is missing in CI");
+        eprintln!("SKIPPED (not in CI): ICT-FaceKit is missing; the ICT job was not drawn");
+    }
+}
+
+fn draw_every_region(example_name: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples").join(example_name);
+    std::fs::create_dir_all(dir.path().join("job")).unwrap();
+    for f in ["job.rhai", "strokes.svg"] {
+        std::fs::copy(src.join(f), dir.path().join("job").join(f)).unwrap();
+    }
+    let script = dir.path().join("job/job.rhai");
+    let svg = dir.path().join("job/strokes.svg");
+    let monitor = Monitor::start(vec![(script, dir.path().join("job/out"))], LiveOptions::default()).unwrap();
+    let mut h = harness(monitor);
+    step_until(&mut h, "the first run", |m| m.status()[0].phase == Phase::Ready && m.viewport_rect().is_some());
+    let first = h.state().status()[0].last.clone().unwrap();
+    h.get_by_label("Draw").click();
+    h.step();
+    let rect = h.state().viewport_rect().unwrap();
+    let cam = first.job.camera.clone();
+    let s = rect.width() / cam.width as f32;
+    let registry = sketchface::default_registry();
+    let names: Vec<String> = first.job.regions.iter().map(|r| r.name.clone()).collect();
+    for region in names.iter().map(String::as_str) {
+        let old = first.job.regions.iter().find(|r| r.name == region).unwrap().stroke.clone();
+        h.state_mut().region = Some(region.into());
+        h.step();
+        // The old stroke, 6 px higher; a closed one drawn back to its start.
+        let mut pts: Vec<egui::Pos2> =
+            old.points.iter().step_by(3).map(|p| egui::pos2(rect.min.x + p.x as f32 * s, rect.min.y + (p.y as f32 - 6.0) * s)).collect();
+        if old.closed {
+            pts.push(pts[0]);
+        }
+        h.hover_at(pts[0]);
+        h.step();
+        h.drag_at(pts[0]);
+        h.step();
+        for p in &pts[1..] {
+            h.hover_at(*p);
+            h.step();
+        }
+        h.drop_at(*pts.last().unwrap());
+        h.step();
+        h.get_by_label_contains(&format!("saved `{region}`"));
+        let back = registry.sketch_source_for(&svg).unwrap().read(&svg).unwrap();
+        let mine: Vec<_> = back.iter().filter(|b| b.region == region).collect();
+        assert_eq!(mine.len(), 1, "{region}: {} strokes read back", mine.len());
+        assert_eq!(mine[0].closed, old.closed, "{region}: closed {} read back", mine[0].closed);
+        let mean_y = |v: &[sketchface_core::Vec2]| v.iter().map(|p| p.y).sum::<f64>() / v.len() as f64;
+        let dy = mean_y(&old.points) - mean_y(&mine[0].points);
+        assert!((dy - 6.0).abs() < 1.0, "{region}: saved {dy} px higher, not 6");
+        for other in &names {
+            assert!(back.iter().any(|b| &b.region == other), "{other} lost saving {region}");
+        }
+    }
+}

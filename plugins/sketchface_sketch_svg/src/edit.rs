@@ -66,6 +66,11 @@ pub(crate) fn edit(text: &str, path: &Path, strokes: &[Stroke]) -> Result<String
     for s in strokes {
         s.validate(&ctx)?;
     }
+    // A closed stroke drawn back to where it began (a mouth drawn as one
+    // loop) ends on its first point: the path's `Z` closes it, and the
+    // reader drops a last point on the first, so it is not written twice.
+    let strokes: Vec<Stroke> = strokes.iter().map(without_closing_point).collect();
+    let strokes = &strokes[..];
     let doc = parse_xml(text, path)?;
     let root = doc.root_element();
     if root.tag_name().name() != "svg" {
@@ -149,6 +154,16 @@ pub(crate) fn edit(text: &str, path: &Path, strokes: &[Stroke]) -> Result<String
     }
     check(&out, path, &found, strokes)?;
     Ok(out)
+}
+
+/// A closed stroke without the points at its end that lie on its first
+/// (within 1e-3 px, the writer's own check); an open one as it is.
+fn without_closing_point(s: &Stroke) -> Stroke {
+    let mut s = s.clone();
+    while s.closed && s.points.len() > 3 && (s.points[s.points.len() - 1] - s.points[0]).norm() <= 1e-3 {
+        s.points.pop();
+    }
+    s
 }
 
 fn element_at<'a, 'i>(doc: &'a usvg::roxmltree::Document<'i>, range: &Range<usize>) -> Option<usvg::roxmltree::Node<'a, 'i>> {
@@ -311,6 +326,36 @@ mod tests {
 
     fn stroke(region: &str, pts: &[(f64, f64)], closed: bool) -> Stroke {
         Stroke { region: region.into(), points: pts.iter().map(|&(x, y)| Vec2::new(x, y)).collect(), closed }
+    }
+
+    #[test]
+    fn a_closed_stroke_drawn_back_to_its_start_is_written_in_place() {
+        // As the monitor's pen draws a mouth: one loop, its last point on
+        // its first (issue 37: "not saved: ... would not give region
+        // `mouth` its new stroke").
+        let svg = r##"<svg xmlns="http://www.w3.org/2000/svg" width="1024" height="1024" viewBox="0 0 1024 1024">
+  <image href="render.png" width="1024" height="1024"/>
+  <path id="mouth" d="M 400,600 L 500,620 L 600,600" style="fill:none;stroke:#f80"/>
+  <path id="brow_l" d="M 550,300 L 650,290" style="fill:none;stroke:#f80"/>
+</svg>
+"##;
+        for closing in [0.0, 1e-6, 4e-4] {
+            let mut pts: Vec<(f64, f64)> = (0..40)
+                .map(|k| {
+                    let a = std::f64::consts::TAU * k as f64 / 40.0;
+                    (512.0 + 90.0 * a.cos(), 620.0 + 25.0 * a.sin())
+                })
+                .collect();
+            pts.push((pts[0].0 + closing, pts[0].1));
+            let drawn = stroke("mouth", &pts, true);
+            let out = edit(svg, Path::new("t.svg"), std::slice::from_ref(&drawn)).unwrap();
+            let back = strokes(&out);
+            let mouth: Vec<&Stroke> = back.iter().filter(|s| s.region == "mouth").collect();
+            assert_eq!(mouth.len(), 1);
+            assert!(mouth[0].closed && mouth[0].points.len() == 40, "{} points", mouth[0].points.len());
+            assert!(mouth[0].points.iter().zip(&drawn.points).all(|(a, b)| (a - b).norm() < 1e-3));
+            assert!(out.contains("render.png") && back.iter().any(|s| s.region == "brow_l"));
+        }
     }
 
     #[test]
