@@ -240,6 +240,10 @@ fn ict_outer_lip_fast_matches_exhaustive_and_is_much_faster() {
         fast.energy
     );
     assert_eq!(fast.targets, ex.targets);
+    // "Much faster" as work, not seconds: the exhaustive search solves F1
+    // for each of its 28,560 candidates; the fast one fits exactly only
+    // the 390 no bound rules out (measured), 73 times fewer.
+    assert!(fast.candidates * 40 < ex.candidates, "fast fitted {} of {} candidates", fast.candidates, ex.candidates);
     let t3 = std::time::Instant::now();
     let dp = run(&rig, &case, "correspond.dp", &Params::new());
     eprintln!(
@@ -288,8 +292,8 @@ fn refine_never_raises_the_energy_and_lands_nearer_the_truth() {
 fn random_stroke_disagreements(params: &[Params]) -> Vec<usize> {
     let rig = sketchface::builtin_rig().unwrap();
     let regions: Vec<&LandmarkSet> = rig.landmarks.values().collect();
-    let mut values = sketchface::core::testing::pseudo_random(200_000, 0.0, 1.0, 2026).into_iter();
-    let mut rnd = || values.next().unwrap_or(0.5);
+    let mut values = sketchface::core::testing::PseudoRandom::new(0.0, 1.0, 2026);
+    let mut rnd = || values.next();
     let mut disagree = vec![0; params.len()];
     for _ in 0..1000 {
         let w: Vec<f64> = (0..rig.shapes.len()).map(|_| if rnd() < 0.3 { rnd() } else { 0.0 }).collect();
@@ -390,8 +394,10 @@ fn a_preview_near_the_last_answer_matches_the_search_from_scratch_with_fewer_can
                 );
             }
         }
-        assert!(same * 10 >= total * 9, "{id}: {same} of {total} the same");
-        assert!(near_candidates * 2 < scratch_candidates, "{id}: {near_candidates} candidates against {scratch_candidates}");
+        // Measured: 45 of 45 the same; 6.9 (refine) to 9.1 (fast) times
+        // fewer candidates.
+        assert_eq!(same, total, "{id}: {same} of {total} the same");
+        assert!(near_candidates * 5 < scratch_candidates, "{id}: {near_candidates} candidates against {scratch_candidates}");
         eprintln!("{id}: {same} of {total} the same, {near_candidates} candidates against {scratch_candidates}");
     }
 }

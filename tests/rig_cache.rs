@@ -65,7 +65,16 @@ fn an_obj_rig_is_read_from_the_cache_until_its_folder_changes() {
     std::fs::write(&again, sketchface::rig_cache::encode_as(&marked, "format 1, readers 0123456789abcdef")).unwrap();
     assert_eq!(load().name, first.name, "another build's cache was read");
     assert_eq!(sketchface::rig_cache::decode(&std::fs::read(&again).unwrap()).map(|r| r.name), Some(first.name.clone()));
-    assert!(sketchface::rig_cache::build_id().starts_with(&format!("format {}, readers ", sketchface::rig_cache::READER_FORMAT)));
+    // This build is named by the hash of its readers' sources, and two
+    // builds never share a cache file.
+    let build = sketchface::rig_cache::build_id();
+    let hash = build.strip_prefix(&format!("format {}, readers ", sketchface::rig_cache::READER_FORMAT)).expect("the build id's form");
+    assert!(hash.len() == 16 && hash.chars().all(|c| c.is_ascii_hexdigit()) && hash.chars().any(|c| c != '0'), "readers' hash `{hash}`");
+    let opts = sketchface::core::RigReadOptions::default();
+    let this = sketchface::rig_cache::path_for_build(&folder, &opts, &build).unwrap();
+    assert_eq!(Some(this.clone()), sketchface::rig_cache::path_for(&folder, &opts));
+    let other_build = sketchface::rig_cache::path_for_build(&folder, &opts, "format 2, readers 0123456789abcdef").unwrap();
+    assert_ne!(this, other_build, "two builds of the readers share a cache file");
     // A damaged cache file is ignored.
     std::fs::write(&again, b"not a rig").unwrap();
     assert_eq!(load().name, first.name);

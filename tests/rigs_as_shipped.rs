@@ -224,8 +224,10 @@ fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
             let weights: Vec<(&str, f64)> = named.iter().map(|(n, w)| (n.as_str(), *w)).collect();
             let (err, neutral) = support::jobs::recover_against_neutral(&job, &weights, &moved);
             eprintln!("{}: {name}: {:.3} mm (neutral {:.3} mm)", file.display(), err * 1000.0, neutral * 1000.0);
+            // Measured 0.007-0.18 mm, 5-15 % of the neutral's error: a fit
+            // that recovers less than 70 % of the motion fails.
             assert!(
-                err * 1000.0 <= 1.0 && err < neutral,
+                err * 1000.0 <= 0.4 && err < 0.3 * neutral,
                 "{}: {name} comes back {err} m from the truth (neutral {neutral})",
                 file.display()
             );
@@ -280,6 +282,9 @@ fn a_skinned_avatar_onboards_and_sketches_as_exported_and_as_compressed() {
             let weights: Vec<(&str, f64)> = named.iter().map(|(n, w)| (n.as_str(), *w)).collect();
             let (err, neutral) = support::jobs::recover_against_neutral(&job, &weights, &moved);
             eprintln!("{}: {name}: {:.3} mm (neutral {:.3} mm)", file.display(), err * 1000.0, neutral * 1000.0);
+            // Measured 34-35 % of the neutral's error (the face cannot follow
+            // past the shapes' reach in 3D, only come nearer).
+            assert!(err < 0.5 * neutral, "{}: {name} comes back {err} m from the truth (neutral {neutral})", file.display());
         }
     }
 }
@@ -317,8 +322,9 @@ fn lips_that_meet_onboard_and_open() {
     ] {
         let (err, neutral) = support::jobs::recover_against_neutral(&job, weights, &moved);
         eprintln!("lips that meet: {name}: {err:.4} cm (neutral {neutral:.4} cm)");
-        // 1.0 mm on a 30 cm head: 0.087 cm on this 26 cm one.
-        assert!(err <= 0.087 && err < neutral, "{name}: {err} cm from the truth (neutral {neutral})");
+        // 1.0 mm on a 30 cm head: 0.087 cm on this 26 cm one; measured
+        // 5-11 % of the neutral's error.
+        assert!(err <= 0.087 && err < 0.3 * neutral, "{name}: {err} cm from the truth (neutral {neutral})");
     }
 }
 

@@ -118,10 +118,16 @@ impl Fnv {
 /// The cache file for a rig folder read with `options`, or `None` when the
 /// folder cannot be listed.
 pub fn path_for(folder: &Path, options: &RigReadOptions) -> Option<PathBuf> {
+    path_for_build(folder, options, &build_id())
+}
+
+/// [`path_for`] as the build `build` (a [`build_id`]) would name it: two
+/// builds of the readers never share a cache file.
+pub fn path_for_build(folder: &Path, options: &RigReadOptions, build: &str) -> Option<PathBuf> {
     let canon = folder.canonicalize().ok()?;
     let mut h = Fnv::new();
     h.bytes(MAGIC);
-    h.bytes(build_id().as_bytes());
+    h.bytes(build.as_bytes());
     h.bytes(canon.to_string_lossy().as_bytes());
     h.bytes(format!("{:?}|{:?}|{:?}", options.neutral, options.delta_epsilon.map(f64::to_bits), options.unit).as_bytes());
     let mut files: Vec<(String, u64, u128)> = std::fs::read_dir(&canon)

@@ -473,11 +473,10 @@ mod tests {
 
     #[test]
     fn matvec_equals_nalgebras_product() {
-        let values = crate::testing::pseudo_random(20_000, -1.0, 1.0, 5);
-        let mut it = values.into_iter();
+        let mut it = crate::testing::PseudoRandom::new(-1.0, 1.0, 5);
         for (r, c) in [(1, 1), (3, 5), (57, 57), (240, 57), (57, 240), (7, 9)] {
-            let a = DMatrix::from_fn(r, c, |_, _| it.next().unwrap_or(0.3));
-            let x = DVector::from_fn(c, |_, _| it.next().unwrap_or(0.7));
+            let a = DMatrix::from_fn(r, c, |_, _| it.next());
+            let x = DVector::from_fn(c, |_, _| it.next());
             let (mine, theirs) = (super::matvec(&a, &x), &a * &x);
             let worst = (mine - theirs).amax();
             assert!(worst <= 1e-12 * c as f64, "{r}x{c}: {worst}");
@@ -488,11 +487,10 @@ mod tests {
     fn matvec_is_the_same_with_and_without_avx2() {
         // `matvec_into` takes the AVX2 build where the CPU has it; the
         // plain loop, inlined here, is built for the baseline target.
-        let values = crate::testing::pseudo_random(60_000, -1.0, 1.0, 9);
-        let mut it = values.into_iter();
+        let mut it = crate::testing::PseudoRandom::new(-1.0, 1.0, 9);
         for (r, c) in [(1, 1), (3, 5), (57, 57), (240, 57), (57, 240), (7, 9), (61, 13)] {
-            let a = DMatrix::from_fn(r, c, |_, _| it.next().unwrap_or(0.3) * 1e3);
-            let x: Vec<f64> = (0..c).map(|_| it.next().unwrap_or(0.7)).collect();
+            let a = DMatrix::from_fn(r, c, |_, _| it.next() * 1e3);
+            let x: Vec<f64> = (0..c).map(|_| it.next()).collect();
             let (mut fast, mut plain) = (vec![0.0; r], vec![0.0; r]);
             matvec_into(&a, &x, &mut fast);
             matvec_into_plain(&a, &x, &mut plain);
@@ -505,8 +503,8 @@ mod tests {
         // Deterministic pseudo-random SPD problems of size 3; the exact answer
         // is the best of all 27 active-set patterns that satisfy the KKT
         // conditions.
-        let mut values = crate::testing::pseudo_random(4000, -1.0, 1.0, 12345).into_iter();
-        let mut rnd = || values.next().unwrap_or(0.0);
+        let mut values = crate::testing::PseudoRandom::new(-1.0, 1.0, 12345);
+        let mut rnd = || values.next();
         for _ in 0..200 {
             let a = DMatrix::from_fn(5, 3, |_, _| rnd());
             let h = a.transpose() * &a + DMatrix::identity(3, 3) * 0.05;
@@ -539,8 +537,8 @@ mod tests {
         // correlated deltas), from cold and warm starts: the safeguarded
         // iteration always reaches the KKT point by itself (never the
         // primal fallback) and agrees with the primal method.
-        let mut values = crate::testing::pseudo_random(200_000, -1.0, 1.0, 4242).into_iter();
-        let mut rnd = || values.next().unwrap_or(0.0);
+        let mut values = crate::testing::PseudoRandom::new(-1.0, 1.0, 4242);
+        let mut rnd = || values.next();
         let n = 57;
         let base = DMatrix::from_fn(90, 6, |_, _| rnd());
         let a = DMatrix::from_fn(90, n, |r, c| base[(r, c % 6)] + 0.05 * rnd());
@@ -562,8 +560,8 @@ mod tests {
 
     #[test]
     fn cached_factors_give_the_same_solutions() {
-        let mut values = crate::testing::pseudo_random(2000, -1.0, 1.0, 777).into_iter();
-        let mut rnd = || values.next().unwrap_or(0.0);
+        let mut values = crate::testing::PseudoRandom::new(-1.0, 1.0, 777);
+        let mut rnd = || values.next();
         let n = 12;
         let a = DMatrix::from_fn(20, n, |_, _| rnd());
         let h = a.transpose() * &a + DMatrix::identity(n, n) * 0.01;

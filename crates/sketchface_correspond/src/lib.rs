@@ -1751,8 +1751,8 @@ mod tests {
         // vacuous.
         use nalgebra::{DMatrix, DVector};
         use sketchface_core::Vec3;
-        let mut values = sketchface_core::testing::pseudo_random(2_000_000, -1.0, 1.0, 7).into_iter();
-        let mut rnd = || values.next().unwrap_or(0.0);
+        let mut values = sketchface_core::testing::PseudoRandom::new(-1.0, 1.0, 7);
+        let mut rnd = || values.next();
         let (m, k, held) = (10, 20, 15);
         let m3 = 3 * m;
         let (mut gap_useful, mut region_useful, mut cases) = (0, 0, 0);
@@ -1884,8 +1884,8 @@ mod tests {
     fn the_grid_finds_the_segment_a_binary_search_finds() {
         // Random increasing arc lengths, some segments of zero length; `u`
         // anywhere along them, at samples exactly, and at both ends.
-        let mut values = sketchface_core::testing::pseudo_random(200_000, 0.0, 1.0, 3).into_iter();
-        let mut rnd = || values.next().unwrap_or(0.5);
+        let mut values = sketchface_core::testing::PseudoRandom::new(0.0, 1.0, 3);
+        let mut rnd = || values.next();
         for trial in 0..200 {
             let n = 2 + (rnd() * 300.0) as usize;
             let mut s = vec![0.0];
@@ -1914,8 +1914,8 @@ mod tests {
         // `neighbour_root_bounds`, and `||du||_H <= ||dp||` (the cheap
         // bound the search tries first).
         use nalgebra::DVector;
-        let mut values = sketchface_core::testing::pseudo_random(400_000, -1.0, 1.0, 99).into_iter();
-        let mut rnd = || values.next().unwrap_or(0.0);
+        let mut values = sketchface_core::testing::PseudoRandom::new(-1.0, 1.0, 99);
+        let mut rnd = || values.next();
         let (m3, k) = (30, 20);
         let mut checked = 0;
         for trial in 0..20 {
