@@ -358,7 +358,7 @@ fn clipped(img: &RgbImage, lo: Vec2, hi: Vec2) -> (std::ops::RangeInclusive<i64>
     let (w, h) = (img.width() as f64, img.height() as f64);
     let range = |a: f64, b: f64, n: f64| -> std::ops::RangeInclusive<i64> {
         let (a, b) = (a.floor().max(0.0), b.ceil().min(n - 1.0));
-        if a.is_nan() || b.is_nan() || a > b { 1..=0 } else { a as i64..=b as i64 }
+        if a.is_nan() || b.is_nan() || a > b { std::ops::RangeInclusive::new(1, 0) } else { a as i64..=b as i64 }
     };
     (range(lo.x, hi.x, w), range(lo.y, hi.y, h))
 }
