@@ -311,7 +311,8 @@ fn strokes_as_hands_draw_them_give_the_clean_result() {
     for k in 1..=4 {
         b.push(end - dir * (3.0 * k as f64) + Vec2::new(0.0, 2.0 * k as f64));
     }
-    let cases: Vec<(&str, Vec<(&str, Vec<Vec2>, bool)>, &str, usize)> = vec![
+    type Strokes<'a> = Vec<(&'a str, Vec<Vec2>, bool)>;
+    let cases: Vec<(&str, Strokes, &str, usize)> = vec![
         ("two strokes", two, "joined 2 strokes", 0),
         ("overshoot", with_mouth(vec![(over, false)]), "trimmed an overshoot", 0),
         ("last 10 % missing", with_mouth(vec![(short, false)]), "closed a gap", 0),

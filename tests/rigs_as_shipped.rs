@@ -128,8 +128,8 @@ fn compressed_glb_reads_as_its_source_and_runs_the_same_job() {
         let mut worst_delta = 0.0f64;
         for s in &builtin.shapes {
             let t = &rig.shapes[rig.shape_index(&s.name).unwrap()];
-            for v in 0..builtin.vertex_count() {
-                worst_delta = worst_delta.max((s.delta(v) - t.delta(map[v].0)).amax());
+            for (v, m) in map.iter().enumerate().take(builtin.vertex_count()) {
+                worst_delta = worst_delta.max((s.delta(v) - t.delta(m.0)).amax());
             }
         }
         assert!(worst_delta <= 2.0 * step, "{name}: a delta {worst_delta} cm off (step {step})");

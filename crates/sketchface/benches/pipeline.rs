@@ -83,7 +83,7 @@ fn edits(
         b.iter(|| {
             k += 1;
             for p in &mut job.regions[region].stroke.points {
-                p.y += if k % 2 == 0 { 0.5 } else { -0.5 };
+                p.y += if k.is_multiple_of(2) { 0.5 } else { -0.5 };
             }
             session.run(job, &NoProgress).unwrap()
         })
@@ -93,7 +93,7 @@ fn edits(
     // first-pass searches are all kept).
     k += 1;
     for p in &mut job.regions[region].stroke.points {
-        p.y += if k % 2 == 0 { 0.5 } else { -0.5 };
+        p.y += if k.is_multiple_of(2) { 0.5 } else { -0.5 };
     }
     session.run(job, &NoProgress).unwrap()
 }

@@ -82,11 +82,11 @@ pub fn load_rig(registry: &Registry, rig: &str, options: &RigReadOptions, progre
     // A folder of OBJ files is slow to parse: read it from the prepared-rig
     // cache while the folder is unchanged (see `rig_cache`).
     let cached = (meta.is_dir() && rig_cache::enabled()).then(|| rig_cache::path_for(path, options)).flatten();
-    if let Some(file) = &cached {
-        if let Some(r) = std::fs::read(file).ok().and_then(|b| rig_cache::decode(&b)) {
-            rig_cache::touch(file);
-            return Ok(r);
-        }
+    if let Some(file) = &cached
+        && let Some(r) = std::fs::read(file).ok().and_then(|b| rig_cache::decode(&b))
+    {
+        rig_cache::touch(file);
+        return Ok(r);
     }
     let r = registry.mesh_io_for(path, IoMode::Read)?.read_rig(path, options, progress)?;
     if let Some(file) = &cached {

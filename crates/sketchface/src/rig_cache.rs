@@ -71,7 +71,7 @@ pub fn prune(file: &Path) {
         .filter(|p| p.extension().is_some_and(|x| x == "rig"))
         .filter_map(|p| Some((std::fs::metadata(&p).ok()?.modified().ok()?, p)))
         .collect();
-    rigs.sort_by(|a, b| b.0.cmp(&a.0));
+    rigs.sort_by_key(|r| std::cmp::Reverse(r.0));
     for (_, p) in rigs.into_iter().skip(KEEP) {
         let _ = std::fs::remove_file(p);
     }

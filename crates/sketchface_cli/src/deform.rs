@@ -54,17 +54,17 @@ pub fn read_targets(path: &Path, vertex_count: usize) -> Result<(Vec<u32>, Vec<V
 /// A region of interest: `A..B` (end exclusive), a vertex group of the rig,
 /// or a JSON file with a list of vertex indices.
 pub fn read_roi(spec: &str, rig: &Rig) -> Result<Vec<u32>> {
-    if let Some((a, b)) = spec.split_once("..") {
-        if let (Ok(a), Ok(b)) = (a.trim().parse::<u32>(), b.trim().parse::<u32>()) {
-            if a >= b || b as usize > rig.vertex_count() {
-                anyhow::bail!(Error::invalid(
-                    "--roi",
-                    format!("range {a}..{b} is empty or beyond the rig's {} vertices", rig.vertex_count()),
-                    "give A..B with A < B <= the vertex count (end exclusive)"
-                ));
-            }
-            return Ok((a..b).collect());
+    if let Some((a, b)) = spec.split_once("..")
+        && let (Ok(a), Ok(b)) = (a.trim().parse::<u32>(), b.trim().parse::<u32>())
+    {
+        if a >= b || b as usize > rig.vertex_count() {
+            anyhow::bail!(Error::invalid(
+                "--roi",
+                format!("range {a}..{b} is empty or beyond the rig's {} vertices", rig.vertex_count()),
+                "give A..B with A < B <= the vertex count (end exclusive)"
+            ));
         }
+        return Ok((a..b).collect());
     }
     if let Some(g) = rig.groups.get(spec) {
         return Ok(g.clone());

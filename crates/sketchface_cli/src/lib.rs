@@ -457,10 +457,10 @@ fn run(cli: Cli, app: &App) -> Result<()> {
             if json {
                 println!("{}", serde_json::to_string_pretty(&i)?);
             } else {
-                if let Err(e) = print_info(&i) {
-                    if e.kind() != std::io::ErrorKind::BrokenPipe {
-                        return Err(e.into());
-                    }
+                if let Err(e) = print_info(&i)
+                    && e.kind() != std::io::ErrorKind::BrokenPipe
+                {
+                    return Err(e.into());
                 }
             }
         }

@@ -229,7 +229,7 @@ impl ParamSpec {
                     return bad(format!("`{t}`"));
                 }
             }
-            (_, other) => return bad(format!("{}", describe(other))),
+            (_, other) => return bad(describe(other).to_string()),
         }
         Ok(())
     }

@@ -311,14 +311,14 @@ impl Rig {
                     "give every shape a unique name",
                 ));
             }
-            if let Some(&last) = s.indices.last() {
-                if last as usize >= n {
-                    return Err(Error::invalid(
-                        format!("shape `{}`", s.name),
-                        format!("moves vertex {last} but the neutral has {n} vertices"),
-                        "shapes must have the neutral's vertex count",
-                    ));
-                }
+            if let Some(&last) = s.indices.last()
+                && last as usize >= n
+            {
+                return Err(Error::invalid(
+                    format!("shape `{}`", s.name),
+                    format!("moves vertex {last} but the neutral has {n} vertices"),
+                    "shapes must have the neutral's vertex count",
+                ));
             }
         }
         for (k, set) in &landmarks {

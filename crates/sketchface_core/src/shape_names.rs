@@ -49,22 +49,23 @@ pub fn split_side(name: &str) -> (String, Option<Side>) {
     };
     if n >= 3 {
         // `_L`, `.l`, `-R`, ` r` at the end.
-        if matches!(chars[n - 2], '_' | '.' | '-' | ' ') {
-            if let Some(s) = side_of(chars[n - 1]) {
-                return (lower[..lower.len() - 1].to_owned(), Some(s));
-            }
+        if matches!(chars[n - 2], '_' | '.' | '-' | ' ')
+            && let Some(s) = side_of(chars[n - 1])
+        {
+            return (lower[..lower.len() - 1].to_owned(), Some(s));
         }
         // `L_`, `r.` at the start.
-        if matches!(chars[1], '_' | '.' | '-' | ' ') {
-            if let Some(s) = side_of(chars[0]) {
-                return (lower[1..].to_owned(), Some(s));
-            }
+        if matches!(chars[1], '_' | '.' | '-' | ' ')
+            && let Some(s) = side_of(chars[0])
+        {
+            return (lower[1..].to_owned(), Some(s));
         }
         // camelCase `eyeBlinkL`.
-        if chars[n - 1].is_ascii_uppercase() && chars[n - 2].is_ascii_lowercase() {
-            if let Some(s) = side_of(chars[n - 1]) {
-                return (lower[..lower.len() - 1].to_owned(), Some(s));
-            }
+        if chars[n - 1].is_ascii_uppercase()
+            && chars[n - 2].is_ascii_lowercase()
+            && let Some(s) = side_of(chars[n - 1])
+        {
+            return (lower[..lower.len() - 1].to_owned(), Some(s));
         }
     }
     (lower, None)
@@ -259,10 +260,10 @@ pub fn runtime_family(name: &str) -> Option<String> {
         }
     }
     for prefix in ["viseme_", "viseme.", "visemes.", "v_"] {
-        if let Some(rest) = lower.strip_prefix(prefix) {
-            if prefix != "v_" || VISEMES.contains(&rest) {
-                return Some(format!("{}*", &name[..prefix.len()]));
-            }
+        if let Some(rest) = lower.strip_prefix(prefix)
+            && (prefix != "v_" || VISEMES.contains(&rest))
+        {
+            return Some(format!("{}*", &name[..prefix.len()]));
         }
     }
     if VRM_PRESETS.contains(&lower.as_str()) {

@@ -247,7 +247,7 @@ mod tests {
         assert!(s.validate("a.svg").unwrap_err().to_string().contains("zero length"));
         // A region the job does not use is a note; a slip for one it uses
         // is an error that names it.
-        let notes = check_regions("a.svg", &[s.clone()], &["mouth", "brow_l"]).unwrap();
+        let notes = check_regions("a.svg", std::slice::from_ref(&s), &["mouth", "brow_l"]).unwrap();
         assert_eq!(notes.len(), 1);
         assert!(notes[0].contains("region `eye_l`") && notes[0].contains("not used") && notes[0].contains("mouth, brow_l"), "{notes:?}");
         for slip in ["mout", "Mouth", "mouth_upper", "brow-l"] {

@@ -112,10 +112,10 @@ pub fn animated_vertices(vertex_count: usize, shapes: &[crate::Shape]) -> Vec<bo
     for s in shapes {
         let max = s.stats().max_displacement;
         for (i, d) in s.iter() {
-            if d.norm() > 0.01 * max {
-                if let Some(m) = moved.get_mut(i) {
-                    *m = true;
-                }
+            if d.norm() > 0.01 * max
+                && let Some(m) = moved.get_mut(i)
+            {
+                *m = true;
             }
         }
     }

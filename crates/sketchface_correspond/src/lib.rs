@@ -704,11 +704,12 @@ pub fn settle_spaced(
         out_u.push(best_t);
         out_p.push(best_p);
     }
-    if min_spacing > 0.0 && m >= 2 {
-        if let Some(spaced) = spread_apart(stroke, stroke_closed, &out_u, seen, ends_pinned, min_spacing) {
-            out_p = spaced.iter().map(|&t| point_at_index(stroke, stroke_closed, t)).collect();
-            out_u = spaced;
-        }
+    if min_spacing > 0.0
+        && m >= 2
+        && let Some(spaced) = spread_apart(stroke, stroke_closed, &out_u, seen, ends_pinned, min_spacing)
+    {
+        out_p = spaced.iter().map(|&t| point_at_index(stroke, stroke_closed, t)).collect();
+        out_u = spaced;
     }
     if stroke_closed {
         out_u.iter_mut().for_each(|t| *t = t.rem_euclid(period));

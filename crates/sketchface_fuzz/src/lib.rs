@@ -120,6 +120,7 @@ impl Rng {
         Self(seed.max(1))
     }
 
+    #[allow(clippy::should_implement_trait)]
     pub fn next(&mut self) -> u64 {
         self.0 ^= self.0 >> 12;
         self.0 ^= self.0 << 25;
@@ -395,7 +396,7 @@ fn fuzz_watched(target: &Target, execs: u64, seed: u64, running: &std::sync::Mut
             r.busy = false;
         }
         report.execs += 1;
-        if options.progress_every > 0 && report.execs % options.progress_every == 0 {
+        if options.progress_every > 0 && report.execs.is_multiple_of(options.progress_every) {
             say(&format!(
                 "fuzz: {}: {} executions ({} accepted) in {:.0} s, {} panics, {} hangs, slowest {:.1} ms",
                 target.name,

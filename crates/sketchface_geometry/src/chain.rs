@@ -140,7 +140,7 @@ mod tests {
                 faces.extend([id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
             }
         }
-        let t = Topology::from_polygons("g", n * n, &vec![4; 16], faces, None).unwrap();
+        let t = Topology::from_polygons("g", n * n, &[4; 16], faces, None).unwrap();
         let p: Vec<Vec3> = (0..n * n).map(|k| Vec3::new((k / n) as f64, (k % n) as f64, 0.0)).collect();
         let c = walk_chain(&t, &p, &[id(0, 0), id(0, 4)], false, None).unwrap();
         assert_eq!(c, vec![0, 1, 2, 3, 4]);

@@ -223,7 +223,7 @@ impl SpdSolver {
     /// As [`SpdSolver::new`].
     pub fn with_precision(owner: &str, matrix: &SparseColMat<usize, f64>, block: usize, precision: Precision) -> Result<Self> {
         let n = matrix.nrows();
-        let fwd = if block > 1 && n % block == 0 && n > 0 { Some(block_ordering(owner, matrix, block)?) } else { None };
+        let fwd = if block > 1 && n.is_multiple_of(block) && n > 0 { Some(block_ordering(owner, matrix, block)?) } else { None };
         let perm = fwd.map(|f| {
             let mut inv = vec![0usize; n];
             for (i, &p) in f.iter().enumerate() {

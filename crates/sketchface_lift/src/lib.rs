@@ -141,11 +141,11 @@ impl Surface {
         let mut best: Option<Hit> = None;
         for t in bvh.traverse(&r, &self.tris) {
             let [a, b, c] = t.v.map(|i| self.points[i as usize].coords);
-            if let Some(d) = ray_triangle(ray, &a, &b, &c) {
-                if best.is_none_or(|h| d < h.distance) {
-                    let index = (t as *const Tri as usize - self.tris.as_ptr() as usize) / std::mem::size_of::<Tri>();
-                    best = Some(Hit { distance: d, point: ray.at(d), triangle: index });
-                }
+            if let Some(d) = ray_triangle(ray, &a, &b, &c)
+                && best.is_none_or(|h| d < h.distance)
+            {
+                let index = (t as *const Tri as usize - self.tris.as_ptr() as usize) / std::mem::size_of::<Tri>();
+                best = Some(Hit { distance: d, point: ray.at(d), triangle: index });
             }
         }
         best

@@ -394,10 +394,10 @@ impl Monitor {
         let picked = self.picks.get(&region).cloned().unwrap_or_default();
         ui.label(format!("`{region}` picks: {}", if picked.is_empty() { "none".to_owned() } else { format!("{picked:?}") }));
         ui.horizontal(|ui| {
-            if ui.button("Undo pick").clicked() {
-                if let Some(p) = self.picks.get_mut(&region) {
-                    p.pop();
-                }
+            if ui.button("Undo pick").clicked()
+                && let Some(p) = self.picks.get_mut(&region)
+            {
+                p.pop();
             }
             if ui.button("Clear picks").clicked() {
                 self.picks.remove(&region);
@@ -629,12 +629,12 @@ impl Monitor {
                         egui::FontId::monospace(12.0),
                         Color32::WHITE,
                     );
-                    if response.clicked() {
-                        if let Some(region) = self.region.clone() {
-                            let list = self.picks.entry(region).or_default();
-                            if !list.contains(&v) {
-                                list.push(v);
-                            }
+                    if response.clicked()
+                        && let Some(region) = self.region.clone()
+                    {
+                        let list = self.picks.entry(region).or_default();
+                        if !list.contains(&v) {
+                            list.push(v);
                         }
                     }
                 }

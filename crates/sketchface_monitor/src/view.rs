@@ -118,17 +118,18 @@ pub fn face_mesh(
     style: &sketchface_render::Style,
 ) -> egui::Mesh {
     let (vertices, order) = sketchface_render::painter_triangles(camera, positions, triangles, colors, style);
-    let mut mesh = egui::Mesh::default();
-    mesh.vertices = vertices
-        .into_iter()
-        .map(|(p, c)| egui::epaint::Vertex {
-            pos: egui::pos2(p.x as f32, p.y as f32),
-            uv: egui::epaint::WHITE_UV,
-            color: egui::Color32::from_rgb(c[0], c[1], c[2]),
-        })
-        .collect();
-    mesh.indices = order.into_iter().flatten().collect();
-    mesh
+    egui::Mesh {
+        vertices: vertices
+            .into_iter()
+            .map(|(p, c)| egui::epaint::Vertex {
+                pos: egui::pos2(p.x as f32, p.y as f32),
+                uv: egui::epaint::WHITE_UV,
+                color: egui::Color32::from_rgb(c[0], c[1], c[2]),
+            })
+            .collect(),
+        indices: order.into_iter().flatten().collect(),
+        ..Default::default()
+    }
 }
 
 /// Projects a point to a screen position inside `rect`, which shows the
@@ -204,8 +205,7 @@ mod tests {
         let back = screen_to_pixel(&job, rect, pixel_to_screen(&job, rect, &a));
         assert!((back - a).norm() < 1e-3);
         // A quarter turn of yaw looks from the side; distance is kept.
-        let mut o = Orbit::default();
-        o.yaw = std::f64::consts::FRAC_PI_2;
+        let mut o = Orbit { yaw: std::f64::consts::FRAC_PI_2, ..Default::default() };
         let side = o.camera(&job, 500, 400);
         assert!(((side.eye - side.target).norm() - 50.0).abs() < 1e-9);
         assert!(side.eye.z.abs() < 1e-9 && side.eye.x.abs() > 49.0);

@@ -408,8 +408,8 @@ pub fn draw_text(img: &mut RgbImage, at: Vec2, text: &str, size: f32, color: [u8
                 let (x, y) = (b.min.x as i64 + gx as i64, b.min.y as i64 + gy as i64);
                 if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
                     let p = img.get_pixel_mut(x as u32, y as u32);
-                    for ch in 0..3 {
-                        p.0[ch] = (p.0[ch] as f32 * (1.0 - cov) + color[ch] as f32 * cov) as u8;
+                    for (c, &target) in p.0.iter_mut().zip(&color) {
+                        *c = (*c as f32 * (1.0 - cov) + target as f32 * cov) as u8;
                     }
                 }
             });
@@ -507,7 +507,7 @@ mod tests {
         draw_text(&mut img, Vec2::new(10.0, 10.0), "mouth 1.0 px²\nface", 14.0, [255, 255, 255]);
         let lit: Vec<(u32, u32)> = img.enumerate_pixels().filter(|(_, _, p)| p.0[0] > 128).map(|(x, y, _)| (x, y)).collect();
         assert!(lit.len() > 80, "{} pixels lit", lit.len());
-        assert!(lit.iter().all(|&(x, y)| x >= 10 && y >= 10 && y < 10 + 2 * 18 + 4), "ink outside the text's box");
+        assert!(lit.iter().all(|&(x, y)| x >= 10 && (10..10 + 2 * 18 + 4).contains(&y)), "ink outside the text's box");
         // Two lines: ink in both.
         assert!(lit.iter().any(|&(_, y)| y < 26) && lit.iter().any(|&(_, y)| y > 28));
     }

@@ -291,6 +291,8 @@ impl Head {
         let thetas: Vec<Vec<f64>> = columns.iter().map(|&s| self.column_thetas(s)).collect();
         let top = self.push(0.0, 0.0, Kind::Skin);
         self.grid = vec![vec![u32::MAX; COLUMNS as usize]; ROWS + 1];
+        // Rows in order, each across the columns (the grid's vertex order).
+        #[allow(clippy::needless_range_loop)]
         for j in 1..ROWS {
             for (ci, &s) in columns.iter().enumerate() {
                 let v = self.push(column_phi(s).to_degrees(), thetas[ci][j], Kind::Skin);
@@ -310,10 +312,11 @@ impl Head {
         }
         // Skin faces.
         let at = |h: &Head, j: usize, s: i32, below: bool| -> u32 {
-            if j == jm && below {
-                if let Some(&l) = h.lower_copy.get(&s) {
-                    return l;
-                }
+            if j == jm
+                && below
+                && let Some(&l) = h.lower_copy.get(&s)
+            {
+                return l;
             }
             h.grid[j][col_index(s)]
         };

@@ -540,10 +540,9 @@ fn build(style: Style) -> Build {
         let n = 22;
         let at = |k: usize| k as f64 / n as f64 * 1.1;
         let wing = |t: f64| if t > 1.0 { 1.6 * (t - 1.0) / 0.1 } else { 0.0 };
-        let lower: Vec<u32> =
-            (0..=n).map(|k| at(k)).map(|t| b.push(V::on(e.phi(t), e.upper(t) + 0.15 + wing(t), 0.05, Kind::Eyeline))).collect();
+        let lower: Vec<u32> = (0..=n).map(&at).map(|t| b.push(V::on(e.phi(t), e.upper(t) + 0.15 + wing(t), 0.05, Kind::Eyeline))).collect();
         let upper: Vec<u32> = (0..=n)
-            .map(|k| at(k))
+            .map(at)
             .map(|t| {
                 let w = 0.5 + 1.3 * (std::f64::consts::PI * t.min(1.0)).sin().powf(0.5);
                 b.push(V::on(e.phi(t), e.upper(t) + 0.15 + wing(t) + w, 0.05, Kind::Eyeline))
@@ -746,7 +745,7 @@ fn painted_open(v: &V, amount: f64) -> Motion {
     let inside = v.phi.abs() <= MOUTH_HALF;
     let half = if inside { mouth_open(v.phi).max(1e-3) } else { 0.4 + 0.3 * (v.phi.abs() - MOUTH_HALF) };
     let below = 1.0 - smoothstep(line - half, line + half, v.theta);
-    (0.0, amount * near * (below * -1.0 + (1.0 - below) / 3.0), 0.0)
+    (0.0, amount * near * (-below + (1.0 - below) / 3.0), 0.0)
 }
 
 /// A mouth motion near the corner on `side`.

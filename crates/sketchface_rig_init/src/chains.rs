@@ -659,15 +659,15 @@ fn eye_from_blink_within(scene: &Scene<'_>, side: Side, name: &str, peak_vertex:
                 .filter(|u| scene.neighbours(b).contains(u) && !upper.contains(u) && !lower.contains(u) && scene.skin[*u as usize])
                 .max_by(|p, q| (sign * scene.pos(*p).x).total_cmp(&(sign * scene.pos(*q).x)))
         };
-        if let (Some(&u0), Some(&l1)) = (upper.first(), lower.last()) {
-            if let Some(c) = common(u0, l1, -1.0, &upper).filter(|c| scene.pos(*c).x < scene.pos(u0).x) {
-                upper.insert(0, c);
-            }
+        if let (Some(&u0), Some(&l1)) = (upper.first(), lower.last())
+            && let Some(c) = common(u0, l1, -1.0, &upper).filter(|c| scene.pos(*c).x < scene.pos(u0).x)
+        {
+            upper.insert(0, c);
         }
-        if let (Some(&u1), Some(&l0)) = (upper.last(), lower.first()) {
-            if let Some(c) = common(u1, l0, 1.0, &upper).filter(|c| scene.pos(*c).x > scene.pos(u1).x) {
-                upper.push(c);
-            }
+        if let (Some(&u1), Some(&l0)) = (upper.last(), lower.first())
+            && let Some(c) = common(u1, l0, 1.0, &upper).filter(|c| scene.pos(*c).x > scene.pos(u1).x)
+        {
+            upper.push(c);
         }
         if let Some(lp) = scene.two_paths(&upper, &lower, scene.skin) {
             return Some(found_loop("", &lp, Vec::new(), how_rising));
@@ -676,10 +676,10 @@ fn eye_from_blink_within(scene: &Scene<'_>, side: Side, name: &str, peak_vertex:
     // The lower lid stays: where the blink puts the upper lid's edge.
     let mut lower: Vec<u32> = Vec::new();
     for &v in upper[1..upper.len() - 1].iter().rev().filter(|&&v| mag(v) >= 0.5 * max) {
-        if let Some(u) = scene.nearest_in(scene.pos(v) + shape.delta(v as usize), &|u| scene.skin[u as usize] && !upper.contains(&u)) {
-            if !lower.contains(&u) {
-                lower.push(u);
-            }
+        if let Some(u) = scene.nearest_in(scene.pos(v) + shape.delta(v as usize), &|u| scene.skin[u as usize] && !upper.contains(&u))
+            && !lower.contains(&u)
+        {
+            lower.push(u);
         }
     }
     let mut tries = vec![lower.clone()];
@@ -952,20 +952,19 @@ pub fn check(scene: &Scene<'_>, found: Vec<FoundChain>) -> (Vec<FoundChain>, Vec
                 ));
                 continue;
             }
-            if let Some(m) = kept.iter().find(|k| k.region == "mouth") {
-                if centre(&c).y <= centre(m).y {
-                    notes.push(format!("{}: found ({}) but not above the mouth: left out", c.region, c.how));
-                    continue;
-                }
+            if let Some(m) = kept.iter().find(|k| k.region == "mouth")
+                && centre(&c).y <= centre(m).y
+            {
+                notes.push(format!("{}: found ({}) but not above the mouth: left out", c.region, c.how));
+                continue;
             }
         }
-        if let Some(side) = c.region.strip_prefix("brow_") {
-            if let Some(e) = kept.iter().find(|k| k.region == format!("eye_{side}")) {
-                if centre(&c).y <= centre(e).y {
-                    notes.push(format!("{}: found ({}) but not above its eye: left out", c.region, c.how));
-                    continue;
-                }
-            }
+        if let Some(side) = c.region.strip_prefix("brow_")
+            && let Some(e) = kept.iter().find(|k| k.region == format!("eye_{side}"))
+            && centre(&c).y <= centre(e).y
+        {
+            notes.push(format!("{}: found ({}) but not above its eye: left out", c.region, c.how));
+            continue;
         }
         kept.push(c);
     }

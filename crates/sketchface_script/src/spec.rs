@@ -188,14 +188,12 @@ fn indices(raw: &[RawIndex], n: usize, region: &str, what: &str, distinct: bool,
             ));
         }
         let v = v as u32;
-        if distinct {
-            if let Some(first) = out.iter().position(|&u| u == v) {
-                return Err(Error::invalid(
-                    ctx(),
-                    format!("region `{region}`: {what} entry {k} repeats vertex {v} (entry {first})"),
-                    format!("list each vertex once; remove entry {k}"),
-                ));
-            }
+        if distinct && let Some(first) = out.iter().position(|&u| u == v) {
+            return Err(Error::invalid(
+                ctx(),
+                format!("region `{region}`: {what} entry {k} repeats vertex {v} (entry {first})"),
+                format!("list each vertex once; remove entry {k}"),
+            ));
         }
         out.push(v);
     }

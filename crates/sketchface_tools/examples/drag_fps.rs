@@ -87,7 +87,7 @@ impl eframe::App for Drag {
         } else {
             // Back and forth along the stroke: the pen never rests.
             let n = self.path.len();
-            let i = if (self.next / n) % 2 == 0 { k } else { n - 1 - k };
+            let i = if (self.next / n).is_multiple_of(2) { k } else { n - 1 - k };
             raw.events.push(egui::Event::PointerMoved(self.path[i]));
         }
         self.next += 1;

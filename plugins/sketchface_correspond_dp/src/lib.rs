@@ -38,6 +38,9 @@ pub struct Dp;
 /// `dir`, each within `window` steps of `h` around `u`, minimising eq. 2
 /// with the fitted landmarks `fitted` held (bend of the wrap-around
 /// triples of a closed chain left out of the proposal).
+// The DP's tables are indexed by candidate positions on both sides of a
+// step (`cost[a][b]`): loops over the indices read as the recurrence does.
+#[allow(clippy::needless_range_loop)]
 fn dp_pass(layout: &Layout, u: &[f64], fitted: &[Vec3], beta: f64, dir: f64, h: f64, window: usize) -> Option<Vec<f64>> {
     let m = u.len();
     let k = 2 * window + 1;

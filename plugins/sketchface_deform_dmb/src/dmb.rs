@@ -115,7 +115,10 @@ impl DmbOptions {
             upper[k] = hi;
         }
         for k in 0..n {
-            if !(lower[k] <= upper[k]) || !lower[k].is_finite() || !upper[k].is_finite() {
+            if lower[k].partial_cmp(&upper[k]).is_none_or(|o| o == std::cmp::Ordering::Greater)
+                || !lower[k].is_finite()
+                || !upper[k].is_finite()
+            {
                 return Err(Error::invalid(
                     owner,
                     format!("shape `{}` has bounds {}..{}", rig.shapes[k].name, lower[k], upper[k]),
@@ -199,10 +202,10 @@ impl Dmb {
                 return Err(Error::invalid(OWNER, format!("vertex {v} is constrained twice"), "give each vertex one target"));
             }
         }
-        if let Some((lo, hi)) = &options.bounds {
-            if lo.len() != n || hi.len() != n {
-                return Err(Error::invalid(OWNER, "bounds do not have one entry per shape", "give one lower and upper bound per shape"));
-            }
+        if let Some((lo, hi)) = &options.bounds
+            && (lo.len() != n || hi.len() != n)
+        {
+            return Err(Error::invalid(OWNER, "bounds do not have one entry per shape", "give one lower and upper bound per shape"));
         }
         let m = landmarks.len();
         let dt = (*rig.landmark_deltas(landmarks)).clone();

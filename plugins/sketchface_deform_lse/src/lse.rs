@@ -580,14 +580,14 @@ impl Lse {
             0.0
         };
         let field = options.falloff_field.as_deref();
-        if let Some(f) = field {
-            if f.len() != n || f.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
-                return Err(Error::invalid(
-                    OWNER,
-                    format!("a falloff field of {} values for {n} vertices", f.len()),
-                    "give one positive falloff per vertex",
-                ));
-            }
+        if let Some(f) = field
+            && (f.len() != n || f.iter().any(|x| !(x.is_finite() && *x > 0.0)))
+        {
+            return Err(Error::invalid(
+                OWNER,
+                format!("a falloff field of {} values for {n} vertices", f.len()),
+                "give one positive falloff per vertex",
+            ));
         }
         let limit = if field.is_some() { options.reach } else { options.reach * options.falloff };
         let mut partition = whole;

@@ -146,7 +146,7 @@ pub fn glb_into_source(rig: &Rig, extra: &[Shape]) -> Result<Option<Vec<u8>>> {
 /// Appends a float VEC3 accessor of deltas (with the min/max glTF asks of
 /// morph targets) and returns its index.
 fn push_deltas(root: &mut Value, bin: &mut Vec<u8>, deltas: &[[f32; 3]], name: Option<&str>) -> usize {
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let offset = bin.len();
@@ -196,19 +196,19 @@ fn embed_buffers(doc: &Doc, root: &mut Value, path: &Path) -> Result<Vec<u8>> {
             continue;
         }
         let data = doc.buffer_bytes(k)?;
-        while bin.len() % 8 != 0 {
+        while !bin.len().is_multiple_of(8) {
             bin.push(0);
         }
         remap.push((0, bin.len() as u64));
         bin.extend_from_slice(&data);
     }
     let fix = |v: &mut Value| {
-        if let Some(b) = v.get("buffer").and_then(Value::as_u64) {
-            if let Some(&(nb, off)) = remap.get(b as usize) {
-                v["buffer"] = json!(nb);
-                let o = v.get("byteOffset").and_then(Value::as_u64).unwrap_or(0);
-                v["byteOffset"] = json!(o + off);
-            }
+        if let Some(b) = v.get("buffer").and_then(Value::as_u64)
+            && let Some(&(nb, off)) = remap.get(b as usize)
+        {
+            v["buffer"] = json!(nb);
+            let o = v.get("byteOffset").and_then(Value::as_u64).unwrap_or(0);
+            v["byteOffset"] = json!(o + off);
         }
     };
     if let Some(views) = root.get_mut("bufferViews").and_then(Value::as_array_mut) {
@@ -231,7 +231,7 @@ fn embed_buffers(doc: &Doc, root: &mut Value, path: &Path) -> Result<Vec<u8>> {
         }
         let file = base.join(crate::doc::percent_decode(uri));
         let Ok(data) = std::fs::read(&file) else { continue };
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let offset = bin.len();
@@ -293,7 +293,7 @@ fn grow_animated_weights(
                 grown.extend_from_slice(chunk);
                 grown.extend(std::iter::repeat_n(0.0f32, added));
             }
-            while bin.len() % 4 != 0 {
+            while !bin.len().is_multiple_of(4) {
                 bin.push(0);
             }
             let offset = bin.len();
@@ -341,11 +341,11 @@ fn glb(root: &Value, bin: &[u8]) -> Vec<u8> {
         b["byteLength"] = json!(bin.len());
     }
     let mut json = serde_json::to_vec(&root).expect("a JSON value serialises");
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let mut data = bin.to_vec();
-    while data.len() % 4 != 0 {
+    while !data.len().is_multiple_of(4) {
         data.push(0);
     }
     let total = 12 + 8 + json.len() + if data.is_empty() { 0 } else { 8 + data.len() };

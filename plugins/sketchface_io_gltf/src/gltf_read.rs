@@ -365,10 +365,10 @@ pub(crate) fn read_doc(doc: &Doc, options: &RigReadOptions) -> Result<Read> {
             }
             pieces.push(Piece { mesh: mi, prim: pi, first: base, count: count as u32, linear });
         }
-        if let Some(s) = mesh.extras.as_ref().and_then(|e| e.get("sketchface")) {
-            if let Ok(s) = serde_json::from_value::<SketchfaceExtras>(s.clone()) {
-                sidecar = s;
-            }
+        if let Some(s) = mesh.extras.as_ref().and_then(|e| e.get("sketchface"))
+            && let Ok(s) = serde_json::from_value::<SketchfaceExtras>(s.clone())
+        {
+            sidecar = s;
         }
         names_of[mi] = names.clone();
         parts.push(RigPart { name: label, first: part_first, count: positions.len() as u32 - part_first, skinned, shapes: names.len() });

@@ -18,7 +18,7 @@ struct Bin {
 impl Bin {
     /// Appends bytes as a new buffer view (4-byte aligned) and returns its index.
     fn view(&mut self, bytes: &[u8], target: Option<json::buffer::Target>) -> json::Index<json::buffer::View> {
-        while self.data.len() % 4 != 0 {
+        while !self.data.len().is_multiple_of(4) {
             self.data.push(0);
         }
         let offset = self.data.len();
@@ -184,7 +184,7 @@ pub fn glb_bytes_with(rig: &Rig, extra: &[sketchface_core::Shape]) -> Result<Vec
     let node = root.push(json::Node { mesh: Some(mesh), name: Some(rig.name.clone()), ..Default::default() });
     let scene = root.push(json::Scene { extensions: Default::default(), extras: Default::default(), name: None, nodes: vec![node] });
     root.scene = Some(scene);
-    while bin.data.len() % 4 != 0 {
+    while !bin.data.len().is_multiple_of(4) {
         bin.data.push(0);
     }
     if bin.data.len() > u32::MAX as usize / 2 {

@@ -59,11 +59,7 @@ impl MeshIo for GltfIo {
     }
 
     fn handles(&self, path: &Path, mode: IoMode) -> bool {
-        match (mode, extension(path).as_deref()) {
-            (IoMode::Read, Some("glb" | "gltf" | "vrm")) => true,
-            (IoMode::Write, Some("glb")) => true,
-            _ => false,
-        }
+        matches!((mode, extension(path).as_deref()), (IoMode::Read, Some("glb" | "gltf" | "vrm")) | (IoMode::Write, Some("glb")))
     }
 
     fn read_rig(&self, path: &Path, options: &RigReadOptions, _progress: &dyn Progress) -> Result<Rig> {

@@ -18,7 +18,7 @@ struct Builder {
 
 impl Builder {
     fn view(&mut self, bytes: &[u8], stride: Option<usize>) -> usize {
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         let mut v = json!({"buffer": 0, "byteOffset": self.bin.len(), "byteLength": bytes.len()});
@@ -138,7 +138,7 @@ fn meshopt_compressed_views_decode_with_an_empty_fallback_buffer() {
     let ienc = meshopt::encode_index_buffer(&idx32, 4).unwrap();
     // Buffer 0 holds the compressed streams; buffer 1 is the fallback, no data.
     let mut bin = enc.clone();
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let ioff = bin.len();

@@ -130,17 +130,17 @@ pub(crate) fn apply(
             continue;
         }
         let taken = |shapes: &[(String, Vec<(u32, [f32; 3])>)], name: &str| shapes.iter().any(|(n, _)| n == name);
-        if let [(k, w)] = binds[..] {
-            if (w - 1.0).abs() < 1e-6 {
-                if shapes[k].0 == g.name {
-                    continue;
-                }
-                if !renamed[k] && !taken(shapes, &g.name) {
-                    shapes[k].0 = g.name.clone();
-                    renamed[k] = true;
-                    named += 1;
-                    continue;
-                }
+        if let [(k, w)] = binds[..]
+            && (w - 1.0).abs() < 1e-6
+        {
+            if shapes[k].0 == g.name {
+                continue;
+            }
+            if !renamed[k] && !taken(shapes, &g.name) {
+                shapes[k].0 = g.name.clone();
+                renamed[k] = true;
+                named += 1;
+                continue;
             }
         }
         if taken(shapes, &g.name) {

@@ -256,9 +256,11 @@ fn walk<'a>(group: &'a usvg::Group, inherited: Inherited<'a>, names: &'a HashMap
 /// [`region_attributes`]) and where those elements lie in `text`.
 fn strokes_of(text: &str, path: &Path, every_drawn: bool) -> Result<(Vec<Found>, HashMap<String, std::ops::Range<usize>>)> {
     let a = region_attributes(text, path, every_drawn)?;
-    let mut options = usvg::Options::default();
     // The render the artist drew over is embedded or linked: never load it.
-    options.image_href_resolver = usvg::ImageHrefResolver { resolve_data: Box::new(|_, _, _| None), resolve_string: Box::new(|_, _| None) };
+    let options = usvg::Options {
+        image_href_resolver: usvg::ImageHrefResolver { resolve_data: Box::new(|_, _, _| None), resolve_string: Box::new(|_, _| None) },
+        ..Default::default()
+    };
     let tree = usvg::Tree::from_data(a.text.as_bytes(), &options)
         .map_err(|e| Error::parse(path, None, format!("not a usable SVG: {e}"), "save the drawing again as plain or Inkscape SVG"))?;
     let mut found = Vec::new();
