@@ -70,6 +70,10 @@ fn a_run_writes_its_set_only_while_it_holds_the_folders_lock() {
         // The writer says it waits (it found the lock held) before it blocks.
         let lock = rx.recv_timeout(std::time::Duration::from_secs(60)).expect("the writer never said it waits");
         assert_eq!(lock, out.join(".sketchface.lock"));
+        // And it does wait: a writer that went on would have finished its
+        // set (a few hundred ms for the demo) while the lock is still held.
+        std::thread::sleep(std::time::Duration::from_millis(1500));
+        assert!(!writer.is_finished(), "the writer went on while another run held the folder");
         for f in ["result.obj", "result.glb", "weights.json", "report.json", "report.png"] {
             assert!(!out.join(f).exists(), "{f} written while another run held the folder");
         }
