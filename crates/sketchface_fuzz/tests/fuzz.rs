@@ -7,6 +7,15 @@
 #[global_allocator]
 static ALLOC: sketchface_fuzz::TrackingAllocator = sketchface_fuzz::TrackingAllocator;
 
+/// The tracker's largest allocation is one counter for the process: the
+/// tests that fuzz take turns, so none reads another's allocations (or
+/// resets them under it).
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// The fewest accepted inputs per 1,000 executions, per target: about half
 /// of what each accepts at the default budget and seed (measured; see
 /// BENCHMARKS.md "Fuzzing").
@@ -25,6 +34,7 @@ fn floor_per_thousand(target: &str) -> u64 {
 
 #[test]
 fn every_target_survives_its_budget() {
+    let _turn = one_at_a_time();
     let execs: u64 = std::env::var("SKETCHFACE_FUZZ_EXECS").ok().and_then(|s| s.parse().ok()).unwrap_or(3_000);
     for target in sketchface_fuzz::targets::all() {
         assert!(!target.seeds.is_empty(), "{}: no seeds", target.name);
@@ -49,6 +59,7 @@ fn every_target_survives_its_budget() {
 /// finds its input saved before it returns.
 #[test]
 fn the_watchdog_reports_a_hang_while_it_runs_with_its_input() {
+    let _turn = one_at_a_time();
     let out = tempfile::tempdir().unwrap();
     let dir = out.path().to_owned();
     let target = sketchface_fuzz::Target {
@@ -83,6 +94,7 @@ fn the_watchdog_reports_a_hang_while_it_runs_with_its_input() {
 
 #[test]
 fn the_mutator_changes_inputs_and_repeats_from_its_seed() {
+    let _turn = one_at_a_time();
     let seeds = vec![b"v 1 2 3\n".to_vec()];
     let run = |seed| {
         let mut rng = sketchface_fuzz::Rng::new(seed);
@@ -95,6 +107,7 @@ fn the_mutator_changes_inputs_and_repeats_from_its_seed() {
 
 #[test]
 fn every_targets_first_seed_is_accepted() {
+    let _turn = one_at_a_time();
     let scratch = sketchface_fuzz::Scratch::new();
     for target in sketchface_fuzz::targets::all() {
         assert!(
@@ -112,6 +125,7 @@ fn every_targets_first_seed_is_accepted() {
 /// the point.
 #[test]
 fn the_far_point_that_hung_the_report_is_a_seed_and_is_refused() {
+    let _turn = one_at_a_time();
     let far = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/fuzz/far-point-hangs-report.svg");
     let Ok(bytes) = std::fs::read(&far) else {
         assert!(std::env::var("CI").map_or(true, |v| v != "true"), "{} is missing in CI", far.display());
