@@ -11,9 +11,16 @@ use std::time::{Duration, Instant, SystemTime};
 
 use sketchface_live::{Live, LiveEvent, LiveOptions};
 
+/// The process's resident memory, MB. Without `/proc` (not Linux) there is
+/// nothing to measure: the test says so, and fails in CI rather than pass
+/// having measured zeros.
 fn rss_mb() -> f64 {
     let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    status.lines().find(|l| l.starts_with("VmRSS:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok()).unwrap_or(0.0) / 1024.0
+    let kb = status.lines().find(|l| l.starts_with("VmRSS:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok());
+    match kb {
+        Some(kb) => kb / 1024.0,
+        None => panic!("no VmRSS in /proc/self/status: the soak test measures memory on Linux only"),
+    }
 }
 
 /// The SVG with the mouth's points moved by `dy` pixels.
@@ -134,8 +141,9 @@ fn watch_survives_many_broken_and_fixed_saves_with_flat_memory() {
         t0.elapsed().as_secs_f64(),
         slope * 1024.0
     );
-    // Flat: a leak of 100 kB per save fails (at 50 saves, 4 MB over the
-    // 40 measured), and so does any that adds up to 6 MB.
-    assert!(slope < 0.1, "memory grows {:.0} kB per save ({warm_rss:.1} MB -> {end_rss:.1} MB over {saves} saves)", slope * 1024.0);
-    assert!(end_rss < warm_rss + 6.0, "memory grew from {warm_rss:.1} MB to {end_rss:.1} MB over {saves} saves");
+    // Flat: measured -14 to +21 kB per save over four runs (2026-12-24), so
+    // a leak of 40 kB per save fails (1.6 MB over the 40 measured saves),
+    // and so does any that adds up to 3 MB.
+    assert!(slope < 40.0 / 1024.0, "memory grows {:.0} kB per save ({warm_rss:.1} MB -> {end_rss:.1} MB over {saves} saves)", slope * 1024.0);
+    assert!(end_rss < warm_rss + 3.0, "memory grew from {warm_rss:.1} MB to {end_rss:.1} MB over {saves} saves");
 }
