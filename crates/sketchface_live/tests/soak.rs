@@ -144,6 +144,10 @@ fn watch_survives_many_broken_and_fixed_saves_with_flat_memory() {
     // Flat: measured -14 to +21 kB per save over four runs (2026-12-24), so
     // a leak of 40 kB per save fails (1.6 MB over the 40 measured saves),
     // and so does any that adds up to 3 MB.
-    assert!(slope < 40.0 / 1024.0, "memory grows {:.0} kB per save ({warm_rss:.1} MB -> {end_rss:.1} MB over {saves} saves)", slope * 1024.0);
+    assert!(
+        slope < 40.0 / 1024.0,
+        "memory grows {:.0} kB per save ({warm_rss:.1} MB -> {end_rss:.1} MB over {saves} saves)",
+        slope * 1024.0
+    );
     assert!(end_rss < warm_rss + 3.0, "memory grew from {warm_rss:.1} MB to {end_rss:.1} MB over {saves} saves");
 }

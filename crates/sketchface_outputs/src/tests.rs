@@ -28,10 +28,18 @@ fn the_outputs_are_written_whole_and_read_back() {
     assert!(report.get("face_error").is_none(), "no truth, no face error");
     let mut known = job.clone();
     known.truth = Some(r.weights.clone());
-    let e = sketchface_pipeline::report::face_errors(&known, &r).unwrap();
     write_outputs(&registry, &known, &r, dir.path()).unwrap();
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.path().join("report.json")).unwrap()).unwrap();
-    assert_eq!(report["face_error"]["f1"].as_f64().unwrap(), e[1]);
+    // The truth is F1's own weights: F1's face error is nil, and the
+    // neutral's and the result's are the mean distances to the rig posed
+    // with them, worked out here rather than by the report's code.
+    let expected = rig.evaluate(&r.weights);
+    let roi = job.roi.clone().unwrap();
+    let mean =
+        |p: &[sketchface_core::Vec3]| roi.iter().map(|&v| (p[v as usize] - expected[v as usize]).norm()).sum::<f64>() / roi.len() as f64;
+    assert!(report["face_error"]["f1"].as_f64().unwrap() < 1e-9, "{}", report["face_error"]);
+    assert!((report["face_error"]["neutral"].as_f64().unwrap() - mean(&rig.neutral.positions)).abs() < 1e-9);
+    assert!((report["face_error"]["result"].as_f64().unwrap() - mean(&r.positions)).abs() < 1e-9);
     assert_eq!(report["face_error"]["unit"], "cm");
     let obj = sketchface_io_obj::read_obj(&dir.path().join("result.obj")).unwrap().mesh;
     assert_eq!(obj.vertex_count(), rig.vertex_count());
