@@ -57,8 +57,10 @@ fn allowed(name: &str, plugin: bool, plugins: &BTreeSet<String>) -> BTreeSet<Str
         ok.insert(CORE.into());
         ok.extend(libs());
     } else if name == FACADE {
+        // The one door (`App`) hands out sessions: the pipeline is below it.
         ok.insert(CORE.into());
         ok.extend(libs());
+        ok.insert(PIPELINE.into());
         ok.extend(plugins.iter().cloned());
     } else if SERVICES.contains(&name) {
         ok.insert(CORE.into());
@@ -116,6 +118,8 @@ fn the_rules_refuse_what_they_should() {
     assert!(!allowed("sketchface_geometry", false, &plugins).contains(PIPELINE));
     assert!(!allowed(PIPELINE, false, &plugins).contains("sketchface_io_obj"));
     assert!(!allowed(FACADE, false, &plugins).contains("sketchface_live"));
+    assert!(!allowed(FACADE, false, &plugins).contains("sketchface_script"));
+    assert!(!allowed(PIPELINE, false, &plugins).contains(FACADE));
     assert!(!allowed("sketchface_live", false, &plugins).contains("sketchface_monitor"));
     assert!(allowed("sketchface_monitor", false, &plugins).contains("sketchface_live"));
     assert!(allowed(CORE, false, &plugins).is_empty());

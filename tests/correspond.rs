@@ -31,7 +31,7 @@ struct Case {
 }
 
 fn run(rig: &Rig, case: &Case, strategy: &str, params: &Params) -> sketchface::core::Correspondence {
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let s = registry.correspondence(strategy).unwrap();
     with_problem(rig, case, params, |problem| s.correspond(problem).unwrap())
 }
@@ -136,7 +136,7 @@ fn proportional_spacing_beats_even_spacing_on_average() {
 #[test]
 fn strokes_that_do_not_fit_the_chain_are_rejected() {
     let rig = sketchface::builtin_rig().unwrap();
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let s = registry.correspondence("correspond.exhaustive").unwrap();
     let set = rig.landmarks["brow_l"].clone();
     let fit = Dmb::new(&rig, &set.vertices, DmbOptions::default_for(&rig)).unwrap();
@@ -209,7 +209,7 @@ fn ict_lip(rig: &Rig, dir: &std::path::Path) -> LandmarkSet {
 fn ict_outer_lip_fast_matches_exhaustive_and_is_much_faster() {
     let Some(dir) = support::ict_dir() else { return };
     let opts = sketchface::core::RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
-    let rig = sketchface::load_rig(&sketchface::default_registry(), dir.to_str().unwrap(), &opts, &sketchface::core::progress::NoProgress)
+    let rig = sketchface::load_rig(&sketchface::App::default().registry().clone(), dir.to_str().unwrap(), &opts, &sketchface::core::progress::NoProgress)
         .unwrap();
     let set = ict_lip(&rig, &dir);
     assert!((30..100).contains(&set.vertices.len()), "{} chain vertices", set.vertices.len());
@@ -343,7 +343,7 @@ fn fast_started_again_from_its_own_answer_keeps_it_with_fewer_candidates() {
     // with far fewer candidates than the search from scratch.
     let rig = sketchface::builtin_rig().unwrap();
     let params = Params::new();
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let fast = registry.correspondence("correspond.fast").unwrap();
     for case in builtin_cases(&rig) {
         let (first, again) = with_problem(&rig, &case, &params, |problem| {
@@ -365,7 +365,7 @@ fn a_preview_near_the_last_answer_matches_the_search_from_scratch_with_fewer_can
     // candidates.
     let rig = sketchface::builtin_rig().unwrap();
     let params = Params::new();
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let unit = rig.length_scale();
     for id in ["correspond.fast", "correspond.refine"] {
         let strategy = registry.correspondence(id).unwrap();

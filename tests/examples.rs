@@ -54,8 +54,8 @@ fn every_example_runs_and_meets_its_strokes() {
     assert!(jobs.len() >= 4, "{jobs:?}");
     let mut in_span = Vec::new();
     let ict_present = support::ict_dir().is_some();
-    let registry = sketchface::default_registry();
-    let mut session = sketchface_pipeline::Session::new(sketchface::default_registry());
+    let registry = sketchface::App::default().registry().clone();
+    let mut session = sketchface_pipeline::Session::new(sketchface::App::default().registry().clone());
     for path in jobs {
         if path.parent().is_some_and(|d| d.ends_with("own-rig")) {
             // Its rig is made by the commands in its README: tests/rig_init.rs runs them.
@@ -82,7 +82,7 @@ fn every_example_runs_and_meets_its_strokes() {
             );
         }
         let tmp = tempfile::tempdir().unwrap();
-        sketchface_outputs::write_outputs(&sketchface::default_registry(), &job, &r, tmp.path()).unwrap();
+        sketchface_outputs::write_outputs(&sketchface::App::default().registry().clone(), &job, &r, tmp.path()).unwrap();
         let truth = path.parent().unwrap().join("truth.json");
         if truth.is_file() {
             let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&truth).unwrap()).unwrap();
@@ -164,13 +164,13 @@ fn run_edited(
         .collect();
     std::fs::write(dir.path().join("s.json"), serde_json::to_vec(&serde_json::json!({ "strokes": list })).unwrap()).unwrap();
     let mut loaded = sketchface_script::load_job(&dir.path().join("job.rhai"), Arc::new(AtomicBool::new(false))).unwrap();
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let mut rigs = |p: &str, n: Option<&str>| {
         let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
         sketchface::load_rig(&registry, p, &opts, &NoProgress).map(Arc::new)
     };
     let job = sketchface_script::build_job(&mut loaded, &registry, &mut rigs).unwrap();
-    let r = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap();
+    let r = sketchface_pipeline::Session::new(sketchface::App::default().registry().clone()).run(&job, &NoProgress).unwrap();
     (job, r)
 }
 
@@ -179,7 +179,7 @@ fn run_edited(
 fn surprised_strokes() -> Vec<(&'static str, Vec<sketchface::core::Vec2>, bool)> {
     let src = support::root().join("examples/ict-surprised");
     let mut loaded = sketchface_script::load_job(&src.join("job.rhai"), Arc::new(AtomicBool::new(false))).unwrap();
-    let strokes = sketchface_script::read_region_strokes(&mut loaded, &sketchface::default_registry()).unwrap();
+    let strokes = sketchface_script::read_region_strokes(&mut loaded, &sketchface::App::default().registry().clone()).unwrap();
     strokes
         .iter()
         .map(|(s, _)| {

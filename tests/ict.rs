@@ -13,7 +13,7 @@ fn options() -> RigReadOptions {
 #[test]
 fn ict_loads_as_57_shapes_and_round_trips_through_glb_within_f32_precision() {
     let Some(dir) = support::ict_dir() else { return };
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let rig = sketchface::load_rig(&registry, dir.to_str().unwrap(), &options(), &NoProgress).unwrap();
     assert_eq!(rig.vertex_count(), 26_719);
     assert_eq!(rig.neutral.topology.face_count(), 26_384);

@@ -12,7 +12,7 @@ use sketchface::core::{DeformSetup, Params, Rig, RigReadOptions, Vec3};
 fn ict() -> Option<(Arc<Rig>, Vec<u32>)> {
     let dir = support::ict_dir()?;
     let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
-    let rig = sketchface::load_rig(&sketchface::default_registry(), dir.to_str().unwrap(), &opts, &NoProgress).unwrap();
+    let rig = sketchface::load_rig(&sketchface::App::default().registry().clone(), dir.to_str().unwrap(), &opts, &NoProgress).unwrap();
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("vertex_indices.json")).unwrap()).unwrap();
     let landmarks = json["idx_to_landmark_verts"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as u32).collect();
     Some((Arc::new(rig), landmarks))
@@ -23,7 +23,7 @@ fn f2_on_the_face_area_moves_the_mouth_without_ballooning() {
     let Some((rig, landmarks)) = ict() else { return };
     let mouth: Vec<u32> = landmarks[48..68].to_vec();
     let roi: Vec<u32> = (0..9409).collect();
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let lse = registry.deformer("deform.lse").unwrap();
     let params = Params::new();
     let t0 = std::time::Instant::now();
@@ -56,7 +56,7 @@ fn f1_recovers_a_known_ict_expression_from_its_landmarks() {
     let truth = pseudo_random(rig.shapes.len(), 0.0, 0.6, 5);
     let posed = rig.evaluate(&truth);
     let targets: Vec<Vec3> = landmarks.iter().map(|&v| posed[v as usize]).collect();
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     // The paper's prior: a dense expression is not what the animator prior
     // expects (see the sparse test below).
     let params = Params::new()

@@ -20,7 +20,7 @@ fn face_error(rig: &Rig, w: &[f64], truth: &[Vec3]) -> f64 {
 fn lifting_depth_choices_measured_on_known_expressions() {
     let Some(dir) = support::ict_dir() else { return };
     let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
-    let rig = sketchface::load_rig(&sketchface::default_registry(), dir.to_str().unwrap(), &opts, &NoProgress).unwrap();
+    let rig = sketchface::load_rig(&sketchface::App::default().registry().clone(), dir.to_str().unwrap(), &opts, &NoProgress).unwrap();
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("vertex_indices.json")).unwrap()).unwrap();
     let lm: Vec<u32> = json["idx_to_landmark_verts"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as u32).collect();
     // Brows, eyes and lips (not the jaw line or nose).

@@ -14,7 +14,7 @@ fn an_obj_rig_is_read_from_the_cache_until_its_folder_changes() {
     // environment while it is set.
     unsafe { std::env::set_var("SKETCHFACE_CACHE_DIR", &cache) };
     unsafe { std::env::remove_var("SKETCHFACE_RIG_CACHE") };
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let folder = tmp.path().join("head");
     let rig = sketchface::builtin_rig().unwrap();
     sketchface::save_rig(&registry, &rig, &folder, &NoProgress).unwrap();

@@ -52,7 +52,7 @@ fn the_builtin_head_as_a_bare_obj_folder_and_as_a_glb_in_metres() {
     bare.landmarks.clear();
     bare.groups.clear();
     let folder = dir.path().join("bare");
-    sketchface::save_rig(&sketchface::default_registry(), &bare, &folder, &NoProgress).unwrap();
+    sketchface::save_rig(&sketchface::App::default().registry().clone(), &bare, &folder, &NoProgress).unwrap();
     let script = rig_init(dir.path(), "bare", &[]);
     assert!(script.contains("fn rig() { rig(\"bare\") }"), "{script}");
     for f in ["rig", "camera", "skin", "roi", "mouth", "eye_l", "eye_r", "brow_l", "brow_r"] {
@@ -83,7 +83,7 @@ fn the_builtin_head_as_a_bare_obj_folder_and_as_a_glb_in_metres() {
         .transformed(0.01, Vec3::new(0.0, 1.6, 0.0))
         .unwrap()
         .with_unit(sketchface::core::LengthUnit::Metre, sketchface::core::UnitSource::Declared);
-    sketchface::save_rig(&sketchface::default_registry(), &metres, &dir.path().join("head.glb"), &NoProgress).unwrap();
+    sketchface::save_rig(&sketchface::App::default().registry().clone(), &metres, &dir.path().join("head.glb"), &NoProgress).unwrap();
     let sub = dir.path().join("glb");
     std::fs::create_dir(&sub).unwrap();
     std::fs::rename(dir.path().join("head.glb"), sub.join("head.glb")).unwrap();
@@ -93,7 +93,7 @@ fn the_builtin_head_as_a_bare_obj_folder_and_as_a_glb_in_metres() {
     // quads: the chains are compared by place, in pixels, not by vertex.
     let glb_job = write_job(&sub, "found", "rig_found");
     let glb_rig = sketchface::load_rig(
-        &sketchface::default_registry(),
+        &sketchface::App::default().registry().clone(),
         sub.join("head.glb").to_str().unwrap(),
         &RigReadOptions::default(),
         &NoProgress,
@@ -144,7 +144,7 @@ fn ict_without_its_landmark_file() {
     eprintln!("rig init on ICT, end to end: {:.2} s", t.elapsed().as_secs_f64());
     assert!(script.contains("fn rig() { rig(\"ict\", \"generic_neutral_mesh.obj\") }"));
     let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
-    let rig = sketchface::load_rig(&sketchface::default_registry(), rigdir.to_str().unwrap(), &opts, &NoProgress).unwrap();
+    let rig = sketchface::load_rig(&sketchface::App::default().registry().clone(), rigdir.to_str().unwrap(), &opts, &NoProgress).unwrap();
     let found_job = write_job(dir.path(), "found", "rig_found");
     let real_job = write_job(dir.path(), "real", "rigs/ict");
     let (found, _) = chains(&found_job, &rig);
@@ -266,7 +266,7 @@ fn the_own_rig_example_runs_in_its_three_commands() {
     }
     // The result against the expression the strokes were drawn from.
     let rig = sketchface::load_rig(
-        &sketchface::default_registry(),
+        &sketchface::App::default().registry().clone(),
         dir.path().join("face.glb").to_str().unwrap(),
         &RigReadOptions::default(),
         &NoProgress,
@@ -301,7 +301,7 @@ fn the_builtin_head_turned_in_its_file_is_found_facing_where_it_looks() {
         let sub = dir.path().join(format!("turned{yaw}"));
         let r = sketchface::core::nalgebra::Rotation3::from_axis_angle(&Vec3::y_axis(), f64::to_radians(yaw)).into_inner();
         let turned = bare.rotated(&r).unwrap();
-        sketchface::save_rig(&sketchface::default_registry(), &turned, &sub.join("head"), &NoProgress).unwrap();
+        sketchface::save_rig(&sketchface::App::default().registry().clone(), &turned, &sub.join("head"), &NoProgress).unwrap();
         let info = support::sketchface(&["info", sub.join("head").to_str().unwrap()]);
         let text = String::from_utf8_lossy(&info.stdout);
         assert!(text.contains(&format!("facing     toward {forward}, up +Y, its left {left}")), "turned {yaw}:\n{text}");
@@ -309,7 +309,7 @@ fn the_builtin_head_turned_in_its_file_is_found_facing_where_it_looks() {
         assert!(script.contains(&format!("The face looks toward {forward}, up +Y")), "{script}");
         let job = write_job(&sub, "found", "rig_found");
         let rig = sketchface::load_rig(
-            &sketchface::default_registry(),
+            &sketchface::App::default().registry().clone(),
             sub.join("head").to_str().unwrap(),
             &RigReadOptions::default(),
             &NoProgress,

@@ -15,7 +15,7 @@ use sketchface::core::{LengthUnit, Rig, RigReadOptions, Vec3};
 
 fn read(path: &Path, unit: Option<LengthUnit>) -> Rig {
     let opts = RigReadOptions { unit, ..Default::default() };
-    sketchface::load_rig(&sketchface::default_registry(), path.to_str().unwrap(), &opts, &NoProgress)
+    sketchface::load_rig(&sketchface::App::default().registry().clone(), path.to_str().unwrap(), &opts, &NoProgress)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
@@ -53,7 +53,7 @@ fn nearest(from: &[Vec3], to: &[Vec3]) -> Vec<(usize, f64)> {
 fn builtin_job() -> sketchface_pipeline::Job {
     let path = support::root().join("examples/builtin-surprise/job.rhai");
     let mut loaded = sketchface_script::load_job(&path, Arc::new(AtomicBool::new(false))).unwrap();
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let mut rigs = |p: &str, n: Option<&str>| {
         let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
         sketchface::load_rig(&registry, p, &opts, &NoProgress).map(Arc::new)
@@ -81,9 +81,9 @@ fn compressed_glb_reads_as_its_source_and_runs_the_same_job() {
     let dir = tempfile::tempdir().unwrap();
     let src = dir.path().join("head.glb");
     let builtin = sketchface::builtin_rig().unwrap();
-    sketchface::save_rig(&sketchface::default_registry(), &builtin, &src, &NoProgress).unwrap();
+    sketchface::save_rig(&sketchface::App::default().registry().clone(), &builtin, &src, &NoProgress).unwrap();
     let job = builtin_job();
-    let base = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap();
+    let base = sketchface_pipeline::Session::new(sketchface::App::default().registry().clone()).run(&job, &NoProgress).unwrap();
     let (lo, hi) = builtin.neutral.bounds();
     let extent = (hi - lo).iter().copied().fold(0.0, f64::max);
     // (file, tool, arguments, position bits: gltfpack's and gltf-transform's default 14)
@@ -135,7 +135,7 @@ fn compressed_glb_reads_as_its_source_and_runs_the_same_job() {
         assert!(worst_delta <= 2.0 * step, "{name}: a delta {worst_delta} cm off (step {step})");
         // The same job, its chains mapped: the same weights and face.
         let moved = moved_to(&job, rig.clone(), &map);
-        let r = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&moved, &NoProgress).unwrap();
+        let r = sketchface_pipeline::Session::new(sketchface::App::default().registry().clone()).run(&moved, &NoProgress).unwrap();
         let mut dw = 0.0f64;
         for (k, s) in builtin.shapes.iter().enumerate() {
             dw = dw.max((base.weights[k] - r.weights[rig.shape_index(&s.name).unwrap()]).abs());
@@ -154,7 +154,7 @@ fn compressed_glb_reads_as_its_source_and_runs_the_same_job() {
 /// from the built-in head; `None` (said) without bpy outside CI.
 fn blender_avatar(dir: &Path) -> Option<std::path::PathBuf> {
     let objs = dir.join("head-obj");
-    sketchface::save_rig(&sketchface::default_registry(), &sketchface::builtin_rig().unwrap(), &objs, &NoProgress).unwrap();
+    sketchface::save_rig(&sketchface::App::default().registry().clone(), &sketchface::builtin_rig().unwrap(), &objs, &NoProgress).unwrap();
     let out = dir.join("avatar.glb");
     support::blender_script("blender_avatar.py", &[objs.as_os_str(), out.as_os_str()]).then_some(out)
 }
@@ -295,7 +295,7 @@ fn lips_that_meet_onboard_and_open() {
     // along one line of coincident vertices (no opening to see).
     let dir = tempfile::tempdir().unwrap();
     let objs = dir.path().join("head-obj");
-    sketchface::save_rig(&sketchface::default_registry(), &sketchface::builtin_rig().unwrap(), &objs, &NoProgress).unwrap();
+    sketchface::save_rig(&sketchface::App::default().registry().clone(), &sketchface::builtin_rig().unwrap(), &objs, &NoProgress).unwrap();
     let closed = dir.path().join("closed");
     let out = std::process::Command::new("python3")
         .arg(support::root().join("tests/support/close_lips.py"))
@@ -347,7 +347,7 @@ fn a_missing_blender_fails_in_ci() {
 fn a_smile_on_a_rig_with_sculpted_visemes_is_fitted_as_a_smile() {
     let dir = tempfile::tempdir().unwrap();
     let objs = dir.path().join("head-obj");
-    sketchface::save_rig(&sketchface::default_registry(), &sketchface::builtin_rig().unwrap(), &objs, &NoProgress).unwrap();
+    sketchface::save_rig(&sketchface::App::default().registry().clone(), &sketchface::builtin_rig().unwrap(), &objs, &NoProgress).unwrap();
     let avatar = dir.path().join("avatar.glb");
     if !support::blender_script("blender_avatar.py", &[objs.as_os_str(), avatar.as_os_str(), OsStr::new("--sculpted")]) {
         return;

@@ -270,7 +270,7 @@ fn the_toon_head_as_vrm_0_and_1_and_as_a_meshopt_glb() {
         }
         let (sub, name) = in_dir(dir.path(), file);
         let rig = sketchface::load_rig(
-            &sketchface::default_registry(),
+            &sketchface::App::default().registry().clone(),
             sub.join(&name).to_str().unwrap(),
             &Default::default(),
             &sketchface::core::progress::NoProgress,

@@ -15,7 +15,7 @@ fn ict_job() -> Option<sketchface_pipeline::Job> {
     support::ict_dir()?;
     let path = support::root().join("examples/ict-surprised/job.rhai");
     let mut loaded = sketchface_script::load_job(&path, Arc::new(AtomicBool::new(false))).unwrap();
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let mut rigs = |p: &str, n: Option<&str>| {
         let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
         sketchface::load_rig(&registry, p, &opts, &NoProgress).map(Arc::new)
@@ -27,11 +27,11 @@ fn ict_job() -> Option<sketchface_pipeline::Job> {
 fn ict_gives_the_same_result_at_any_scale_and_place() {
     let Some(job) = ict_job() else { return };
     assert!((job.rig.length_scale() - 1.0).abs() < 1e-6, "ICT in cm is the reference scale: {}", job.rig.length_scale());
-    let base = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap();
+    let base = sketchface_pipeline::Session::new(sketchface::App::default().registry().clone()).run(&job, &NoProgress).unwrap();
     let size = job.rig.face_size();
     for (factor, shift) in [(0.01, Vec3::new(0.05, 1.6, -0.1)), (1.0, Vec3::new(-3.0, 12.0, 5.0)), (100.0, Vec3::new(250.0, -80.0, 40.0))] {
         let moved = job.transformed(factor, shift).unwrap();
-        let r = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&moved, &NoProgress).unwrap();
+        let r = sketchface_pipeline::Session::new(sketchface::App::default().registry().clone()).run(&moved, &NoProgress).unwrap();
         sketchface_pipeline::testing::assert_same_up_to_scale(&base, &r, factor, shift, size);
     }
 }
@@ -43,7 +43,7 @@ fn extent(rig: &sketchface::core::Rig) -> Vec3 {
 
 fn read(path: &std::path::Path, unit: Option<LengthUnit>) -> sketchface::core::Rig {
     let opts = RigReadOptions { unit, ..Default::default() };
-    sketchface::load_rig(&sketchface::default_registry(), path.to_str().unwrap(), &opts, &NoProgress).unwrap()
+    sketchface::load_rig(&sketchface::App::default().registry().clone(), path.to_str().unwrap(), &opts, &NoProgress).unwrap()
 }
 
 use sketchface::core::{LengthUnit, UnitSource};
@@ -54,7 +54,7 @@ fn glb_is_written_in_metres_and_read_back_in_the_rigs_own_unit() {
     assert_eq!((rig.unit, rig.unit_source), (LengthUnit::Centimetre, UnitSource::Declared));
     let dir = tempfile::tempdir().unwrap();
     let glb = dir.path().join("head.glb");
-    sketchface::save_rig(&sketchface::default_registry(), &rig, &glb, &NoProgress).unwrap();
+    sketchface::save_rig(&sketchface::App::default().registry().clone(), &rig, &glb, &NoProgress).unwrap();
     // As a glTF reader sees it: metres.
     let metres = read(&glb, Some(LengthUnit::Metre));
     let tol = 4.0 * f32::EPSILON as f64;
@@ -87,7 +87,7 @@ fn obj_folders_take_their_unit_from_the_flag_then_rig_json_then_a_guess() {
     let rig = sketchface::builtin_rig().unwrap();
     let dir = tempfile::tempdir().unwrap();
     let folder = dir.path().join("head");
-    sketchface::save_rig(&sketchface::default_registry(), &rig, &folder, &NoProgress).unwrap();
+    sketchface::save_rig(&sketchface::App::default().registry().clone(), &rig, &folder, &NoProgress).unwrap();
     let sidecar: serde_json::Value = serde_json::from_slice(&std::fs::read(folder.join("rig.json")).unwrap()).unwrap();
     assert_eq!(sidecar["unit"], "cm", "a written folder records its unit");
     assert_eq!(read(&folder, None).unit_source, UnitSource::Declared);
@@ -98,7 +98,7 @@ fn obj_folders_take_their_unit_from_the_flag_then_rig_json_then_a_guess() {
     for (factor, unit) in [(0.01, LengthUnit::Metre), (10.0, LengthUnit::Millimetre)] {
         let other = dir.path().join(format!("head-{unit}"));
         let scaled = rig.transformed(factor, Vec3::zeros()).unwrap().with_unit(unit, UnitSource::Guessed);
-        sketchface::save_rig(&sketchface::default_registry(), &scaled, &other, &NoProgress).unwrap();
+        sketchface::save_rig(&sketchface::App::default().registry().clone(), &scaled, &other, &NoProgress).unwrap();
         let sidecar: serde_json::Value = serde_json::from_slice(&std::fs::read(other.join("rig.json")).unwrap()).unwrap();
         assert!(sidecar.get("unit").is_none(), "a guessed unit is not written down as if stated");
         assert_eq!(read(&other, None).unit, unit, "guess for a {factor}x head");
@@ -126,9 +126,9 @@ fn obj_folders_take_their_unit_from_the_flag_then_rig_json_then_a_guess() {
 fn result_glb_is_metres_and_result_obj_the_rigs_unit() {
     let rig = Arc::new(sketchface::builtin_rig().unwrap());
     let job = sketchface_pipeline::demo::demo_job(rig.clone(), sketchface::builtin_camera());
-    let r = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap();
+    let r = sketchface_pipeline::Session::new(sketchface::App::default().registry().clone()).run(&job, &NoProgress).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    sketchface_outputs::write_outputs(&sketchface::default_registry(), &job, &r, dir.path()).unwrap();
+    sketchface_outputs::write_outputs(&sketchface::App::default().registry().clone(), &job, &r, dir.path()).unwrap();
     let glb = read(&dir.path().join("result.glb"), Some(LengthUnit::Metre));
     let k = glb.shape_index("sketch").expect("the result as morph target `sketch`");
     let posed = glb.shape_positions(k);
@@ -147,11 +147,11 @@ fn blender_opens_written_glbs_at_their_real_size() {
     let mut rigs = vec![sketchface::builtin_rig().unwrap()];
     if let Some(ict) = support::ict_dir() {
         let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
-        rigs.push(sketchface::load_rig(&sketchface::default_registry(), ict.to_str().unwrap(), &opts, &NoProgress).unwrap());
+        rigs.push(sketchface::load_rig(&sketchface::App::default().registry().clone(), ict.to_str().unwrap(), &opts, &NoProgress).unwrap());
     }
     for rig in rigs {
         let glb = dir.path().join(format!("{}.glb", rig.name));
-        sketchface::save_rig(&sketchface::default_registry(), &rig, &glb, &NoProgress).unwrap();
+        sketchface::save_rig(&sketchface::App::default().registry().clone(), &rig, &glb, &NoProgress).unwrap();
         let Some(meshes) = support::blender_import(&glb) else { return };
         assert_eq!(meshes.len(), 1, "{meshes:?}");
         let m = &meshes[0];
@@ -220,9 +220,9 @@ fn a_rig_split_at_every_corner_is_welded_for_the_method_and_keeps_its_vertices()
     // Both through glb (triangles), so the surfaces compare like for like.
     let whole_glb = dir.path().join("whole.glb");
     let split_glb = dir.path().join("split.glb");
-    sketchface::save_rig(&sketchface::default_registry(), &builtin, &whole_glb, &NoProgress).unwrap();
+    sketchface::save_rig(&sketchface::App::default().registry().clone(), &builtin, &whole_glb, &NoProgress).unwrap();
     let split = split_every_corner(&read(&whole_glb, None));
-    sketchface::save_rig(&sketchface::default_registry(), &split, &split_glb, &NoProgress).unwrap();
+    sketchface::save_rig(&sketchface::App::default().registry().clone(), &split, &split_glb, &NoProgress).unwrap();
     let whole = Arc::new(read(&whole_glb, None));
     let split = Arc::new(read(&split_glb, None));
     let n = whole.vertex_count();
@@ -231,7 +231,7 @@ fn a_rig_split_at_every_corner_is_welded_for_the_method_and_keeps_its_vertices()
     assert!(whole.weld().is_none());
     let run = |rig: &Arc<sketchface::core::Rig>| {
         let job = sketchface_pipeline::demo::demo_job(rig.clone(), sketchface::builtin_camera());
-        sketchface_pipeline::Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap()
+        sketchface_pipeline::Session::new(sketchface::App::default().registry().clone()).run(&job, &NoProgress).unwrap()
     };
     let a = run(&whole);
     let b = run(&split);
@@ -250,7 +250,7 @@ fn a_rig_split_at_every_corner_is_welded_for_the_method_and_keeps_its_vertices()
     // Outputs keep the file's vertices and order.
     let out = dir.path().join("out");
     let job = sketchface_pipeline::demo::demo_job(split.clone(), sketchface::builtin_camera());
-    sketchface_outputs::write_outputs(&sketchface::default_registry(), &job, &b, &out).unwrap();
+    sketchface_outputs::write_outputs(&sketchface::App::default().registry().clone(), &job, &b, &out).unwrap();
     let obj = sketchface_io_obj::read_obj(&out.join("result.obj")).unwrap().mesh;
     assert_eq!(obj.vertex_count(), split.vertex_count());
     // rig init on the split file finds the same chains as on the whole one.

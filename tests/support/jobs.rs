@@ -41,7 +41,7 @@ pub fn load(path: &Path) -> sketchface_script::LoadedJob {
 }
 
 pub fn rigs() -> impl FnMut(&str, Option<&str>) -> sketchface::core::Result<Arc<Rig>> {
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     move |p: &str, n: Option<&str>| {
         let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
         sketchface::load_rig(&registry, p, &opts, &NoProgress).map(Arc::new)
@@ -79,8 +79,8 @@ pub fn recover(job: &Path, weights: &[(&str, f64)], measure: &[u32]) -> f64 {
         .collect();
     let svg = job.with_extension("svg");
     std::fs::write(&svg, sketchface_pipeline::demo::strokes_svg(&camera, &strokes)).unwrap();
-    let built = sketchface_script::build_job(&mut loaded, &sketchface::default_registry(), &mut r).unwrap();
-    let result = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&built, &NoProgress).unwrap();
+    let built = sketchface_script::build_job(&mut loaded, &sketchface::App::default().registry().clone(), &mut r).unwrap();
+    let result = sketchface_pipeline::Session::new(sketchface::App::default().registry().clone()).run(&built, &NoProgress).unwrap();
     for reg in &result.regions {
         let n = built.regions.iter().find(|j| j.name == reg.name).unwrap().chain.vertices.len() as f64;
         assert!(reg.result.landmark_sq_px / n < 0.25, "{}: {} misses its stroke: {:?}", job.display(), reg.name, reg.result);
@@ -151,8 +151,8 @@ pub fn recover_drawn(
     };
     std::fs::write(solved.with_extension("svg"), sketchface_pipeline::demo::strokes_svg(&solve_camera, &strokes)).unwrap();
     let mut r = rigs();
-    let built = sketchface_script::build_job(&mut loaded, &sketchface::default_registry(), &mut r).unwrap();
-    let result = sketchface_pipeline::Session::new(sketchface::default_registry()).run(&built, &NoProgress).unwrap();
+    let built = sketchface_script::build_job(&mut loaded, &sketchface::App::default().registry().clone(), &mut r).unwrap();
+    let result = sketchface_pipeline::Session::new(sketchface::App::default().registry().clone()).run(&built, &NoProgress).unwrap();
     let err = sketchface::eval::error_3d(&result.positions, &posed, Some(measure)).0;
     (err, sketchface::eval::error_3d(&rig.neutral.positions, &posed, Some(measure)).0)
 }

@@ -17,7 +17,7 @@ fn bench(c: &mut Criterion) {
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ict-facekit"));
     let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
-    let Ok(rig) = sketchface::load_rig(&sketchface::default_registry(), dir.to_str().unwrap_or(""), &opts, &NoProgress) else {
+    let Ok(rig) = sketchface::load_rig(&sketchface::App::default().registry().clone(), dir.to_str().unwrap_or(""), &opts, &NoProgress) else {
         eprintln!("ICT-FaceKit not found: set SKETCHFACE_ICT_DIR");
         return;
     };
@@ -49,7 +49,7 @@ fn bench(c: &mut Criterion) {
         length_scale: rig.length_scale(),
         ends_pinned: false,
     };
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     eprintln!("ICT outer lip: {} chain vertices, {} stroke samples", set.vertices.len(), stroke.points.len());
 
     let t = Instant::now();

@@ -17,7 +17,7 @@ fn bench(c: &mut Criterion) {
     let job_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/ict-surprised/job.rhai");
     let t = Instant::now();
     let mut loaded = sketchface_script::load_job(&job_path, Arc::new(AtomicBool::new(false))).unwrap();
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let mut rigs = |p: &str, n: Option<&str>| {
         let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
         sketchface::load_rig(&registry, p, &opts, &NoProgress).map(Arc::new)
@@ -27,7 +27,7 @@ fn bench(c: &mut Criterion) {
         return;
     };
     let t_load = t.elapsed();
-    let mut session = sketchface_pipeline::Session::new(sketchface::default_registry());
+    let mut session = sketchface_pipeline::Session::new(sketchface::App::default().registry().clone());
     let t = Instant::now();
     let cold = session.run(&job, &NoProgress).unwrap();
     let t_cold = t.elapsed();

@@ -16,7 +16,7 @@ fn ict_dir() -> Option<PathBuf> {
 }
 
 fn bench(c: &mut Criterion) {
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     c.bench_function("builtin rig, generate", |b| b.iter(|| sketchface::builtin_rig().unwrap()));
     let Some(dir) = ict_dir() else {
         eprintln!("ICT-FaceKit not found: set SKETCHFACE_ICT_DIR; only the built-in rig was measured");

@@ -18,7 +18,7 @@ fn ict() -> Option<(Arc<Rig>, Vec<u32>, PathBuf)> {
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ict-facekit"));
     let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
-    let rig = sketchface::load_rig(&sketchface::default_registry(), dir.to_str()?, &opts, &NoProgress).ok()?;
+    let rig = sketchface::load_rig(&sketchface::App::default().registry().clone(), dir.to_str()?, &opts, &NoProgress).ok()?;
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("vertex_indices.json")).ok()?).ok()?;
     let lm = json["idx_to_landmark_verts"].as_array()?.iter().filter_map(|v| v.as_u64()).map(|v| v as u32).collect();
     Some((Arc::new(rig), lm, dir))
@@ -46,7 +46,7 @@ fn bench(c: &mut Criterion) {
         eprintln!("ICT-FaceKit not found: set SKETCHFACE_ICT_DIR");
         return;
     };
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let cons = hundred(&rig, &landmarks);
     eprintln!("{} constrained vertices", cons.len());
     let face: Vec<u32> = (0..9409).collect();

@@ -59,12 +59,6 @@ impl Plugin for DefaultPlugins {
     }
 }
 
-/// A registry with [`DefaultPlugins`].
-pub fn default_registry() -> Registry {
-    let mut r = Registry::new();
-    r.add_plugin(DefaultPlugins);
-    r
-}
 
 /// Loads a rig: `builtin` (or another rig built in code, `toon`), a folder of OBJ files, an `.obj`, `.gltf` or
 /// `.glb` file, through whichever registered mesh IO handles it.

@@ -6,14 +6,13 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result};
 use sketchface::App;
-use sketchface_live::Rigs;
 use sketchface_pipeline::{Job, JobResult, Session};
 
 /// Loads and runs one job script.
-pub fn run_job(app: &App, path: &Path, rigs: &mut Rigs, session: &mut Session) -> Result<(Job, JobResult)> {
+pub fn run_job(app: &App, path: &Path, session: &mut Session) -> Result<(Job, JobResult)> {
     let mut loaded = sketchface_script::load_job(path, Arc::new(AtomicBool::new(false)))?;
     let bar = crate::progress::Bar::new();
-    let job = sketchface_script::build_job(&mut loaded, app.registry(), &mut |p, n| rigs.get(p, n, &bar))
+    let job = sketchface_script::build_job(&mut loaded, app.registry(), &mut |p, n| app.rig(p, n, &bar))
         .with_context(|| format!("building the job {}", path.display()));
     bar.finish();
     let job = job?;
@@ -28,9 +27,8 @@ use sketchface_live::default_out_dir as default_out;
 
 /// `sketchface run`.
 pub fn run(app: &App, job: &Path, out: Option<PathBuf>) -> Result<()> {
-    let mut rigs = Rigs::new(app);
-    let mut session = Session::new(app.registry().clone());
-    let (j, r) = run_job(app, job, &mut rigs, &mut session)?;
+    let mut session = app.session();
+    let (j, r) = run_job(app, job, &mut session)?;
     let out = out.unwrap_or_else(|| default_out(job));
     let waiting = |lock: &Path| eprintln!("waiting for another run to finish writing {} ({})", out.display(), lock.display());
     sketchface_outputs::write_outputs_waiting(app.registry(), &j, &r, &out, &waiting)
@@ -60,12 +58,11 @@ fn print_table(rows: &[(String, JobResult)]) {
 /// `truth.json` beside the job) of the neutral, F1 alone and the result, and
 /// the triangles F2 folds relative to F1.
 pub fn eval(app: &App, jobs: &[PathBuf], json: bool) -> Result<()> {
-    let mut rigs = Rigs::new(app);
-    let mut session = Session::new(app.registry().clone());
+    let mut session = app.session();
     let mut rows = Vec::new();
     let mut faces = Vec::new();
     for j in jobs {
-        let (job, r) = run_job(app, j, &mut rigs, &mut session)?;
+        let (job, r) = run_job(app, j, &mut session)?;
         faces.push((sketchface_pipeline::report::face_errors(&job, &r), job.rig.unit));
         rows.push((j.display().to_string(), r));
     }
@@ -123,7 +120,7 @@ pub fn watch(app: &App, jobs: &[PathBuf], out: Option<PathBuf>, runs: Option<u64
     let names: Vec<String> = jobs.iter().map(|j| j.display().to_string()).collect();
     let (tx, rx) = std::sync::mpsc::channel::<()>();
     let count = std::sync::atomic::AtomicU64::new(0);
-    let _live = sketchface_live::Live::start_with(app, dirs.clone(), sketchface_live::LiveOptions::default(), move |e| {
+    let _live = sketchface_live::Live::start(app, dirs.clone(), sketchface_live::LiveOptions::default(), move |e| {
         use sketchface_live::LiveEvent;
         let ended = match e {
             LiveEvent::Started { job, trigger } => {

@@ -143,7 +143,7 @@ fn rig_loader(rig: Arc<Rig>) -> impl FnMut(&str, Option<&str>) -> sketchface_cor
 /// once took hours).
 fn strokes_target(name: &'static str, file: &'static str, seeds: Vec<Vec<u8>>, dictionary: Vec<&'static [u8]>) -> Target {
     let rig = Arc::new(small_face());
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let state: RefCell<Option<Live>> = RefCell::new(None);
     let first = seeds.first().cloned().unwrap_or_default();
     Target {
@@ -157,7 +157,7 @@ fn strokes_target(name: &'static str, file: &'static str, seeds: Vec<Vec<u8>>, d
                 scratch.file(file, &first);
                 let Ok(mut loaded) = sketchface_script::load_job(&script, Arc::new(AtomicBool::new(false))) else { return false };
                 let Ok(job) = sketchface_script::build_job(&mut loaded, &registry, &mut rig_loader(Arc::clone(&rig))) else { return false };
-                *state = Some(Live { loaded, job, session: Session::new(sketchface::default_registry()) });
+                *state = Some(Live { loaded, job, session: Session::new(sketchface::App::default().registry().clone()) });
             }
             let Some(live) = state.as_mut() else { return false };
             scratch.file(file, bytes);
@@ -252,9 +252,9 @@ pub fn job_json() -> Target {
 /// parameter a script can set reaching the run.
 pub fn job_script_run() -> Target {
     let rig = Arc::new(small_face());
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let strokes = svg_seeds(&rig).remove(1);
-    let session = RefCell::new(Session::new(sketchface::default_registry()));
+    let session = RefCell::new(Session::new(sketchface::App::default().registry().clone()));
     let seed = JOB.replace("STROKES", "strokes.svg");
     let variants = [
         seed.replace(

@@ -98,7 +98,7 @@ pub fn gltf() -> Target {
 }
 
 fn strokes_of(name: &str) -> Box<dyn Fn(&[u8], &crate::Scratch) -> bool> {
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let name = name.to_owned();
     Box::new(move |bytes, scratch| {
         let path = scratch.file(&name, bytes);
@@ -146,7 +146,7 @@ pub fn stroke_json() -> Target {
 /// rig.json beside a small OBJ neutral (`io.obj`'s rig folders).
 pub fn rig_json() -> Target {
     let seed = br#"{"neutral": "neutral.obj", "unit": "cm", "landmarks": {"mouth": {"vertices": [0, 1, 2], "closed": true}, "brow": {"vertices": [3, 4]}}, "groups": {"skin": [0, 1, 2, 3], "face": [0, 5]}}"#;
-    let io = sketchface::default_registry().mesh_io("io.obj").ok();
+    let io = sketchface::App::default().registry().clone().mesh_io("io.obj").ok();
     Target {
         name: "rig-json",
         seeds: vec![seed.to_vec()],
@@ -174,7 +174,7 @@ pub fn rig_json() -> Target {
 /// Rhai job scripts, evaluated and built into jobs on the built-in rig
 /// (the sandbox, the job map's checks, chains walked, strokes read).
 pub fn job_script() -> Target {
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let rig = sketchface::builtin_rig().ok().map(Arc::new);
     let strokes = read("examples/builtin-surprise/strokes.svg");
     Target {

@@ -143,7 +143,7 @@ fn the_far_point_that_hung_the_report_is_a_seed_and_is_refused() {
     std::fs::copy(&job, dir.path().join("job.rhai")).unwrap();
     let mut loaded =
         sketchface_script::load_job(&dir.path().join("job.rhai"), std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false))).unwrap();
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let mut rigs = |p: &str, _: Option<&str>| {
         sketchface::load_rig(&registry, p, &Default::default(), &sketchface_core::progress::NoProgress).map(std::sync::Arc::new)
     };

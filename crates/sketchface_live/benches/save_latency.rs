@@ -44,7 +44,7 @@ fn main() {
     let svg = std::fs::read_to_string(&strokes).expect("strokes");
     let (tx, rx) = mpsc::channel();
     let t_start = Instant::now();
-    let _live = Live::start(vec![(dir.path().join("job.rhai"), dir.path().join("out"))], LiveOptions::default(), move |e| {
+    let _live = Live::start(&sketchface::App::default(), vec![(dir.path().join("job.rhai"), dir.path().join("out"))], LiveOptions::default(), move |e| {
         if let LiveEvent::Finished { .. } | LiveEvent::Failed { .. } = e {
             let _ = tx.send((Instant::now(), e.clone()));
         }

@@ -10,7 +10,6 @@ use sketchface_core::{Error, ParamSpec, ParamValue, Params, Progress, Registry, 
 use sketchface_pipeline::{Job, JobResult, Session};
 use sketchface_script::LoadedJob;
 
-use crate::Rigs;
 
 /// A step of the method whose plugin takes parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
@@ -165,7 +164,7 @@ pub struct LiveJob {
     pub path: PathBuf,
     pub out_dir: PathBuf,
     write_outputs: bool,
-    registry: Registry,
+    app: sketchface::App,
     session: Session,
     loaded: Option<LoadedJob>,
     /// The job as the script and stroke files describe it (no overrides).
@@ -208,19 +207,15 @@ pub fn default_out_dir(job: &Path) -> PathBuf {
 }
 
 impl LiveJob {
-    /// A job not loaded yet; the first [`LiveJob::update`] loads it.
-    pub fn new(path: &Path, out_dir: PathBuf, write_outputs: bool) -> Self {
-        Self::with_app(&sketchface::App::default(), path, out_dir, write_outputs)
-    }
-
-    /// [`LiveJob::new`] on `app`'s plugins.
-    pub fn with_app(app: &sketchface::App, path: &Path, out_dir: PathBuf, write_outputs: bool) -> Self {
+    /// A job not loaded yet, on `app`'s plugins and rig cache; the first
+    /// [`LiveJob::update`] loads it.
+    pub fn new(app: &sketchface::App, path: &Path, out_dir: PathBuf, write_outputs: bool) -> Self {
         Self {
             path: path.to_owned(),
             out_dir,
             write_outputs,
-            registry: app.registry().clone(),
-            session: Session::new(app.registry().clone()),
+            app: app.clone(),
+            session: app.session(),
             loaded: None,
             job: None,
             overrides: Overrides::default(),
@@ -270,7 +265,7 @@ impl LiveJob {
 
     /// Forgets everything prepared (after a panic inside a run).
     pub fn reset(&mut self) {
-        self.session = Session::new(self.registry.clone());
+        self.session = self.app.session();
         self.loaded = None;
         self.job = None;
         self.last_search = None;
@@ -283,7 +278,7 @@ impl LiveJob {
     /// # Errors
     /// The script's, the stroke readers', the pipeline's and the writers'
     /// errors.
-    pub fn update(&mut self, changed: &[PathBuf], rigs: &mut Rigs, progress: &dyn Progress) -> Result<Outcome> {
+    pub fn update(&mut self, changed: &[PathBuf], progress: &dyn Progress) -> Result<Outcome> {
         let t0 = Instant::now();
         let touches = |list: &[PathBuf]| changed.iter().any(|c| list.contains(c));
         // A folder of the job's files that went or came back, or the rig's
@@ -298,20 +293,20 @@ impl LiveJob {
             Redo::Run
         };
         match redo {
-            Redo::Script => self.reload_script(rigs, progress)?,
+            Redo::Script => self.reload_script(progress)?,
             Redo::Strokes => self.reload_strokes()?,
             Redo::Run => {}
         }
         let reload_ms = ms(t0);
         let mut job = self.job.clone().ok_or_else(|| Error::invalid(self.path.display().to_string(), "no job", "report this bug"))?;
-        self.overrides.apply(&mut job, &self.registry)?;
+        self.overrides.apply(&mut job, self.app.registry())?;
         let t = Instant::now();
         let result = self.session.run(&job, progress)?;
         self.last_search = result.search.clone();
         let run_ms = ms(t);
         let (out_dir, times) = if self.write_outputs {
             progress.event(sketchface_core::ProgressEvent::Stage { name: "outputs".into() });
-            (Some(self.out_dir.clone()), sketchface_outputs::write_outputs_timed(&self.registry, &job, &result, &self.out_dir)?)
+            (Some(self.out_dir.clone()), sketchface_outputs::write_outputs_timed(self.app.registry(), &job, &result, &self.out_dir)?)
         } else {
             (None, Default::default())
         };
@@ -338,7 +333,7 @@ impl LiveJob {
             .job
             .clone()
             .ok_or_else(|| Error::invalid(self.path.display().to_string(), "the job is not loaded", "fix the job script first"))?;
-        self.overrides.apply(&mut job, &self.registry)?;
+        self.overrides.apply(&mut job, self.app.registry())?;
         let region = job.regions.iter_mut().find(|r| r.name == stroke.region).ok_or_else(|| {
             Error::invalid(
                 self.path.display().to_string(),
@@ -365,7 +360,7 @@ impl LiveJob {
         })
     }
 
-    fn reload_script(&mut self, rigs: &mut Rigs, progress: &dyn Progress) -> Result<()> {
+    fn reload_script(&mut self, progress: &dyn Progress) -> Result<()> {
         progress.event(sketchface_core::ProgressEvent::Stage { name: "script".into() });
         // A search found on another rig or script is no preview's to hold.
         self.last_search = None;
@@ -376,11 +371,12 @@ impl LiveJob {
         self.stroke_files = sketchface_script::stroke_files(&loaded).into_iter().filter_map(|(_, f)| f).map(|f| canonical(&f)).collect();
         self.stroke_files.dedup();
         let mut rig_files = Vec::new();
-        let built = sketchface_script::build_job(&mut loaded, &self.registry, &mut |p, n| {
+        let app = &self.app;
+        let built = sketchface_script::build_job(&mut loaded, app.registry(), &mut |p, n| {
             if !sketchface::is_built_in(p) {
                 rig_files.push(canonical(Path::new(p)));
             }
-            rigs.get(p, n, progress)
+            app.rig(p, n, progress)
         });
         self.rig_is_dir = rig_files.iter().map(|p| p.is_dir()).collect();
         self.rig_files = rig_files;
@@ -394,7 +390,7 @@ impl LiveJob {
         let (Some(loaded), Some(job)) = (self.loaded.as_mut(), self.job.as_mut()) else {
             return Err(Error::invalid(self.path.display().to_string(), "the job is not loaded", "report this bug"));
         };
-        let strokes = sketchface_script::read_region_strokes(loaded, &self.registry)?;
+        let strokes = sketchface_script::read_region_strokes(loaded, self.app.registry())?;
         for (region, (stroke, notes)) in job.regions.iter_mut().zip(strokes) {
             region.stroke = stroke;
             region.notes = notes;

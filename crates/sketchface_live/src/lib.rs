@@ -32,70 +32,11 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use notify::Watcher;
-use sketchface_core::{Error, Progress, ProgressEvent, Result, Rig, RigReadOptions, Stroke};
+use sketchface_core::{Error, Progress, ProgressEvent, Result, Stroke};
 
 pub use job::{Latency, LiveJob, Outcome, Overrides, Redo, Step, canonical, default_out_dir};
 pub use picks::save_region_picks;
 pub use strokes::{HISTORY, history, history_dir, save_region_stroke};
-
-/// Rigs loaded so far, by path and neutral, shared by every job; a rig
-/// whose file (or any file of its folder) changed since is read again.
-pub struct Rigs {
-    rigs: HashMap<(String, Option<String>), (Arc<Rig>, Stamp)>,
-    registry: sketchface_core::Registry,
-}
-
-/// What a rig's files were when it was read: each file's name, size and
-/// modification time.
-type Stamp = Vec<(PathBuf, u64, Option<std::time::SystemTime>)>;
-
-fn stamp(path: &Path) -> Stamp {
-    let one = |p: PathBuf| {
-        let meta = std::fs::metadata(&p).ok();
-        let len = meta.as_ref().map_or(u64::MAX, |m| m.len());
-        (p, len, meta.and_then(|m| m.modified().ok()))
-    };
-    if path.is_dir() {
-        let mut v: Stamp = std::fs::read_dir(path).map(|d| d.flatten().map(|e| one(e.path())).collect()).unwrap_or_default();
-        v.sort();
-        v
-    } else {
-        vec![one(path.to_owned())]
-    }
-}
-
-impl Default for Rigs {
-    /// On [`sketchface::App::default`]'s plugins.
-    fn default() -> Self {
-        Self::new(&sketchface::App::default())
-    }
-}
-
-impl Rigs {
-    /// No rig loaded yet; rigs are read through `app`'s plugins.
-    pub fn new(app: &sketchface::App) -> Self {
-        Self { rigs: HashMap::new(), registry: app.registry().clone() }
-    }
-
-    /// The rig at `path` (or `builtin`), loaded on first use and again
-    /// when its files changed.
-    ///
-    /// # Errors
-    /// The rig readers' errors.
-    pub fn get(&mut self, path: &str, neutral: Option<&str>, progress: &dyn Progress) -> Result<Arc<Rig>> {
-        let key = (path.to_owned(), neutral.map(str::to_owned));
-        let now = if sketchface::is_built_in(path) { Stamp::new() } else { stamp(Path::new(path)) };
-        if let Some((r, was)) = self.rigs.get(&key)
-            && *was == now
-        {
-            return Ok(Arc::clone(r));
-        }
-        let opts = RigReadOptions { neutral: neutral.map(str::to_owned), ..Default::default() };
-        let rig = Arc::new(sketchface::load_rig(&self.registry, path, &opts, progress)?);
-        self.rigs.insert(key, (Arc::clone(&rig), now));
-        Ok(rig)
-    }
-}
 
 /// Where a job is.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -207,16 +148,7 @@ impl Live {
     /// [`Error::Invalid`] when no job is given or the file watcher cannot
     /// start; a job script that does not load is not an error here (it is
     /// reported as that job's failure, and watched for a fix).
-    pub fn start(jobs: Vec<(PathBuf, PathBuf)>, options: LiveOptions, sink: impl Fn(&LiveEvent) + Send + Sync + 'static) -> Result<Self> {
-        Self::start_with(&sketchface::App::default(), jobs, options, sink)
-    }
-
-    /// [`Live::start`] on `app`'s plugins: its rig readers, stroke files,
-    /// strategies and deformers serve every job.
-    ///
-    /// # Errors
-    /// As [`Live::start`].
-    pub fn start_with(
+    pub fn start(
         app: &sketchface::App,
         jobs: Vec<(PathBuf, PathBuf)>,
         options: LiveOptions,
@@ -248,10 +180,9 @@ impl Live {
             })
             .collect();
         let status = Arc::new(Mutex::new(status));
-        let live_jobs: Vec<LiveJob> = jobs.iter().map(|(p, o)| LiveJob::with_app(app, p, o.clone(), options.write_outputs)).collect();
+        let live_jobs: Vec<LiveJob> = jobs.iter().map(|(p, o)| LiveJob::new(app, p, o.clone(), options.write_outputs)).collect();
         let worker = Worker {
             jobs: live_jobs,
-            rigs: Rigs::new(app),
             status: Arc::clone(&status),
             sink: Arc::new(sink),
             watcher,
@@ -338,7 +269,6 @@ impl Drop for Live {
 
 struct Worker {
     jobs: Vec<LiveJob>,
-    rigs: Rigs,
     status: Arc<Mutex<Vec<JobStatus>>>,
     sink: Sink,
     watcher: notify::RecommendedWatcher,
@@ -540,8 +470,8 @@ impl Worker {
         });
         (self.sink)(&LiveEvent::Started { job: i, trigger: trigger.to_owned() });
         let progress = StageProgress { job: i, status: Arc::clone(&self.status), sink: Arc::clone(&self.sink) };
-        let (job, rigs) = (&mut self.jobs[i], &mut self.rigs);
-        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job.update(changed, rigs, &progress)));
+        let job = &mut self.jobs[i];
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job.update(changed, &progress)));
         let result = match result {
             Ok(r) => r.map_err(|e| e.to_string()),
             Err(panic) => {

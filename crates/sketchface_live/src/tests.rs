@@ -51,11 +51,10 @@ fn stroke_changes_reuse_the_job_and_broken_edits_keep_outputs() {
     let dir = tempfile::tempdir().unwrap();
     let (script, strokes) = example(dir.path());
     let out = dir.path().join("out");
-    let mut job = LiveJob::new(&script, out.clone(), true);
-    let mut rigs = Rigs::default();
+    let mut job = LiveJob::new(&sketchface::App::default(), &script, out.clone(), true);
     assert!(job.depends_on(&canonical(&script)));
 
-    let first = job.update(&[], &mut rigs, &NoProgress).unwrap();
+    let first = job.update(&[], &NoProgress).unwrap();
     assert_eq!(first.redo, Redo::Script);
     assert!(!first.result.f2_cached);
     assert!(job.depends_on(&canonical(&strokes)), "{:?}", job.dependencies());
@@ -64,7 +63,7 @@ fn stroke_changes_reuse_the_job_and_broken_edits_keep_outputs() {
     // A stroke edit: strokes only, F2 from the cache, the mouth moves.
     let svg = std::fs::read_to_string(&strokes).unwrap();
     std::fs::write(&strokes, shift_mouth(&svg, -12.0)).unwrap();
-    let second = job.update(&[canonical(&strokes)], &mut rigs, &NoProgress).unwrap();
+    let second = job.update(&[canonical(&strokes)], &NoProgress).unwrap();
     assert_eq!(second.redo, Redo::Strokes);
     assert!(second.result.f2_cached);
     assert!(std::sync::Arc::ptr_eq(&first.job.rig, &second.job.rig));
@@ -78,14 +77,14 @@ fn stroke_changes_reuse_the_job_and_broken_edits_keep_outputs() {
 
     // A half-saved SVG: an error naming the file; the outputs stay.
     std::fs::write(&strokes, &svg[..svg.len() / 2]).unwrap();
-    let e = job.update(&[canonical(&strokes)], &mut rigs, &NoProgress).err().unwrap().to_string();
+    let e = job.update(&[canonical(&strokes)], &NoProgress).err().unwrap().to_string();
     assert!(e.contains("strokes.svg"), "{e}");
     assert_eq!(std::fs::read(out.join("report.json")).unwrap(), report2);
 
     // A syntax error in the script: its line and column.
     let text = std::fs::read_to_string(&script).unwrap();
     std::fs::write(&script, text.replace("regions: [", "regions: (")).unwrap();
-    let e = job.update(&[canonical(&script)], &mut rigs, &NoProgress).err().unwrap().to_string();
+    let e = job.update(&[canonical(&script)], &NoProgress).err().unwrap().to_string();
     // Rhai notices the missing `)` at the end of the next line's map.
     let line = text.lines().position(|l| l.contains("regions: [")).unwrap() + 2;
     assert!(e.contains(&format!("job.rhai:{line}:52")), "{e}");
@@ -94,7 +93,7 @@ fn stroke_changes_reuse_the_job_and_broken_edits_keep_outputs() {
     // Both fixed: the job runs again, reloading the script.
     std::fs::write(&script, &text).unwrap();
     std::fs::write(&strokes, &svg).unwrap();
-    let third = job.update(&[canonical(&script), canonical(&strokes)], &mut rigs, &NoProgress).unwrap();
+    let third = job.update(&[canonical(&script), canonical(&strokes)], &NoProgress).unwrap();
     assert_eq!(third.redo, Redo::Script);
     assert!(third.result.f2_cached, "the session keeps F2 across a script reload with the same rig");
     let k = mouth(&third);
@@ -105,30 +104,29 @@ fn stroke_changes_reuse_the_job_and_broken_edits_keep_outputs() {
 fn overrides_change_the_run_and_bad_values_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let (script, _) = example(dir.path());
-    let mut job = LiveJob::new(&script, dir.path().join("out"), false);
-    let mut rigs = Rigs::default();
-    let base = job.update(&[], &mut rigs, &NoProgress).unwrap();
+    let mut job = LiveJob::new(&sketchface::App::default(), &script, dir.path().join("out"), false);
+    let base = job.update(&[], &NoProgress).unwrap();
     assert!(base.out_dir.is_none());
     let mut stiffer = Overrides::default();
     stiffer.set(Step::Fit, "alpha", 10.0);
     job.set_overrides(stiffer);
-    let stiff = job.update(&[], &mut rigs, &NoProgress).unwrap();
+    let stiff = job.update(&[], &NoProgress).unwrap();
     assert_eq!(stiff.redo, Redo::Run);
     let norm = |w: &[f64]| w.iter().map(|x| x * x).sum::<f64>();
     assert!(norm(&stiff.result.weights) < norm(&base.result.weights), "a larger alpha must shrink the weights");
     job.set_overrides(Overrides { strategy: Some("correspond.nope".into()), ..Default::default() });
-    let e = job.update(&[], &mut rigs, &NoProgress).err().unwrap().to_string();
+    let e = job.update(&[], &NoProgress).err().unwrap().to_string();
     assert!(e.contains("correspond.nope"), "{e}");
     let mut negative = Overrides::default();
     negative.set(Step::Strategy, "beta", -1.0);
     job.set_overrides(negative);
-    let e = job.update(&[], &mut rigs, &NoProgress).err().unwrap().to_string();
+    let e = job.update(&[], &NoProgress).err().unwrap().to_string();
     assert!(e.contains("live parameters") && e.contains("`beta` is -1") && e.contains("0 to 100"), "{e}");
     // Any declared number reaches its plugin: F2's reach.
     let mut reach = Overrides::default();
     reach.set(Step::Deformer, "reach", 2.0);
     job.set_overrides(reach);
-    let r = job.update(&[], &mut rigs, &NoProgress).unwrap();
+    let r = job.update(&[], &NoProgress).unwrap();
     assert_eq!(r.job.deformer_params.number("", "reach", 0.0).unwrap(), 2.0);
 }
 
@@ -151,6 +149,7 @@ fn the_watcher_reruns_each_job_once_per_save_and_survives_broken_edits() {
     let (script_b, _) = example(&dir.path().join("b"));
     let (tx, rx) = mpsc::channel();
     let live = Live::start(
+        &sketchface::App::default(),
         vec![(script_a.clone(), dir.path().join("a/out")), (script_b.clone(), dir.path().join("b/out"))],
         LiveOptions::default(),
         move |e| {
@@ -236,7 +235,7 @@ fn imports_are_watched_and_a_deleted_stroke_file_is_reported_until_it_returns() 
     let text = format!("import \"local\" as local;\n{}", text.replace("beta: 0.01", "beta: local::beta()"));
     std::fs::write(&script, &text).unwrap();
     let (tx, rx) = mpsc::channel();
-    let live = Live::start(vec![(script.clone(), dir.path().join("out"))], LiveOptions::default(), move |e| {
+    let live = Live::start(&sketchface::App::default(), vec![(script.clone(), dir.path().join("out"))], LiveOptions::default(), move |e| {
         let _ = tx.send(e.clone());
     })
     .unwrap();
@@ -271,7 +270,7 @@ fn previews_follow_the_pen_drop_what_they_cannot_keep_up_with_and_write_nothing(
     let (script, _) = example(dir.path());
     let out = dir.path().join("out");
     let (tx, rx) = mpsc::channel();
-    let live = Live::start(vec![(script.clone(), out.clone())], LiveOptions::default(), move |e| {
+    let live = Live::start(&sketchface::App::default(), vec![(script.clone(), out.clone())], LiveOptions::default(), move |e| {
         let _ = tx.send(e.clone());
     })
     .unwrap();
@@ -333,7 +332,7 @@ fn watch_survives_renames_deletions_and_a_rig_replaced_mid_run() {
     let (script, strokes) = example(&job_dir);
     // The job's own rig file: the built-in head as a glb beside the script.
     let head = sketchface::builtin_rig().unwrap();
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let glb = job_dir.join("head.glb");
     sketchface::save_rig(&registry, &head, &glb, &NoProgress).unwrap();
     let text = std::fs::read_to_string(&script).unwrap();
@@ -350,7 +349,7 @@ fn watch_survives_renames_deletions_and_a_rig_replaced_mid_run() {
 
     let out = dir.path().join("out");
     let (tx, rx) = mpsc::channel();
-    let live = Live::start(vec![(script.clone(), out.clone())], LiveOptions::default(), move |e| {
+    let live = Live::start(&sketchface::App::default(), vec![(script.clone(), out.clone())], LiveOptions::default(), move |e| {
         let _ = tx.send(e.clone());
     })
     .unwrap();
@@ -480,7 +479,7 @@ fn a_plugin_added_to_the_app_reaches_the_live_jobs() {
     });
     let done = |e: &LiveEvent| matches!(e, LiveEvent::Finished { .. } | LiveEvent::Failed { .. });
     let (tx, rx) = mpsc::channel();
-    let live = Live::start_with(&app, vec![(script.clone(), dir.path().join("out"))], LiveOptions::default(), move |e| {
+    let live = Live::start(&app, vec![(script.clone(), dir.path().join("out"))], LiveOptions::default(), move |e| {
         let _ = tx.send(e.clone());
     })
     .unwrap();
@@ -492,7 +491,7 @@ fn a_plugin_added_to_the_app_reaches_the_live_jobs() {
     drop(live);
     // The shipped plugins alone do not have it.
     let (tx, rx) = mpsc::channel();
-    let _live = Live::start(vec![(script, dir.path().join("out2"))], LiveOptions::default(), move |e| {
+    let _live = Live::start(&sketchface::App::default(), vec![(script, dir.path().join("out2"))], LiveOptions::default(), move |e| {
         let _ = tx.send(e.clone());
     })
     .unwrap();

@@ -63,7 +63,7 @@ fn watch_survives_many_broken_and_fixed_saves_with_flat_memory() {
     let (good_script, good_svg) = (std::fs::read_to_string(&script).unwrap(), std::fs::read_to_string(&strokes).unwrap());
     let (tx, rx) = mpsc::channel();
     let options = LiveOptions { debounce: Duration::from_millis(15), ..Default::default() };
-    let _live = Live::start(vec![(script.clone(), out.clone())], options, move |e| {
+    let _live = Live::start(&sketchface::App::default(), vec![(script.clone(), out.clone())], options, move |e| {
         if let LiveEvent::Finished { .. } | LiveEvent::Failed { .. } = e {
             let _ = tx.send(e.clone());
         }

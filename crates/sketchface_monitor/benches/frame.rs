@@ -16,7 +16,7 @@ fn main() {
     let job = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/ict-surprised/job.rhai");
     let dir = tempfile::tempdir().expect("temporary folder");
     let monitor =
-        Monitor::start(vec![(job, dir.path().join("out"))], LiveOptions { write_outputs: false, ..Default::default() }).expect("start");
+        Monitor::start(&sketchface::App::default(), vec![(job, dir.path().join("out"))], LiveOptions { write_outputs: false, ..Default::default() }).expect("start");
     let mut h = Harness::builder().with_size([1400.0, 860.0]).build_ui_state(|ui, m: &mut Monitor| m.ui(ui), monitor);
     let end = Instant::now() + Duration::from_secs(120);
     while h.state().status()[0].phase != Phase::Ready {

@@ -118,24 +118,17 @@ struct Edit {
 }
 
 impl Monitor {
-    /// Starts the jobs (script, output folder) and their watcher.
+    /// Starts the jobs (script, output folder) and their watcher, on
+    /// `app`'s plugins (its strategies are the ones offered, its deformers
+    /// and readers serve the jobs) and rig cache.
     ///
     /// # Errors
     /// When no job is given or the watcher cannot start.
-    pub fn start(jobs: Vec<(PathBuf, PathBuf)>, options: LiveOptions) -> Result<Self> {
-        Self::start_with(&sketchface::App::default(), jobs, options)
-    }
-
-    /// [`Monitor::start`] on `app`'s plugins (its strategies are the ones
-    /// offered, its deformers and readers serve the jobs).
-    ///
-    /// # Errors
-    /// As [`Monitor::start`].
-    pub fn start_with(app: &sketchface::App, jobs: Vec<(PathBuf, PathBuf)>, options: LiveOptions) -> Result<Self> {
+    pub fn start(app: &sketchface::App, jobs: Vec<(PathBuf, PathBuf)>, options: LiveOptions) -> Result<Self> {
         let repaint: Arc<OnceLock<egui::Context>> = Arc::new(OnceLock::new());
         let r = Arc::clone(&repaint);
         let n = jobs.len();
-        let live = Live::start_with(app, jobs, options, move |_| {
+        let live = Live::start(app, jobs, options, move |_| {
             if let Some(ctx) = r.get() {
                 ctx.request_repaint();
             }

@@ -107,7 +107,7 @@ pub fn native_options(title: &str) -> eframe::NativeOptions {
 /// When the jobs cannot start, no display is available, or the screenshot
 /// cannot be written.
 pub fn run_native(plugins: &sketchface::App, jobs: Vec<(PathBuf, PathBuf)>, screenshot: Option<PathBuf>) -> Result<()> {
-    let monitor = Monitor::start_with(plugins, jobs, LiveOptions::default())?;
+    let monitor = Monitor::start(plugins, jobs, LiveOptions::default())?;
     let saved = Arc::new(std::sync::Mutex::new(None));
     let app = App {
         monitor,

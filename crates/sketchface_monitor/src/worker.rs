@@ -157,7 +157,7 @@ mod tests {
     fn demo_outcome() -> Arc<Outcome> {
         let rig = Arc::new(sketchface::builtin_rig().unwrap());
         let job = demo::demo_job(Arc::clone(&rig), sketchface::builtin_camera());
-        let result = Session::new(sketchface::default_registry()).run(&job, &NoProgress).unwrap();
+        let result = Session::new(sketchface::App::default().registry().clone()).run(&job, &NoProgress).unwrap();
         let latency = Latency::default();
         Arc::new(Outcome { job, result, redo: Redo::Run, trigger: "test".into(), latency, out_dir: None })
     }

@@ -45,7 +45,7 @@ fn jobs_states_and_errors_appear() {
     std::fs::write(&good, text.replace("depth: \"rays\",", "depth: \"rays\", min_gap: 0, repair: 0,")).unwrap();
     std::fs::write(&bad, text.replace("regions: [", "regions: (")).unwrap();
     let jobs = vec![(good.clone(), dir.path().join("good/out")), (bad.clone(), dir.path().join("bad/out"))];
-    let monitor = Monitor::start(jobs, LiveOptions::default()).unwrap();
+    let monitor = Monitor::start(&sketchface::App::default(), jobs, LiveOptions::default()).unwrap();
     let mut h = harness(monitor);
     step_until(&mut h, "both jobs", |m| m.status().iter().all(|s| matches!(s.phase, Phase::Ready | Phase::Failed)));
 
@@ -79,7 +79,7 @@ fn a_drawn_stroke_writes_the_regions_file_and_the_result_updates() {
     let script = example(&dir.path().join("job"));
     let svg = dir.path().join("job/strokes.svg");
     let before_svg = std::fs::read_to_string(&svg).unwrap();
-    let monitor = Monitor::start(vec![(script, dir.path().join("job/out"))], LiveOptions::default()).unwrap();
+    let monitor = Monitor::start(&sketchface::App::default(), vec![(script, dir.path().join("job/out"))], LiveOptions::default()).unwrap();
     let mut h = harness(monitor);
     step_until(&mut h, "the first run", |m| m.status()[0].phase == Phase::Ready && m.viewport_rect().is_some());
     let first = h.state().status()[0].last.clone().unwrap();
@@ -191,7 +191,7 @@ fn a_drawn_stroke_writes_the_regions_file_and_the_result_updates() {
 fn alpha_changed_in_the_panel_reruns_the_job_with_it() {
     let dir = tempfile::tempdir().unwrap();
     let script = example(&dir.path().join("job"));
-    let monitor = Monitor::start(vec![(script, dir.path().join("job/out"))], LiveOptions::default()).unwrap();
+    let monitor = Monitor::start(&sketchface::App::default(), vec![(script, dir.path().join("job/out"))], LiveOptions::default()).unwrap();
     let mut h = harness(monitor);
     step_until(&mut h, "the first run", |m| m.status()[0].phase == Phase::Ready);
     let first = h.state().status()[0].last.clone().unwrap();
@@ -226,7 +226,7 @@ fn picked_vertices_are_saved_into_the_rig_script_and_the_chain_follows() {
     let rig_script = job_dir.join("rig.rhai");
     let shipped = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/rigs/builtin.rhai")).unwrap();
     std::fs::write(&rig_script, format!("{shipped}\nfn on_skin(c) {{ c.within = group(\"skin\"); c }}\n")).unwrap();
-    let monitor = Monitor::start(vec![(script, job_dir.join("out"))], LiveOptions::default()).unwrap();
+    let monitor = Monitor::start(&sketchface::App::default(), vec![(script, job_dir.join("out"))], LiveOptions::default()).unwrap();
     let mut h = harness(monitor);
     step_until(&mut h, "the first run", |m| m.status()[0].phase == Phase::Ready && m.viewport_rect().is_some());
     let first = h.state().status()[0].last.clone().unwrap();
@@ -298,7 +298,7 @@ fn draw_every_region(example_name: &str) {
     }
     let script = dir.path().join("job/job.rhai");
     let svg = dir.path().join("job/strokes.svg");
-    let monitor = Monitor::start(vec![(script, dir.path().join("job/out"))], LiveOptions::default()).unwrap();
+    let monitor = Monitor::start(&sketchface::App::default(), vec![(script, dir.path().join("job/out"))], LiveOptions::default()).unwrap();
     let mut h = harness(monitor);
     step_until(&mut h, "the first run", |m| m.status()[0].phase == Phase::Ready && m.viewport_rect().is_some());
     let first = h.state().status()[0].last.clone().unwrap();
@@ -307,7 +307,7 @@ fn draw_every_region(example_name: &str) {
     let rect = h.state().viewport_rect().unwrap();
     let cam = first.job.camera.clone();
     let s = rect.width() / cam.width as f32;
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let names: Vec<String> = first.job.regions.iter().map(|r| r.name.clone()).collect();
     for region in names.iter().map(String::as_str) {
         let old = first.job.regions.iter().find(|r| r.name == region).unwrap().stroke.clone();

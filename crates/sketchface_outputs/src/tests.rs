@@ -6,7 +6,7 @@ use sketchface_pipeline::{Session, demo};
 use super::*;
 
 fn registry() -> Registry {
-    sketchface::default_registry()
+    sketchface::App::default().registry().clone()
 }
 
 #[test]

@@ -188,8 +188,14 @@ fn points2(obj: &Bound<'_, PyAny>, ctx: &str) -> PyResult<Vec<Vec2>> {
     Ok(ro.as_array().rows().into_iter().map(|r| Vec2::new(r[0], r[1])).collect())
 }
 
+/// The module's App: its plugins and its one rig cache, shared by every
+/// `Rig.load`, `Session` and function of the module. `sketchface`'s own
+/// wheel uses the shipped plugins; a studio's wheel hands its own App to
+/// [`module_with`].
+static APP: std::sync::OnceLock<App> = std::sync::OnceLock::new();
+
 fn registry_app() -> App {
-    App::default()
+    APP.get_or_init(App::default).clone()
 }
 
 /// A blendshape rig: a neutral mesh, its shapes and (when read from a file
@@ -524,8 +530,6 @@ impl PyResult_ {
 
 struct Inner {
     session: Session,
-    /// Rigs job scripts named, by (path, neutral).
-    script_rigs: Vec<((String, Option<String>), Arc<Rig>)>,
 }
 
 /// Runs sketch jobs on a rig, keeping what a warm edit reuses (the lifting
@@ -552,7 +556,7 @@ impl PySession {
         let app = registry_app();
         Self {
             rig: Arc::clone(&rig.rig),
-            inner: Mutex::new(Inner { session: Session::new(app.registry().clone()), script_rigs: Vec::new() }),
+            inner: Mutex::new(Inner { session: app.session() }),
             app,
         }
     }
@@ -652,21 +656,10 @@ impl PySession {
             job
         } else {
             let path: PathBuf = job.extract().map_err(|_| invalid("job", "is neither a dict nor a job script's path", "give a dict of the job's keys, or the path of a .rhai job"))?;
-            let inner = &self.inner;
             let app = &self.app;
             py.detach(|| {
                 let mut loaded = sketchface_script::load_job(&path, Arc::new(AtomicBool::new(false)))?;
-                let mut guard = inner.lock().map_err(|_| Error::invalid("session", "a previous run panicked", "make a new Session"))?;
-                let mut load = |p: &str, n: Option<&str>| -> sketchface_core::Result<Arc<Rig>> {
-                    let key = (p.to_owned(), n.map(str::to_owned));
-                    if let Some((_, r)) = guard.script_rigs.iter().find(|(k, _)| *k == key) {
-                        return Ok(Arc::clone(r));
-                    }
-                    let options = RigReadOptions { neutral: key.1.clone(), ..Default::default() };
-                    let r = Arc::new(app.load_rig(p, &options, &NoProgress)?);
-                    guard.script_rigs.push((key, Arc::clone(&r)));
-                    Ok(r)
-                };
+                let mut load = |p: &str, n: Option<&str>| app.rig(p, n, &NoProgress);
                 if given.is_empty() {
                     sketchface_script::build_job(&mut loaded, &registry, &mut load)
                 } else {
@@ -881,6 +874,18 @@ fn plugins<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    module_with(m, App::default())
+}
+
+/// Fills `m` with sketchface's Python API running on `app`: how a studio's
+/// own wheel (a PyO3 module linking this crate) makes its plugins reach
+/// Python, in one line: `sketchface_py::module_with(m, studio::app())`.
+/// The first App given is the module's.
+///
+/// # Errors
+/// When a class or function cannot be added.
+pub fn module_with(m: &Bound<'_, PyModule>, app: App) -> PyResult<()> {
+    let _ = APP.set(app);
     m.add_class::<PyRig>()?;
     m.add_class::<PySession>()?;
     m.add_class::<PyResult_>()?;

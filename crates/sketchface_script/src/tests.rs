@@ -35,7 +35,7 @@ fn a_job_script_imports_its_rig_script_and_builds_a_job() {
     );
     let mut loaded = load(&p).unwrap();
     assert!(loaded.files.iter().any(|f| f.ends_with("scripts/rigs/builtin.rhai")), "{:?}", loaded.files);
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let mut rigs = |path: &str, _: Option<&str>| -> Result<Arc<sketchface_core::Rig>> {
         assert_eq!(path, "builtin");
         Ok(Arc::new(sketchface::builtin_rig()?))
@@ -58,7 +58,7 @@ fn numbers_may_be_written_as_integers() {
     "#,
     );
     let mut loaded = load(&p).unwrap();
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let job = build_job(&mut loaded, &registry, &mut |_: &str, _: Option<&str>| Ok(Arc::new(sketchface::builtin_rig()?))).unwrap();
     let number = |params: &sketchface_core::Params, key: &str| params.number("test", key, f64::NAN).unwrap();
     assert_eq!(number(&job.deformer_params, "falloff"), 1.0);
@@ -85,7 +85,7 @@ fn each_step_takes_its_plugin_and_parameters_as_a_map() {
            deformer: #{ id: "lse", falloff: 0.7, reach: 4, rim: 2, precision: "f64", transforms: true } }
     "#,
     );
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let mut rigs = |_: &str, _: Option<&str>| -> Result<Arc<sketchface_core::Rig>> { Ok(Arc::new(sketchface::builtin_rig()?)) };
     let job = build_job(&mut load(&p).unwrap(), &registry, &mut rigs).unwrap();
     let number = |params: &sketchface_core::Params, key: &str| params.number("test", key, f64::NAN).unwrap();
@@ -152,7 +152,7 @@ fn broken_scripts_give_file_line_and_column() {
 fn bad_jobs_name_the_problem() {
     let dir = tempfile::tempdir().unwrap();
     write(dir.path(), "s.json", STROKES);
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let mut rigs = |_: &str, _: Option<&str>| -> Result<Arc<sketchface_core::Rig>> { Ok(Arc::new(sketchface::builtin_rig()?)) };
     // A slip: `brow_L` for `brow_l` beside a good brow_r.
     write(
@@ -213,7 +213,7 @@ fn definitions_list_the_api() {
 fn bad_picks_name_the_region_and_the_pick() {
     let dir = tempfile::tempdir().unwrap();
     write(dir.path(), "s.json", STROKES);
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let builtin = Arc::new(sketchface::builtin_rig().unwrap());
     let brow = &builtin.landmarks["brow_l"].vertices;
     let (a, b, c, far) = (brow[0], brow[1], brow[3], builtin.landmarks["mouth"].vertices[0]);
@@ -263,7 +263,7 @@ fn a_stroke_file_shared_with_other_jobs_is_a_note_not_an_error() {
         "job.rhai",
         r#"#{ rig: builtin_rig(), camera: camera_preset("builtin"), regions: [ #{ name: "brow_l", landmarks: landmarks("brow_l") } ], strokes: "shared.json" }"#,
     );
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let mut rigs = |_: &str, _: Option<&str>| -> Result<Arc<sketchface_core::Rig>> { Ok(Arc::new(sketchface::builtin_rig()?)) };
     let mut loaded = load(&p).unwrap();
     let job = build_job(&mut loaded, &registry, &mut rigs).unwrap();

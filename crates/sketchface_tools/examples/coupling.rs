@@ -19,7 +19,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path =
         std::env::args().nth(1).unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/ict-surprised/job.rhai").into());
     let mut loaded = sketchface_script::load_job(std::path::Path::new(&path), Arc::new(AtomicBool::new(false)))?;
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let mut rigs = |p: &str, n: Option<&str>| {
         let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
         sketchface::load_rig(&registry, p, &opts, &NoProgress).map(Arc::new)

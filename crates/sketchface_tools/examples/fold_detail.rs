@@ -21,7 +21,7 @@ use sketchface_pipeline::{Job, Session};
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let path = args.first().ok_or("give a job script")?;
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let mut loaded = sketchface_script::load_job(std::path::Path::new(path), Arc::new(AtomicBool::new(false)))?;
     let mut rigs = |p: &str, n: Option<&str>| {
         let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };
@@ -36,7 +36,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             job.min_gap = g.parse()?;
         }
     }
-    let r = Session::new(sketchface::default_registry()).run(&job, &NoProgress)?;
+    let r = Session::new(sketchface::App::default().registry().clone()).run(&job, &NoProgress)?;
     let (p0, p1, p2) = (&job.rig.neutral.positions, &r.f1_positions, &r.positions);
     if args.iter().any(|a| a == "--chains") {
         for (g, reg) in r.regions.iter().zip(&job.regions) {

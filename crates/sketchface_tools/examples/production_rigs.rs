@@ -31,7 +31,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (params, levels): (Vec<&String>, Vec<&String>) = args.iter().partition(|a| a.contains('='));
     let levels: Vec<usize> = levels.iter().map(|a| a.parse()).collect::<Result<_, _>>()?;
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let dir = std::env::var("SKETCHFACE_ICT_DIR").unwrap_or_else(|_| root.join("../shared/data/ict-facekit").display().to_string());
     let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
     let ict = sketchface::load_rig(&registry, &dir, &opts, &NoProgress)?;
@@ -70,7 +70,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let before = rss_mb();
         // Reset the peak to what is resident now (Linux: clear_refs 5).
         let _ = std::fs::write("/proc/self/clear_refs", "5");
-        let mut session = sketchface_pipeline::Session::new(sketchface::default_registry());
+        let mut session = sketchface_pipeline::Session::new(sketchface::App::default().registry().clone());
         let t = Instant::now();
         let run = session.run(&job, &NoProgress)?;
         let total = t.elapsed();

@@ -10,7 +10,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = std::env::var("SKETCHFACE_ICT_DIR")
         .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/ict-facekit").into());
     let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
-    let rig = sketchface::load_rig(&sketchface::default_registry(), &dir, &opts, &NoProgress)?;
+    let rig = sketchface::load_rig(&sketchface::App::default().registry().clone(), &dir, &opts, &NoProgress)?;
     let cons: Vec<u32> = (0..100).map(|k| 5000 + 17 * k).collect();
     let face: Vec<u32> = (0..9409).collect();
     let p = &rig.neutral.positions;
@@ -38,7 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
     }
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let rig = std::sync::Arc::new(rig);
     let params = sketchface::core::Params::new().with("refine", sketchface::core::ParamValue::Number(0.0));
     let setup = sketchface::core::DeformSetup { rig: &rig, constrained: &cons, roi: Some(&face), params: &params };

@@ -8,7 +8,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = std::env::var("SKETCHFACE_ICT_DIR")
         .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/ict-facekit").into());
     let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
-    let rig = sketchface::load_rig(&sketchface::default_registry(), &dir, &opts, &NoProgress)?;
+    let rig = sketchface::load_rig(&sketchface::App::default().registry().clone(), &dir, &opts, &NoProgress)?;
     // ICT's 68 landmarks from 17 on (brows, eyes, nose, mouth).
     let cons: Vec<u32> = vec![
         268, 493, 1914, 2044, 1401, 3615, 4240, 4114, 2734, 2509, 978, 4527, 4942, 4857, 1140, 2075, 1147, 4269, 3360, 1507, 1542, 1537,

@@ -18,7 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let path = args.first().map(PathBuf::from).unwrap_or_else(|| root.join("examples/ict-surprised/job.rhai"));
     let full: u32 = args.get(1).map(|w| w.parse()).transpose()?.unwrap_or(800);
-    let base = sketchface::default_registry();
+    let base = sketchface::App::default().registry().clone();
     let mut loaded = sketchface_script::load_job(&path, Arc::new(AtomicBool::new(false)))?;
     let mut rigs = |p: &str, n: Option<&str>| {
         let opts = RigReadOptions { neutral: n.map(str::to_owned), ..Default::default() };

@@ -137,7 +137,7 @@ fn main() {
     let jobs: Vec<PathBuf> =
         if args.is_empty() { vec![root.join("examples/ict-surprised/job.rhai")] } else { args.iter().map(PathBuf::from).collect() };
     for path in jobs {
-        let base = sketchface::default_registry();
+        let base = sketchface::App::default().registry().clone();
         let mut loaded = match sketchface_script::load_job(&path, Arc::new(AtomicBool::new(false))) {
             Ok(l) => l,
             Err(e) => {
@@ -164,7 +164,7 @@ fn main() {
             .iter()
             .map(|(_, options, speculative)| {
                 let rec = Arc::new(Recorder { options: *options, log: Mutex::new(Vec::new()), times: Mutex::new(Vec::new()) });
-                let mut registry = sketchface::default_registry();
+                let mut registry = sketchface::App::default().registry().clone();
                 registry.register_correspondence(rec.clone());
                 let mut session = sketchface_pipeline::Session::new(registry);
                 session.set_speculative(*speculative);

@@ -105,7 +105,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         variants.push(Variant { name: "default".into(), settings: Vec::new() });
     }
     let jobs = &args[(split + 1).min(args.len())..];
-    let registry = sketchface::default_registry();
+    let registry = sketchface::App::default().registry().clone();
     let mut rig_cache: std::collections::HashMap<String, Arc<sketchface::core::Rig>> = Default::default();
     print!("| example | neutral |");
     for v in &variants {
@@ -147,7 +147,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut row = format!("| {name} |");
         for (k, v) in variants.iter().enumerate() {
             let job = apply(&job, v);
-            let mut session = Session::new(sketchface::default_registry());
+            let mut session = Session::new(sketchface::App::default().registry().clone());
             let r = session.run(&job, &NoProgress)?;
             let cold = r.timings.f2_prepare_ms + r.timings.f2_solve_ms;
             let warm = session.run(&job, &NoProgress)?.timings.f2_solve_ms;

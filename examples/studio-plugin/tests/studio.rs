@@ -169,7 +169,7 @@ fn the_studio_deformer_declares_its_parameters_and_a_job_sets_them() {
 fn the_monitor_runs_the_studio_job() {
     let dir = tempfile::tempdir().unwrap();
     let script = job(dir.path());
-    let monitor = Monitor::start_with(&studio_plugin::app(), vec![(script, dir.path().join("out"))], LiveOptions::default()).unwrap();
+    let monitor = Monitor::start(&studio_plugin::app(), vec![(script, dir.path().join("out"))], LiveOptions::default()).unwrap();
     let mut h = Harness::builder().with_size([1400.0, 900.0]).build_ui_state(|ui, m: &mut Monitor| m.ui(ui), monitor);
     let end = Instant::now() + Duration::from_secs(120);
     while !matches!(h.state().status()[0].phase, Phase::Ready | Phase::Failed) {
