@@ -623,7 +623,7 @@ fn run(cli: Cli, app: &App) -> Result<()> {
             } else {
                 for l in &listed {
                     println!("{:<16} {:<24} {}", l.kind, l.id, l.description);
-                    for p in l.params {
+                    for p in &l.params {
                         println!("{:<16}   {:<22} {}; default {}: {}", "", p.name, p.range_text(), p.default, p.doc);
                     }
                 }

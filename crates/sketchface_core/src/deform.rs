@@ -62,7 +62,7 @@ pub trait Deformer: Send + Sync {
     /// The parameters it takes ([`crate::ParamSpec`]): jobs' values are
     /// checked against them before it runs, and the CLI, the job-script
     /// docs and the monitor show them. None declared: it takes none.
-    fn params(&self) -> &'static [crate::ParamSpec] {
+    fn params(&self) -> &[crate::ParamSpec] {
         &[]
     }
     /// Prepares (factors) for a constrained set.

@@ -54,7 +54,7 @@ pub trait Fit: Send + Sync {
     /// The parameters it takes ([`crate::ParamSpec`]): jobs' values are
     /// checked against them before it runs, and the CLI, the job-script
     /// docs and the monitor show them. None declared: it takes none.
-    fn params(&self) -> &'static [crate::ParamSpec] {
+    fn params(&self) -> &[crate::ParamSpec] {
         &[]
     }
     /// Prepares (factors) the fit for a landmark set and kind of target.

@@ -69,6 +69,67 @@ impl Params {
         }
     }
 
+    /// A declared number (or whole number): the value set, checked against
+    /// `spec`, or else `spec`'s own default, so a plugin states its default
+    /// once, in the declaration.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] when the value set is outside the declaration, or
+    /// the declaration's default is not a number (use
+    /// [`Params::get_derived`] for a default worked out from the problem).
+    pub fn get_number(&self, owner: &str, spec: &ParamSpec) -> Result<f64> {
+        match (self.get_derived(owner, spec)?, spec.default) {
+            (Some(x), _) => Ok(x),
+            (None, ParamDefault::Number(x)) => Ok(x),
+            (None, other) => Err(Error::invalid(owner, format!("parameter `{}` has no number default ({other})", spec.name), "declare a number default, or read it with get_derived")),
+        }
+    }
+
+    /// A declared number whose default is worked out from the problem: the
+    /// value set (checked against `spec`), `None` when unset and the default
+    /// is derived, the declared number otherwise.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] when the value set is outside the declaration.
+    pub fn get_derived(&self, owner: &str, spec: &ParamSpec) -> Result<Option<f64>> {
+        match self.0.get(spec.name) {
+            Some(v @ ParamValue::Number(x)) => spec.check(owner, v).map(|()| Some(*x)),
+            Some(other) => spec.check(owner, other).map(|()| None),
+            None => Ok(match spec.default {
+                ParamDefault::Number(x) => Some(x),
+                _ => None,
+            }),
+        }
+    }
+
+    /// A declared flag: the value set, or `spec`'s default.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] when the value set is not a flag, or the
+    /// declaration's default is not one.
+    pub fn get_flag(&self, owner: &str, spec: &ParamSpec) -> Result<bool> {
+        match (self.0.get(spec.name), spec.default) {
+            (Some(v @ ParamValue::Bool(b)), _) => spec.check(owner, v).map(|()| *b),
+            (Some(other), _) => spec.check(owner, other).map(|()| false),
+            (None, ParamDefault::Flag(b)) => Ok(b),
+            (None, other) => Err(Error::invalid(owner, format!("parameter `{}` has no flag default ({other})", spec.name), "declare a flag default")),
+        }
+    }
+
+    /// A declared text or choice: the value set, or `spec`'s default.
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] when the value set is not text, not one of the
+    /// choices, or the declaration's default is not text.
+    pub fn get_text<'a>(&'a self, owner: &str, spec: &ParamSpec) -> Result<&'a str> {
+        match (self.0.get(spec.name), spec.default) {
+            (Some(v @ ParamValue::Text(t)), _) => spec.check(owner, v).map(|()| t.as_str()),
+            (Some(other), _) => spec.check(owner, other).map(|()| ""),
+            (None, ParamDefault::Text(t)) => Ok(t),
+            (None, other) => Err(Error::invalid(owner, format!("parameter `{}` has no text default ({other})", spec.name), "declare a text default")),
+        }
+    }
+
     /// Rejects parameters not in `known` (catches typos such as `aplha`).
     ///
     /// # Errors
@@ -312,5 +373,34 @@ mod tests {
         assert!(e.contains("takes no parameters"), "{e}");
         assert_eq!(nearest("aplha", ["alpha", "beta"]), Some("alpha"));
         assert_eq!(nearest("gamma", ["alpha", "beta"]), None);
+    }
+
+    #[test]
+    fn values_come_from_the_job_or_else_from_the_declaration_only() {
+        let none = Params::new();
+        assert_eq!(none.get_number("deform.x", &SPECS[0]).unwrap(), 0.4);
+        assert_eq!(none.get_number("deform.x", &SPECS[1]).unwrap(), 1.0);
+        assert!(none.get_flag("deform.x", &SPECS[2]).unwrap());
+        assert_eq!(none.get_text("deform.x", &SPECS[3]).unwrap(), "cotangent");
+        let set = Params::new()
+            .with("falloff", ParamValue::Number(2.5))
+            .with("refine", ParamValue::Number(7.0))
+            .with("transforms", ParamValue::Bool(false))
+            .with("laplacian", ParamValue::Text("uniform".into()));
+        assert_eq!(set.get_number("deform.x", &SPECS[0]).unwrap(), 2.5);
+        assert_eq!(set.get_number("deform.x", &SPECS[1]).unwrap(), 7.0);
+        assert!(!set.get_flag("deform.x", &SPECS[2]).unwrap());
+        assert_eq!(set.get_text("deform.x", &SPECS[3]).unwrap(), "uniform");
+        // A value outside its declaration is refused where it is read, too.
+        let bad = Params::new().with("falloff", ParamValue::Number(-1.0)).with("laplacian", ParamValue::Text("cot".into()));
+        assert!(bad.get_number("deform.x", &SPECS[0]).unwrap_err().to_string().contains("0 to 1000000"));
+        assert!(bad.get_text("deform.x", &SPECS[3]).unwrap_err().to_string().contains("cotangent | uniform"));
+        assert!(Params::new().with("transforms", ParamValue::Number(1.0)).get_flag("deform.x", &SPECS[2]).is_err());
+        // A derived default is no number until the plugin works it out.
+        let derived = ParamSpec::number("spread", 0.0, 0.0, 1.0, "spread");
+        let derived = ParamSpec { default: ParamDefault::Derived("from the face size"), ..derived };
+        assert_eq!(none.get_derived("x", &derived).unwrap(), None);
+        assert!(none.get_number("x", &derived).is_err());
+        assert_eq!(Params::new().with("spread", ParamValue::Number(0.5)).get_derived("x", &derived).unwrap(), Some(0.5));
     }
 }

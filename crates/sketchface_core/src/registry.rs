@@ -37,7 +37,7 @@ pub struct Listed {
     pub kind: &'static str,
     pub id: String,
     pub description: String,
-    pub params: &'static [ParamSpec],
+    pub params: Vec<ParamSpec>,
 }
 
 impl Listed {
@@ -55,7 +55,7 @@ impl Listed {
 pub fn parameters_markdown(listed: &[Listed]) -> String {
     let mut out = String::from("| plugin | parameter | takes | default | what it does |\n|---|---|---|---|---|\n");
     for l in listed {
-        for p in l.params {
+        for p in &l.params {
             out.push_str(&format!(
                 "| `{}` | `{}` | {} | {} | {} |\n",
                 l.id,
@@ -193,8 +193,8 @@ impl Registry {
     /// declares.
     pub fn listing(&self) -> Vec<Listed> {
         let mut out = Vec::new();
-        let mut add = |kind: &'static str, id: &str, description: &str, params: &'static [ParamSpec]| {
-            out.push(Listed { kind, id: id.to_owned(), description: description.to_owned(), params });
+        let mut add = |kind: &'static str, id: &str, description: &str, params: &[ParamSpec]| {
+            out.push(Listed { kind, id: id.to_owned(), description: description.to_owned(), params: params.to_vec() });
         };
         for io in self.mesh_io.values() {
             add("mesh io", io.id(), io.description(), &[]);

@@ -57,12 +57,12 @@ impl Step {
     ///
     /// # Errors
     /// [`Error::UnknownPlugin`] when the job names one not registered.
-    pub fn declared(self, job: &Job, registry: &Registry) -> Result<&'static [ParamSpec]> {
+    pub fn declared(self, job: &Job, registry: &Registry) -> Result<Vec<ParamSpec>> {
         let id = self.id(job);
         Ok(match self {
-            Step::Strategy => registry.correspondence(id)?.params(),
-            Step::Fit => registry.fit(id)?.params(),
-            Step::Deformer => registry.deformer(id)?.params(),
+            Step::Strategy => registry.correspondence(id)?.params().to_vec(),
+            Step::Fit => registry.fit(id)?.params().to_vec(),
+            Step::Deformer => registry.deformer(id)?.params().to_vec(),
         })
     }
 }
@@ -109,7 +109,7 @@ impl Overrides {
             let id = step.id(job).to_owned();
             let p = step.params_mut(job);
             *p = p.clone().with(name, ParamValue::Number(*value));
-            p.validate(&id, declared).map_err(|e| match e {
+            p.validate(&id, &declared).map_err(|e| match e {
                 Error::Invalid { context, message, fix } => Error::invalid("live parameters", format!("{context}: {message}"), fix),
                 other => other,
             })?;

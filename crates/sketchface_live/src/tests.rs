@@ -440,8 +440,9 @@ fn watch_survives_renames_deletions_and_a_rig_replaced_mid_run() {
     assert_eq!(live.status()[0].error, None);
 }
 
-/// A studio's strategy, counting its searches (what `fast` finds).
-struct Studio(Arc<std::sync::atomic::AtomicUsize>);
+/// A studio's strategy, counting its searches: the `correspond.fast` of
+/// the registry it was registered in, counted.
+struct Studio(Arc<std::sync::atomic::AtomicUsize>, Arc<dyn sketchface_core::CorrespondenceStrategy>);
 
 impl sketchface_core::CorrespondenceStrategy for Studio {
     fn id(&self) -> &'static str {
@@ -453,13 +454,13 @@ impl sketchface_core::CorrespondenceStrategy for Studio {
     }
 
     /// It takes what `correspond.fast`, which it runs, takes.
-    fn params(&self) -> &'static [sketchface_core::ParamSpec] {
-        sketchface::App::default().registry().correspondence("correspond.fast").map_or(&[], |s| s.params())
+    fn params(&self) -> &[sketchface_core::ParamSpec] {
+        self.1.params()
     }
 
     fn correspond(&self, problem: &sketchface_core::CorrespondenceProblem<'_>) -> Result<sketchface_core::Correspondence> {
         self.0.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-        sketchface::App::default().registry().correspondence("correspond.fast")?.correspond(problem)
+        self.1.correspond(problem)
     }
 }
 
@@ -475,7 +476,8 @@ fn a_plugin_added_to_the_app_reaches_the_live_jobs() {
     let count = Arc::new(std::sync::atomic::AtomicUsize::new(0));
     let counted = Arc::clone(&count);
     let app = sketchface::App::default().add_plugin(move |r: &mut sketchface_core::Registry| {
-        r.register_correspondence(Arc::new(Studio(Arc::clone(&counted))));
+        let fast = r.correspondence("correspond.fast").unwrap();
+        r.register_correspondence(Arc::new(Studio(Arc::clone(&counted), fast)));
     });
     let done = |e: &LiveEvent| matches!(e, LiveEvent::Finished { .. } | LiveEvent::Failed { .. });
     let (tx, rx) = mpsc::channel();

@@ -159,7 +159,7 @@ pub fn definitions_with(registry: &sketchface_core::Registry) -> String {
     out.push_str("\n// Plugins a job names, and their parameters:\n//   strategy: #{ id: \"correspond.refine\", rounds: 30 }\n//   fit: #{ alpha: 0.1, prior: \"animator\" }\n//   deformer: #{ id: \"deform.lse\", falloff: 0.4, reach: 8 }\n");
     for l in registry.listing().iter().filter(|l| matches!(l.kind, "correspondence" | "fit" | "deformer")) {
         out.push_str(&format!("//\n// {} `{}`: {}\n", l.kind, l.id, l.description));
-        for p in l.params {
+        for p in &l.params {
             out.push_str(&format!("//   {}: {}; default {}. {}\n", p.name, p.range_text(), p.default, p.doc));
         }
     }

@@ -489,7 +489,7 @@ fn choose(
     default: &str,
     spec: Option<&PluginSpec>,
     aliases: Params,
-    declared: &dyn Fn(&str) -> Result<&'static [sketchface_core::ParamSpec]>,
+    declared: &dyn Fn(&str) -> Result<Vec<sketchface_core::ParamSpec>>,
 ) -> Result<(String, Params)> {
     let id = match spec.and_then(|s| s.id.as_deref()) {
         Some(named) if declared(named).is_ok() || named.starts_with(prefix) => named.to_owned(),
@@ -501,7 +501,7 @@ fn choose(
     if let Some(s) = spec {
         params.0.extend(s.params.0.clone());
     }
-    params.validate(&id, specs).map_err(|e| match e {
+    params.validate(&id, &specs).map_err(|e| match e {
         Error::Invalid { context, message, fix } => Error::invalid(ctx, format!("`{key}` ({context}): {message}"), fix),
         other => other,
     })?;
@@ -605,9 +605,9 @@ pub fn build_job_from_parts(
     if let Some(l) = &spec.laplacian {
         deformer_params = deformer_params.with("laplacian", ParamValue::Text(l.clone()));
     }
-    let lookup_strategy = |id: &str| registry.correspondence(id).map(|s| s.params());
-    let lookup_fit = |id: &str| registry.fit(id).map(|f| f.params());
-    let lookup_deformer = |id: &str| registry.deformer(id).map(|d| d.params());
+    let lookup_strategy = |id: &str| registry.correspondence(id).map(|s| s.params().to_vec());
+    let lookup_fit = |id: &str| registry.fit(id).map(|f| f.params().to_vec());
+    let lookup_deformer = |id: &str| registry.deformer(id).map(|d| d.params().to_vec());
     let (id, p) = choose(&ctx, "strategy", "correspond.", &job.strategy, spec.strategy.as_ref(), strategy_params, &lookup_strategy)?;
     (job.strategy, job.strategy_params) = (id, p);
     // Shapes F1 may not use are held at 0 (bounds 0..0): those the

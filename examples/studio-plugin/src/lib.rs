@@ -11,7 +11,7 @@
 //! [`app`] is sketchface's shipped plugins with these two added; the binary
 //! `studio-sketchface` runs every command on it.
 
-use std::sync::{Arc, LazyLock};
+use std::sync::Arc;
 
 use sketchface::core::{
     Correspondence, CorrespondenceProblem, CorrespondenceStrategy, DeformResult, DeformSetup, Deformer, Error, ParamDefault, ParamSpec,
@@ -19,8 +19,12 @@ use sketchface::core::{
 };
 
 /// Registers `studio.smooth` and `studio.even`.
+/// `studio.smooth` delegates to the `deform.lse` of the registry it is
+/// registered in (a studio that replaced it gets its own), so register
+/// sketchface's shipped plugins first ([`sketchface::App::default`] does).
 pub fn plugin(registry: &mut Registry) {
-    registry.register_deformer(Arc::new(Smooth));
+    let smooth = Smooth::over(registry);
+    registry.register_deformer(Arc::new(smooth));
     registry.register_correspondence(Arc::new(Even));
 }
 
@@ -30,20 +34,30 @@ pub fn app() -> sketchface::App {
 }
 
 /// F2, then the correction smoothed.
-pub struct Smooth;
+pub struct Smooth {
+    /// The registry's `deform.lse`, found when registered; `None` when that
+    /// registry had none (preparing then says so).
+    lse: Option<Arc<dyn Deformer>>,
+    /// Its own two parameters, then `deform.lse`'s, which it passes on. Jobs
+    /// set them as `deformer: #{ id: "studio.smooth", passes: 3, falloff: 0.6 }`.
+    params: Vec<ParamSpec>,
+}
 
-/// `studio.smooth`'s parameters: its own two, then `deform.lse`'s, which it
-/// passes on. Jobs set them as `deformer: #{ id: "studio.smooth", passes: 3, falloff: 0.6 }`.
-static SMOOTH_PARAMS: LazyLock<Vec<ParamSpec>> = LazyLock::new(|| {
-    let mut params = vec![
-        ParamSpec::integer("passes", ParamDefault::Number(2.0), 0, 100, "smoothing passes over F2's correction"),
-        ParamSpec::number("strength", 0.5, 1e-3, 1.0, "how far each pass moves a vertex toward its neighbours' mean"),
-    ];
-    if let Ok(lse) = sketchface::App::default().registry().deformer("deform.lse") {
-        params.extend_from_slice(lse.params());
+/// `studio.smooth`'s own parameters.
+static PASSES: ParamSpec = ParamSpec::integer("passes", ParamDefault::Number(2.0), 0, 100, "smoothing passes over F2's correction");
+static STRENGTH: ParamSpec = ParamSpec::number("strength", 0.5, 1e-3, 1.0, "how far each pass moves a vertex toward its neighbours' mean");
+
+impl Smooth {
+    /// `studio.smooth` over `registry`'s `deform.lse`.
+    pub fn over(registry: &Registry) -> Self {
+        let lse = registry.deformer("deform.lse").ok();
+        let mut params = vec![PASSES, STRENGTH];
+        if let Some(lse) = &lse {
+            params.extend_from_slice(lse.params());
+        }
+        Self { lse, params }
     }
-    params
-});
+}
 
 struct PreparedSmooth {
     inner: Box<dyn PreparedDeform>,
@@ -67,22 +81,28 @@ impl Deformer for Smooth {
         "the studio's F2: deform.lse, then `passes` (2) passes smoothing its correction by `strength` (0.5), landmarks and the ROI's rim held"
     }
 
-    fn params(&self) -> &'static [ParamSpec] {
-        &SMOOTH_PARAMS
+    fn params(&self) -> &[ParamSpec] {
+        &self.params
     }
 
     fn prepare(&self, setup: &DeformSetup<'_>) -> Result<Box<dyn PreparedDeform>> {
         setup.params.validate(self.id(), self.params())?;
-        let passes = setup.params.number("studio.smooth", "passes", 2.0)?;
-        let strength = setup.params.number("studio.smooth", "strength", 0.5)?;
+        let passes = setup.params.get_number(self.id(), &PASSES)?;
+        let strength = setup.params.get_number(self.id(), &STRENGTH)?;
         // F2's own parameters are passed on; ours are not its.
         let mut lse_params = sketchface::core::Params::default();
         for (k, v) in &setup.params.0 {
-            if k != "passes" && k != "strength" {
+            if k != PASSES.name && k != STRENGTH.name {
                 lse_params = lse_params.with(k, v.clone());
             }
         }
-        let lse = sketchface::App::default().registry().deformer("deform.lse")?;
+        let Some(lse) = &self.lse else {
+            return Err(Error::invalid(
+                self.id(),
+                "its registry has no `deform.lse` to delegate to",
+                "register sketchface's shipped plugins before the studio's (sketchface::App::default().add_plugin(studio_plugin::plugin))",
+            ));
+        };
         let inner = lse.prepare(&DeformSetup { rig: setup.rig, constrained: setup.constrained, roi: setup.roi, params: &lse_params })?;
         let rig = setup.rig;
         let n = rig.vertex_count();

@@ -64,6 +64,55 @@ fn the_smoothing_deformer_keeps_the_landmarks_and_bends_the_correction_less() {
     assert!(b < 0.8 * a, "smoothing did not smooth: {b} against F2's {a}");
 }
 
+/// The `deform.lse` of a registry, counted each time it is prepared.
+struct CountedLse(Arc<dyn sketchface::core::Deformer>, Arc<std::sync::atomic::AtomicUsize>);
+
+impl sketchface::core::Deformer for CountedLse {
+    fn id(&self) -> &'static str {
+        "deform.lse"
+    }
+    fn description(&self) -> &'static str {
+        "deform.lse, counted (test)"
+    }
+    fn params(&self) -> &[sketchface::core::ParamSpec] {
+        self.0.params()
+    }
+    fn prepare(&self, setup: &sketchface::core::DeformSetup<'_>) -> sketchface::core::Result<Box<dyn sketchface::core::PreparedDeform>> {
+        self.1.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        self.0.prepare(setup)
+    }
+}
+
+/// `studio.smooth` runs the `deform.lse` of the registry it was registered
+/// in (a studio's replacement, when there is one), and a registry without
+/// one gets an error saying so, not a default App's.
+#[test]
+fn the_smoothing_deformer_delegates_to_its_own_registrys_lse() {
+    let count = Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let counted = Arc::clone(&count);
+    let app = sketchface::App::default()
+        .add_plugin(move |r: &mut sketchface::core::Registry| {
+            let lse = r.deformer("deform.lse").unwrap();
+            r.register_deformer(Arc::new(CountedLse(lse, Arc::clone(&counted))));
+        })
+        .add_plugin(studio_plugin::plugin);
+    let rig = Arc::new(sketchface::builtin_rig().unwrap());
+    let mut job = sketchface_pipeline::demo::demo_job(Arc::clone(&rig), sketchface::builtin_camera());
+    job.deformer = "studio.smooth".into();
+    app.session().run(&job, &NoProgress).unwrap();
+    assert!(count.load(std::sync::atomic::Ordering::SeqCst) > 0, "studio.smooth did not run its registry's deform.lse");
+    // A registry with the studio's plugins only.
+    let mut bare = sketchface::core::Registry::new();
+    studio_plugin::plugin(&mut bare);
+    let smooth = bare.deformer("studio.smooth").unwrap();
+    let params = sketchface::core::Params::new();
+    let constrained = [0u32];
+    let setup = sketchface::core::DeformSetup { rig: &rig, constrained: &constrained, roi: None, params: &params };
+    let Err(e) = smooth.prepare(&setup) else { panic!("prepared without a deform.lse") };
+    let e = e.to_string();
+    assert!(e.contains("no `deform.lse`") && e.contains("shipped plugins"), "{e}");
+}
+
 /// A fit that puts every landmark on its target (the strategy's own
 /// arithmetic is what is checked).
 struct Exact(usize);
