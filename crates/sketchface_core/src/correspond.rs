@@ -74,10 +74,13 @@ pub trait LandmarkFit: Send + Sync {
         None
     }
 
-    /// Factorisations of [`LinearFit::h`]'s free blocks shared by every
-    /// search against this fit (and, in the pipeline, across runs): the
-    /// exact re-scoring of out-of-box candidates reuses them.
-    fn factor_cache(&self) -> Option<std::sync::Arc<std::sync::Mutex<crate::box_qp::FactorCache>>> {
+    /// A cache of the search's solver state (factorisations of
+    /// [`LinearFit::h`]'s free blocks) shared by every search against this
+    /// fit (and, in the pipeline, across runs): the exact re-scoring of
+    /// out-of-box candidates reuses them. Its type is the solver's
+    /// (`sketchface_geometry::box_qp::SharedFactorCache` for the fast
+    /// search, which ignores any other): the core names no solver.
+    fn factor_cache(&self) -> Option<std::sync::Arc<dyn std::any::Any + Send + Sync>> {
         None
     }
 

@@ -17,7 +17,6 @@
 pub use nalgebra;
 
 pub mod atomic;
-pub mod box_qp;
 pub mod camera;
 pub mod correspond;
 pub mod deform;

@@ -6,6 +6,7 @@
 //! Plugins never depend on each other; what two deformers share lives here.
 
 pub mod arap;
+pub mod box_qp;
 pub mod chain;
 pub mod fold_repair;
 pub mod laplacian;

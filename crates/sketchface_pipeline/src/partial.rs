@@ -2,7 +2,7 @@
 //! only the outer half of a brow) constrains the part of the chain it
 //! covers; the rest follows F1, or stays where it is seen.
 
-use sketchface_core::box_qp::solve_box_qp;
+use sketchface_geometry::box_qp::solve_box_qp;
 use sketchface_core::{Error, Fit, FitSetup, FitTargets, LandmarkSet, Result, ScreenPlane, Vec2, Vec3};
 
 use crate::{Job, RegionJob};

@@ -3,7 +3,7 @@
 use std::sync::{Arc, Mutex};
 
 use nalgebra::DVector;
-use sketchface_core::box_qp::FactorCache;
+use sketchface_geometry::box_qp::FactorCache;
 use sketchface_core::{LandmarkFit, LinearFit, PreparedFit, Result, Vec3};
 
 /// The joint F1, seen from one region: its targets vary, the others' stay.
@@ -50,8 +50,8 @@ impl LandmarkFit for RegionFit<'_> {
         Ok(self.joint.landmark_positions(&w)[self.offset..self.offset + self.count].to_vec())
     }
 
-    fn factor_cache(&self) -> Option<Arc<Mutex<FactorCache>>> {
-        self.lin.is_some().then(|| self.factors.clone())
+    fn factor_cache(&self) -> Option<Arc<dyn std::any::Any + Send + Sync>> {
+        self.lin.is_some().then(|| Arc::clone(&self.factors) as Arc<dyn std::any::Any + Send + Sync>)
     }
 
     fn linear(&self) -> Option<LinearFit> {

@@ -14,7 +14,7 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use sketchface_core::box_qp::FactorCache;
+use sketchface_geometry::box_qp::FactorCache;
 use sketchface_core::{
     Camera, Correspondence, CorrespondenceProblem, CorrespondenceStrategy, DeformSetup, Error, Fit, FitSetup, FitTargets, LandmarkSet,
     LiftedStroke, LinearFit, Params, PreparedDeform, PreparedFit, Progress, Registry, Result, Rig, ScreenPlane, Stroke, Vec2, Vec3,

@@ -11,7 +11,7 @@
 //! does not apply: F1 moves the whole mesh through the blendshapes.
 
 /// The exact box-constrained solver (shared with the correspondence search).
-pub use sketchface_core::box_qp;
+pub use sketchface_geometry::box_qp;
 pub mod dmb;
 
 use std::sync::Arc;

@@ -104,10 +104,14 @@ fn reborrow<'b>(cache: &'b mut Option<&mut dyn FactorStore>) -> Option<&'b mut d
     }
 }
 
+/// A [`FactorCache`] shared between threads (and passed through
+/// `LandmarkFit::factor_cache`).
+pub type SharedFactorCache = std::sync::Mutex<FactorCache>;
+
 /// A [`FactorCache`] behind a mutex, as a [`FactorStore`]. A poisoned lock
 /// (a panic elsewhere while it was held) only costs the cache: the solve
 /// factors for itself.
-pub struct SharedFactors<'a>(pub &'a std::sync::Mutex<FactorCache>);
+pub struct SharedFactors<'a>(pub &'a SharedFactorCache);
 
 impl FactorStore for SharedFactors<'_> {
     fn fetch(&mut self, key: &[bool]) -> Option<Factor> {
@@ -473,7 +477,7 @@ mod tests {
 
     #[test]
     fn matvec_equals_nalgebras_product() {
-        let mut it = crate::testing::PseudoRandom::new(-1.0, 1.0, 5);
+        let mut it = sketchface_core::testing::PseudoRandom::new(-1.0, 1.0, 5);
         for (r, c) in [(1, 1), (3, 5), (57, 57), (240, 57), (57, 240), (7, 9)] {
             let a = DMatrix::from_fn(r, c, |_, _| it.next());
             let x = DVector::from_fn(c, |_, _| it.next());
@@ -487,7 +491,7 @@ mod tests {
     fn matvec_is_the_same_with_and_without_avx2() {
         // `matvec_into` takes the AVX2 build where the CPU has it; the
         // plain loop, inlined here, is built for the baseline target.
-        let mut it = crate::testing::PseudoRandom::new(-1.0, 1.0, 9);
+        let mut it = sketchface_core::testing::PseudoRandom::new(-1.0, 1.0, 9);
         for (r, c) in [(1, 1), (3, 5), (57, 57), (240, 57), (57, 240), (7, 9), (61, 13)] {
             let a = DMatrix::from_fn(r, c, |_, _| it.next() * 1e3);
             let x: Vec<f64> = (0..c).map(|_| it.next()).collect();
@@ -503,7 +507,7 @@ mod tests {
         // Deterministic pseudo-random SPD problems of size 3; the exact answer
         // is the best of all 27 active-set patterns that satisfy the KKT
         // conditions.
-        let mut values = crate::testing::PseudoRandom::new(-1.0, 1.0, 12345);
+        let mut values = sketchface_core::testing::PseudoRandom::new(-1.0, 1.0, 12345);
         let mut rnd = || values.next();
         for _ in 0..200 {
             let a = DMatrix::from_fn(5, 3, |_, _| rnd());
@@ -537,7 +541,7 @@ mod tests {
         // correlated deltas), from cold and warm starts: the safeguarded
         // iteration always reaches the KKT point by itself (never the
         // primal fallback) and agrees with the primal method.
-        let mut values = crate::testing::PseudoRandom::new(-1.0, 1.0, 4242);
+        let mut values = sketchface_core::testing::PseudoRandom::new(-1.0, 1.0, 4242);
         let mut rnd = || values.next();
         let n = 57;
         let base = DMatrix::from_fn(90, 6, |_, _| rnd());
@@ -560,7 +564,7 @@ mod tests {
 
     #[test]
     fn cached_factors_give_the_same_solutions() {
-        let mut values = crate::testing::PseudoRandom::new(-1.0, 1.0, 777);
+        let mut values = sketchface_core::testing::PseudoRandom::new(-1.0, 1.0, 777);
         let mut rnd = || values.next();
         let n = 12;
         let a = DMatrix::from_fn(20, n, |_, _| rnd());

@@ -3,7 +3,7 @@
 //! monitor's sizes: the viewport's width and half of it, one sample a
 //! pixel, 40 renders each taking turns; prints the median and fastest.
 //!
-//! `cargo run --release -p sketchface_tools --example render_time [JOB.rhai] [WIDTH]`
+//! `cargo run --release -p sketchface_tools --example monitor_render_time [JOB.rhai] [WIDTH]`
 //! (WIDTH: the full size, default 800).
 use std::path::PathBuf;
 use std::sync::Arc;
