@@ -184,7 +184,11 @@ fn the_crates_table_labels_each_crate_with_its_layer() {
     let at = placement(&layers, &g);
     for (name, (i, _)) in &at {
         let label = labels.get(name).unwrap_or_else(|| panic!("{name}: no row in ARCHITECTURE.md's crates table"));
-        assert_eq!(label, &layers[*i].name, "{name}: labelled `{label}` in the crates table, in layer `{}` in the layer table", layers[*i].name);
+        assert_eq!(
+            label, &layers[*i].name,
+            "{name}: labelled `{label}` in the crates table, in layer `{}` in the layer table",
+            layers[*i].name
+        );
     }
 }
 

@@ -249,7 +249,8 @@ fn demo_writes_every_output_and_the_result_glb_validates() {
     let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
     assert!(info["shapes"].as_array().unwrap().iter().any(|s| s["name"] == "sketch"));
     // The strokes it wrote read back as the job's five regions.
-    let strokes = sketchface::App::default().registry().clone().sketch_source("sketch.svg").unwrap().read(&out.join("strokes.svg")).unwrap();
+    let strokes =
+        sketchface::App::default().registry().clone().sketch_source("sketch.svg").unwrap().read(&out.join("strokes.svg")).unwrap();
     assert_eq!(strokes.len(), 5);
 }
 

@@ -209,8 +209,13 @@ fn ict_lip(rig: &Rig, dir: &std::path::Path) -> LandmarkSet {
 fn ict_outer_lip_fast_matches_exhaustive_and_is_much_faster() {
     let Some(dir) = support::ict_dir() else { return };
     let opts = sketchface::core::RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
-    let rig = sketchface::load_rig(&sketchface::App::default().registry().clone(), dir.to_str().unwrap(), &opts, &sketchface::core::progress::NoProgress)
-        .unwrap();
+    let rig = sketchface::load_rig(
+        &sketchface::App::default().registry().clone(),
+        dir.to_str().unwrap(),
+        &opts,
+        &sketchface::core::progress::NoProgress,
+    )
+    .unwrap();
     let set = ict_lip(&rig, &dir);
     assert!((30..100).contains(&set.vertices.len()), "{} chain vertices", set.vertices.len());
     let mut w = vec![0.0; rig.shapes.len()];

@@ -232,7 +232,8 @@ fn partial_strokes_constrain_the_part_they_cover() {
         strokes[k].2 = false;
         let marked = region_text.replace(" }", ", partial: true }");
         let (job, r) = run_edited("ict-surprised", &strokes, &[(region_text, &marked), (default.0, rest)]);
-        let (cover, left, note) = sketchface_pipeline::partial::covered(&job, &sketchface_deform_dmb::DmbFit, &job.regions[k]).unwrap();
+        let (cover, left, note) =
+            sketchface_pipeline::partial::covered(&mut Default::default(), &job, &sketchface_deform_dmb::DmbFit, &job.regions[k]).unwrap();
         eprintln!(
             "{what}: {note}; corners {:?} of {}",
             job.regions[k].chain.corners.iter().map(|c| job.regions[k].chain.vertices.iter().position(|x| x == c)).collect::<Vec<_>>(),

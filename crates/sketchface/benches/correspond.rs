@@ -17,7 +17,8 @@ fn bench(c: &mut Criterion) {
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ict-facekit"));
     let opts = RigReadOptions { neutral: Some("generic_neutral_mesh.obj".into()), ..Default::default() };
-    let Ok(rig) = sketchface::load_rig(&sketchface::App::default().registry().clone(), dir.to_str().unwrap_or(""), &opts, &NoProgress) else {
+    let Ok(rig) = sketchface::load_rig(&sketchface::App::default().registry().clone(), dir.to_str().unwrap_or(""), &opts, &NoProgress)
+    else {
         eprintln!("ICT-FaceKit not found: set SKETCHFACE_ICT_DIR");
         return;
     };

@@ -59,7 +59,6 @@ impl Plugin for DefaultPlugins {
     }
 }
 
-
 /// Loads a rig: `builtin` (or another rig built in code, `toon`), a folder of OBJ files, an `.obj`, `.gltf` or
 /// `.glb` file, through whichever registered mesh IO handles it.
 ///

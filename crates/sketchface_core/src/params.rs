@@ -81,7 +81,11 @@ impl Params {
         match (self.get_derived(owner, spec)?, spec.default) {
             (Some(x), _) => Ok(x),
             (None, ParamDefault::Number(x)) => Ok(x),
-            (None, other) => Err(Error::invalid(owner, format!("parameter `{}` has no number default ({other})", spec.name), "declare a number default, or read it with get_derived")),
+            (None, other) => Err(Error::invalid(
+                owner,
+                format!("parameter `{}` has no number default ({other})", spec.name),
+                "declare a number default, or read it with get_derived",
+            )),
         }
     }
 
@@ -112,7 +116,9 @@ impl Params {
             (Some(v @ ParamValue::Bool(b)), _) => spec.check(owner, v).map(|()| *b),
             (Some(other), _) => spec.check(owner, other).map(|()| false),
             (None, ParamDefault::Flag(b)) => Ok(b),
-            (None, other) => Err(Error::invalid(owner, format!("parameter `{}` has no flag default ({other})", spec.name), "declare a flag default")),
+            (None, other) => {
+                Err(Error::invalid(owner, format!("parameter `{}` has no flag default ({other})", spec.name), "declare a flag default"))
+            }
         }
     }
 
@@ -126,7 +132,9 @@ impl Params {
             (Some(v @ ParamValue::Text(t)), _) => spec.check(owner, v).map(|()| t.as_str()),
             (Some(other), _) => spec.check(owner, other).map(|()| ""),
             (None, ParamDefault::Text(t)) => Ok(t),
-            (None, other) => Err(Error::invalid(owner, format!("parameter `{}` has no text default ({other})", spec.name), "declare a text default")),
+            (None, other) => {
+                Err(Error::invalid(owner, format!("parameter `{}` has no text default ({other})", spec.name), "declare a text default"))
+            }
         }
     }
 

@@ -5,13 +5,11 @@
 
 use std::sync::{Arc as Shared, Mutex};
 
-
 use nalgebra::{DMatrix, DVector};
-use sketchface_geometry::box_qp::matvec;
 use sketchface_core::{Error, LinearFit, Result, Vec3};
+use sketchface_geometry::box_qp::matvec;
 
 use crate::energy::bend;
-
 
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Eval {
@@ -236,7 +234,14 @@ pub(crate) fn region_derived(d: &DMatrix<f64>) -> Option<Shared<RegionDerived>> 
 /// `3 m n`), at weights `w`: with `y = r - D w`, `||y||^2 = R(w)`,
 /// `y^T r = ||r||^2 - c^T w`, `D^T y = c - H_r w`. Returns the bound and
 /// `H_r w`.
-pub(crate) fn region_dual_bound(q: &RegionDerived, c: &DVector<f64>, rr: f64, lower: &[f64], upper: &[f64], w: &DVector<f64>) -> (f64, DVector<f64>) {
+pub(crate) fn region_dual_bound(
+    q: &RegionDerived,
+    c: &DVector<f64>,
+    rr: f64,
+    lower: &[f64],
+    upper: &[f64],
+    w: &DVector<f64>,
+) -> (f64, DVector<f64>) {
     let hw = matvec(&q.hr, w);
     (dual_bound_at(c.as_slice(), hw.as_slice(), w.as_slice(), rr, lower, upper), hw)
 }

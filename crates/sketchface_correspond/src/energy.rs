@@ -1,10 +1,7 @@
 //! The score, eq. 2: squared distances plus `beta` times the bend
 //! differences.
 
-
-
 use sketchface_core::Vec3;
-
 
 /// The local bend `theta_i` at every landmark (0 at an open chain's ends).
 pub fn bend(points: &[Vec3], closed: bool) -> Vec<f64> {

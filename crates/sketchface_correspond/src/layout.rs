@@ -1,12 +1,9 @@
 //! The search space: [`Layout`] (a region's anchors, the arcs between
 //! them, the stroke's arc lengths) and the [`Candidate`] placements.
 
-
-
 use sketchface_core::{CorrespondenceProblem, Error, LandmarkSet, Result, Vec3};
 
 use crate::settings::Spacing;
-
 
 /// One placement of the anchors.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]

@@ -7,14 +7,16 @@ use std::sync::Arc as Shared;
 use rustc_hash::FxHashMap as HashMap;
 
 use nalgebra::{DMatrix, DVector};
-use sketchface_geometry::box_qp::matvec;
 use sketchface_core::{CorrespondenceProblem, Error, LinearFit, Result, Vec3};
+use sketchface_geometry::box_qp::matvec;
 
-use crate::bounds::{Eval, Fitted, Outside, RegionDerived, bounded_fit, gap_lower_bound, neighbour_root_bounds, region_bound, region_bounds_batch, region_derived};
+use crate::bounds::{
+    Eval, Fitted, Outside, RegionDerived, bounded_fit, gap_lower_bound, neighbour_root_bounds, region_bound, region_bounds_batch,
+    region_derived,
+};
 use crate::energy::{energy, energy_with, point_of};
 use crate::layout::{Candidate, Layout};
 use crate::settings::Settings;
-
 
 /// How the fast search re-scores the candidates whose weights leave the
 /// box (the levers of its exact fits, for measuring them; the plugin uses

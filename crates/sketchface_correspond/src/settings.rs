@@ -1,12 +1,9 @@
 //! The strategies' shared parameters (`beta`, `spacing`, the fast search's
 //! `stride` and `seeds`), declared once, and [`Settings`] read from them.
 
-
-
 use sketchface_core::{CorrespondenceProblem, Error, ParamDefault, ParamSpec, Params, Result};
 
 use crate::layout::Layout;
-
 
 /// How landmarks between anchors are spaced.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -78,7 +75,6 @@ impl Settings {
         Ok(Self { beta, spacing })
     }
 }
-
 
 /// The fast search's default number of seeds: 4. Measured (BENCHMARKS.md,
 /// issue 23): 8 and 4 seeds give the same answer on every example (their

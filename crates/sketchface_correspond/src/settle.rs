@@ -1,12 +1,9 @@
 //! After the search: each landmark settled where it meets its stroke
 //! ([`settle`], [`settle_spaced`]), bunched ones spread apart.
 
-
-
 use sketchface_core::{LiftedStroke, Vec3};
 
 use crate::layout::Layout;
-
 
 /// Where each landmark meets the stroke with the least motion: the point
 /// of `stroke` (pixels, the searched samples) nearest the landmark's

@@ -2,7 +2,10 @@ use sketchface_core::Vec2;
 
 use sketchface_core::Vec3;
 
-use crate::bounds::{Outside, box_residual_lower_bound, bounded_fit, gap_lower_bound, neighbour_root_bounds, region_bound, region_bounds_batch, region_derived};
+use crate::bounds::{
+    Outside, bounded_fit, box_residual_lower_bound, gap_lower_bound, neighbour_root_bounds, region_bound, region_bounds_batch,
+    region_derived,
+};
 use crate::energy::{bend_at, bend_difference, energy};
 use crate::layout::{sample_grid, segment_at, wrap};
 use crate::settle::{point_at_index, settle, settle_spaced};
@@ -70,10 +73,7 @@ fn the_gap_and_region_bounds_stay_under_the_exact_energy_and_meet_it_at_the_answ
                 let c2 = DMatrix::from_columns(&[o.c.clone(), o.c.clone()]);
                 let x = DMatrix::from_columns(&[clamped.clone(), clamped.clone()]);
                 let both = region_bounds_batch(&derived, &lin.lower, &lin.upper, &c2, &[o.rr, o.rr], x, iterations, accelerated);
-                assert!(
-                    both.iter().all(|x| (x - b).abs() <= 1e-9 * (1.0 + b)),
-                    "trial {trial} case {case}: batch {both:?} against {b}"
-                );
+                assert!(both.iter().all(|x| (x - b).abs() <= 1e-9 * (1.0 + b)), "trial {trial} case {case}: batch {both:?} against {b}");
                 region_useful += usize::from(iterations == 64 && b > 0.5 * position);
             }
             cases += 1;

@@ -238,6 +238,58 @@ pub fn lift(
     Ok(LiftedStroke { pixels: pixels.to_vec(), points, hit, closed })
 }
 
+/// A region's stroke lifted as the method lifts it: the region must be in
+/// view ([`check_visible`]); misses go onto the plane through its
+/// `landmarks` facing the camera ([`fallback_plane`]); a stroke none of
+/// whose points lies over the surface must be near the region on screen
+/// (within twice the landmarks' extent: raised brows above a fringe, a jaw
+/// dropped below the chin), else it is a mistake (a stroke in the image's
+/// corner). Returns the lifted stroke and a note when most or all of its
+/// points missed the surface.
+///
+/// # Errors
+/// [`Error::Invalid`] naming `region` when the camera does not see it, a
+/// point misses the plane too, or a stroke off the surface is far from it.
+pub fn lift_region(
+    region: &str,
+    surface: &Surface,
+    camera: &Camera,
+    pixels: &[Vec2],
+    closed: bool,
+    landmarks: &[Vec3],
+) -> Result<(LiftedStroke, Option<String>)> {
+    check_visible(region, camera, landmarks)?;
+    let lifted = lift(region, surface, camera, pixels, closed, Some(fallback_plane(camera, landmarks)))?;
+    let misses = lifted.hit.iter().filter(|&&h| !h).count();
+    if misses == lifted.hit.len() {
+        let seen: Vec<Vec2> = landmarks.iter().map(|q| camera.project(q).0).collect();
+        let (lo, hi) = seen.iter().fold((seen[0], seen[0]), |(lo, hi), q| (lo.inf(q), hi.sup(q)));
+        let reach = 2.0 * (hi - lo).norm().max(1.0);
+        let gap = pixels.iter().map(|q| (q - q.sup(&lo).inf(&hi)).norm()).fold(f64::INFINITY, f64::min);
+        if gap > reach {
+            return Err(Error::invalid(
+                format!("stroke for region `{region}`"),
+                format!(
+                    "none of its {} points lies over the face, and it is {gap:.0} px from the region's landmarks on screen",
+                    pixels.len()
+                ),
+                "draw the stroke over the face in the reference render (the job's camera and image size)",
+            ));
+        }
+        let note = format!(
+            "no point of the stroke lies over the lifting surface: its {misses} points are lifted onto the plane through the region's landmarks (facing the camera), and matched on the image"
+        );
+        return Ok((lifted, Some(note)));
+    }
+    let note = (2 * misses > lifted.hit.len()).then(|| {
+        format!(
+            "{misses} of {} stroke points miss the lifting surface: they are lifted onto the plane through the region's landmarks",
+            lifted.hit.len()
+        )
+    });
+    Ok((lifted, note))
+}
+
 /// Checks that the camera sees a region: its points are in front of the
 /// camera and project inside the image.
 ///

@@ -44,11 +44,16 @@ fn main() {
     let svg = std::fs::read_to_string(&strokes).expect("strokes");
     let (tx, rx) = mpsc::channel();
     let t_start = Instant::now();
-    let _live = Live::start(&sketchface::App::default(), vec![(dir.path().join("job.rhai"), dir.path().join("out"))], LiveOptions::default(), move |e| {
-        if let LiveEvent::Finished { .. } | LiveEvent::Failed { .. } = e {
-            let _ = tx.send((Instant::now(), e.clone()));
-        }
-    })
+    let _live = Live::start(
+        &sketchface::App::default(),
+        vec![(dir.path().join("job.rhai"), dir.path().join("out"))],
+        LiveOptions::default(),
+        move |e| {
+            if let LiveEvent::Finished { .. } | LiveEvent::Failed { .. } = e {
+                let _ = tx.send((Instant::now(), e.clone()));
+            }
+        },
+    )
     .expect("start");
     let wait = || rx.recv_timeout(Duration::from_secs(120)).expect("no run finished");
     let (t, e) = wait();

@@ -10,7 +10,6 @@ use sketchface_core::{Error, ParamSpec, ParamValue, Params, Progress, Registry, 
 use sketchface_pipeline::{Job, JobResult, Session};
 use sketchface_script::LoadedJob;
 
-
 /// A step of the method whose plugin takes parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]

@@ -15,8 +15,12 @@ use sketchface_monitor::Monitor;
 fn main() {
     let job = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/ict-surprised/job.rhai");
     let dir = tempfile::tempdir().expect("temporary folder");
-    let monitor =
-        Monitor::start(&sketchface::App::default(), vec![(job, dir.path().join("out"))], LiveOptions { write_outputs: false, ..Default::default() }).expect("start");
+    let monitor = Monitor::start(
+        &sketchface::App::default(),
+        vec![(job, dir.path().join("out"))],
+        LiveOptions { write_outputs: false, ..Default::default() },
+    )
+    .expect("start");
     let mut h = Harness::builder().with_size([1400.0, 860.0]).build_ui_state(|ui, m: &mut Monitor| m.ui(ui), monitor);
     let end = Instant::now() + Duration::from_secs(120);
     while h.state().status()[0].phase != Phase::Ready {

@@ -19,7 +19,9 @@ fn a_panicking_run_is_the_jobs_error_and_the_monitor_goes_on() {
     for f in ["job.rhai", "strokes.svg"] {
         std::fs::copy(src.join(f), dir.path().join(f)).unwrap();
     }
-    let monitor = Monitor::start(&sketchface::App::default(), vec![(dir.path().join("job.rhai"), dir.path().join("out"))], LiveOptions::default()).unwrap();
+    let monitor =
+        Monitor::start(&sketchface::App::default(), vec![(dir.path().join("job.rhai"), dir.path().join("out"))], LiveOptions::default())
+            .unwrap();
     let mut h = Harness::builder().with_size([1400.0, 900.0]).build_ui_state(|ui, m: &mut Monitor| m.ui(ui), monitor);
     let end = Instant::now() + Duration::from_secs(60);
     while h.state().status()[0].phase != Phase::Failed {

@@ -20,7 +20,9 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use serde::Serialize;
-use sketchface_core::{Camera, Error, LandmarkSet, Params, Progress, ProgressEvent, Registry, Result, Rig, Stroke, Vec3};
+use sketchface_core::{
+    Camera, CorrespondenceStrategy, Deformer, Error, Fit, LandmarkSet, Params, Progress, ProgressEvent, Registry, Result, Rig, Stroke, Vec3,
+};
 use sketchface_eval::{Distortion, RegionMetrics};
 use sketchface_lift::DepthMode;
 
@@ -193,6 +195,8 @@ pub struct Timings {
     pub lift_ms: f64,
     pub correspond_ms: f64,
     pub f1_ms: f64,
+    /// Settling the landmarks on their strokes after F1.
+    pub settle_ms: f64,
     pub f2_prepare_ms: f64,
     pub f2_solve_ms: f64,
     pub metrics_ms: f64,
@@ -356,101 +360,133 @@ impl Session {
         Ok(())
     }
 
-    /// Runs a job: lift, correspond (two passes, the other regions held),
-    /// F1, F2, metrics. Each stage is a function of `stages` with its
-    /// inputs and outputs named; what a warm edit reuses (the lifting BVH,
-    /// the search's F1 and its factors, F2's factorisation) lives in
-    /// [`stages::Caches`] under typed keys.
+    /// The job's three plugins, resolved once, and their parameters
+    /// checked against what each declares, before any work.
+    fn steps(&self, job: &Job) -> Result<Steps> {
+        let steps = Steps {
+            fit: self.registry.fit(&job.fit)?,
+            strategy: self.registry.correspondence(&job.strategy)?,
+            deformer: self.registry.deformer(&job.deformer)?,
+        };
+        job.f1_params.validate(steps.fit.id(), steps.fit.params())?;
+        job.strategy_params.validate(steps.strategy.id(), steps.strategy.params())?;
+        job.deformer_params.validate(steps.deformer.id(), steps.deformer.params())?;
+        Ok(steps)
+    }
+
+    /// How the regions' searches go: a preview's one region when the job
+    /// previews one and the held search was for these regions and chains,
+    /// else all at once (Jacobi) or in turn.
+    fn schedule<'j>(&self, job: &'j Job, regions: &[RegionJob]) -> stages::Schedule<'j> {
+        let held = job.preview_of.as_ref().and_then(|(region, held)| {
+            let same = regions.len() == job.regions.len()
+                && regions.iter().map(|r| (r.name.clone(), r.chain.vertices.len())).eq(held.regions.iter().cloned());
+            let k = regions.iter().position(|r| r.name == *region)?;
+            same.then_some((k, held.as_ref()))
+        });
+        match held {
+            Some((region, held)) => stages::Schedule::Preview { region, held },
+            None if job.regions_jacobi => stages::Schedule::Jacobi,
+            None => stages::Schedule::InTurn { speculative: self.speculative },
+        }
+    }
+
+    /// Runs a job, a chain of typed stages (`stages`, a file each):
+    /// `Lifted` → `SearchStrokes` → `Assignment` → `Fitted` (F1) →
+    /// `Settled` → `Deformed` (F2) → `Measured`, and the result. What a warm
+    /// edit reuses (the lifting BVH, every prepared F1, the search's fit
+    /// and its factors, F2's factorisation) lives in [`stages::Caches`]
+    /// under typed keys.
     ///
     /// # Errors
     /// Any stage's error, naming the region where one is at fault.
     pub fn run(&mut self, job: &Job, progress: &dyn Progress) -> Result<JobResult> {
         let t_total = Instant::now();
         Self::check(job)?;
-        // Partial strokes cut their regions to what they cover.
-        // The three steps' plugins, and their parameters checked against
-        // what each declares, before any work.
-        let fit = self.registry.fit(&job.fit)?;
-        let strategy = self.registry.correspondence(&job.strategy)?;
-        let deformer = self.registry.deformer(&job.deformer)?;
-        job.f1_params.validate(fit.id(), fit.params())?;
-        job.strategy_params.validate(strategy.id(), strategy.params())?;
-        job.deformer_params.validate(deformer.id(), deformer.params())?;
-        let (eff, still) = partial::effective_regions(job, fit.as_ref())?;
+        let Steps { fit, strategy, deformer } = self.steps(job)?;
         self.caches.use_rig(&job.rig);
-        progress.event(ProgressEvent::Start { task: "sketch job".into(), total: 5 });
-        let mut timings = Timings::default();
+        // Partial strokes cut their regions to what they cover.
+        let (eff, still) = partial::effective_regions(&mut self.caches, job, fit.as_ref())?;
+        let landmarks = stages::Landmarks::new(&eff, &still);
+        let schedule = self.schedule(job, &eff);
+        let caches = &mut self.caches;
+        let mut run = Run { progress, timings: Timings::default(), last_ms: 0.0 };
+        progress.event(ProgressEvent::Start { task: "sketch job".into(), total: 6 });
 
-        stage(progress, "lift");
-        let t = Instant::now();
-        let lifted = stages::lift(&mut self.caches, job, &eff)?;
-        timings.lift_ms = ms(t);
-        progress.event(ProgressEvent::Advance { by: 1 });
+        let lifted = run.stage("lift", || stages::lift(caches, job, &eff))?;
+        run.timings.lift_ms = run.last_ms;
         if progress.cancelled() {
             return Err(Error::Cancelled);
         }
+        let (search, assignment) = run.stage("correspond", || {
+            let search = stages::search_fit(caches, fit.as_ref(), job, &landmarks)?;
+            let strokes = stages::SearchStrokes::of(&search, &lifted);
+            let on =
+                stages::Search { strategy: strategy.as_ref(), job, regions: &eff, landmarks: &landmarks, fit: &search, strokes: &strokes };
+            let assignment = stages::assign(&on, schedule, progress)?;
+            Ok((search, assignment))
+        })?;
+        run.timings.correspond_ms = run.last_ms;
+        let fitted = run.stage("F1", || stages::fit(caches, fit.as_ref(), job, &landmarks, &search, &assignment))?;
+        run.timings.f1_ms = run.last_ms;
+        let settled = run.stage("settle", || Ok(stages::settle(job, &eff, &landmarks, &lifted, &assignment, &fitted)))?;
+        run.timings.settle_ms = run.last_ms;
+        let deformed = run.stage("F2", || stages::deform(caches, deformer.as_ref(), job, &landmarks, &fitted, &settled))?;
+        (run.timings.f2_prepare_ms, run.timings.f2_solve_ms) = (deformed.prepare_ms, deformed.solve_ms);
 
-        stage(progress, "correspond");
-        let t = Instant::now();
-        let landmarks = stages::Landmarks::new(&eff, &still);
-        let search = stages::search_fit(&mut self.caches, fit.as_ref(), job, &landmarks)?;
-        let held = job.preview_of.as_ref().and_then(|(region, held)| {
-            let same = eff.len() == job.regions.len()
-                && eff.iter().map(|r| (r.name.clone(), r.chain.vertices.len())).eq(held.regions.iter().cloned());
-            let k = eff.iter().position(|r| r.name == *region)?;
-            same.then_some((k, held.as_ref()))
-        });
-        let assignment = match held {
-            Some((k, held)) => stages::correspond_one(strategy.as_ref(), job, &eff, &landmarks, &search, &lifted, k, held)?,
-            None => stages::correspond(strategy.as_ref(), job, &eff, &landmarks, &search, &lifted, progress, self.speculative)?,
-        };
         self.speculation.taken += assignment.speculation.taken;
         self.speculation.wasted += assignment.speculation.wasted;
-        let found_search = Arc::new(HeldSearch {
+        let held = Arc::new(HeldSearch {
             regions: eff.iter().map(|r| (r.name.clone(), r.chain.vertices.len())).collect(),
             targets: assignment.targets.clone(),
             found: assignment.found.clone(),
         });
-        timings.correspond_ms = ms(t);
-        progress.event(ProgressEvent::Advance { by: 1 });
-
-        stage(progress, "F1");
-        let t = Instant::now();
-        let f1 = stages::f1(job, fit.as_ref(), &eff, &landmarks, &search, &lifted, &assignment)?;
-        timings.f1_ms = ms(t);
-        progress.event(ProgressEvent::Advance { by: 1 });
-
-        stage(progress, "F2");
-        let f2 = stages::f2(&mut self.caches, &self.registry, job, &landmarks, &f1)?;
-        (timings.f2_prepare_ms, timings.f2_solve_ms) = (f2.prepare_ms, f2.solve_ms);
-        progress.event(ProgressEvent::Advance { by: 1 });
-
-        stage(progress, "metrics");
-        let t = Instant::now();
-        let (regions, distortion) = stages::metrics(&mut self.caches, job, &eff, &landmarks, lifted, assignment, &f1, &f2.positions)?;
-        timings.metrics_ms = ms(t);
-        timings.total_ms = ms(t_total);
-        progress.event(ProgressEvent::Advance { by: 1 });
+        let values = stages::Stages { lifted, assignment, fitted: &fitted, settled: &settled, positions: &deformed.positions };
+        let measured = run.stage("metrics", || Ok(stages::metrics(caches, job, &eff, &landmarks, values)))?;
+        run.timings.metrics_ms = run.last_ms;
+        run.timings.total_ms = ms(t_total);
         progress.event(ProgressEvent::Finish);
         sketchface_core::panic_report::leave();
         Ok(JobResult {
-            weights: f1.weights,
-            f1_positions: f1.positions,
-            positions: f2.positions,
-            regions,
-            distortion,
-            timings,
-            f2_cached: f2.cached,
-            search: Some(found_search),
+            weights: fitted.weights,
+            f1_positions: fitted.positions,
+            positions: deformed.positions,
+            regions: measured.regions,
+            distortion: measured.distortion,
+            timings: run.timings,
+            f2_cached: deformed.cached,
+            search: Some(held),
         })
     }
 }
 
-/// Enters a stage: told to `progress`, and named in a panic's report.
-#[track_caller]
-fn stage(progress: &dyn Progress, name: &str) {
-    progress.event(ProgressEvent::Stage { name: name.into() });
-    sketchface_core::panic_report::enter(name);
+/// The job's three plugins, as the run resolved them.
+struct Steps {
+    fit: Arc<dyn Fit>,
+    strategy: Arc<dyn CorrespondenceStrategy>,
+    deformer: Arc<dyn Deformer>,
+}
+
+/// A run's stages as they go: told to `progress`, named in a panic's
+/// report, timed.
+struct Run<'p> {
+    progress: &'p dyn Progress,
+    timings: Timings,
+    /// The last stage's wall time, in milliseconds.
+    last_ms: f64,
+}
+
+impl Run<'_> {
+    #[track_caller]
+    fn stage<T>(&mut self, name: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+        self.progress.event(ProgressEvent::Stage { name: name.into() });
+        sketchface_core::panic_report::enter(name);
+        let t = Instant::now();
+        let out = f()?;
+        self.last_ms = ms(t);
+        self.progress.event(ProgressEvent::Advance { by: 1 });
+        Ok(out)
+    }
 }
 
 #[cfg(test)]

@@ -2,9 +2,10 @@
 //! only the outer half of a brow) constrains the part of the chain it
 //! covers; the rest follows F1, or stays where it is seen.
 
-use sketchface_geometry::box_qp::solve_box_qp;
 use sketchface_core::{Error, Fit, FitSetup, FitTargets, LandmarkSet, Result, ScreenPlane, Vec2, Vec3};
+use sketchface_geometry::box_qp::solve_box_qp;
 
+use crate::stages::Caches;
 use crate::{Job, RegionJob};
 
 /// The part of `region`'s chain its (partial) stroke covers, as seen on the
@@ -19,7 +20,7 @@ use crate::{Job, RegionJob};
 /// # Errors
 /// [`Error::Invalid`] naming the region when the stroke has fewer than two
 /// points or both its ends are nearest the same landmark.
-pub fn covered(job: &Job, fit: &dyn Fit, region: &RegionJob) -> Result<(LandmarkSet, Vec<u32>, String)> {
+pub fn covered(caches: &mut Caches, job: &Job, fit: &dyn Fit, region: &RegionJob) -> Result<(LandmarkSet, Vec<u32>, String)> {
     let (camera, neutral) = (&job.camera, &job.rig.neutral.positions);
     let ctx = || format!("region `{}`", region.name);
     let chain = &region.chain;
@@ -73,7 +74,7 @@ pub fn covered(job: &Job, fit: &dyn Fit, region: &RegionJob) -> Result<(Landmark
     // The guess is by place on the neutral face; a feature drawn open or
     // moved shifts it by a few landmarks. Settle the ends where F1 fits
     // the stroke best.
-    let (a, b) = best_extent(job, fit, region, a, b, step)?;
+    let (a, b) = best_extent(caches, job, fit, region, (a, b), step)?;
     let way = walk(a, b, step, m);
     let vertices: Vec<u32> = way.iter().map(|&i| chain.vertices[i]).collect();
     let rest: Vec<u32> = chain.vertices.iter().copied().filter(|v| !vertices.contains(v)).collect();
@@ -106,7 +107,14 @@ fn walk(a: usize, b: usize, step: isize, m: usize) -> Vec<usize> {
 /// on the image plane; a part that takes in landmarks of another stretch of
 /// the feature (the lower lip's for an upper-lip stroke) cannot be fitted
 /// and scores worse. A fit without an affine form keeps the guess.
-fn best_extent(job: &Job, fit: &dyn Fit, region: &RegionJob, a0: usize, b0: usize, step: isize) -> Result<(usize, usize)> {
+fn best_extent(
+    caches: &mut Caches,
+    job: &Job,
+    fit: &dyn Fit,
+    region: &RegionJob,
+    (a0, b0): (usize, usize),
+    step: isize,
+) -> Result<(usize, usize)> {
     let rig = &job.rig;
     let chain = &region.chain;
     let m = chain.vertices.len();
@@ -115,8 +123,8 @@ fn best_extent(job: &Job, fit: &dyn Fit, region: &RegionJob, a0: usize, b0: usiz
     let plane = ScreenPlane::new(&job.camera, depth);
     let maps: Vec<_> = chain.vertices.iter().map(|&v| plane.linearised(&p0[v as usize])).collect();
     let setup = FitSetup { rig, landmarks: &chain.vertices, targets: FitTargets::Maps(&maps), params: &job.f1_params };
-    let Some(lin) = fit.prepare(&setup)?.linear() else { return Ok((a0, b0)) };
-    let beta = job.strategy_params.number("", "beta", 0.01).unwrap_or(0.01) * rig.length_scale().powi(2);
+    let Some(lin) = caches.fit(fit, &setup)?.linear() else { return Ok((a0, b0)) };
+    let beta = job.strategy_params.get_number(&job.strategy, &sketchface_correspond::BETA)? * rig.length_scale().powi(2);
     let base: Vec<Vec3> = (0..m).map(|k| Vec3::new(lin.b0[3 * k], lin.b0[3 * k + 1], lin.b0[3 * k + 2])).collect();
     let stroke: Vec<Vec3> = region.stroke.points.iter().map(|q| plane.point(q)).collect();
     let (arc, total) = sketchface_core::sketch::arc_lengths(&stroke, false);
@@ -183,7 +191,7 @@ fn best_extent(job: &Job, fit: &dyn Fit, region: &RegionJob, a0: usize, b0: usiz
 /// The regions as the method sees them (partial ones cut to what their
 /// strokes cover) and the landmarks held where they are seen (what partial
 /// strokes leave, when the rest stays).
-pub fn effective_regions(job: &Job, fit: &dyn Fit) -> Result<(Vec<RegionJob>, Vec<u32>)> {
+pub fn effective_regions(caches: &mut Caches, job: &Job, fit: &dyn Fit) -> Result<(Vec<RegionJob>, Vec<u32>)> {
     let mut regions = Vec::with_capacity(job.regions.len());
     let mut still = Vec::new();
     for r in &job.regions {
@@ -191,7 +199,7 @@ pub fn effective_regions(job: &Job, fit: &dyn Fit) -> Result<(Vec<RegionJob>, Ve
             regions.push(r.clone());
             continue;
         }
-        let (chain, rest, note) = covered(job, fit, r)?;
+        let (chain, rest, note) = covered(caches, job, fit, r)?;
         let mut e = r.clone();
         e.chain = chain;
         e.stroke.closed = false;

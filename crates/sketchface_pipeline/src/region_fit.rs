@@ -3,8 +3,8 @@
 use std::sync::{Arc, Mutex};
 
 use nalgebra::DVector;
-use sketchface_geometry::box_qp::FactorCache;
 use sketchface_core::{LandmarkFit, LinearFit, PreparedFit, Result, Vec3};
+use sketchface_geometry::box_qp::FactorCache;
 
 /// The joint F1, seen from one region: its targets vary, the others' stay.
 pub struct RegionFit<'a> {

@@ -182,7 +182,7 @@ impl sketchface_core::Fit for Exact {
     fn description(&self) -> &'static str {
         "fit.dmb without its affine form"
     }
-    fn params(&self) -> &'static [sketchface_core::ParamSpec] {
+    fn params(&self) -> &[sketchface_core::ParamSpec] {
         sketchface_core::Fit::params(&sketchface_deform_dmb::DmbFit)
     }
     fn prepare(&self, setup: &sketchface_core::FitSetup<'_>) -> Result<Box<dyn sketchface_core::PreparedFit>> {
@@ -230,6 +230,14 @@ fn the_fit_comes_from_the_registry_for_the_search_and_for_f1() {
     let got = session.run(&own, &NoProgress).unwrap();
     // The search on the image plane, then F1 on the rays.
     assert_eq!(*exact.prepared.lock().unwrap(), ["maps", "rays"]);
+    // Each is prepared once and kept: the same job again prepares nothing;
+    // a stroke moved asks for new rays only (the search's fit is the same).
+    session.run(&own, &NoProgress).unwrap();
+    assert_eq!(*exact.prepared.lock().unwrap(), ["maps", "rays"], "a run again prepared F1 again");
+    let mut moved = own.clone();
+    moved.regions[0].stroke.points.iter_mut().for_each(|p| p.y += 2.0);
+    session.run(&moved, &NoProgress).unwrap();
+    assert_eq!(*exact.prepared.lock().unwrap(), ["maps", "rays", "rays"]);
     // The exhaustive search fits every candidate exactly either way: the
     // same answer, with or without the affine form.
     let dw = default.weights.iter().zip(&got.weights).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);

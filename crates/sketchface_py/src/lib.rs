@@ -30,7 +30,12 @@ use sketchface_core::progress::NoProgress;
 use sketchface_core::{Error, LengthUnit, Mesh, Rig, RigReadOptions, Shape, Stroke, Topology, UnitSource, Vec2, Vec3};
 use sketchface_pipeline::{Job, JobResult, Session};
 
-create_exception!(sketchface, SketchfaceError, PyException, "An error of sketchface: what was wrong, where, and a `fix:` line (also in `.fix`).");
+create_exception!(
+    sketchface,
+    SketchfaceError,
+    PyException,
+    "An error of sketchface: what was wrong, where, and a `fix:` line (also in `.fix`)."
+);
 
 /// A sketchface error as a Python exception with the same text; `.fix` and
 /// `.context` hold its parts where the error has them.
@@ -65,8 +70,11 @@ fn as_array<'py>(obj: &Bound<'py, PyAny>, dtype: &str) -> PyResult<Bound<'py, Py
 
 /// An `(n, 3)` array of positions (any numeric dtype), as points.
 fn points3(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Vec3>> {
-    let arr = as_array(obj, "float64").map_err(|e| invalid(what, format!("is not an array of numbers: {e}"), "pass an (n, 3) numpy array or list of [x, y, z]"))?;
-    let arr = arr.cast_into::<PyArray2<f64>>().map_err(|_| invalid(what, "is not a 2-D array", "pass an (n, 3) array: one row [x, y, z] per vertex"))?;
+    let arr = as_array(obj, "float64")
+        .map_err(|e| invalid(what, format!("is not an array of numbers: {e}"), "pass an (n, 3) numpy array or list of [x, y, z]"))?;
+    let arr = arr
+        .cast_into::<PyArray2<f64>>()
+        .map_err(|_| invalid(what, "is not a 2-D array", "pass an (n, 3) array: one row [x, y, z] per vertex"))?;
     let ro = arr.readonly();
     let shape = ro.shape();
     if shape[1] != 3 {
@@ -77,7 +85,11 @@ fn points3(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Vec3>> {
     for (i, row) in view.rows().into_iter().enumerate() {
         let p = Vec3::new(row[0], row[1], row[2]);
         if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-            return Err(invalid(what, format!("row {i} is not finite ({}, {}, {})", p.x, p.y, p.z), "every coordinate must be a finite number"));
+            return Err(invalid(
+                what,
+                format!("row {i} is not finite ({}, {}, {})", p.x, p.y, p.z),
+                "every coordinate must be a finite number",
+            ));
         }
         out.push(p);
     }
@@ -139,7 +151,11 @@ fn to_json(obj: &Bound<'_, PyAny>, at: &str) -> PyResult<serde_json::Value> {
     if obj.is_instance(&os.getattr("PathLike")?)? {
         return Ok(Value::String(os.getattr("fspath")?.call1((obj,))?.extract()?));
     }
-    Err(invalid("job", format!("`{at}` is a {}, which a job cannot hold", obj.get_type().name()?), "use dicts, lists, numbers, text, True/False and numpy arrays"))
+    Err(invalid(
+        "job",
+        format!("`{at}` is a {}, which a job cannot hold", obj.get_type().name()?),
+        "use dicts, lists, numbers, text, True/False and numpy arrays",
+    ))
 }
 
 /// A region's strokes as Python gives them: an `(m, 2)` array or list of
@@ -148,7 +164,9 @@ fn to_json(obj: &Bound<'_, PyAny>, at: &str) -> PyResult<serde_json::Value> {
 fn strokes_from_py(obj: &Bound<'_, PyAny>, region: &str) -> PyResult<Vec<Stroke>> {
     let ctx = format!("region `{region}`'s strokes");
     if let Ok(d) = obj.cast::<PyDict>() {
-        let points = d.get_item("points")?.ok_or_else(|| invalid(&ctx, "a stroke dict without `points`", "give {\"points\": (m, 2) pixels, \"closed\": bool}"))?;
+        let points = d
+            .get_item("points")?
+            .ok_or_else(|| invalid(&ctx, "a stroke dict without `points`", "give {\"points\": (m, 2) pixels, \"closed\": bool}"))?;
         let closed = match d.get_item("closed")? {
             Some(c) => c.extract::<bool>().map_err(|_| invalid(&ctx, "`closed` is not True/False", "give closed: True or False"))?,
             None => false,
@@ -390,10 +408,15 @@ impl PyRig {
             return self.rig.weights_from_map(&map).map_err(py_err);
         }
         let arr = as_array(weights, "float64")?;
-        let arr = arr.cast_into::<PyArray1<f64>>().map_err(|_| invalid("weights", "not a 1-D array", "give a dict or one weight per shape"))?;
+        let arr =
+            arr.cast_into::<PyArray1<f64>>().map_err(|_| invalid("weights", "not a 1-D array", "give a dict or one weight per shape"))?;
         let w = arr.readonly().as_slice()?.to_vec();
         if w.len() != self.rig.shapes.len() {
-            return Err(invalid("weights", format!("{} weights for {} shapes", w.len(), self.rig.shapes.len()), "give one weight per shape, in `shape_names` order"));
+            return Err(invalid(
+                "weights",
+                format!("{} weights for {} shapes", w.len(), self.rig.shapes.len()),
+                "give one weight per shape, in `shape_names` order",
+            ));
         }
         Ok(w)
     }
@@ -411,7 +434,11 @@ fn faces_from_py(faces: &Bound<'_, PyAny>) -> PyResult<(Vec<u32>, Vec<u32>)> {
                 let indices = nonneg(b.readonly().as_slice()?, "face indices")?;
                 let total: u64 = sizes.iter().map(|&s| s as u64).sum();
                 if total != indices.len() as u64 {
-                    return Err(invalid("faces", format!("the sizes add up to {total} corners but {} indices are given", indices.len()), fix));
+                    return Err(invalid(
+                        "faces",
+                        format!("the sizes add up to {total} corners but {} indices are given", indices.len()),
+                        fix,
+                    ));
                 }
                 return Ok((sizes, indices));
             }
@@ -506,7 +533,8 @@ impl PyResult_ {
     /// Warnings a run prints: folds F2 made, and what was done to strokes.
     #[getter]
     fn warnings(&self) -> Vec<String> {
-        let mut out: Vec<String> = self.result.regions.iter().flat_map(|r| r.stroke_notes.iter().map(move |n| format!("{}: {n}", r.name))).collect();
+        let mut out: Vec<String> =
+            self.result.regions.iter().flat_map(|r| r.stroke_notes.iter().map(move |n| format!("{}: {n}", r.name))).collect();
         out.extend(self.result.fold_warning(&self.job));
         out
     }
@@ -554,11 +582,7 @@ impl PySession {
     #[new]
     fn new(rig: &PyRig) -> Self {
         let app = registry_app();
-        Self {
-            rig: Arc::clone(&rig.rig),
-            inner: Mutex::new(Inner { session: app.session() }),
-            app,
-        }
+        Self { rig: Arc::clone(&rig.rig), inner: Mutex::new(Inner { session: app.session() }), app }
     }
 
     /// The session's rig.
@@ -587,7 +611,11 @@ impl PySession {
         let built: Job = if let Ok(d) = job.cast::<PyDict>() {
             let d = d.copy()?;
             if d.contains("rig")? {
-                return Err(invalid("job", "a session's job has a `rig`", "leave `rig` out: the session's rig is used (choose shapes with `shapes`)"));
+                return Err(invalid(
+                    "job",
+                    "a session's job has a `rig`",
+                    "leave `rig` out: the session's rig is used (choose shapes with `shapes`)",
+                ));
             }
             let truth = take(&d, "truth")?;
             let job_strokes = take(&d, "strokes")?;
@@ -622,7 +650,13 @@ impl PySession {
                 d.set_item("regions", copied)?;
             }
             if let Some(s) = job_strokes.as_ref().filter(|_| job_file.is_none()) {
-                let s = s.bind(py).cast::<PyDict>().map_err(|_| invalid("job", "`strokes` is neither a file nor a dict region -> strokes", "give strokes: {\"mouth\": pixels, ...} or a stroke file"))?;
+                let s = s.bind(py).cast::<PyDict>().map_err(|_| {
+                    invalid(
+                        "job",
+                        "`strokes` is neither a file nor a dict region -> strokes",
+                        "give strokes: {\"mouth\": pixels, ...} or a stroke file",
+                    )
+                })?;
                 for (k, v) in s.iter() {
                     let region: String = k.extract()?;
                     given.push((region.clone(), strokes_from_py(&v, &region)?));
@@ -635,7 +669,10 @@ impl PySession {
             let spec = sketchface_script::job_from_json(value, "job").map_err(py_err)?;
             let truth = match truth {
                 Some(t) => {
-                    let t = t.bind(py).cast::<PyDict>().map_err(|_| invalid("job", "`truth` is not a dict of weights", "give truth: {shape: weight}"))?;
+                    let t = t
+                        .bind(py)
+                        .cast::<PyDict>()
+                        .map_err(|_| invalid("job", "`truth` is not a dict of weights", "give truth: {shape: weight}"))?;
                     let mut map = BTreeMap::new();
                     for (k, v) in t.iter() {
                         map.insert(k.extract::<String>()?, v.extract::<f64>()?);
@@ -648,14 +685,22 @@ impl PySession {
             let mut job = py
                 .detach(|| {
                     sketchface_script::build_job_from_parts(&spec, Path::new("job"), rig, &registry, &mut || {
-                        region_strokes(&spec.regions.iter().map(|r| r.name.clone()).collect::<Vec<_>>(), &given, &region_files, job_file.as_deref(), &registry)
+                        region_strokes(
+                            &spec.regions.iter().map(|r| r.name.clone()).collect::<Vec<_>>(),
+                            &given,
+                            &region_files,
+                            job_file.as_deref(),
+                            &registry,
+                        )
                     })
                 })
                 .map_err(py_err)?;
             job.truth = truth;
             job
         } else {
-            let path: PathBuf = job.extract().map_err(|_| invalid("job", "is neither a dict nor a job script's path", "give a dict of the job's keys, or the path of a .rhai job"))?;
+            let path: PathBuf = job.extract().map_err(|_| {
+                invalid("job", "is neither a dict nor a job script's path", "give a dict of the job's keys, or the path of a .rhai job")
+            })?;
             let app = &self.app;
             py.detach(|| {
                 let mut loaded = sketchface_script::load_job(&path, Arc::new(AtomicBool::new(false)))?;
@@ -720,14 +765,21 @@ fn region_strokes(
             Some((_, s)) => s.clone(),
             None => {
                 let file = files.get(k).cloned().flatten().or_else(|| job_file.map(str::to_owned)).ok_or_else(|| {
-                    Error::invalid("job", format!("region `{name}` has no strokes"), "give the region `strokes` (pixels, or a stroke file), or the job `strokes: {region: pixels}`")
+                    Error::invalid(
+                        "job",
+                        format!("region `{name}` has no strokes"),
+                        "give the region `strokes` (pixels, or a stroke file), or the job `strokes: {region: pixels}`",
+                    )
                 })?;
                 if !read.iter().any(|(f, _)| *f == file) {
                     let path = Path::new(&file);
                     let strokes = registry.sketch_source_for(path)?.read(path)?;
                     read.push((file.clone(), strokes));
                 }
-                read.iter().find(|(f, _)| *f == file).map(|(_, s)| s.iter().filter(|s| s.region == *name).cloned().collect()).unwrap_or_default()
+                read.iter()
+                    .find(|(f, _)| *f == file)
+                    .map(|(_, s)| s.iter().filter(|s| s.region == *name).cloned().collect())
+                    .unwrap_or_default()
             }
         };
         let (joined, notes) = sketchface_core::tidy::join_strokes(mine);
@@ -760,10 +812,13 @@ fn camera_dict<'py>(py: Python<'py>, c: &sketchface_core::Camera) -> PyResult<Bo
 fn project<'py>(py: Python<'py>, camera: &Bound<'py, PyAny>, points: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let cam = camera_from_py(camera)?;
     let pts = points3(points, "points")?;
-    let flat: Vec<f64> = pts.iter().flat_map(|p| {
-        let (px, _) = cam.project(p);
-        [px.x, px.y]
-    }).collect();
+    let flat: Vec<f64> = pts
+        .iter()
+        .flat_map(|p| {
+            let (px, _) = cam.project(p);
+            [px.x, px.y]
+        })
+        .collect();
     Ok(Array2::from_shape_vec((pts.len(), 2), flat).expect("m x 2").into_pyarray(py))
 }
 

@@ -26,9 +26,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let job = sketchface_script::build_job(&mut loaded, &registry, &mut rigs)?;
     let fit = registry.fit(&job.fit)?;
-    let (regions, still) = sketchface_pipeline::partial::effective_regions(&job, fit.as_ref())?;
-    let landmarks = sketchface_pipeline::stages::Landmarks::new(&regions, &still);
     let mut caches = sketchface_pipeline::stages::Caches::default();
+    let (regions, still) = sketchface_pipeline::partial::effective_regions(&mut caches, &job, fit.as_ref())?;
+    let landmarks = sketchface_pipeline::stages::Landmarks::new(&regions, &still);
     let search = sketchface_pipeline::stages::search_fit(&mut caches, fit.as_ref(), &job, &landmarks)?;
     let lin = search.lin.ok_or("the job's fit gives no affine form")?;
     let (d, shapes) = (&lin.d, lin.d.ncols());

@@ -212,7 +212,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/ict-surprised/job.rhai"));
     let out = tempfile::tempdir()?;
-    let monitor = Monitor::start(&sketchface::App::default(), vec![(job, out.path().join("out"))], LiveOptions { write_outputs: false, ..Default::default() })?;
+    let monitor = Monitor::start(
+        &sketchface::App::default(),
+        vec![(job, out.path().join("out"))],
+        LiveOptions { write_outputs: false, ..Default::default() },
+    )?;
     // SKETCHFACE_GPU=1 or 0 forces the face's drawing; by default the
     // monitor's own choice (software where the OpenGL renderer is).
     let forced = std::env::var("SKETCHFACE_GPU").ok().map(|v| v != "0");

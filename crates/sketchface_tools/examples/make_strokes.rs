@@ -12,7 +12,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let job = std::path::PathBuf::from(args.next().ok_or("usage: make_strokes JOB.rhai shape=weight...")?);
     let loaded = sketchface_script::load_job(&job, Arc::new(AtomicBool::new(false)))?;
     let opts = RigReadOptions { neutral: loaded.spec.rig.neutral.clone(), ..Default::default() };
-    let rig = sketchface::load_rig(&sketchface::App::default().registry().clone(), &loaded.spec.rig.path, &opts, &sketchface_core::progress::NoProgress)?;
+    let rig = sketchface::load_rig(
+        &sketchface::App::default().registry().clone(),
+        &loaded.spec.rig.path,
+        &opts,
+        &sketchface_core::progress::NoProgress,
+    )?;
     let mut weights = std::collections::BTreeMap::new();
     for a in args {
         let (k, v) = a.split_once('=').ok_or("weights are shape=value")?;

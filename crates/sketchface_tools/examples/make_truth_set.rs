@@ -123,8 +123,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         std::fs::write(&script, job)?;
         let loaded = sketchface_script::load_job(&script, Arc::new(AtomicBool::new(false)))?;
         let opts = RigReadOptions { neutral: loaded.spec.rig.neutral.clone(), ..Default::default() };
-        let rig =
-            sketchface::load_rig(&sketchface::App::default().registry().clone(), &loaded.spec.rig.path, &opts, &sketchface_core::progress::NoProgress)?;
+        let rig = sketchface::load_rig(
+            &sketchface::App::default().registry().clone(),
+            &loaded.spec.rig.path,
+            &opts,
+            &sketchface_core::progress::NoProgress,
+        )?;
         let posed = rig.evaluate(&rig.weights_from_map(&weights)?);
         let camera = sketchface_script::job_camera(&loaded, &rig)?;
         let strokes: Vec<Stroke> = sketchface_script::region_chains(&loaded, &rig)?

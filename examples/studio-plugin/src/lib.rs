@@ -204,7 +204,9 @@ impl CorrespondenceStrategy for Even {
         // A closed stroke starts where it comes nearest the first landmark.
         let start = if closed {
             (0..stroke.len())
-                .min_by(|&a, &b| (stroke[a] - problem.chain_positions[0]).norm().total_cmp(&(stroke[b] - problem.chain_positions[0]).norm()))
+                .min_by(|&a, &b| {
+                    (stroke[a] - problem.chain_positions[0]).norm().total_cmp(&(stroke[b] - problem.chain_positions[0]).norm())
+                })
                 .unwrap_or(0)
         } else {
             0
@@ -229,7 +231,12 @@ mod tests {
     #[test]
     fn even_spacing_along_an_open_and_a_closed_stroke() {
         let line = [Vec3::new(0.0, 0.0, 0.0), Vec3::new(3.0, 0.0, 0.0), Vec3::new(3.0, 3.0, 0.0)];
-        for (s, want) in [(0.0, Vec3::new(0.0, 0.0, 0.0)), (1.5, Vec3::new(1.5, 0.0, 0.0)), (4.5, Vec3::new(3.0, 1.5, 0.0)), (6.0, Vec3::new(3.0, 3.0, 0.0))] {
+        for (s, want) in [
+            (0.0, Vec3::new(0.0, 0.0, 0.0)),
+            (1.5, Vec3::new(1.5, 0.0, 0.0)),
+            (4.5, Vec3::new(3.0, 1.5, 0.0)),
+            (6.0, Vec3::new(3.0, 3.0, 0.0)),
+        ] {
             assert!((at_length(&line, false, s) - want).norm() < 1e-12, "{s}");
         }
         // Closed: the last side leads back to the start.

@@ -60,7 +60,10 @@ fn the_smoothing_deformer_keeps_the_landmarks_and_bends_the_correction_less() {
     }
     assert_eq!(smooth.weights, lse.weights, "F1 is the same");
     let landmarks: Vec<u32> = job.regions.iter().flat_map(|r| r.chain.vertices.iter().copied()).collect();
-    let (a, b) = (roughness(&rig, &lse.f1_positions, &lse.positions, &landmarks), roughness(&rig, &smooth.f1_positions, &smooth.positions, &landmarks));
+    let (a, b) = (
+        roughness(&rig, &lse.f1_positions, &lse.positions, &landmarks),
+        roughness(&rig, &smooth.f1_positions, &smooth.positions, &landmarks),
+    );
     assert!(b < 0.8 * a, "smoothing did not smooth: {b} against F2's {a}");
 }
 
@@ -131,8 +134,10 @@ impl sketchface::core::LandmarkFit for Exact {
 fn even_spacing_puts_the_landmarks_at_equal_arc_lengths() {
     use sketchface::core::{CorrespondenceProblem, CorrespondenceStrategy, LandmarkSet, LiftedStroke, Params, Vec2, Vec3};
     // A half circle sampled unevenly (denser at one end).
-    let points: Vec<Vec3> = (0..40).map(|k| (k as f64 / 39.0).powi(2) * std::f64::consts::PI).map(|a| Vec3::new(a.cos(), a.sin(), 0.0)).collect();
-    let stroke = LiftedStroke { pixels: vec![Vec2::zeros(); points.len()], points: points.clone(), hit: vec![true; points.len()], closed: false };
+    let points: Vec<Vec3> =
+        (0..40).map(|k| (k as f64 / 39.0).powi(2) * std::f64::consts::PI).map(|a| Vec3::new(a.cos(), a.sin(), 0.0)).collect();
+    let stroke =
+        LiftedStroke { pixels: vec![Vec2::zeros(); points.len()], points: points.clone(), hit: vec![true; points.len()], closed: false };
     let chain = LandmarkSet { vertices: (0..7).collect(), closed: false, corners: Vec::new() };
     let chain_positions = vec![Vec3::zeros(); 7];
     let problem = CorrespondenceProblem {
